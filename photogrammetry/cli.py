@@ -1,0 +1,95 @@
+"""The ``stereotrack`` command line: a thin shell over stage functions.
+
+Subcommands are discovered from the modules of ``photogrammetry.commands``; each module defines
+``NAME`` (str), ``HELP`` (one line), ``EXAMPLE`` (a shell line), ``add_arguments(parser)`` and
+``run(args) -> int``. Project errors become one stderr line and exit code 2 (traceback with --debug).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+from photogrammetry import commands
+from photogrammetry.errors import InputError, OptimizationError
+
+EXIT_USER_ERROR = 2
+
+
+def project_errors() -> tuple[type[BaseException], ...]:
+    """Exception types that are the user's to fix (printed as one line)."""
+    from tracking.errors import InputError as TrackingInputError
+
+    return (InputError, TrackingInputError, OptimizationError, FileNotFoundError, PermissionError,
+            IsADirectoryError, NotADirectoryError)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="stereotrack",
+        description="Georeferenced, precision-rated 3D trajectories from synchronized fixed-camera videos.",
+        epilog="Example: stereotrack init courtyard && stereotrack run courtyard/project.toml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log more detail")
+    from photogrammetry import __version__
+
+    parser.add_argument("--version", action="version", version=f"stereotrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in _command_modules():
+        cmd = sub.add_parser(
+            module.NAME,
+            help=module.HELP,
+            description=module.HELP,
+            epilog=f"Example:\n  {module.EXAMPLE}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(cmd)
+        cmd.set_defaults(_run=module.run)
+    return parser
+
+
+def _command_modules() -> list:
+    modules = []
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        modules.append(importlib.import_module(f"{commands.__name__}.{info.name}"))
+    return sorted(modules, key=lambda m: m.NAME)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        logging.basicConfig(
+            level=logging.DEBUG if args.verbose else logging.INFO,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        if not getattr(args, "_run", None):
+            parser.print_help()
+            return EXIT_USER_ERROR
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print("stereotrack: interrupted; finished stages are kept, rerun to resume", file=sys.stderr)
+        return 130
+    except project_errors() as exc:
+        if debug:
+            raise
+        print(f"stereotrack: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename:
+        text = f"{exc.strerror or exc}: {exc.filename}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
