@@ -16,3 +16,36 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"real test data not found at {SHARED_DATA} (clone stereotrack beside ../shared to run)")
     return SHARED_DATA
+
+
+CHROMIUM_FLAGS = (
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--enable-logging=stderr", "--v=0",
+)
+
+
+@pytest.fixture(scope="session")
+def chromium(tmp_path_factory):
+    """``load(path) -> (dom, console_lines)``: open a local page in headless Chromium.
+
+    ``console_lines`` are the page's console messages (errors, uncaught exceptions). Skips when Chromium
+    is absent (``make test`` installs Debian's package where it can).
+    """
+    import shutil
+    import subprocess
+
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.skip("headless Chromium not installed (apt-get install chromium; `make test` does it as root)")
+
+    def load(path: Path) -> tuple[str, list[str]]:
+        profile = tmp_path_factory.mktemp("chromium-profile")
+        result = subprocess.run(
+            [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom", Path(path).resolve().as_uri()],
+            capture_output=True, text=True, timeout=120,
+        )
+        console = [line for line in result.stderr.splitlines() if ":CONSOLE" in line]
+        return result.stdout, console
+
+    return load
