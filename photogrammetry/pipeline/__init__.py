@@ -1,0 +1,1 @@
+"""The end-to-end pipeline: stages calibrate → track → observe → adjust → georef → report."""
