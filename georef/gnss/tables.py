@@ -1,0 +1,100 @@
+"""GNSS logs as CSV (header names by meaning) and GPX (gpxpy).
+
+CSV: a time column ``t_s``/``time`` (seconds, or ISO 8601 UTC), or ``gps tow`` + ``gps week`` (GPST);
+``lat``/``latitude``, ``lon``/``longitude``, a height ``h``/``h_ell_m``/``height``/``ellipsoid height``
+(ellipsoidal), optional ``quality``/``q`` (RTKLIB codes). Units in parentheses in header names are ignored.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import re
+from pathlib import Path
+
+import gpxpy
+import gpxpy.gpx
+import numpy as np
+
+from georef._text import find_column, read_lines, split_csv, to_float
+from georef.gnss.log import GPS_EPOCH_POSIX_S, GnssLog
+from georef.gnss.rtklib import POS_QUALITY
+from photogrammetry.errors import InputError
+
+_LAT = ("lat", "latitude", "lat_deg")
+_LON = ("lon", "lng", "longitude", "lon_deg")
+_H = ("h", "h_ell_m", "height", "ellipsoid height", "ellipsoidal height", "alt", "z")
+
+
+def read_csv_log(path: str | Path) -> GnssLog:
+    """Read a CSV GNSS log (see module docstring). Raises InputError naming file and line."""
+    p = Path(path)
+    lines = read_lines(p, "GNSS CSV log")
+    header_line, header_text = lines[0]
+    header = [re.sub(r"\(.*?\)", "", h).strip() for h in split_csv(header_text)]
+    i_lat, i_lon, i_h = find_column(header, _LAT), find_column(header, _LON), find_column(header, _H)
+    i_t, i_tow, i_week = find_column(header, ("t_s", "time", "t")), find_column(header, ("gps tow", "tow")), \
+        find_column(header, ("gps week", "week"))
+    i_q = find_column(header, ("quality", "q"))
+    if i_lat is None or i_lon is None or i_h is None:
+        raise InputError(f"{p}, line {header_line}: need lat, lon and h (ellipsoidal) columns, got {header}")
+    if i_t is None and (i_tow is None or i_week is None):
+        raise InputError(f"{p}, line {header_line}: need a t_s/time column or 'GPS TOW' + 'GPS Week' columns")
+    t, pos, q, nums = [], [], [], []
+    scale = "GPST" if i_t is None else "UTC"
+    for n, text in lines[1:]:
+        f = split_csv(text)
+        if len(f) < len(header):
+            raise InputError(f"{p}, line {n}: expected {len(header)} fields, got {len(f)}")
+        if i_t is not None:
+            t.append(_time_value(f[i_t], p, n))
+        else:
+            t.append(GPS_EPOCH_POSIX_S + 604800.0 * to_float(f[i_week], p, n, "week") + to_float(f[i_tow], p, n, "tow"))
+        lon, lat = to_float(f[i_lon], p, n, header[i_lon]), to_float(f[i_lat], p, n, header[i_lat])
+        if abs(lat) > 90 or abs(lon) > 180:
+            raise InputError(f"{p}, line {n}: latitude/longitude ({lat}, {lon}) out of range")
+        pos.append((lon, lat, to_float(f[i_h], p, n, header[i_h])))
+        q.append(POS_QUALITY.get(int(to_float(f[i_q], p, n, "quality")), "unknown") if i_q is not None else "unknown")
+        nums.append(n)
+    if not pos:
+        raise InputError(f"{p}: no data rows after the header")
+    return GnssLog(source=str(p), t_s=np.asarray(t), time_scale=scale, lonlath=np.asarray(pos),
+                   quality=np.asarray(q), n_sats=np.full(len(pos), -1), sigma_enu_m=np.full((len(pos), 3), np.nan),
+                   line=np.asarray(nums), skipped={})
+
+
+def read_gpx(path: str | Path) -> GnssLog:
+    """Read the track points of a GPX file (gpxpy). GPX elevations are taken as ellipsoidal heights (the
+    format does not state a datum); points without time are skipped with a count."""
+    p = Path(path)
+    lines = read_lines(p, "GPX")
+    try:
+        gpx = gpxpy.parse("\n".join(t for _, t in lines))
+    except (gpxpy.gpx.GPXException, ValueError) as exc:
+        raise InputError(f"{p}: not a readable GPX file ({' '.join(str(exc).split())})") from exc
+    pts = [pt for trk in gpx.tracks for seg in trk.segments for pt in seg.points]
+    pts += [pt for rte in gpx.routes for pt in rte.points]
+    timed = [pt for pt in pts if pt.time is not None]
+    if not timed:
+        raise InputError(f"{p}: no GPX track points with time")
+    timed.sort(key=lambda pt: pt.time)
+    t = np.array([_as_utc(pt.time).timestamp() for pt in timed])
+    pos = np.array([(pt.longitude, pt.latitude, np.nan if pt.elevation is None else pt.elevation) for pt in timed])
+    return GnssLog(source=str(p), t_s=t, time_scale="UTC", lonlath=pos, quality=np.full(len(t), "unknown"),
+                   n_sats=np.array([pt.satellites if pt.satellites is not None else -1 for pt in timed]),
+                   sigma_enu_m=np.full((len(t), 3), np.nan), line=np.arange(1, len(t) + 1),
+                   skipped={"no-time": len(pts) - len(timed)})
+
+
+def _time_value(text: str, p: Path, n: int) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    try:
+        return _as_utc(dt.datetime.fromisoformat(text.replace("Z", "+00:00"))).timestamp()
+    except ValueError as exc:
+        raise InputError(f"{p}, line {n}: time {text!r} is neither seconds nor ISO 8601") from exc
+
+
+def _as_utc(stamp: dt.datetime) -> dt.datetime:
+    return stamp.replace(tzinfo=dt.UTC) if stamp.tzinfo is None else stamp.astimezone(dt.UTC)

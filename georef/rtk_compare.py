@@ -1,0 +1,222 @@
+"""Compare positions with a GNSS (RTK) log: clock offset, vertical lever arm, interpolation, error statistics.
+
+Two uses: a video trajectory (local ENU, video clock) against a GNSS log (``compare_trajectory``), and
+one GNSS log against a reference log on the same clock (``compare_logs``). Differences are *tested minus
+reference*, in the local ENU frame. Clock convention: ``t_log = t_video + clock_offset_s``. Lever arm
+convention: the antenna is ``lever_arm_up_m`` above the tracked point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+from scipy.signal import correlate
+
+from georef.gnss.log import GnssLog
+from georef.local_frame import LocalFrame
+from photogrammetry.errors import InputError
+from photogrammetry.points import Trajectory
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Statistics of error magnitudes (m): n, RMSE, mean (signed for vertical), median, 95th percentile, max."""
+
+    n: int
+    rmse_m: float
+    mean_m: float
+    median_m: float
+    p95_m: float
+    max_m: float
+
+    @classmethod
+    def of(cls, values_m: np.ndarray, signed: bool = False) -> ErrorStats:
+        """Stats of (N,) errors; for ``signed`` values mean is signed and the rest use |value|."""
+        v = np.asarray(values_m, dtype=np.float64)
+        if v.size == 0:
+            return cls(0, *([float("nan")] * 5))
+        a = np.abs(v)
+        return cls(n=int(v.size), rmse_m=float(np.sqrt(np.mean(v * v))), mean_m=float(np.mean(v if signed else a)),
+                   median_m=float(np.median(a)), p95_m=float(np.percentile(a, 95)), max_m=float(np.max(a)))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Result of a comparison.
+
+    Attributes:
+        t_s: (N,) compared epochs on the tested data's clock.
+        d_enu_m: (N, 3) tested − reference (east, north, up), after the lever arm.
+        quality: (N,) fix quality of the GNSS epoch (``unknown`` where none).
+        horizontal, vertical: statistics of hypot(dE, dN) and of dU.
+        by_quality: {quality: (horizontal, vertical)}.
+        clock_offset_s: ``t_log − t_tested`` used; ``clock_offset_coarse_s`` from cross-correlation (NaN if given).
+        lever_arm_up_m: vertical lever arm used (antenna above the tracked point).
+        n_unmatched: tested epochs with no reference within the allowed gap.
+    """
+
+    t_s: np.ndarray
+    d_enu_m: np.ndarray
+    quality: np.ndarray
+    horizontal: ErrorStats
+    vertical: ErrorStats
+    by_quality: dict
+    clock_offset_s: float
+    clock_offset_coarse_s: float
+    lever_arm_up_m: float
+    n_unmatched: int
+
+    def summary(self) -> dict:
+        """JSON-ready summary (statistics as dicts)."""
+        return {
+            "n": self.horizontal.n, "n_unmatched": self.n_unmatched, "clock_offset_s": self.clock_offset_s,
+            "clock_offset_coarse_s": self.clock_offset_coarse_s, "lever_arm_up_m": self.lever_arm_up_m,
+            "mean_d_enu_m": np.mean(self.d_enu_m, axis=0).tolist() if len(self.t_s) else None,
+            "horizontal": self.horizontal.__dict__, "vertical": self.vertical.__dict__,
+            "by_quality": {q: {"horizontal": h.__dict__, "vertical": v.__dict__}
+                           for q, (h, v) in self.by_quality.items()},
+        }
+
+
+def interpolate_enu(t_ref: np.ndarray, enu_ref: np.ndarray, t_query: np.ndarray, max_gap_s: float,
+                    exact_tol_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Reference (M, 3) at (N,) query times → ((N, 3), (N,) index of the nearest reference epoch).
+
+    Linear between the two bracketing epochs when they are at most ``max_gap_s`` apart, or, with
+    ``exact_tol_s``, only the reference epoch within that tolerance; NaN rows where neither holds.
+    """
+    t_ref = np.asarray(t_ref, dtype=np.float64)
+    tq = np.asarray(t_query, dtype=np.float64)
+    out = np.full((tq.size, 3), np.nan)
+    j = np.clip(np.searchsorted(t_ref, tq), 1, max(t_ref.size - 1, 1))
+    if t_ref.size < 2:
+        return out, np.zeros(tq.size, dtype=int)
+    t0, t1 = t_ref[j - 1], t_ref[j]
+    nearest = np.where(np.abs(tq - t0) <= np.abs(tq - t1), j - 1, j)
+    if exact_tol_s is not None:
+        ok = np.abs(t_ref[nearest] - tq) <= exact_tol_s
+        out[ok] = enu_ref[nearest[ok]]
+        return out, nearest
+    ok = (tq >= t0) & (tq <= t1) & (t1 - t0 <= max_gap_s)
+    w = np.where(ok, (tq - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)[:, None]
+    out[ok] = ((1 - w) * enu_ref[j - 1] + w * enu_ref[j])[ok]
+    return out, nearest
+
+
+def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
+                          dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
+                          ) -> tuple[float, float]:
+    """Clock offset ``t_b − t_a`` between two position series of the same motion.
+
+    Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN) on a common
+    grid of step ``dt_s`` (default: the median step of ``a``), over every lag keeping ``min_overlap`` of
+    ``a`` inside ``b``. Refinement: bounded 1-D minimization (±2 steps) of the mean squared 3D position
+    difference after removing its mean (robust to a constant georeferencing bias and to the lever arm).
+    Returns (refined_s, coarse_s). Raises InputError when the motion gives no usable correlation.
+    """
+    t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
+    if t_a.size < 5 or t_b.size < 5:
+        raise InputError(f"clock offset: need at least 5 epochs in each series, got {t_a.size} and {t_b.size}")
+    step = float(dt_s if dt_s is not None else np.median(np.diff(t_a)))
+    za, ma = _velocity_signal(t_a, enu_a, step, max_gap_s)
+    zb, mb = _velocity_signal(t_b, enu_b, step, max_gap_s)
+    num = correlate(zb, za, mode="full", method="fft").real
+    en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
+    en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
+    overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
+    score = np.where((overlap >= min_overlap * ma.sum()) & (en_a > 0) & (en_b > 0),
+                     num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
+    if not np.isfinite(score).any() or np.max(score) <= 0.1:
+        raise InputError("clock offset: the motion does not correlate between log and trajectory "
+                         "(no overlap in time, or too little movement); give the offset explicitly")
+    lag = int(np.argmax(score)) - (za.size - 1)
+    coarse = float(t_b[0] - t_a[0] + lag * step)
+
+    def cost(offset: float) -> float:
+        ref, _ = interpolate_enu(t_b, enu_b, t_a + offset, max_gap_s)
+        ok = np.all(np.isfinite(ref), axis=1)
+        if ok.sum() < 5:
+            return 1e12
+        d = enu_a[ok] - ref[ok]
+        return float(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1)))
+
+    res = minimize_scalar(cost, bounds=(coarse - 2 * step, coarse + 2 * step), method="bounded",
+                          options={"xatol": 1e-4})
+    return float(res.x), coarse
+
+
+def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
+                       lever_arm_up_m: float | None = None, max_gap_s: float = 1.0) -> Comparison:
+    """Compare a local-ENU trajectory (video clock) with a GNSS log (its own clock).
+
+    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`); ``lever_arm_up_m`` None → the
+    median vertical difference (antenna above the tracked point). Raises InputError without overlap.
+    """
+    if traj.frame_label != "local-enu":
+        raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
+    if len(log) < 2:
+        raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
+    enu_log = frame.enu_from_geodetic(_finite_heights(log))
+    coarse = float("nan")
+    if clock_offset_s is None:
+        clock_offset_s, coarse = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s)
+    ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
+    return _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
+
+
+def compare_logs(test: GnssLog, reference: GnssLog, frame: LocalFrame | None = None, *, interpolate: bool = False,
+                 exact_tol_s: float = 1e-3, max_gap_s: float = 1.0, clock_offset_s: float = 0.0,
+                 lever_arm_up_m: float = 0.0) -> Comparison:
+    """Compare a GNSS log with a reference log on the same clock (time scales must agree).
+
+    Epochs are matched exactly (within ``exact_tol_s``), or with ``interpolate`` the reference is
+    interpolated linearly across gaps ≤ ``max_gap_s``. ENU about ``frame`` (default: the first reference
+    epoch). Statistics are given overall and per fix quality of the tested log.
+    """
+    if test.time_scale != reference.time_scale:
+        raise InputError(f"{test.source} is in {test.time_scale} but {reference.source} in {reference.time_scale}; "
+                         "give --time-offset to align the two clocks")
+    ref_llh = _finite_heights(reference)
+    frame = frame or LocalFrame(lat_deg=ref_llh[0, 1], lon_deg=ref_llh[0, 0], h_ell_m=ref_llh[0, 2])
+    enu_ref = frame.enu_from_geodetic(ref_llh)
+    enu_test = frame.enu_from_geodetic(_finite_heights(test))
+    ref, _ = interpolate_enu(reference.t_s, enu_ref, test.t_s + clock_offset_s, max_gap_s,
+                             None if interpolate else exact_tol_s)
+    return _finish(test.t_s, enu_test, ref, test.quality, clock_offset_s, float("nan"), lever_arm_up_m)
+
+
+def _finish(t, enu_test, ref, quality, offset, coarse, lever) -> Comparison:
+    ok = np.all(np.isfinite(ref), axis=1)
+    if not ok.any():
+        raise InputError("no tested epoch has a reference epoch at the same time (check the clocks and time scales)")
+    d = enu_test[ok] - ref[ok]
+    if lever is None:
+        lever = -float(np.median(d[:, 2]))
+    d = d + np.array([0.0, 0.0, lever])
+    q = np.asarray(quality)[ok]
+    h = np.hypot(d[:, 0], d[:, 1])
+    by_q = {str(k): (ErrorStats.of(h[q == k]), ErrorStats.of(d[q == k, 2], signed=True)) for k in np.unique(q)}
+    return Comparison(t_s=np.asarray(t)[ok], d_enu_m=d, quality=q, horizontal=ErrorStats.of(h),
+                      vertical=ErrorStats.of(d[:, 2], signed=True), by_quality=by_q, clock_offset_s=float(offset),
+                      clock_offset_coarse_s=float(coarse), lever_arm_up_m=float(lever), n_unmatched=int((~ok).sum()))
+
+
+def _finite_heights(log: GnssLog) -> np.ndarray:
+    if np.isnan(log.lonlath[:, 2]).any():
+        k = int(np.argmax(np.isnan(log.lonlath[:, 2])))
+        raise InputError(f"{log.source}, line {int(log.line[k])}: no ellipsoidal height (geoid separation missing)")
+    return log.lonlath
+
+
+def _velocity_signal(t: np.ndarray, enu: np.ndarray, step: float, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal velocity as a complex series on a grid from t[0] with ``step``, and its validity mask."""
+    grid = t[0] + step * np.arange(int(np.floor((t[-1] - t[0]) / step)) + 1)
+    pos, _ = interpolate_enu(t, np.asarray(enu, dtype=np.float64), grid, max_gap_s)
+    vel = np.full((grid.size, 2), np.nan)
+    vel[1:-1] = (pos[2:, :2] - pos[:-2, :2]) / (2 * step)
+    valid = np.all(np.isfinite(vel), axis=1)
+    z = vel[:, 0] + 1j * vel[:, 1]
+    z[~valid] = 0.0
+    return z, valid
