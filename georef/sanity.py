@@ -142,17 +142,18 @@ def check_agreement(points_a: Sequence[ControlPoint], enu_a: np.ndarray, enu_b: 
     sigma = float(np.sqrt(np.mean([np.sum(p.sigma_m**2) for p in points_a])))
     diff = enu_b - enu_a
     offset = diff.mean(axis=0)
+    sim = fit_similarity(enu_a, enu_b) if len(points_a) >= 3 else None
+    fitted = (f"; after a fitted similarity (scale {sim.scale:.5f}, rotation {sim.rotation_deg:.2f} deg) the "
+              f"residual RMS is {sim.rms_m:.2f} m") if sim is not None else ""
     out = []
     if np.linalg.norm(offset) > n_sigma * sigma:
-        out.append(Finding("error", "offset", "the two coordinate lists differ by a near-constant offset "
-                           f"(dE {offset[0]:+.2f}, dN {offset[1]:+.2f}, dU {offset[2]:+.2f}) m, spread "
-                           f"{np.linalg.norm(diff - offset, axis=1).max():.2f} m: different origin or datum?"))
-    if len(points_a) >= 3:
-        sim = fit_similarity(enu_a, enu_b)
-        if sim.rms_m > n_sigma * sigma / np.sqrt(3):
-            out.append(Finding("warning", "inconsistent", f"after a fitted similarity (scale {sim.scale:.5f}, "
-                               f"rotation {sim.rotation_deg:.2f} deg) the residual RMS is {sim.rms_m:.2f} m "
-                               f"(> {n_sigma:g}σ with σ = {sigma:.3f} m)"))
+        out.append(Finding("error", "offset", "the two coordinate lists of the same points differ by a near-constant "
+                           f"offset (second - first: dE {offset[0]:+.2f}, dN {offset[1]:+.2f}, dU {offset[2]:+.2f} m, "
+                           f"spread {np.linalg.norm(diff - offset, axis=1).max():.2f} m){fitted}: different origin "
+                           "or datum?"))
+    elif sim is not None and sim.rms_m > n_sigma * sigma / np.sqrt(3):
+        out.append(Finding("warning", "inconsistent", f"the two coordinate lists disagree{fitted} "
+                           f"(> {n_sigma:g} sigma with sigma = {sigma:.3f} m)"))
     return out
 
 

@@ -1,0 +1,57 @@
+"""``stereotrack gcp-check``: read a control-point file and run the sanity checks on it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from georef.control_io import read_control_csv, read_gcp_list, read_geojson_control
+from georef.local_frame import LocalFrame
+from georef.sanity import check_agreement, check_control_points, enu_of_points, raise_on_errors
+from photogrammetry.errors import InputError
+
+NAME = "gcp-check"
+HELP = "read control points (CSV, OpenSfM gcp_list.txt, GeoJSON) and check them (swaps, duplicates, geometry)"
+EXAMPLE = "stereotrack gcp-check survey/gcp.csv --crs EPSG:2100"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", type=Path, help="control points: .csv, gcp_list.txt or .json/.geojson")
+    parser.add_argument("--crs", help="CRS of a CSV file (e.g. EPSG:4979, EPSG:2100, local-enu)")
+    parser.add_argument("--origin", help="lat,lon,h_ell of the local frame (GeoJSON local 'location' check)")
+
+
+def run(args) -> int:
+    name = args.file.name.lower()
+    local = []
+    frame = None
+    if args.origin:
+        try:
+            lat, lon, h = (float(v) for v in args.origin.split(","))
+        except ValueError as exc:
+            raise InputError(f"--origin {args.origin!r}: expected lat,lon,h_ell (degrees, metres)") from exc
+        frame = LocalFrame(lat, lon, h)
+    if name.endswith((".json", ".geojson")):
+        points, local = read_geojson_control(args.file)
+    elif name.endswith(".txt"):
+        gcp = read_gcp_list(args.file)
+        points = list(gcp.points)
+        print(f"{args.file}: {len(points)} points, {len(gcp.marks)} image marks in "
+              f"{len({m.camera for m in gcp.marks})} images")
+    else:
+        if not args.crs:
+            raise InputError(f"{args.file}: give the CRS of the coordinates with --crs (e.g. EPSG:4979)")
+        points = read_control_csv(args.file, args.crs)
+    roles = [p.role for p in points]
+    print(f"{args.file}: {len(points)} points ({roles.count('control')} control, {roles.count('check')} check), "
+          f"CRS {points[0].crs}")
+    findings = check_control_points(points, frame)
+    if local:
+        enu, frame = enu_of_points(points, frame)
+        findings += check_agreement(points, enu, np.array([p.coords for p in local]))
+    for f in findings:
+        print(f"  {f.severity}: {f.code}: {f.message}")
+    raise_on_errors(findings, str(args.file))
+    print("ok" if not findings else "ok (with warnings)")
+    return 0

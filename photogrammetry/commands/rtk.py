@@ -1,0 +1,72 @@
+"""``stereotrack rtk-compare``: compare a trajectory, or a GNSS log, with a GNSS (RTK) log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from georef.exports import read_trajectory_csv
+from georef.gnss import read_log, select_quality
+from georef.reports import write_comparison
+from georef.rtk_compare import compare_logs, compare_trajectory
+from photogrammetry.errors import InputError
+
+NAME = "rtk-compare"
+HELP = "compare a trajectory.csv (or a GNSS log) with a GNSS RTK log: clock offset, lever arm, error statistics"
+EXAMPLE = ("stereotrack rtk-compare --trajectory out/trajectory.csv --log rtk/rtk.nmea --out out/rtk   |   "
+           "stereotrack rtk-compare --log rover.pos --reference reference.pos --quality rtk-fixed --out cmp")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--log", type=Path, required=True, help="GNSS log (NMEA, RTKLIB .pos, CSV or GPX)")
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--trajectory", type=Path, help="trajectory.csv to test against --log (video clock)")
+    src.add_argument("--reference", type=Path, help="reference GNSS log to test --log against (same clock)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder for the report files")
+    parser.add_argument("--track", type=int, help="track id in the trajectory (default: the longest)")
+    parser.add_argument("--quality", nargs="+", metavar="Q",
+                        help="keep only these fix qualities of --log (e.g. rtk-fixed rtk-float)")
+    parser.add_argument("--clock-offset", type=float, help="t_log - t_trajectory in s (default: estimated)")
+    parser.add_argument("--lever-arm-up", type=float, help="antenna height above the tracked point, m "
+                                                           "(default: estimated for --trajectory, 0 for --reference)")
+    parser.add_argument("--interpolate", action="store_true",
+                        help="with --reference: interpolate the reference instead of matching epochs exactly")
+    parser.add_argument("--max-gap", type=float, default=1.0, help="largest reference gap to interpolate across, s")
+
+
+def run(args) -> int:
+    log = read_log(args.log)
+    print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
+          + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))
+    if args.quality:
+        log = select_quality(log, tuple(args.quality))
+        if len(log) == 0:
+            raise InputError(f"{args.log}: no epochs with quality {' '.join(args.quality)}")
+    if args.reference is not None:
+        ref = read_log(args.reference)
+        cmp = compare_logs(log, ref, interpolate=args.interpolate, max_gap_s=args.max_gap,
+                           clock_offset_s=args.clock_offset or 0.0, lever_arm_up_m=args.lever_arm_up or 0.0)
+        extra = {"tested": str(args.log), "reference": str(args.reference)}
+    else:
+        trajectories, frame = read_trajectory_csv(args.trajectory)
+        if args.track is not None:
+            chosen = [t for t in trajectories if t.track_id == args.track]
+            if not chosen:
+                raise InputError(f"{args.trajectory}: no track {args.track}; tracks are "
+                                 f"{[t.track_id for t in trajectories]}")
+            traj = chosen[0]
+        else:
+            traj = max(trajectories, key=len)
+        cmp = compare_trajectory(traj, log, frame, clock_offset_s=args.clock_offset,
+                                 lever_arm_up_m=args.lever_arm_up, max_gap_s=args.max_gap)
+        extra = {"tested": f"{args.trajectory} track {traj.track_id}", "reference": str(args.log)}
+    paths = write_comparison(args.out, cmp, extra)
+    h, v = cmp.horizontal, cmp.vertical
+    print(f"clock offset {cmp.clock_offset_s:.4f} s, lever arm up {cmp.lever_arm_up_m:.3f} m, "
+          f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
+    for q, (hq, vq) in cmp.by_quality.items():
+        print(f"  {q:10s} n={hq.n:5d}  horizontal RMSE {hq.rmse_m:.3f} median {hq.median_m:.3f} p95 {hq.p95_m:.3f} "
+              f"max {hq.max_m:.3f} m | vertical RMSE {vq.rmse_m:.3f} median {vq.median_m:.3f} p95 {vq.p95_m:.3f} m")
+    print(f"  {'all':10s} n={h.n:5d}  horizontal RMSE {h.rmse_m:.3f} median {h.median_m:.3f} p95 {h.p95_m:.3f} "
+          f"max {h.max_m:.3f} m | vertical RMSE {v.rmse_m:.3f} median {v.median_m:.3f} p95 {v.p95_m:.3f} m")
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
