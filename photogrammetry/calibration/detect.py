@@ -1,0 +1,149 @@
+"""Find a calibration board in one image: chessboard corners, ChArUco corners or circle-grid centres.
+
+Chessboards use ``findChessboardCornersSB`` (sector-based, sub-pixel by construction) and fall back to
+``findChessboardCorners`` + ``cornerSubPix``; the corner order is made canonical (the first inner square is
+the dark one) so that the two cameras of a stereo rig number the corners alike. ChArUco uses
+``cv2.aruco.CharucoDetector`` and ``board.matchImagePoints`` (partial boards are fine). Circle grids use
+``findCirclesGrid`` (with the clustering variant as fallback).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from photogrammetry.calibration.boards import BoardSpec
+
+DETECTORS = ("auto", "sb", "classic")
+MIN_CHARUCO_CORNERS = 6
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """The board as seen in one image.
+
+    Attributes:
+        ids: (N,) indices of the detected points into ``board.object_points()``.
+        object_points_m: (N, 3) board-frame coordinates of those points (m).
+        image_points_px: (N, 2) their pixel positions (distorted, OpenCV pixel convention).
+        method: which detector found them (``"sb"``, ``"classic"``, ``"charuco"``, ``"circles"``, ...).
+    """
+
+    ids: np.ndarray
+    object_points_m: np.ndarray
+    image_points_px: np.ndarray
+    method: str
+
+    @property
+    def n_points(self) -> int:
+        return int(self.ids.shape[0])
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """8-bit single-channel view of an image (BGR, BGRA, gray; 16-bit scaled down)."""
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        scale = 255.0 / max(float(img.max()), 1.0)
+        img = np.clip(img.astype(np.float64) * scale, 0, 255).astype(np.uint8)
+    if img.ndim == 3 and img.shape[2] == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY)
+    if img.ndim == 3 and img.shape[2] == 3:
+        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.ndim == 3 and img.shape[2] == 1:
+        return img[:, :, 0]
+    return img
+
+
+def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
+                 subpix_half_window: int | None = None) -> Detection | None:
+    """Detect ``board`` in ``image`` ((H, W) or (H, W, 3) array); None when it is not found.
+
+    ``detector`` (chessboards only): ``"auto"`` = sector-based with classic fallback, ``"sb"`` = sector-based
+    only, ``"classic"`` = ``findChessboardCorners`` + ``cornerSubPix`` (OpenCV's calibration sample);
+    ``subpix_half_window`` is cornerSubPix's half window (None = from the corner spacing, at most 5).
+    """
+    gray = to_gray(image)
+    if board.kind == "chessboard":
+        return _detect_chessboard(gray, board, detector, subpix_half_window)
+    if board.kind == "charuco":
+        return _detect_charuco(gray, board)
+    return _detect_circles(gray, board)
+
+
+def _detect_chessboard(gray: np.ndarray, board: BoardSpec, detector: str,
+                       subpix_half_window: int | None) -> Detection | None:
+    corners, method = None, ""
+    if detector in ("auto", "sb"):
+        ok, found = cv2.findChessboardCornersSB(gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE)
+        if ok:
+            corners, method = found.reshape(-1, 2).astype(np.float64), "sb"
+    if corners is None and detector in ("auto", "classic"):
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        ok, found = cv2.findChessboardCorners(gray, board.pattern_size, flags)
+        if ok:
+            half = subpix_half_window or _subpix_half_window(found.reshape(-1, 2), board.cols)
+            refined = cv2.cornerSubPix(gray, found.astype(np.float32), (half, half), (-1, -1), _SUBPIX_CRITERIA)
+            corners, method = refined.reshape(-1, 2).astype(np.float64), "classic"
+    if corners is None:
+        return None
+    corners = _canonical_chessboard_order(gray, corners, board.cols)
+    ids = np.arange(board.n_points)
+    return Detection(ids, board.object_points(), corners, method)
+
+
+def _subpix_half_window(corners: np.ndarray, cols: int) -> int:
+    """OpenCV's sample uses an 11x11 window (half 5); shrink it when corners are closer than ~12 px."""
+    grid = corners.reshape(-1, cols, 2)
+    spacing = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
+    return int(np.clip(spacing * 0.4, 2, 5))
+
+
+def _canonical_chessboard_order(gray: np.ndarray, corners: np.ndarray, cols: int) -> np.ndarray:
+    """Reverse the order when the inner square next to the first corner is light (180-degree ambiguity).
+
+    For boards whose first and last inner squares differ in colour (COLS+ROWS odd, e.g. 9x6) this makes the
+    numbering independent of the detector and of the camera; for symmetric boards it is left unchanged.
+    """
+    rows = corners.shape[0] // cols
+    if (cols + rows) % 2 == 0:
+        return corners
+
+    def square_value(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, c3: np.ndarray) -> float:
+        centre = (c0 + c1 + c2 + c3) / 4.0
+        u = int(np.clip(round(centre[0]), 0, gray.shape[1] - 1))
+        v = int(np.clip(round(centre[1]), 0, gray.shape[0] - 1))
+        return float(gray[max(v - 1, 0) : v + 2, max(u - 1, 0) : u + 2].mean())
+
+    first = square_value(corners[0], corners[1], corners[cols], corners[cols + 1])
+    last = square_value(corners[-1], corners[-2], corners[-1 - cols], corners[-2 - cols])
+    return corners[::-1].copy() if first > last else corners
+
+
+def _detect_charuco(gray: np.ndarray, board: BoardSpec) -> Detection | None:
+    cv_board = board.charuco_board()
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(cv_board).detectBoard(gray)
+    if ids is None or len(ids) < MIN_CHARUCO_CORNERS:
+        return None
+    obj, img = cv_board.matchImagePoints(corners, ids)
+    ids = np.asarray(ids, dtype=np.int64).ravel()
+    order = np.argsort(ids)
+    return Detection(
+        ids[order],
+        np.asarray(obj, dtype=np.float64).reshape(-1, 3)[order],
+        np.asarray(img, dtype=np.float64).reshape(-1, 2)[order],
+        "charuco",
+    )
+
+
+def _detect_circles(gray: np.ndarray, board: BoardSpec) -> Detection | None:
+    base = cv2.CALIB_CB_ASYMMETRIC_GRID if board.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
+    for flags, method in ((base, "circles"), (base | cv2.CALIB_CB_CLUSTERING, "circles-clustering")):
+        for img in (gray, 255 - gray):
+            ok, centres = cv2.findCirclesGrid(img, board.pattern_size, None, flags)
+            if ok:
+                ids = np.arange(board.n_points)
+                return Detection(ids, board.object_points(), centres.reshape(-1, 2).astype(np.float64), method)
+    return None
