@@ -1,0 +1,193 @@
+"""The adjustment's settings, its validated problem statement and its result (frozen values)."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
+from photogrammetry.errors import InputError
+from photogrammetry.observations import Observations
+from photogrammetry.points import ControlPoint, Trajectory
+
+MODES = ("two-stage", "joint")
+ROBUST = ("none", "huber", "cauchy")
+INTRINSICS = ("fixed", "prior")
+HEIGHT_PRIOR_ON = ("single", "all")
+TARGET_ID = re.compile(r"^trk(-?\d+)@")
+
+
+@dataclass(frozen=True)
+class AdjustmentSettings:
+    """How to adjust (every field has a unit in its name or is a choice).
+
+    Attributes:
+        mode: ``"two-stage"`` (network of cameras, control and tie points first, then the trajectory with the
+            cameras frozen and their covariance propagated) or ``"joint"`` (everything in one graph).
+        robust: robust kernel of the image observations, ``"none" | "huber" | "cauchy"``.
+        robust_k: kernel width in units of σ (whitened residual).
+        intrinsics: ``"fixed"`` (calibration held) or ``"prior"`` (self-calibration under priors from the
+            calibration σ; k3 and higher stay fixed).
+        motion_prior_sigma_a_m_s2: σ of the mean acceleration between consecutive epochs (m/s²) of a
+            constant-velocity prior; None disables it.
+        motion_max_gap_s: epochs further apart than this break the motion-prior chain (s).
+        height_prior_m: height of the tracked reference point above the ground surface fitted to the control
+            points (m); None disables the height prior.
+        height_prior_sigma_m: σ of that height (m).
+        height_prior_on: ``"single"`` (only epochs seen by one camera) or ``"all"``.
+        stereo_baseline_prior: tie the two cameras' relative pose to the stereo calibration (needs ``stereo``).
+        stereo_sigma_rad, stereo_sigma_m: σ of that prior when the calibration has no ``std``.
+        max_iterations: Levenberg–Marquardt iteration limit.
+        relative_tolerance: LM relative error decrease that stops the iterations.
+        snooping_alpha: significance level of the data-snooping test per observation.
+        max_snooping_rounds: rounds of (flag, remove, re-solve) in the network.
+        min_control_spread_m: control points whose second principal spread is below this are collinear (m).
+        covariances: compute per-epoch covariances.
+    """
+
+    mode: str = "two-stage"
+    robust: str = "huber"
+    robust_k: float = 1.345
+    intrinsics: str = "fixed"
+    motion_prior_sigma_a_m_s2: float | None = None
+    motion_max_gap_s: float = 1.0
+    height_prior_m: float | None = None
+    height_prior_sigma_m: float = 0.1
+    height_prior_on: str = "single"
+    stereo_baseline_prior: bool = False
+    stereo_sigma_rad: float = 1e-3
+    stereo_sigma_m: float = 5e-3
+    max_iterations: int = 100
+    relative_tolerance: float = 1e-6
+    snooping_alpha: float = 0.001
+    max_snooping_rounds: int = 5
+    min_control_spread_m: float = 0.05
+    covariances: bool = True
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("mode", MODES), ("robust", ROBUST), ("intrinsics", INTRINSICS),
+                              ("height_prior_on", HEIGHT_PRIOR_ON)):
+            if getattr(self, name) not in allowed:
+                raise InputError(f"AdjustmentSettings.{name}: expected one of {allowed}, got {getattr(self, name)!r}")
+        positive = ("robust_k", "height_prior_sigma_m", "stereo_sigma_rad", "stereo_sigma_m", "relative_tolerance",
+                    "motion_max_gap_s", "min_control_spread_m")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InputError(f"AdjustmentSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.motion_prior_sigma_a_m_s2 is not None and not self.motion_prior_sigma_a_m_s2 > 0:
+            raise InputError("AdjustmentSettings.motion_prior_sigma_a_m_s2 must be > 0 or None")
+        if not 0 < self.snooping_alpha < 1:
+            raise InputError(f"AdjustmentSettings.snooping_alpha must be in (0, 1), got {self.snooping_alpha}")
+        if self.max_iterations < 1 or self.max_snooping_rounds < 0:
+            raise InputError("AdjustmentSettings: max_iterations >= 1 and max_snooping_rounds >= 0 required")
+
+
+@dataclass(frozen=True)
+class Epochs:
+    """The target landmarks: one per (track, epoch) point id.
+
+    Attributes:
+        point_id: (E,) ids (``"trk<id>@..."``); track_id, t_s, frame: (E,) per epoch; n_views: (E,) cameras.
+    """
+
+    point_id: np.ndarray
+    track_id: np.ndarray
+    t_s: np.ndarray
+    frame: np.ndarray
+    n_views: np.ndarray
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated adjustment problem, everything in the working (Cal3DS2-equivalent) pixel space.
+
+    Attributes:
+        camera_names: C names; ``models``: their four-coefficient CameraModels; ``calibrations``: the inputs.
+        observations: the working observations (k3+ removed, covariances propagated).
+        control_points: points with role control/check that some camera observed, local ENU.
+        T_cam_world0: (C, 4, 4) initial poses.
+        gauge: ``"control"`` or ``"stereo"``; frame_label: ``"local-enu"`` or ``"stereo-left"``.
+        ground_plane: (a, b, c) of ``u = a e + b n + c`` or None.
+        epochs: the target epochs; settings; stereo; warnings raised while building.
+    """
+
+    camera_names: tuple[str, ...]
+    models: tuple[CameraModel, ...]
+    calibrations: tuple[Calibration, ...]
+    observations: Observations
+    control_points: tuple[ControlPoint, ...]
+    T_cam_world0: np.ndarray
+    gauge: str
+    frame_label: str
+    ground_plane: tuple[float, float, float] | None
+    epochs: Epochs
+    settings: AdjustmentSettings
+    stereo: StereoCalibration | None
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class AdjustmentResult:
+    """What the adjustment produced.
+
+    Attributes:
+        camera_names: C names.
+        T_cam_world: (C, 4, 4) adjusted poses (map world → camera).
+        pose_cov: (C, 6, 6) covariance of each pose in GTSAM's Pose3 tangent space of ``T_world_cam``
+            (rotation rad then translation m, both in the camera frame).
+        point_ids, point_role: (M,) ids and roles (``control``, ``check``, ``tie``) of the static points.
+        point_xyz_m, point_cov_m2: (M, 3) adjusted coordinates and (M, 3, 3) covariances (frame below).
+        point_residual_m: (M, 3) adjusted − surveyed (NaN for tie points).
+        trajectories: one ``Trajectory`` per track (frame ``frame_label``).
+        epochs_left_out: point ids of target epochs not solved (seen by one camera without priors).
+        flagged: observations flagged as blunders, each a dict (camera, point_id, kind, frame, test, ...).
+        qc: JSON-ready quality-control summary.
+        frame_label: ``"local-enu"`` (georeferenced) or ``"stereo-left"`` (not georeferenced).
+        warnings: human-readable warnings.
+    """
+
+    camera_names: tuple[str, ...]
+    T_cam_world: np.ndarray
+    pose_cov: np.ndarray
+    point_ids: np.ndarray
+    point_role: np.ndarray
+    point_xyz_m: np.ndarray
+    point_cov_m2: np.ndarray
+    point_residual_m: np.ndarray
+    trajectories: tuple[Trajectory, ...]
+    epochs_left_out: tuple[str, ...]
+    flagged: tuple[dict[str, Any], ...]
+    qc: dict[str, Any] = field(default_factory=dict)
+    frame_label: str = "local-enu"
+    warnings: tuple[str, ...] = ()
+
+    def trajectory(self, track_id: int) -> Trajectory:
+        for tr in self.trajectories:
+            if tr.track_id == track_id:
+                return tr
+        raise InputError(f"no trajectory for track {track_id}; have {[t.track_id for t in self.trajectories]}")
+
+
+def parse_epochs(obs: Observations) -> Epochs:
+    """Target epochs of an Observations table; raises InputError on ids not following ``trk<id>@...``."""
+    tgt = obs.of_kind("target")
+    ids = tgt.point_ids()
+    pos = {p: i for i, p in enumerate(ids.tolist())}
+    idx = np.array([pos[p] for p in tgt.point_id.tolist()], dtype=np.int64)
+    track = np.empty(len(ids), dtype=np.int64)
+    for i, pid in enumerate(ids.tolist()):
+        m = TARGET_ID.match(pid)
+        if m is None:
+            raise InputError(f"target point id {pid!r} does not follow 'trk<track_id>@<epoch>' (see association.py)")
+        track[i] = int(m.group(1))
+    t = np.zeros(len(ids))
+    np.add.at(t, idx, tgt.t_s)
+    n_views = np.bincount(idx, minlength=len(ids))
+    frame = np.full(len(ids), -1, dtype=np.int64)
+    frame[idx[::-1]] = tgt.frame[::-1]
+    cams = np.zeros((len(ids), len(obs.camera_names)), dtype=bool)
+    cams[idx, tgt.camera] = True
+    return Epochs(ids, track, t / np.maximum(n_views, 1), frame, cams.sum(axis=1))

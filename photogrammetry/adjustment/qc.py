@@ -1,0 +1,120 @@
+"""Quality control: a-posteriori σ0, normalised residuals, data snooping (Baarda) and the QC summary.
+
+For a linearised, whitened system ``A δ ≈ b`` the residual cofactor is ``Qvv = I − A (AᵀA)⁻¹ Aᵀ``; the test of
+observation i (its rows ``R_i``) is ``T_i = vᵢᵀ Qvv[R_i, R_i]⁺ vᵢ`` ~ χ²(rank) under H0; it is flagged when
+``T_i`` exceeds the (1 − α) quantile. σ0² = vᵀv / redundancy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from scipy.stats import chi2
+
+
+@dataclass(frozen=True)
+class SnoopingStats:
+    """Per-factor tests of a linearised graph (one entry per factor, in graph order).
+
+    Attributes:
+        test: (F,) test statistic T_i; dof: (F,) its degrees of freedom (rank of Qvv_ii);
+        redundancy: (F,) redundancy number tr(Qvv_ii); whitened_sq: (F,) vᵢᵀvᵢ;
+        sigma0: a-posteriori σ0 of the whole system; total_redundancy: rows − unknowns.
+    """
+
+    test: np.ndarray
+    dof: np.ndarray
+    redundancy: np.ndarray
+    whitened_sq: np.ndarray
+    sigma0: float
+    total_redundancy: int
+
+
+def snooping_stats(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> SnoopingStats:
+    """Data-snooping statistics of every factor of a (small, Gaussian) graph at ``values`` (dense algebra)."""
+    dims = [graph.at(i).dim() for i in range(graph.size())]
+    gfg = graph.linearize(values)
+    A, b = gfg.jacobian()
+    A, b = np.asarray(A), np.asarray(b).ravel()
+    N = A.T @ A
+    Ninv = np.linalg.pinv(N, rcond=1e-12, hermitian=True)
+    redund_total = A.shape[0] - int(np.linalg.matrix_rank(N))
+    sigma0 = float(np.sqrt(b @ b / redund_total)) if redund_total > 0 else float("nan")
+    AN = A @ Ninv
+    start = np.concatenate([[0], np.cumsum(dims)])
+    F = len(dims)
+    test, dof, red, wsq = np.zeros(F), np.zeros(F, dtype=np.int64), np.zeros(F), np.zeros(F)
+    for i in range(F):
+        rows = slice(start[i], start[i + 1])
+        Q = np.eye(dims[i]) - AN[rows] @ A[rows].T
+        v = b[rows]
+        w, V = np.linalg.eigh(0.5 * (Q + Q.T))
+        keep = w > 0.01
+        proj = V[:, keep].T @ v
+        test[i] = float(np.sum(proj**2 / w[keep]))
+        dof[i] = int(keep.sum())
+        red[i] = float(np.trace(Q))
+        wsq[i] = float(v @ v)
+    return SnoopingStats(test, dof, red, wsq, sigma0, redund_total)
+
+
+def critical_value(alpha: float, dof: np.ndarray) -> np.ndarray:
+    """(1 − α) χ² quantiles for each dof (inf where dof is 0: nothing can be tested)."""
+    dof = np.asarray(dof)
+    return np.where(dof > 0, chi2.ppf(1 - alpha, np.maximum(dof, 1)), np.inf)
+
+
+def epoch_tests(whitened_sq: np.ndarray, dof: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """Global test per target epoch: (E,) T = Σ whitened residual² and (E,) bool flagged at level α."""
+    crit = critical_value(alpha, dof)
+    return whitened_sq, whitened_sq > crit
+
+
+def summary(
+    *,
+    mode: str,
+    frame_label: str,
+    network: SnoopingStats | None,
+    network_iterations: int,
+    n_flagged_network: int,
+    trajectory_sigma0: float,
+    trajectory_redundancy: int,
+    n_epochs: int,
+    n_left_out: int,
+    n_single_view: int,
+    n_flagged_epochs: int,
+    check_rmse_m: float | None,
+    control_rmse_m: float | None,
+    timings_s: dict[str, float],
+    warnings: tuple[str, ...],
+) -> dict:
+    """The QC summary as a JSON-ready dict (plain floats, ints and strings)."""
+
+    def f(x: float | None) -> float | None:
+        return None if x is None or not np.isfinite(x) else float(x)
+
+    return {
+        "mode": mode,
+        "frame": frame_label,
+        "georeferenced": frame_label == "local-enu",
+        "network": {
+            "sigma0": f(network.sigma0) if network is not None else None,
+            "redundancy": int(network.total_redundancy) if network is not None else 0,
+            "iterations": int(network_iterations),
+            "flagged_observations": int(n_flagged_network),
+            "control_rmse_m": f(control_rmse_m),
+            "check_rmse_m": f(check_rmse_m),
+        },
+        "trajectory": {
+            "sigma0": f(trajectory_sigma0),
+            "redundancy": int(trajectory_redundancy),
+            "epochs": int(n_epochs),
+            "epochs_single_view": int(n_single_view),
+            "epochs_left_out": int(n_left_out),
+            "flagged_epochs": int(n_flagged_epochs),
+        },
+        "timings_s": {k: float(v) for k, v in timings_s.items()},
+        "warnings": list(warnings),
+    }

@@ -1,0 +1,272 @@
+"""Stage 2: the target landmarks (one per epoch and track), with frozen cameras or jointly with the network.
+
+Frozen cameras (two-stage mode): projection factors through the stage-1 cameras, optional motion and height
+priors; each epoch's covariance is its marginal plus the propagated camera-pose covariance
+``A Σ_cam Aᵀ`` with ``A = −Σ_p Σ_c J_pᵀ W J_δc`` (exact to first order without the motion prior, where the
+epochs are independent; with it the coupling between epochs is neglected in this term).
+Joint mode: the same target factors on free camera poses in one graph with the network; marginals are exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+
+from photogrammetry.adjustment import factors, keys
+from photogrammetry.adjustment.network import NetworkResult, marginals, network_graph, optimize
+from photogrammetry.adjustment.problem import Problem
+from photogrammetry.poses import T_world_cam_from_pose3, invert, pose3_from_T_world_cam
+from photogrammetry.triangulation import project_with_jacobian, refine_points
+
+_POSE_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class TargetData:
+    """Target rows arranged per epoch: (C, E, 2) pixels, (C, E, 2, 2) covariances (working space), masks."""
+
+    uv: np.ndarray
+    cov: np.ndarray
+    seen: np.ndarray
+    rows: np.ndarray
+    epoch_of_row: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrajectorySolution:
+    """Solved epochs (index into problem.epochs): xyz (m), covariances (m²), tests, σ0 and what was left out."""
+
+    included: np.ndarray
+    xyz_m: np.ndarray
+    cov_m2: np.ndarray
+    test: np.ndarray
+    dof: np.ndarray
+    sigma0: float
+    redundancy: int
+    iterations: int
+    T_cam_world: np.ndarray
+    pose_cov: np.ndarray
+    values: gtsam.Values | None
+
+
+def target_data(problem: Problem) -> TargetData:
+    obs = problem.observations
+    rows = np.flatnonzero(obs.kind == "target")
+    pos = {p: i for i, p in enumerate(problem.epochs.point_id.tolist())}
+    e = np.array([pos[p] for p in obs.point_id[rows].tolist()], dtype=np.int64)
+    C, E = len(problem.camera_names), len(problem.epochs.point_id)
+    uv = np.full((C, E, 2), np.nan)
+    cov = np.broadcast_to(np.eye(2), (C, E, 2, 2)).copy()
+    uv[obs.camera[rows], e] = obs.uv_px[rows]
+    cov[obs.camera[rows], e] = obs.cov_px2[rows]
+    return TargetData(uv, cov, np.all(np.isfinite(uv), axis=2), rows, e)
+
+
+def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """(E,) bool included and (E,) bool height-prior-applied per epoch.
+
+    Multi-view epochs are always solved; single-view epochs only with a height prior (and a ground plane), or
+    with a motion prior on a track that has >= 2 multi-view epochs. The rest are left out.
+    """
+    s, ep = problem.settings, problem.epochs
+    height_on = s.height_prior_m is not None and problem.ground_plane is not None
+    multi = ep.n_views >= 2
+    single = ep.n_views == 1
+    ok_motion = np.zeros_like(single)
+    if s.motion_prior_sigma_a_m_s2 is not None:
+        for tr in np.unique(ep.track_id):
+            m = ep.track_id == tr
+            if np.sum(multi & m) >= 2:
+                ok_motion |= m
+    included = multi | (single & (height_on | ok_motion))
+    height = np.zeros_like(included)
+    if height_on:
+        height = included & (single if s.height_prior_on == "single" else np.ones_like(single))
+    return included, height
+
+
+def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: np.ndarray) -> np.ndarray:
+    """(E, 3) initial positions: N-view refinement; single views on their ray (height plane or a neighbour's depth)."""
+    ref = refine_points(problem.models, T, td.uv, td.cov)
+    X = ref.xyz_m.copy()
+    ep = problem.epochs
+    s = problem.settings
+    for j in np.flatnonzero(included & ~np.all(np.isfinite(X), axis=1)):
+        c = int(np.flatnonzero(td.seen[:, j])[0])
+        xy = problem.models[c].normalized_from_pixels(td.uv[c, j][None])[0]
+        T_wc = invert(T[c])
+        origin, ray = T_wc[:3, 3], T_wc[:3, :3] @ np.array([xy[0], xy[1], 1.0])
+        depth = None
+        if s.height_prior_m is not None and problem.ground_plane is not None:
+            n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
+            denom = n @ ray
+            if abs(denom) > 1e-9 and (d - n @ origin) / denom > 0:
+                depth = (d - n @ origin) / denom
+        if depth is None:
+            same = np.flatnonzero((ep.track_id == ep.track_id[j]) & np.all(np.isfinite(ref.xyz_m), axis=1))
+            near = same[np.argmin(np.abs(ep.t_s[same] - ep.t_s[j]))]
+            depth = float(np.linalg.norm(ref.xyz_m[near] - origin) / np.linalg.norm(ray))
+        X[j] = origin + depth * ray
+    return X
+
+
+def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.ndarray, height: np.ndarray,
+           robust: str, graph: gtsam.NonlinearFactorGraph) -> None:
+    """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys."""
+    s, ep = problem.settings, problem.epochs
+    obs = problem.observations
+    sel = included[td.epoch_of_row]
+    rows, e = td.rows[sel], td.epoch_of_row[sel]
+    noise = factors.NoiseModels(robust, s.robust_k)
+    if T is not None:
+        factors.add_frozen_projections(graph, problem.models, T, obs.camera[rows], obs.uv_px[rows],
+                                       obs.cov_px2[rows], [keys.target(int(j)) for j in e], noise)
+    else:
+        key_of_row = dict(zip(rows.tolist(), e.tolist()))
+        factors.add_projections(graph, problem, rows, lambda r: keys.target(key_of_row[r]), noise)
+    if s.motion_prior_sigma_a_m_s2 is not None:
+        for tr in np.unique(ep.track_id):
+            idx = np.flatnonzero((ep.track_id == tr) & included)
+            idx = idx[np.argsort(ep.t_s[idx], kind="stable")]
+            factors.add_motion_prior(graph, [keys.target(int(j)) for j in idx], ep.t_s[idx],
+                                     s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
+    if height.any():
+        factors.add_height_prior(graph, [keys.target(int(j)) for j in np.flatnonzero(height)],
+                                 problem.ground_plane, s.height_prior_m, s.height_prior_sigma_m)
+
+
+def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(N, 2, 6) d(uv)/d(δ) for GTSAM's Pose3 tangent δ of T_world_cam (central differences)."""
+    pose = pose3_from_T_world_cam(invert(T_cam_world))
+    J = np.empty((len(X), 2, 6))
+    for k in range(6):
+        d = np.zeros(6)
+        d[k] = _POSE_STEP
+        up = project_with_jacobian(model, invert(T_world_cam_from_pose3(pose.retract(d))), X)[0]
+        dn = project_with_jacobian(model, invert(T_world_cam_from_pose3(pose.retract(-d))), X)[0]
+        J[:, :, k] = (up - dn) / (2 * _POSE_STEP)
+    return J
+
+
+def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray, included: np.ndarray,
+                    height: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """Per epoch Σ whitened residual², dof (2n − 3 + height) and per-camera (J_p, W) for propagation."""
+    E = X.shape[0]
+    wsq = np.zeros(E)
+    parts = []
+    Xs = np.where(np.isfinite(X), X, 0.0)
+    for c, model in enumerate(problem.models):
+        proj, J = project_with_jacobian(model, T[c], Xs)
+        m = td.seen[c] & included
+        r = np.where(m[:, None], td.uv[c] - proj, 0.0)
+        W = np.linalg.inv(td.cov[c])
+        wsq += np.where(m, np.einsum("ni,nij,nj->n", r, W, r), 0.0)
+        parts.append((m, J, W))
+    n = np.sum(td.seen & included[None], axis=0)
+    dof = np.where(included, 2 * n - 3 + height.astype(int), 0)
+    return wsq, dof, parts
+
+
+def solve_frozen(problem: Problem, net: NetworkResult) -> TrajectorySolution:
+    """Two-stage mode: targets with the stage-1 cameras frozen, camera covariance propagated."""
+    s = problem.settings
+    C = len(problem.camera_names)
+    T = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
+    td = target_data(problem)
+    included, height = select_epochs(problem)
+    X0 = initial_targets(problem, T, td, included)
+    values = gtsam.Values()
+    for j in np.flatnonzero(included):
+        values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+    iters = 0
+    X = np.full_like(X0, np.nan)
+    cov = np.full((len(X0), 3, 3), np.nan)
+    if included.any():
+        if s.robust != "none":
+            graph = gtsam.NonlinearFactorGraph()
+            _graph(problem, T, td, included, height, s.robust, graph)
+            values, iters = optimize(graph, values, problem, "trajectory (robust)")
+        gauss = gtsam.NonlinearFactorGraph()
+        _graph(problem, T, td, included, height, "none", gauss)
+        values, more = optimize(gauss, values, problem, "trajectory")
+        iters += more
+        idx = np.flatnonzero(included)
+        X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
+        if s.covariances:
+            marg = marginals(gauss, values, "trajectory")
+            cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
+    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
+    pose_cov = _pose_cov(net, C)
+    if s.covariances and included.any() and net.marginals is not None:
+        cov = _propagate_cameras(problem, T, X, cov, included, parts, pose_cov)
+    good = dof > 0
+    red = int(dof[good].sum())
+    sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values)
+
+
+def _pose_cov(net: NetworkResult, C: int) -> np.ndarray:
+    """(6C, 6C) joint covariance of the camera poses from the network marginals (zeros without marginals)."""
+    if net.marginals is None:
+        return np.zeros((6 * C, 6 * C))
+    kv = gtsam.KeyVector([keys.camera(i) for i in range(C)])
+    joint = net.marginals.jointMarginalCovariance(kv)
+    out = np.zeros((6 * C, 6 * C))
+    for a in range(C):
+        for b in range(C):
+            out[6 * a:6 * a + 6, 6 * b:6 * b + 6] = joint.at(keys.camera(a), keys.camera(b))
+    return out
+
+
+def _propagate_cameras(problem, T, X, cov, included, parts, pose_cov) -> np.ndarray:
+    C = len(problem.models)
+    idx = np.flatnonzero(included)
+    Xs = X[idx]
+    B = np.zeros((len(idx), 3, 6 * C))
+    for c, (m, J, W) in enumerate(parts):
+        Jd = _pose_jacobians(problem.models[c], T[c], Xs)
+        Hpc = np.swapaxes(J[idx], 1, 2) @ W[idx] @ Jd
+        B[:, :, 6 * c:6 * c + 6] = np.where(m[idx][:, None, None], Hpc, 0.0)
+    A = -cov[idx] @ B
+    out = cov.copy()
+    out[idx] = cov[idx] + A @ pose_cov @ np.swapaxes(A, 1, 2)
+    return out
+
+
+def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
+    """Joint mode: the cleaned network and all target epochs in one graph with free camera poses."""
+    s = problem.settings
+    C = len(problem.camera_names)
+    T1 = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
+    td = target_data(problem)
+    included, height = select_epochs(problem)
+    X0 = initial_targets(problem, T1, td, included)
+    idx = np.flatnonzero(included)
+    results = {}
+    for robust in ([s.robust] if s.robust != "none" else []) + ["none"]:
+        graph, values, _ = network_graph(problem, net.rows, net.landmarks, robust, results.get("v", net.values))
+        _graph(problem, None, td, included, height, robust, graph)
+        for j in idx:
+            k = keys.target(int(j))
+            values.insert(k, results["v"].atPoint3(k) if "v" in results else gtsam.Point3(*X0[j]))
+        results["v"], it = optimize(graph, values, problem, f"joint adjustment ({robust})")
+        results["it"] = results.get("it", 0) + it
+        results["g"] = graph
+    values = results["v"]
+    T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
+    X = np.full_like(X0, np.nan)
+    cov = np.full((len(X0), 3, 3), np.nan)
+    X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
+    pose_cov = np.zeros((6 * C, 6 * C))
+    if s.covariances:
+        marg = marginals(results["g"], values, "joint adjustment")
+        cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
+        pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,
+                                           net.stats, net.iterations, marg), C)
+    wsq, dof, _ = _residual_tests(problem, T, td, X, included, height)
+    good = dof > 0
+    red = int(dof[good].sum())
+    sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values)
