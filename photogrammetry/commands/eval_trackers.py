@@ -1,0 +1,161 @@
+"""``stereotrack eval-trackers VIDEO --bbox x,y,w,h``: compare trackers as in the thesis's chapter 4."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+
+from photogrammetry.errors import InputError
+from tracking.video import iter_frames
+from tracking.zoo.base import parse_bbox
+from tracking.zoo.evaluation import (
+    RECOVERY_THRESHOLD_PX,
+    TrackerSetup,
+    run_trackers,
+    score_multiple_objects,
+    score_runs,
+    truth_on_frames,
+)
+from tracking.zoo.registry import available_trackers, normalize_name, tracker_names
+from tracking.zoo.tables import abilities_table, accuracy_table, plot_inaccuracy, runs_to_csv, write_table, write_text
+from tracking.zoo.truth import read_truth_csv
+
+NAME = "eval-trackers"
+HELP = "run trackers on a video and tabulate speed, inaccuracy, loss reporting, recovery (thesis Tables 4.1-4.3)"
+EXAMPLE = ("stereotrack eval-trackers robot.avi --bbox 239,202,147,139 --background empty.jpg "
+           "--tracker-bbox hsv=345,226,7,28 --out eval/robot")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("video", type=Path, nargs="?", help="video file (any format OpenCV reads)")
+    parser.add_argument("--bbox", action="append", default=[], metavar="X,Y,W,H",
+                        help="initial box of an object on the first frame, px; repeat for several objects")
+    ref = parser.add_mutually_exclusive_group()
+    ref.add_argument("--reference", default=None, metavar="NAME",
+                     help="reference tracker whose centres count as truth (default: simple_background)")
+    ref.add_argument("--truth", type=Path, default=None, metavar="FILE",
+                     help="CSV of true centres or boxes: frame[,object],u_px,v_px or ...,x_px,y_px,w_px,h_px")
+    parser.add_argument("--truth-max-gap", type=int, default=0, metavar="FRAMES",
+                        help="interpolate sparse truth rows at most this many frames apart (default 0)")
+    parser.add_argument("--trackers", default=None, metavar="A,B,...",
+                        help="trackers to evaluate (default: every available one; see --list)")
+    parser.add_argument("--background", type=Path, default=None, metavar="IMAGE",
+                        help="image of the empty scene for simple_background (default: the first frame)")
+    parser.add_argument("--tracker-bbox", action="append", default=[], metavar="NAME=X,Y,W,H",
+                        help="initial box of object 0 for one tracker only (e.g. hsv on a one-colour patch)")
+    parser.add_argument("--option", action="append", default=[], metavar="NAME.KEY=VALUE",
+                        help="constructor option of one tracker, e.g. simple_background.open_px=7 or "
+                             "hsv.min_area_px=100 (numbers or none)")
+    parser.add_argument("--recovery-threshold", type=float, default=RECOVERY_THRESHOLD_PX, metavar="PX",
+                        help=f"max distance to the reference counted as tracked (default {RECOVERY_THRESHOLD_PX:g})")
+    parser.add_argument("--max-frames", type=int, default=None, metavar="N", help="use only the first N frames")
+    parser.add_argument("--title", default=None, help="title of the tables and plot (default: the video name)")
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (required unless --list)")
+    parser.add_argument("--list", action="store_true", help="list trackers (available or not, and why) and exit")
+
+
+def run(args) -> int:
+    if args.list:
+        for info in available_trackers():
+            state = "available" if info.available else f"unavailable: {info.reason}"
+            print(f"{info.name:20s} {info.kind:10s} {info.source:28s} {state}")
+        return 0
+    if args.video is None or args.out is None:
+        raise InputError("eval-trackers: give VIDEO and --out DIR (or --list)")
+    if not args.bbox:
+        raise InputError("eval-trackers: give at least one --bbox x,y,w,h (the object on the first frame)")
+    if args.max_frames is not None and args.max_frames < 2:
+        raise InputError(f"--max-frames must be >= 2, got {args.max_frames}")
+    bboxes = [parse_bbox(text) for text in args.bbox]
+    names = _tracker_list(args.trackers)
+    reference = None if args.truth is not None else normalize_name(args.reference or "simple_background")
+    if reference is not None and reference not in names:
+        names = [reference, *names]
+    overrides = dict(_override(text) for text in args.tracker_bbox)
+    options: dict[str, dict[str, object]] = {}
+    for text in args.option:
+        name, key, value = _option(text)
+        options.setdefault(name, {})[key] = value
+    if args.background:
+        options.setdefault("simple_background", {})["background"] = _read_image(args.background)
+    setups = [TrackerSetup(name, overrides.get(name, box) if obj == 0 else box, obj, options.get(name, {}))
+              for name in names for obj, box in enumerate(bboxes)]
+    truth = read_truth_csv(args.truth) if args.truth is not None else None
+
+    runs = run_trackers(iter_frames(args.video), setups, max_frames=args.max_frames)
+    title = args.title or args.video.name
+    frames = runs[0].frame
+    if truth is not None:
+        missing = sorted(set(range(len(bboxes))) - set(truth))
+        if missing:
+            raise InputError(f"{args.truth}: no rows for objects {missing} (object ids follow the --bbox order)")
+        truth_px = {o: truth_on_frames(*truth[o], frames, args.truth_max_gap) for o in range(len(bboxes))}
+        scores = score_runs(runs, truth_centre_px=truth_px, recovery_threshold_px=args.recovery_threshold)
+        multi = (score_multiple_objects(runs, truth_px, args.recovery_threshold) if len(bboxes) > 1 else None)
+        ref_px, against = truth_px, "truth"
+    else:
+        scores = score_runs(runs, reference=reference, recovery_threshold_px=args.recovery_threshold)
+        multi = None
+        ref_px = {r.object_id: r.centre_px for r in runs if r.label == reference}
+        against = f"reference {reference}"
+    out = args.out
+    accuracy = accuracy_table(scores, f"{title}: speed and inaccuracy vs {against}")
+    abilities = abilities_table(scores, multi, f"{title}: abilities vs {against} "
+                                f"(recovery threshold {args.recovery_threshold:g} px)")
+    write_table(accuracy, out, "accuracy")
+    write_table(abilities, out, "abilities")
+    write_text(out / "runs.csv", runs_to_csv(runs))
+    plot_inaccuracy(runs, ref_px, out / "inaccuracy.png", title=f"{title}: inaccuracy vs {against}",
+                    skip=() if reference is None else (reference,))
+    print(accuracy.to_markdown())
+    print(abilities.to_markdown())
+    print(f"wrote {out}/accuracy.csv|md, abilities.csv|md, runs.csv, inaccuracy.png")
+    return 0
+
+
+def _tracker_list(text: str | None) -> list[str]:
+    available = tracker_names()
+    if text is None:
+        return available
+    names = [normalize_name(n) for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError("--trackers is empty; available: " + ", ".join(available))
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        raise InputError(f"unknown or unavailable tracker(s) {', '.join(unknown)}; available: {', '.join(available)}")
+    return list(dict.fromkeys(names))
+
+
+def _override(text: str) -> tuple[str, tuple[float, float, float, float]]:
+    name, sep, box = text.partition("=")
+    if not sep:
+        raise InputError(f"--tracker-bbox {text!r}: expected NAME=x,y,w,h, e.g. hsv=345,226,7,28")
+    return normalize_name(name), parse_bbox(box)
+
+
+def _option(text: str) -> tuple[str, str, object]:
+    target, sep, raw = text.partition("=")
+    name, dot, key = target.partition(".")
+    if not (sep and dot and name and key.isidentifier()):
+        raise InputError(f"--option {text!r}: expected NAME.KEY=VALUE, e.g. simple_background.open_px=7")
+    raw = raw.strip()
+    if raw.lower() == "none":
+        return normalize_name(name), key, None
+    try:
+        value: object = int(raw)
+    except ValueError:
+        try:
+            value = float(raw)
+        except ValueError as exc:
+            raise InputError(f"--option {text!r}: the value must be a number or none") from exc
+    return normalize_name(name), key, value
+
+
+def _read_image(path: Path):
+    if not path.is_file():
+        raise FileNotFoundError(2, "background image not found", str(path))
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise InputError(f"{path}: OpenCV cannot read this image; give a PNG or JPEG of the empty scene")
+    return image
