@@ -19,6 +19,9 @@ from georef.local_frame import LocalFrame
 from photogrammetry.errors import InputError
 from photogrammetry.points import Trajectory
 
+VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
+REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
+
 
 @dataclass(frozen=True)
 class ErrorStats:
@@ -111,9 +114,10 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     """Clock offset ``t_b − t_a`` between two position series of the same motion.
 
     Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN) on a common
-    grid of step ``dt_s`` (default: the median step of ``a``), over every lag keeping ``min_overlap`` of
-    ``a`` inside ``b``. Refinement: bounded 1-D minimization (±2 steps) of the mean squared 3D position
-    difference after removing its mean (robust to a constant georeferencing bias and to the lever arm).
+    grid of step ``dt_s`` (default: the median step of ``a``; velocities over 0.5 s), over every lag keeping
+    ``min_overlap`` of ``a`` inside ``b``. Refinement: bounded 1-D minimization of the mean squared 3D position
+    difference after removing its mean (robust to a constant georeferencing bias and to the lever arm)
+    over ±max(1 s, 2 steps).
     Returns (refined_s, coarse_s). Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
@@ -134,17 +138,17 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     lag = int(np.argmax(score)) - (za.size - 1)
     coarse = float(t_b[0] - t_a[0] + lag * step)
 
-    def cost(offset: float) -> float:
-        ref, _ = interpolate_enu(t_b, enu_b, t_a + offset, max_gap_s)
+    def cost(delta: float) -> float:  # delta from the coarse offset: Brent's tolerance is relative to |x|
+        ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
         ok = np.all(np.isfinite(ref), axis=1)
         if ok.sum() < 5:
             return 1e12
         d = enu_a[ok] - ref[ok]
         return float(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1)))
 
-    res = minimize_scalar(cost, bounds=(coarse - 2 * step, coarse + 2 * step), method="bounded",
-                          options={"xatol": 1e-4})
-    return float(res.x), coarse
+    half = max(REFINE_HALF_WIDTH_S, 2 * step)
+    res = minimize_scalar(cost, bounds=(-half, half), method="bounded", options={"xatol": 1e-4})
+    return coarse + float(res.x), coarse
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
@@ -214,8 +218,10 @@ def _velocity_signal(t: np.ndarray, enu: np.ndarray, step: float, max_gap_s: flo
     """Horizontal velocity as a complex series on a grid from t[0] with ``step``, and its validity mask."""
     grid = t[0] + step * np.arange(int(np.floor((t[-1] - t[0]) / step)) + 1)
     pos, _ = interpolate_enu(t, np.asarray(enu, dtype=np.float64), grid, max_gap_s)
+    k = max(1, int(round(VELOCITY_BASELINE_S / (2 * step))))  # central difference over ~VELOCITY_BASELINE_S
     vel = np.full((grid.size, 2), np.nan)
-    vel[1:-1] = (pos[2:, :2] - pos[:-2, :2]) / (2 * step)
+    if grid.size > 2 * k:
+        vel[k:-k] = (pos[2 * k:, :2] - pos[:-2 * k, :2]) / (2 * k * step)
     valid = np.all(np.isfinite(vel), axis=1)
     z = vel[:, 0] + 1j * vel[:, 1]
     z[~valid] = 0.0
