@@ -54,11 +54,15 @@ def optimize(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, problem: P
         opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
         result = opt.optimize()
     except RuntimeError as exc:
-        raise OptimizationError(f"{what}: GTSAM failed: {exc}") from exc
+        raise OptimizationError(f"{what}: GTSAM failed: {_first_lines(exc)}") from exc
     err = graph.error(result)
     if not np.isfinite(err):
         raise OptimizationError(f"{what}: the cost is not finite after optimisation (bad initial values?)")
     return result, int(opt.iterations())
+
+
+def _first_lines(exc: Exception) -> str:
+    return " ".join(str(exc).strip().splitlines()[:2])
 
 
 def marginals(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, what: str) -> gtsam.Marginals:
@@ -67,7 +71,7 @@ def marginals(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, what: str
         return gtsam.Marginals(graph, values)
     except RuntimeError as exc:
         raise OptimizationError(
-            f"{what}: covariance failed (gauge not fixed or a point under-determined): {exc}"
+            f"{what}: covariance failed (gauge not fixed or a point under-determined): {_first_lines(exc)}"
         ) from exc
 
 
