@@ -18,7 +18,15 @@ from tracking.zoo.evaluation import (
     truth_on_frames,
 )
 from tracking.zoo.registry import available_trackers, normalize_name, tracker_names
-from tracking.zoo.tables import abilities_table, accuracy_table, plot_inaccuracy, runs_to_csv, write_table, write_text
+from tracking.zoo.tables import (
+    abilities_table,
+    accuracy_table,
+    plot_inaccuracy,
+    runs_from_csv,
+    runs_to_csv,
+    write_table,
+    write_text,
+)
 from tracking.zoo.truth import read_truth_csv
 
 NAME = "eval-trackers"
@@ -52,6 +60,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-frames", type=int, default=None, metavar="N", help="use only the first N frames")
     parser.add_argument("--title", default=None, help="title of the tables and plot (default: the video name)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (required unless --list)")
+    parser.add_argument("--from-runs", type=Path, default=None, metavar="RUNS_CSV",
+                        help="re-score the runs.csv of an earlier evaluation instead of running trackers "
+                             "(VIDEO, --bbox and --trackers are then not needed)")
     parser.add_argument("--list", action="store_true", help="list trackers (available or not, and why) and exit")
 
 
@@ -61,15 +72,29 @@ def run(args) -> int:
             state = "available" if info.available else f"unavailable: {info.reason}"
             print(f"{info.name:20s} {info.kind:10s} {info.source:28s} {state}")
         return 0
-    if args.video is None or args.out is None:
-        raise InputError("eval-trackers: give VIDEO and --out DIR (or --list)")
+    if args.out is None or (args.video is None and args.from_runs is None):
+        raise InputError("eval-trackers: give VIDEO (or --from-runs RUNS_CSV) and --out DIR (or --list)")
+    reference = None if args.truth is not None else normalize_name(args.reference or "simple_background")
+    truth = read_truth_csv(args.truth) if args.truth is not None else None
+    if args.from_runs is not None:
+        runs = runs_from_csv(args.from_runs.read_text(encoding="utf-8"), str(args.from_runs))
+        title = args.title or args.from_runs.parent.name
+        n_objects = max(r.object_id for r in runs) + 1
+    else:
+        runs = _run_video(args, reference)
+        title = args.title or args.video.name
+        n_objects = len(args.bbox)
+    _score_and_write(args, runs, reference, truth, n_objects, title)
+    return 0
+
+
+def _run_video(args, reference: str | None) -> list:
     if not args.bbox:
         raise InputError("eval-trackers: give at least one --bbox x,y,w,h (the object on the first frame)")
     if args.max_frames is not None and args.max_frames < 2:
         raise InputError(f"--max-frames must be >= 2, got {args.max_frames}")
     bboxes = [parse_bbox(text) for text in args.bbox]
     names = _tracker_list(args.trackers)
-    reference = None if args.truth is not None else normalize_name(args.reference or "simple_background")
     if reference is not None and reference not in names:
         names = [reference, *names]
     overrides = dict(_override(text) for text in args.tracker_bbox)
@@ -81,18 +106,19 @@ def run(args) -> int:
         options.setdefault("simple_background", {})["background"] = _read_image(args.background)
     setups = [TrackerSetup(name, overrides.get(name, box) if obj == 0 else box, obj, options.get(name, {}))
               for name in names for obj, box in enumerate(bboxes)]
-    truth = read_truth_csv(args.truth) if args.truth is not None else None
+    return run_trackers(iter_frames(args.video), setups, max_frames=args.max_frames)
 
-    runs = run_trackers(iter_frames(args.video), setups, max_frames=args.max_frames)
-    title = args.title or args.video.name
+
+def _score_and_write(args, runs: list, reference: str | None, truth: dict | None, n_objects: int,
+                     title: str) -> None:
     frames = runs[0].frame
     if truth is not None:
-        missing = sorted(set(range(len(bboxes))) - set(truth))
+        missing = sorted(set(range(n_objects)) - set(truth))
         if missing:
             raise InputError(f"{args.truth}: no rows for objects {missing} (object ids follow the --bbox order)")
-        truth_px = {o: truth_on_frames(*truth[o], frames, args.truth_max_gap) for o in range(len(bboxes))}
+        truth_px = {o: truth_on_frames(*truth[o], frames, args.truth_max_gap) for o in range(n_objects)}
         scores = score_runs(runs, truth_centre_px=truth_px, recovery_threshold_px=args.recovery_threshold)
-        multi = (score_multiple_objects(runs, truth_px, args.recovery_threshold) if len(bboxes) > 1 else None)
+        multi = score_multiple_objects(runs, truth_px, args.recovery_threshold) if n_objects > 1 else None
         ref_px, against = truth_px, "truth"
     else:
         scores = score_runs(runs, reference=reference, recovery_threshold_px=args.recovery_threshold)
@@ -111,7 +137,6 @@ def run(args) -> int:
     print(accuracy.to_markdown())
     print(abilities.to_markdown())
     print(f"wrote {out}/accuracy.csv|md, abilities.csv|md, runs.csv, inaccuracy.png")
-    return 0
 
 
 def _tracker_list(text: str | None) -> list[str]:

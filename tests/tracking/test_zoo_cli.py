@@ -62,6 +62,22 @@ def test_eval_trackers_against_truth(synthetic_video, capsys):
     assert "vs truth" in capsys.readouterr().out
 
 
+def test_rescore_saved_runs_against_another_reference(synthetic_video, capsys):
+    root, boxes = synthetic_video
+    first = root / "first"
+    assert main(["eval-trackers", str(root / "square.avi"), "--bbox", ",".join(str(int(v)) for v in boxes[0]),
+                 "--trackers", "pattern,kcf", "--reference", "kcf", "--out", str(first)]) == 0
+    again = root / "again"
+    assert main(["eval-trackers", "--from-runs", str(first / "runs.csv"), "--reference", "pattern",
+                 "--out", str(again)]) == 0
+    acc = {r["Tracker"]: r for r in csv.DictReader((again / "accuracy.csv").open())}
+    assert acc["Pattern matching"]["mean X [px]"] == "0.00" and float(acc["KCF"]["mean X [px]"]) > 0
+    capsys.readouterr()
+    assert main(["eval-trackers", "--from-runs", str(first / "runs.csv"), "--reference", "mil",
+                 "--out", str(again)]) == 2
+    assert "reference tracker 'mil' was not run" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--bbox", "150,100,30,30"], "outside the 160x120 image"),
     (["--bbox", "10,10,0,8"], "zero size"),

@@ -20,7 +20,14 @@ from tracking.zoo.evaluation import (
     score_runs,
     truth_on_frames,
 )
-from tracking.zoo.tables import abilities_table, accuracy_table, plot_inaccuracy, runs_to_csv, write_table
+from tracking.zoo.tables import (
+    abilities_table,
+    accuracy_table,
+    plot_inaccuracy,
+    runs_from_csv,
+    runs_to_csv,
+    write_table,
+)
 from tracking.zoo.truth import read_truth_csv
 
 
@@ -154,3 +161,18 @@ def test_tables_csv_markdown_plot_and_runs(tmp_path):
     rows = list(csv.DictReader(io.StringIO(runs_to_csv([ref, run]))))
     assert len(rows) == 6 and rows[2]["ok"] == "0" and rows[2]["x_px"] == "" and rows[3]["x_px"] == "-2.00"
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["accuracy.csv", "accuracy.md", "plot.png"]
+
+
+def test_runs_csv_round_trip():
+    runs = [_run("simple_background", [[0, 0], [np.nan, np.nan], [5, 5]], update_s=0.002),
+            _run("kcf", [[1, 2], [3, 4], [np.nan, np.nan]], object_id=1, update_s=0.004)]
+    back = runs_from_csv(runs_to_csv(runs))
+    for a, b in zip(runs, back):
+        assert (a.label, a.object_id) == (b.label, b.object_id)
+        assert np.array_equal(a.frame, b.frame) and np.array_equal(a.ok, b.ok)
+        assert np.allclose(a.bbox_px, b.bbox_px, equal_nan=True, atol=0.005)
+        assert np.allclose(a.update_s, b.update_s, atol=1e-6)
+    with pytest.raises(InputError, match="expected the columns"):
+        runs_from_csv("frame,tracker\n1,kcf\n")
+    with pytest.raises(InputError, match="row 2"):
+        runs_from_csv(runs_to_csv(runs).replace("\n1,simple_background", "\nx,simple_background", 1))

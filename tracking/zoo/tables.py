@@ -184,6 +184,34 @@ def runs_to_csv(runs: Sequence[TrackerRun]) -> str:
     return buf.getvalue()
 
 
+def runs_from_csv(text: str, source: str = "runs.csv") -> list[TrackerRun]:
+    """Inverse of ``runs_to_csv`` (``init_ok`` is taken as True); raises InputError naming ``source``."""
+    from tracking.errors import InputError
+
+    reader = csv.DictReader(io.StringIO(text))
+    need = {"frame", "tracker", "object", "ok", "x_px", "y_px", "w_px", "h_px", "update_ms"}
+    if not need <= set(reader.fieldnames or ()):
+        raise InputError(f"{source}: expected the columns {sorted(need)} written by eval-trackers")
+    groups: dict[tuple[str, int], list[tuple[int, bool, tuple[float, ...], float]]] = {}
+    for lineno, row in enumerate(reader, start=2):
+        try:
+            ok = row["ok"] == "1"
+            box = tuple(float(row[k]) for k in ("x_px", "y_px", "w_px", "h_px")) if ok else (math.nan,) * 4
+            item = (int(row["frame"]), ok, box, float(row["update_ms"]) / 1000.0)
+            groups.setdefault((row["tracker"], int(row["object"])), []).append(item)
+        except ValueError as exc:
+            raise InputError(f"{source}: row {lineno}: {exc}") from exc
+    runs = []
+    for (label, obj), items in groups.items():
+        runs.append(TrackerRun(label=label, object_id=obj, frame=np.array([i[0] for i in items], int),
+                               ok=np.array([i[1] for i in items], bool),
+                               bbox_px=np.array([i[2] for i in items], float).reshape(-1, 4),
+                               update_s=np.array([i[3] for i in items], float), init_ok=True))
+    if not runs:
+        raise InputError(f"{source}: no runs")
+    return runs
+
+
 def write_text(path: Path, text: str) -> Path:
     """Write a UTF-8 text file atomically (temp file in the same folder, then rename)."""
     path = Path(path)
