@@ -208,6 +208,22 @@ def write_gpx(path: str | Path, trajectories: Sequence[Trajectory], frame: Local
     return atomic_write_text(path, gpx.to_xml())
 
 
+def export_all(out_dir: str | Path, trajectories: Sequence[Trajectory], frame: LocalFrame,
+               output_crs: str | None = None, t0_utc: dt.datetime | None = None,
+               extra_metadata: dict | None = None) -> dict[str, Path]:
+    """Write ``trajectory.csv``, ``trajectory.meta.json``, ``trajectory.geojson``, ``trajectory.kml`` and
+    ``trajectory.gpx`` into ``out_dir`` (created). Returns the paths by kind."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    extra = {"n_tracks": len(trajectories), "n_epochs": int(sum(len(t) for t in trajectories)),
+             "t0_utc": t0_utc.isoformat() if t0_utc is not None else None, **(extra_metadata or {})}
+    return {"csv": write_trajectory_csv(out / "trajectory.csv", trajectories, frame, output_crs),
+            "meta": write_json(out / "trajectory.meta.json", metadata(frame, output_crs, extra)),
+            "geojson": write_geojson(out / "trajectory.geojson", trajectories, frame),
+            "kml": write_kml(out / "trajectory.kml", trajectories, frame),
+            "gpx": write_gpx(out / "trajectory.gpx", trajectories, frame, t0_utc)}
+
+
 def _finite_or_none(value):
     """NaN/inf → None (JSON has no NaN), recursively through dicts, lists and arrays."""
     if isinstance(value, dict):

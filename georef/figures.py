@@ -85,8 +85,8 @@ def errors_over_time(path: str | Path, comparison: Comparison, title: str = "Pos
     axes[0].set_ylabel("horizontal (m)")
     axes[1].set_ylabel("dU (m)")
     axes[1].set_xlabel("time since first compared epoch (s)")
-    if len(h) and np.percentile(h, 95) > 0:
-        axes[0].set_ylim(0, 3 * float(np.percentile(h, 95)))
+    if len(h) and np.median(h) > 0 and h.max() > 100 * np.median(h):
+        axes[0].set_yscale("log")  # heavy tails (wrong fixes, float epochs): keep the good epochs readable
     axes[0].set_title(f"{title} (clock offset {c.clock_offset_s:.3f} s, lever arm up {c.lever_arm_up_m:.3f} m)")
     return _save(fig, path)
 

@@ -6,6 +6,7 @@ enter the adjustment; everything inside it is in this frame, and results are con
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -13,8 +14,9 @@ import numpy as np
 import pyproj
 from pyproj.exceptions import ProjError
 
-from georef.crs import WGS84_3D, make_transform
+from georef.crs import LOCAL_ENU, WGS84_3D, make_transform
 from photogrammetry.errors import InputError
+from photogrammetry.points import ControlPoint
 
 
 @dataclass(frozen=True)
@@ -94,3 +96,19 @@ class LocalFrame:
         except ProjError as exc:
             raise InputError(f"local frame: transform failed: {exc}") from exc
         return np.column_stack([np.asarray(c, dtype=np.float64).ravel() for c in out])
+
+
+def local_control_points(points: Sequence[ControlPoint], frame: LocalFrame) -> list[ControlPoint]:
+    """Control points converted into ``frame`` (CRS ``local-enu``), ready to become priors in the adjustment.
+
+    Points already in ``local-enu`` are returned unchanged; σ (E, N, U) is kept. Raises InputError when a
+    CRS is unknown or a transform fails (the message names the point).
+    """
+    out = []
+    for p in points:
+        if p.crs == LOCAL_ENU:
+            out.append(p)
+            continue
+        enu = frame.enu_from_crs(p.crs, p.coords[None, :], f"control point {p.id}")[0]
+        out.append(ControlPoint(id=p.id, coords=enu, crs=LOCAL_ENU, sigma_m=p.sigma_m, role=p.role))
+    return out

@@ -19,6 +19,7 @@ from georef.accuracy import accuracy_stats, epoch_precision, error_ellipses, nee
 from georef.crs import make_transform
 from georef.exports import (
     BASE_COLUMNS,
+    export_all,
     metadata,
     read_trajectory_csv,
     write_geojson,
@@ -28,9 +29,10 @@ from georef.exports import (
     write_trajectory_csv,
 )
 from georef.figures import plan_view
+from georef.local_frame import local_control_points
 from georef.reports import write_accuracy
 from photogrammetry.errors import InputError
-from photogrammetry.points import Trajectory
+from photogrammetry.points import ControlPoint, Trajectory
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _georef_helpers import ATHENS, synthetic_trajectory  # noqa: E402
@@ -146,3 +148,19 @@ def test_plan_view_writes_png(tmp_path):
                           surveyed + 0.01, surveyed, survey_sigma_m=np.full((4, 3), 0.005))
     p = plan_view(tmp_path / "plan.png", [traj], surveyed, res)
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000
+
+
+def test_export_all_and_local_control_points(tmp_path):
+    traj, _ = synthetic_trajectory(n=30)
+    paths = export_all(tmp_path / "out", [traj], ATHENS, "EPSG:2100",
+                       t0_utc=dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    assert set(paths) == {"csv", "meta", "geojson", "kml", "gpx"} and all(p.exists() for p in paths.values())
+    meta = json.loads(paths["meta"].read_text())
+    assert meta["n_epochs"] == 30 and meta["t0_utc"].startswith("2026-05-01T10:00")
+    enu = np.array([[5.0, -3.0, 1.0]])
+    grid = ATHENS.crs_from_enu("EPSG:2100", enu)[0]
+    pts = [ControlPoint("A", grid, "EPSG:2100", np.array([0.01, 0.01, 0.02]), "check"),
+           ControlPoint("B", enu[0], "local-enu", np.array([0.01, 0.01, 0.02]))]
+    local = local_control_points(pts, ATHENS)
+    assert local[0].crs == "local-enu" and local[0].role == "check" and np.allclose(local[0].coords, enu[0], atol=1e-6)
+    assert local[1] is pts[1]
