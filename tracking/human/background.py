@@ -1,0 +1,294 @@
+"""Saliency-selected Gaussian-mixture background model on a resolution pyramid, with selective update.
+
+Two levels of one model:
+
+* **coarse** (the frame downscaled by ``scale``, 1/4 by default): OpenCV's per-pixel Gaussian mixture (MOG2)
+  with shadow detection, fed with gain-compensated frames. It finds candidate foreground blobs for the whole
+  image cheaply. Its *input is selected* pixel by pixel: at pixels the caller holds (confirmed people,
+  blobs still being judged) the model is fed its own background image, so it does not learn there; elsewhere
+  it is fed the frame. Whether a change is held is decided by a spectral-residual saliency map of the
+  frame-vs-background difference (``cv2.saliency``): compact, salient changes (objects) become blobs and are
+  held while the tracker judges them; diffuse, non-salient changes (illumination drift, sensor noise) are
+  learned at once. Periodic background motion (swaying leaves, a flag) is released by the tracker when motion
+  confirmation rejects it and is then absorbed as extra mixture modes.
+* **fine** (full resolution, only inside regions of interest): a running-mean background image updated with
+  the same selection mask, compared with the frame after a local gain correction; a chromaticity test removes
+  cast shadows; the result is a soft foreground weight in [0, 1] for sub-pixel silhouette centroids.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tracking.errors import InputError
+
+
+@dataclass(frozen=True)
+class BackgroundSettings:
+    """Background model parameters.
+
+    scale: coarse level = frame / scale (power of two >= 1).
+    history_frames: MOG2 history (learning rate 1 / history_frames).
+    var_threshold: MOG2 squared Mahalanobis threshold for foreground.
+    shadow_threshold: MOG2 shadow brightness ratio (a shadow darkens by at most this factor).
+    saliency_min_ratio: a coarse blob is salient when its mean difference-saliency is at least this
+        multiple of the image's mean saliency (0 disables the saliency selection).
+    min_blob_area_px: smallest foreground blob considered, in full-resolution pixels.
+    fine_alpha: learning rate of the full-resolution running-mean background where the coarse model sees
+        background; fine_alpha_slow: its rate elsewhere (outside held regions), applied every fine_slow_every
+        frames (0: never).
+    fine_k_sigma: full-resolution foreground threshold in robust noise σ of the local difference.
+    fine_min_diff: lowest full-resolution difference threshold (grey levels, max over channels).
+    fine_soft_band: the soft foreground weight ramps from (1 - band)·τ to (1 + band)·τ.
+    shadow_ratio_min, shadow_ratio_max: a pixel darker than the background by a brightness ratio in this range
+        and with unchanged chromaticity is a shadow (full resolution).
+    shadow_chroma_max: largest chromaticity change of a shadow pixel (normalised rgb, L1).
+    gain_compensation: divide each frame by the global gain against the background (illumination drift).
+    """
+
+    scale: int = 4
+    history_frames: int = 200
+    var_threshold: float = 16.0
+    shadow_threshold: float = 0.5
+    saliency_min_ratio: float = 1.2
+    min_blob_area_px: float = 300.0
+    fine_alpha: float = 0.05
+    fine_alpha_slow: float = 0.004
+    fine_slow_every: int = 8
+    fine_k_sigma: float = 5.0
+    fine_min_diff: float = 14.0
+    fine_soft_band: float = 0.35
+    shadow_ratio_min: float = 0.35
+    shadow_ratio_max: float = 0.92
+    shadow_chroma_max: float = 0.06
+    gain_compensation: bool = True
+
+    def __post_init__(self) -> None:
+        if self.scale < 1 or self.scale & (self.scale - 1):
+            raise InputError(f"BackgroundSettings.scale must be a power of two >= 1, got {self.scale}")
+        if self.history_frames < 2:
+            raise InputError(f"BackgroundSettings.history_frames must be >= 2, got {self.history_frames}")
+        if not (0 < self.fine_alpha <= 1):
+            raise InputError(f"BackgroundSettings.fine_alpha must be in (0, 1], got {self.fine_alpha}")
+        if not (0 <= self.shadow_ratio_min < self.shadow_ratio_max <= 1):
+            raise InputError("BackgroundSettings needs 0 <= shadow_ratio_min < shadow_ratio_max <= 1")
+
+
+@dataclass(frozen=True)
+class CoarseBlob:
+    """A coarse foreground blob: its full-resolution box (x, y, w, h), area (full-res px) and saliency ratio."""
+
+    bbox_xywh_px: tuple[int, int, int, int]
+    area_px: float
+    saliency_ratio: float
+    label: int
+
+
+@dataclass(frozen=True)
+class CoarseForeground:
+    """Result of :meth:`SaliencyGMMBackground.apply` for one frame.
+
+    mask: (h, w) uint8 coarse MOG2 output (255 foreground, 127 shadow, 0 background).
+    labels: (h, w) int32 connected-component labels of the cleaned foreground (0 = background).
+    blobs: the blobs at least ``min_blob_area_px`` large (salient or not: see ``saliency_ratio``).
+    gain: global brightness gain of the frame against the background (1 = unchanged).
+    """
+
+    mask: np.ndarray
+    labels: np.ndarray
+    blobs: tuple[CoarseBlob, ...]
+    gain: float
+
+
+def downscale(image: np.ndarray, scale: int) -> np.ndarray:
+    """Area-averaged downscale by a power of two (repeated halving, exact pixel area)."""
+    out = image
+    while scale > 1:
+        out = cv2.resize(out, (out.shape[1] // 2, out.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        scale //= 2
+    return out
+
+
+def median_background(images: list[np.ndarray]) -> np.ndarray:
+    """Per-pixel temporal median of a few frames spread over time: the empty scene when people move.
+
+    images: K (H, W, 3) uint8 frames (K >= 1). Returns (H, W, 3) uint8. Raises ``InputError`` for sizes that
+    differ or no images.
+    """
+    if not images:
+        raise InputError("median_background needs at least one image")
+    shape = images[0].shape
+    if any(im.shape != shape for im in images):
+        raise InputError("median_background: all images must have the same size")
+    return np.median(np.stack(images), axis=0).astype(np.uint8)
+
+
+class SaliencyGMMBackground:
+    """The two-level background model of one camera (see the module docstring).
+
+    Call :meth:`apply` on each frame, then :meth:`fine_foreground` for regions of interest, then
+    :meth:`update` with the coarse mask of pixels to hold (not learn).
+    """
+
+    def __init__(self, width_px: int, height_px: int, settings: BackgroundSettings | None = None) -> None:
+        self.settings = s = settings or BackgroundSettings()
+        self.width_px, self.height_px = int(width_px), int(height_px)
+        self.coarse_size = (self.width_px // s.scale, self.height_px // s.scale)
+        if min(self.coarse_size) < 16:
+            raise InputError(f"frame {width_px}x{height_px} is too small for background scale {s.scale}")
+        self._mog = cv2.createBackgroundSubtractorMOG2(s.history_frames, s.var_threshold, True)
+        self._mog.setShadowThreshold(s.shadow_threshold)
+        self._saliency = cv2.saliency.StaticSaliencySpectralResidual_create()
+        self._bg_coarse: np.ndarray | None = None
+        self._bg_fine: np.ndarray | None = None
+        self._coarse_in: np.ndarray | None = None
+        self._gain = 1.0
+        self.frames_seen = 0
+
+    @property
+    def ready(self) -> bool:
+        """True once the model has seen a frame (its background images exist)."""
+        return self._bg_coarse is not None
+
+    def prime(self, background_bgr: np.ndarray, repeats: int = 30) -> None:
+        """Start the model from an image of the empty scene (optional; otherwise it starts from frame 0)."""
+        self._check(background_bgr)
+        small = downscale(background_bgr, self.settings.scale)
+        for _ in range(repeats):
+            self._mog.apply(small, learningRate=1.0 / max(repeats, 2))
+        self._bg_coarse = self._mog.getBackgroundImage()
+        self._bg_fine = background_bgr.astype(np.float32)
+
+    def _check(self, frame: np.ndarray) -> None:
+        if frame.shape != (self.height_px, self.width_px, 3) or frame.dtype != np.uint8:
+            raise InputError(f"frame must be ({self.height_px}, {self.width_px}, 3) uint8 BGR, "
+                             f"got {frame.shape} {frame.dtype} (all frames of a video must have one size)")
+
+    def apply(self, frame_bgr: np.ndarray) -> CoarseForeground:
+        """Coarse foreground of a frame without learning (learning happens in :meth:`update`)."""
+        self._check(frame_bgr)
+        s = self.settings
+        small = downscale(frame_bgr, s.scale)
+        if self._bg_coarse is None:
+            self._mog.apply(small, learningRate=1.0)
+            self._bg_coarse = self._mog.getBackgroundImage()
+            self._bg_fine = frame_bgr.astype(np.float32)
+        gain = self._estimate_gain(small) if s.gain_compensation else 1.0
+        self._gain = gain
+        coarse_in = small if abs(gain - 1.0) < 1e-3 else cv2.convertScaleAbs(small, alpha=1.0 / gain)
+        self._coarse_in = coarse_in
+        mask = self._mog.apply(coarse_in, learningRate=0.0)
+        self._last_mask = mask
+        fg = (mask == 255).astype(np.uint8)
+        fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        blobs = []
+        min_area = s.min_blob_area_px / s.scale**2
+        big = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
+        if big:
+            sal = self._difference_saliency(coarse_in) if s.saliency_min_ratio > 0 else None
+            mean_sal = float(sal.mean()) + 1e-9 if sal is not None else 1.0
+            for i in big:
+                x, y, w, h, area = (int(v) for v in stats[i])
+                if sal is not None:
+                    ratio = float(sal[y:y + h, x:x + w][labels[y:y + h, x:x + w] == i].mean()) / mean_sal
+                else:
+                    ratio = np.inf
+                blobs.append(CoarseBlob((x * s.scale, y * s.scale, w * s.scale, h * s.scale),
+                                        float(area * s.scale**2), ratio, i))
+        return CoarseForeground(mask=mask, labels=labels, blobs=tuple(blobs), gain=gain)
+
+    def _estimate_gain(self, small: np.ndarray) -> float:
+        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        ref = cv2.cvtColor(self._bg_coarse[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        ok = (ref > 10) & (cur > 3)
+        if ok.sum() < 50:
+            return 1.0
+        ratio = cur[ok] / ref[ok]
+        gain = float(np.median(ratio))
+        # ignore pixels far from the global gain (foreground) and re-estimate
+        near = np.abs(ratio - gain) < 0.15 * gain
+        return float(np.median(ratio[near])) if near.sum() > 50 else gain
+
+    def _difference_saliency(self, coarse_in: np.ndarray) -> np.ndarray:
+        b, g, r = cv2.split(cv2.absdiff(coarse_in, self._bg_coarse))
+        diff = cv2.max(cv2.max(b, g), r)
+        ok, sal = self._saliency.computeSaliency(diff)
+        if not ok:
+            return np.ones(diff.shape, np.float32)
+        return sal.astype(np.float32)
+
+    def fine_foreground(self, frame_bgr: np.ndarray, roi_xywh: tuple[int, int, int, int],
+                        coarse_mask: np.ndarray) -> np.ndarray:
+        """Soft full-resolution foreground weight (h, w) float32 in [0, 1] inside a region of interest.
+
+        roi_xywh: integer region (x, y, w, h) inside the frame. coarse_mask: the coarse MOG2 mask of this frame
+        (its background pixels in the region supply the local gain and noise estimates).
+        """
+        s = self.settings
+        x, y, w, h = roi_xywh
+        img = frame_bgr[y:y + h, x:x + w].astype(np.float32)
+        ref = self._bg_fine[y:y + h, x:x + w]
+        cs = s.scale
+        cm = coarse_mask[y // cs:(y + h + cs - 1) // cs, x // cs:(x + w + cs - 1) // cs]
+        cm = cv2.resize(cm, (cm.shape[1] * cs, cm.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
+        cm = cm[y % cs:y % cs + h, x % cs:x % cs + w]
+        if cm.shape != (h, w):  # the frame's last rows/columns beyond the coarse grid
+            cm = np.pad(cm, ((0, h - cm.shape[0]), (0, w - cm.shape[1])), mode="edge")
+        quiet = cm[::2, ::2] == 0
+        ones = np.ones((1, 3), np.float32)
+        isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
+        ratio = isum / rsum
+        enough = int(quiet.sum()) > 30
+        gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
+        d3 = cv2.absdiff(img, ref * gain)
+        b, g, r = cv2.split(d3)
+        diff = cv2.max(cv2.max(b, g), r)
+        noise = 1.4826 * float(np.median(diff[::2, ::2][quiet])) if enough else 2.0
+        tau = max(s.fine_k_sigma * noise, s.fine_min_diff)
+        lo, hi = (1 - s.fine_soft_band) * tau, (1 + s.fine_soft_band) * tau
+        weight = np.clip((diff - lo) * (1.0 / (hi - lo)), 0.0, 1.0)
+        rel = ratio * (1.0 / gain)
+        cand = np.nonzero((weight > 0) & (rel >= s.shadow_ratio_min) & (rel <= s.shadow_ratio_max))
+        if len(cand[0]):
+            chroma = np.abs(img[cand] / isum[cand][:, None] - ref[cand] / rsum[cand][:, None]).sum(axis=1)
+            shadow = chroma <= s.shadow_chroma_max
+            weight[cand[0][shadow], cand[1][shadow]] = 0.0
+        return weight
+
+    def update(self, frame_bgr: np.ndarray, hold_coarse: np.ndarray | None) -> None:
+        """Learn from the frame of the last :meth:`apply` except where ``hold_coarse`` (coarse bool mask) is set."""
+        s = self.settings
+        coarse_in = self._coarse_in
+        if coarse_in is None:
+            raise InputError("SaliencyGMMBackground.update called before apply")
+        if hold_coarse is not None and hold_coarse.any():
+            feed = coarse_in.copy()
+            np.copyto(feed, self._bg_coarse, where=hold_coarse[..., None])
+        else:
+            feed = coarse_in
+        self._mog.apply(feed, learningRate=1.0 / s.history_frames)
+        self._bg_coarse = self._mog.getBackgroundImage()
+        # fine level: fast learning where the coarse model sees background, slow learning (persistent changes,
+        # stationary shadows) elsewhere, none in held regions
+        quiet = cv2.erode((self._last_mask == 0).astype(np.uint8), np.ones((3, 3), np.uint8))
+        held = hold_coarse if hold_coarse is not None and hold_coarse.any() else None
+        if held is not None:
+            quiet[held] = 0
+        full = (self.width_px, self.height_px)
+        cv2.accumulateWeighted(frame_bgr, self._bg_fine, s.fine_alpha,
+                               cv2.resize(quiet, full, interpolation=cv2.INTER_NEAREST))
+        if s.fine_slow_every > 0 and self.frames_seen % s.fine_slow_every == 0:
+            rate = min(1.0, s.fine_alpha_slow * s.fine_slow_every)
+            free = None if held is None else cv2.resize((~held).astype(np.uint8), full,
+                                                        interpolation=cv2.INTER_NEAREST)
+            cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate, free)
+        self._coarse_in = None
+        self.frames_seen += 1
+
+    def background_fine(self) -> np.ndarray:
+        """(H, W, 3) uint8 current full-resolution background image (for overlays and checks)."""
+        return np.clip(self._bg_fine, 0, 255).astype(np.uint8)

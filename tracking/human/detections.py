@@ -1,0 +1,167 @@
+"""Validated per-frame detections of the human tracker: masks, boxes, centroids, moments, covariance.
+
+A detection's reference point is the weighted centroid of its silhouette mask in distorted pixels
+(OpenCV convention: (0, 0) is the centre of the top-left pixel). Its 2D covariance is derived from the
+blob: a silhouette boundary that is uncertain by ``edge_sigma_px`` along its normal, with errors correlated
+over ``edge_corr_px`` of boundary, moves the centroid by
+
+    Cov(c) = edge_sigma_px² · edge_corr_px / A² · Σ_boundary (x - c)(x - c)ᵀ     (px²)
+
+(A = mask area), plus a floor, plus a term along each axis where the blob is clipped by the image
+border or the processing region (a clipped silhouette's centroid is biased towards the inside).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from tracking.errors import InputError
+
+
+@dataclass(frozen=True)
+class CentroidCovarianceModel:
+    """Parameters of the blob-derived reference-point covariance (see module docstring).
+
+    edge_sigma_px: σ of the silhouette boundary position along its normal (px).
+    edge_corr_px: boundary length over which boundary errors are correlated (px).
+    floor_px: σ added isotropically to every detection (px).
+    clipped_fraction: σ along a clipped axis as a fraction of the blob extent on that axis.
+    """
+
+    edge_sigma_px: float = 0.5
+    edge_corr_px: float = 10.0
+    floor_px: float = 0.08
+    clipped_fraction: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("edge_sigma_px", "edge_corr_px", "floor_px", "clipped_fraction"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(f"CentroidCovarianceModel.{name} must be finite and >= 0, got {value}")
+
+
+@dataclass(frozen=True)
+class BlobMask:
+    """One silhouette: a float32 weight crop in [0, 1] and the pixel position of its top-left corner."""
+
+    weights: np.ndarray  # (h, w) float32 in [0, 1]
+    x0: int
+    y0: int
+
+
+@dataclass(frozen=True)
+class Detections:
+    """N detections of one frame, as parallel arrays (N may be 0).
+
+    bbox_xywh_px: (N, 4) float64 x, y (top-left pixel), width, height of the mask's bounding box.
+    centroid_px: (N, 2) float64 weighted mask centroid (u, v), distorted px.
+    moments_px2: (N, 3) float64 central second moments (mu20, mu11, mu02) / area, px².
+    area_px: (N,) float64 mask weight sum (px).
+    score: (N,) float64 in [0, 1], how sure the detector is (mean foreground weight, motion support).
+    cov_px2: (N, 2, 2) float64 symmetric positive-definite covariance of the centroid, px².
+    clipped: (N,) bool, the blob touches the image border or the processing region.
+    masks: N BlobMask crops (same order).
+    """
+
+    bbox_xywh_px: np.ndarray
+    centroid_px: np.ndarray
+    moments_px2: np.ndarray
+    area_px: np.ndarray
+    score: np.ndarray
+    cov_px2: np.ndarray
+    clipped: np.ndarray
+    masks: tuple[BlobMask, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        n = len(self.area_px)
+        shapes = {"bbox_xywh_px": (n, 4), "centroid_px": (n, 2), "moments_px2": (n, 3), "area_px": (n,),
+                  "score": (n,), "cov_px2": (n, 2, 2), "clipped": (n,)}
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name), dtype=bool if name == "clipped" else np.float64)
+            if value.shape != shape:
+                raise InputError(f"Detections.{name} must have shape {shape}, got {value.shape}")
+            if name != "clipped" and not np.all(np.isfinite(value)):
+                raise InputError(f"Detections.{name} contains NaN or inf")
+            object.__setattr__(self, name, value)
+        if len(self.masks) not in (0, n):
+            raise InputError(f"Detections.masks must be empty or hold {n} masks, got {len(self.masks)}")
+        if n:
+            if np.any(self.area_px <= 0) or np.any((self.score < 0) | (self.score > 1)):
+                raise InputError("Detections need area_px > 0 and score in [0, 1]")
+            cov = self.cov_px2
+            if not np.allclose(cov, np.swapaxes(cov, 1, 2)) or np.any(np.linalg.eigvalsh(cov)[:, 0] <= 0):
+                raise InputError("Detections.cov_px2 must be symmetric positive definite")
+
+    def __len__(self) -> int:
+        return len(self.area_px)
+
+    @staticmethod
+    def empty() -> Detections:
+        return Detections(np.zeros((0, 4)), np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
+                          np.zeros((0, 2, 2)), np.zeros(0, bool))
+
+    def select(self, keep: np.ndarray) -> Detections:
+        """The detections at the given indices or boolean mask."""
+        idx = np.arange(len(self))[keep]
+        return Detections(self.bbox_xywh_px[idx], self.centroid_px[idx], self.moments_px2[idx],
+                          self.area_px[idx], self.score[idx], self.cov_px2[idx], self.clipped[idx],
+                          tuple(self.masks[i] for i in idx) if self.masks else ())
+
+
+def measure_blob(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = False, clip_right: bool = False,
+                 clip_bottom: bool = False, model: CentroidCovarianceModel | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+    """Bounding box (4,), centroid (2,), central moments (3,), area and centroid covariance (2, 2) of a blob.
+
+    ``clip_*`` say on which sides the blob was cut by the image or processing region; each adds the
+    clipped-axis term of ``model``. Raises ``InputError`` for an empty mask.
+    """
+    model = model or CentroidCovarianceModel()
+    w = np.ascontiguousarray(mask.weights, dtype=np.float32)
+    m = cv2.moments(w, binaryImage=False)
+    area = m["m00"]
+    if area <= 1e-9:
+        raise InputError("measure_blob: the mask is empty")
+    cu_local, cv_local = m["m10"] / area, m["m01"] / area
+    centroid = np.array([cu_local + mask.x0, cv_local + mask.y0])
+    moments = np.array([m["mu20"], m["mu11"], m["mu02"]]) / area
+    binary = (w >= 0.5).astype(np.uint8)
+    ys, xs = np.nonzero(binary)
+    if len(xs) == 0:
+        ys, xs = np.nonzero(w > 0)
+    bbox = np.array([xs.min() + mask.x0, ys.min() + mask.y0, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
+                    dtype=np.float64)
+    edge = binary - cv2.erode(binary, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    ey, ex = np.nonzero(edge)
+    d = np.stack([ex - cu_local, ey - cv_local], axis=1)
+    cov = (model.edge_sigma_px**2 * model.edge_corr_px / area**2) * (d.T @ d) if len(d) else np.zeros((2, 2))
+    cov = cov + np.eye(2) * model.floor_px**2
+    su = model.clipped_fraction * bbox[2]
+    sv = model.clipped_fraction * bbox[3]
+    cov[0, 0] += (su**2) * (int(clip_left) + int(clip_right))
+    cov[1, 1] += (sv**2) * (int(clip_top) + int(clip_bottom))
+    return bbox, centroid, moments, float(area), cov
+
+
+def detections_from_masks(masks: list[BlobMask], scores: list[float], clips: list[tuple[bool, bool, bool, bool]],
+                          model: CentroidCovarianceModel | None = None) -> Detections:
+    """Detections of a frame from silhouette crops, their scores and (left, top, right, bottom) clip flags."""
+    if not (len(masks) == len(scores) == len(clips)):
+        raise InputError("detections_from_masks: masks, scores and clips must have the same length")
+    if not masks:
+        return Detections.empty()
+    rows = [measure_blob(mk, clip_left=c[0], clip_top=c[1], clip_right=c[2], clip_bottom=c[3], model=model)
+            for mk, c in zip(masks, clips)]
+    return Detections(
+        bbox_xywh_px=np.array([r[0] for r in rows]),
+        centroid_px=np.array([r[1] for r in rows]),
+        moments_px2=np.array([r[2] for r in rows]),
+        area_px=np.array([r[3] for r in rows]),
+        score=np.clip(np.asarray(scores, dtype=np.float64), 0.0, 1.0),
+        cov_px2=np.array([r[4] for r in rows]),
+        clipped=np.array([any(c) for c in clips]),
+        masks=tuple(masks),
+    )

@@ -1,0 +1,289 @@
+"""Multi-target tracking of one camera: constant-velocity Kalman filters + Hungarian assignment.
+
+Life of a track: ``tentative`` (born from an unassigned detection) → ``confirmed`` once it has enough hits and
+its accumulated motion is that of a walker (net displacement large and close to the path length: swaying
+vegetation and flags oscillate and are rejected, their region becomes a birth-suppression zone for a while) →
+``coasting`` while it has no detection (short occlusion, merge with another person), predicted by the filter →
+``lost`` after ``max_coast_s`` without a detection; a lost track that is matched again within ``lost_keep_s``
+gets its identity back, otherwise it is deleted. Public identities (``track_id``) are given at confirmation,
+so rejected candidates do not consume numbers.
+
+Association cost: squared Mahalanobis distance of the detection centroid to the predicted position under the
+innovation covariance (filter covariance + detection covariance + a gait term), plus log det of it, gated by
+``gate_chi2``. A detection gated by two or more established tracks and larger than ``merge_area_ratio`` times
+each of their areas is a merged blob (people crossing): it updates none of them (they coast).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from tracking.errors import InputError
+from tracking.human.detections import Detections
+from tracking.human.motion import BlobMotion
+
+TENTATIVE, CONFIRMED, COASTING, LOST = "tentative", "confirmed", "coasting", "lost"
+_BIG = 1e9
+
+
+@dataclass(frozen=True)
+class MultiTargetSettings:
+    """Track management parameters (times in seconds, distances in px, px/s, px/s²).
+
+    accel_sigma_px_s2: white-noise acceleration of the constant-velocity model.
+    gait_sigma_px: extra σ of a centroid measurement (limb swing about the body's path).
+    gate_chi2: association gate on the squared Mahalanobis distance (2 dof).
+    min_hits: detections needed before confirmation.
+    confirm_min_net_px: net displacement needed for confirmation.
+    confirm_min_straightness: net displacement / path length needed for confirmation.
+    confirm_window_s: a tentative track not confirmed within this is rejected.
+    tentative_max_miss: frames a tentative track may miss before it is dropped.
+    reject_zone_s: births are suppressed inside a rejected candidate's box for this long.
+    max_coast_s: time without detection before a confirmed track is lost.
+    lost_keep_s: time a lost track can be recovered before deletion.
+    merge_area_ratio: detection area / track area above which a shared detection is a merge.
+    stop_speed_px_s: below this speed a confirmed track counts as standing.
+    hold_stopped_s: a person standing longer than this is released to the background model.
+    max_speed_px_s: detections implying a faster motion are not associated.
+    """
+
+    accel_sigma_px_s2: float = 400.0
+    gait_sigma_px: float = 1.5
+    gate_chi2: float = 25.0
+    min_hits: int = 3
+    confirm_min_net_px: float = 8.0
+    confirm_min_straightness: float = 0.6
+    confirm_window_s: float = 2.5
+    tentative_max_miss: int = 2
+    reject_zone_s: float = 15.0
+    max_coast_s: float = 1.5
+    lost_keep_s: float = 4.0
+    merge_area_ratio: float = 1.3
+    stop_speed_px_s: float = 6.0
+    hold_stopped_s: float = 60.0
+    max_speed_px_s: float = 2000.0
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not np.isfinite(value) or value < 0:
+                raise InputError(f"MultiTargetSettings.{name} must be finite and >= 0, got {value}")
+        if self.min_hits < 1:
+            raise InputError("MultiTargetSettings.min_hits must be >= 1")
+
+
+@dataclass
+class Track:
+    """Mutable state of one track (internal to the tracker; read by the tracker for output and holds)."""
+
+    key: int
+    x: np.ndarray  # (4,) u, v, du/dt, dv/dt  [px, px/s]
+    P: np.ndarray  # (4, 4)
+    t_s: float
+    birth_t_s: float
+    state: str = TENTATIVE
+    track_id: int = -1
+    hits: int = 1
+    misses: int = 0
+    last_seen_t_s: float = 0.0
+    area_px: float = 0.0
+    bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    path_px: float = 0.0
+    last_moving_t_s: float = 0.0
+    detection_index: int = -1  # index into this frame's detections, -1 if none
+    merged: bool = False
+
+    @property
+    def established(self) -> bool:
+        return self.state in (CONFIRMED, COASTING)
+
+    def speed_px_s(self) -> float:
+        return float(np.hypot(self.x[2], self.x[3]))
+
+
+class MultiTargetTracker:
+    """Kalman + Hungarian tracking of the detections of one camera, one frame at a time."""
+
+    def __init__(self, settings: MultiTargetSettings | None = None) -> None:
+        self.settings = settings or MultiTargetSettings()
+        self.tracks: list[Track] = []
+        self._next_key = 0
+        self._next_id = 1
+        self.reject_zones: list[tuple[np.ndarray, float]] = []  # (bbox, expiry t_s)
+        self._t_s: float | None = None
+
+    # ---------------------------------------------------------------- Kalman
+    def _predict(self, tr: Track, t_s: float) -> None:
+        dt = t_s - tr.t_s
+        if dt <= 0:
+            return
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.settings.accel_sigma_px_s2**2
+        G = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+        Q = np.zeros((4, 4))
+        Q[np.ix_([0, 2], [0, 2])] = G
+        Q[np.ix_([1, 3], [1, 3])] = G
+        tr.x = F @ tr.x
+        tr.P = F @ tr.P @ F.T + Q
+        tr.bbox_xywh_px = tr.bbox_xywh_px + np.array([tr.x[2] * dt, tr.x[3] * dt, 0, 0])
+        tr.t_s = t_s
+
+    def _innovation_cov(self, tr: Track, R: np.ndarray) -> np.ndarray:
+        return tr.P[:2, :2] + R + np.eye(2) * self.settings.gait_sigma_px**2
+
+    def _update(self, tr: Track, z: np.ndarray, R: np.ndarray) -> None:
+        S = self._innovation_cov(tr, R)
+        K = tr.P[:, :2] @ np.linalg.inv(S)
+        tr.x = tr.x + K @ (z - tr.x[:2])
+        tr.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ tr.P
+        tr.P = 0.5 * (tr.P + tr.P.T)
+
+    # ---------------------------------------------------------------- frame step
+    def step(self, t_s: float, det: Detections, motions: list[BlobMotion]) -> list[Track]:
+        """Advance to time ``t_s`` with this frame's detections and their motions; returns the live tracks.
+
+        Each returned track's ``detection_index`` says which detection updated it (-1: none).
+        """
+        if len(motions) != len(det):
+            raise InputError("MultiTargetTracker.step: one BlobMotion per detection is needed")
+        if self._t_s is not None and t_s < self._t_s:
+            raise InputError(f"MultiTargetTracker.step: time went backwards ({t_s} < {self._t_s})")
+        self._t_s = t_s
+        self.reject_zones = [(b, exp) for b, exp in self.reject_zones if exp > t_s]
+        for tr in self.tracks:
+            self._predict(tr, t_s)
+            tr.detection_index = -1
+            tr.merged = False
+        assigned = self._associate(det, t_s)
+        used = set()
+        for ti, di in assigned:
+            tr = self.tracks[ti]
+            used.add(di)
+            self._apply_detection(tr, det, di, motions[di], t_s)
+        for tr in self.tracks:
+            if tr.detection_index < 0:
+                tr.misses += 1
+        for di in range(len(det)):
+            if di not in used and not self._claimed_by_merge(di) and not self._suppressed(det, di):
+                self._birth(det, di, t_s)
+        self._manage_states(t_s)
+        return list(self.tracks)
+
+    def _associate(self, det: Detections, t_s: float) -> list[tuple[int, int]]:
+        s = self.settings
+        nt, nd = len(self.tracks), len(det)
+        self._merge_claims: set[int] = set()
+        if nt == 0 or nd == 0:
+            return []
+        cost = np.full((nt, nd), _BIG)
+        for i, tr in enumerate(self.tracks):
+            dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
+            for j in range(nd):
+                S = self._innovation_cov(tr, det.cov_px2[j])
+                r = det.centroid_px[j] - tr.x[:2]
+                d2 = float(r @ np.linalg.solve(S, r))
+                if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
+                    continue
+                cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
+        # merged blobs: one detection in the gates of >= 2 established tracks, larger than each of them
+        for j in range(nd):
+            owners = [i for i in range(nt) if cost[i, j] < _BIG and self.tracks[i].established]
+            if len(owners) >= 2 and all(det.area_px[j] > s.merge_area_ratio * self.tracks[i].area_px
+                                        for i in owners):
+                cost[:, j] = _BIG
+                self._merge_claims.add(j)
+                for i in owners:
+                    self.tracks[i].merged = True
+        rows, cols = linear_sum_assignment(cost)
+        return [(int(i), int(j)) for i, j in zip(rows, cols) if cost[i, j] < _BIG]
+
+    def _claimed_by_merge(self, di: int) -> bool:
+        return di in self._merge_claims
+
+    def _apply_detection(self, tr: Track, det: Detections, di: int, motion: BlobMotion, t_s: float) -> None:
+        s = self.settings
+        z = det.centroid_px[di]
+        prev_c = tr.x[:2].copy()
+        if tr.state == LOST:
+            tr.P[2:, 2:] = np.eye(2) * 200.0**2  # velocity unknown after a loss
+        self._update(tr, z, det.cov_px2[di])
+        step = motion.flow_px if motion.measured else (z - prev_c if tr.state == TENTATIVE else tr.x[2:] * 0)
+        if tr.state == TENTATIVE:
+            tr.net_px = tr.net_px + step
+            tr.path_px += float(np.hypot(*step))
+        tr.hits += 1
+        tr.misses = 0
+        tr.last_seen_t_s = t_s
+        tr.detection_index = di
+        a = det.area_px[di]
+        tr.area_px = a if tr.area_px <= 0 else 0.8 * tr.area_px + 0.2 * a
+        tr.bbox_xywh_px = det.bbox_xywh_px[di].copy()
+        if tr.state in (COASTING, LOST):
+            tr.state = CONFIRMED
+        moving = tr.speed_px_s() > s.stop_speed_px_s or (motion.measured and np.hypot(*motion.flow_px) > 1.0)
+        if moving:
+            tr.last_moving_t_s = t_s
+
+    def _suppressed(self, det: Detections, di: int) -> bool:
+        u, v = det.centroid_px[di]
+        for bbox, _ in self.reject_zones:
+            x, y, w, h = bbox
+            if x <= u <= x + w and y <= v <= y + h:
+                return True
+        # a detection inside an established track's box is a fragment of it, not a new person
+        for tr in self.tracks:
+            if tr.established:
+                x, y, w, h = tr.bbox_xywh_px
+                if x <= u <= x + w and y <= v <= y + h:
+                    return True
+        return False
+
+    def _birth(self, det: Detections, di: int, t_s: float) -> None:
+        P = np.diag([*np.diag(det.cov_px2[di]) + self.settings.gait_sigma_px**2, 300.0**2, 300.0**2])
+        tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=P, t_s=t_s, birth_t_s=t_s,
+                   last_seen_t_s=t_s, area_px=float(det.area_px[di]), bbox_xywh_px=det.bbox_xywh_px[di].copy(),
+                   last_moving_t_s=t_s, detection_index=di)
+        self._next_key += 1
+        self.tracks.append(tr)
+
+    def _manage_states(self, t_s: float) -> None:
+        s = self.settings
+        keep = []
+        for tr in self.tracks:
+            if tr.state == TENTATIVE:
+                net = float(np.hypot(*tr.net_px))
+                if (tr.hits >= s.min_hits and net >= s.confirm_min_net_px
+                        and net >= s.confirm_min_straightness * tr.path_px):
+                    tr.state = CONFIRMED
+                    tr.track_id = self._next_id
+                    self._next_id += 1
+                elif t_s - tr.birth_t_s > s.confirm_window_s:
+                    self.reject_zones.append((self._grown(tr.bbox_xywh_px), t_s + s.reject_zone_s))
+                    continue
+                elif tr.misses > s.tentative_max_miss:
+                    continue
+            elif tr.detection_index < 0:
+                unseen = t_s - tr.last_seen_t_s
+                if tr.state == LOST and unseen > s.max_coast_s + s.lost_keep_s:
+                    continue
+                if tr.state in (CONFIRMED, COASTING):
+                    tr.state = LOST if unseen > s.max_coast_s else COASTING
+            keep.append(tr)
+        self.tracks = keep
+
+    @staticmethod
+    def _grown(bbox: np.ndarray, frac: float = 0.25) -> np.ndarray:
+        x, y, w, h = bbox
+        return np.array([x - frac * w, y - frac * h, w * (1 + 2 * frac), h * (1 + 2 * frac)])
+
+    def is_held(self, tr: Track) -> bool:
+        """Whether the background model must not learn this track's region now."""
+        if tr.state == TENTATIVE:
+            return True
+        if tr.state == LOST:
+            return False
+        return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.hold_stopped_s

@@ -1,0 +1,410 @@
+"""The streaming per-camera human tracker: background model → silhouettes → motion → multi-target tracks.
+
+Per frame (all steps cost O(frame/scale²) + O(regions of interest), never O(video length)):
+
+1. the coarse saliency-selected GMM finds foreground blobs in the frame downscaled by ``background.scale``;
+   salient blobs, and any blob at an established track's predicted box, are kept;
+2. blobs closer than ``cluster_gap_px`` (fragments of one person cut by a pole or by clothing that matches
+   the background) are clustered; each cluster's region of interest is segmented at full resolution
+   (soft weights, shadows removed, holes filled) into one silhouette with a blob-derived centroid covariance;
+3. shape constraints (area, aspect) drop implausible blobs; pyramidal LK with forward-backward check measures
+   each silhouette's motion on a half-resolution grey image;
+4. Kalman + Hungarian tracking (``tracking.human.multitarget``) confirms walkers, coasts through occlusions,
+   keeps a standing person (their region is held out of background learning for ``hold_stopped_s``);
+5. the background learns everywhere except the held regions.
+
+``track_video(path, settings)`` runs it over a video file and returns the tracks table of docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from tracking.errors import InputError
+from tracking.human.background import (
+    BackgroundSettings,
+    CoarseForeground,
+    SaliencyGMMBackground,
+    downscale,
+    median_background,
+)
+from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
+from tracking.human.motion import NO_MOTION, BlobMotion, MotionSettings, blob_motion
+from tracking.human.multitarget import (
+    COASTING,
+    CONFIRMED,
+    LOST,
+    TENTATIVE,
+    MultiTargetSettings,
+    MultiTargetTracker,
+    Track,
+)
+from tracking.human.tracks_io import STATES, TracksTable
+from tracking.video import Frame, VideoReader
+
+
+@dataclass(frozen=True)
+class HumanTrackerSettings:
+    """All tracker settings (nested per component; px are full-resolution pixels).
+
+    roi_margin_px: the full-resolution region of interest extends this far beyond a coarse cluster.
+    cluster_gap_px: coarse blobs whose boxes are closer than this are one silhouette.
+    min_area_px: smallest silhouette. max_area_fraction: largest silhouette as a fraction of the frame.
+    min_aspect, max_aspect: allowed bounding-box height / width (people stand upright).
+    motion_scale: LK runs on the grey frame downscaled by this power of two.
+    hold_margin_px: held regions extend this far beyond a track's box.
+    area_deadband: relative area change vs the track's running area that is normal (gait); beyond it the
+        reference-point covariance grows (partial occlusion, merge, clipping).
+    emit_tentative: also write tentative candidates to the tracks table.
+    bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
+        this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
+    """
+
+    background: BackgroundSettings = field(default_factory=BackgroundSettings)
+    motion: MotionSettings = field(default_factory=MotionSettings)
+    tracks: MultiTargetSettings = field(default_factory=MultiTargetSettings)
+    centroid_cov: CentroidCovarianceModel = field(default_factory=CentroidCovarianceModel)
+    roi_margin_px: int = 12
+    cluster_gap_px: int = 12
+    min_area_px: float = 300.0
+    max_area_fraction: float = 0.25
+    min_aspect: float = 0.9
+    max_aspect: float = 8.0
+    motion_scale: int = 2
+    hold_margin_px: int = 12
+    area_deadband: float = 0.2
+    emit_tentative: bool = False
+    bootstrap_frames: int = 25
+    bootstrap_span_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.motion_scale < 1 or self.motion_scale & (self.motion_scale - 1):
+            raise InputError(f"HumanTrackerSettings.motion_scale must be a power of two, got {self.motion_scale}")
+        if not (0 <= self.min_aspect <= self.max_aspect):
+            raise InputError("HumanTrackerSettings needs 0 <= min_aspect <= max_aspect")
+        if not (0 < self.max_area_fraction <= 1) or self.min_area_px < 1:
+            raise InputError("HumanTrackerSettings needs min_area_px >= 1 and 0 < max_area_fraction <= 1")
+
+
+def robot_settings() -> HumanTrackerSettings:
+    """Settings for small, wide objects (the thesis's robot clips): no upright-shape constraint."""
+    return HumanTrackerSettings(min_aspect=0.0, max_aspect=100.0, min_area_px=150.0,
+                                tracks=MultiTargetSettings(confirm_min_net_px=4.0))
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """What the tracker saw in one frame (for overlays and diagnostics).
+
+    rows: the tracks-table rows of this frame (ordered as ``tracks_io.COLUMNS``).
+    detections: this frame's silhouettes. coarse: the coarse foreground.
+    """
+
+    rows: tuple[tuple, ...]
+    detections: Detections
+    coarse: CoarseForeground
+
+
+class HumanTracker:
+    """Streaming tracker of one camera: feed frames in order with :meth:`process`."""
+
+    def __init__(self, width_px: int, height_px: int, settings: HumanTrackerSettings | None = None,
+                 background_image: np.ndarray | None = None) -> None:
+        self.settings = settings or HumanTrackerSettings()
+        self.width_px, self.height_px = int(width_px), int(height_px)
+        self.background = SaliencyGMMBackground(width_px, height_px, self.settings.background)
+        if background_image is not None:
+            self.background.prime(background_image)
+        self.targets = MultiTargetTracker(self.settings.tracks)
+        self._prev_gray: np.ndarray | None = None
+        self._lost_reported: set[int] = set()
+
+    # ------------------------------------------------------------------ silhouettes
+    def _predicted_boxes(self, t_s: float) -> list[tuple[float, float, float, float]]:
+        """Boxes of the established tracks moved to time t_s with their filtered velocity."""
+        out = []
+        for t in self.targets.tracks:
+            if t.established:
+                dt = t_s - t.t_s
+                x, y, w, h = t.bbox_xywh_px
+                out.append((x + t.x[2] * dt, y + t.x[3] * dt, w, h))
+        return out
+
+    def _clusters(self, fg: CoarseForeground, boxes_pred: list) -> list[list[int]]:
+        s = self.settings
+        boxes = []
+        keep = []
+        zones = [z for z, _ in self.targets.reject_zones]
+        for k, b in enumerate(fg.blobs):
+            if any(_inside_fraction(b.bbox_xywh_px, z) >= 0.5 for z in zones):
+                continue  # a rejected distractor (swaying bush, flag) still being absorbed by the background
+            near_track = any(_overlap(b.bbox_xywh_px, _grow(p, 0.2)) for p in boxes_pred)
+            if near_track or b.saliency_ratio >= s.background.saliency_min_ratio:
+                keep.append(k)
+                boxes.append(b.bbox_xywh_px)
+        parent = list(range(len(keep)))
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for i in range(len(keep)):
+            for j in range(i + 1, len(keep)):
+                if _gap(boxes[i], boxes[j]) <= s.cluster_gap_px:
+                    parent[find(i)] = find(j)
+        groups: dict[int, list[int]] = {}
+        for i in range(len(keep)):
+            groups.setdefault(find(i), []).append(keep[i])
+        return list(groups.values())
+
+    def _silhouette(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
+                    ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]] | None:
+        s = self.settings
+        cs = s.background.scale
+        W, H = self.width_px, self.height_px
+        xs = [fg.blobs[k].bbox_xywh_px for k in blob_ids]
+        x0 = max(0, min(b[0] for b in xs) - s.roi_margin_px)
+        y0 = max(0, min(b[1] for b in xs) - s.roi_margin_px)
+        x1 = min(W, max(b[0] + b[2] for b in xs) + s.roi_margin_px)
+        y1 = min(H, max(b[1] + b[3] for b in xs) + s.roi_margin_px)
+        roi = (x0, y0, x1 - x0, y1 - y0)
+        weight = self.background.fine_foreground(image, roi, fg.mask)
+        self._mask_reject_zones(weight, roi, boxes_pred)
+        labels = {fg.blobs[k].label for k in blob_ids}
+        lab = fg.labels[y0 // cs:(y1 + cs - 1) // cs, x0 // cs:(x1 + cs - 1) // cs]
+        seed = np.isin(lab, list(labels)).astype(np.uint8)
+        seed = cv2.dilate(seed, np.ones((3, 3), np.uint8))
+        seed = cv2.resize(seed, (seed.shape[1] * cs, seed.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
+        seed = seed[y0 % cs:y0 % cs + roi[3], x0 % cs:x0 % cs + roi[2]]
+        if seed.shape != weight.shape:
+            seed = np.pad(seed, ((0, weight.shape[0] - seed.shape[0]), (0, weight.shape[1] - seed.shape[1])))
+        binary = (weight >= 0.5).astype(np.uint8)
+        binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        n, comp, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        if n <= 1:
+            return None
+        touched = np.unique(comp[(seed > 0) & (comp > 0)])
+        touched = [c for c in touched if stats[c, cv2.CC_STAT_AREA] >= 0.02 * s.min_area_px]
+        if not touched:
+            return None
+        sel = np.isin(comp, touched).astype(np.uint8)
+        contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        filled = np.zeros_like(sel)
+        cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+        core = cv2.erode(filled, np.ones((3, 3), np.uint8))
+        rim = cv2.dilate(filled, np.ones((3, 3), np.uint8))
+        final = np.where(core > 0, 1.0, np.where(rim > 0, weight, 0.0)).astype(np.float32)
+        ys, xs_ = np.nonzero(filled)
+        bx0, bx1, by0, by1 = xs_.min(), xs_.max() + 1, ys.min(), ys.max() + 1
+        pad = 2
+        cx0, cy0 = max(0, bx0 - pad), max(0, by0 - pad)
+        crop = final[cy0:by1 + pad, cx0:bx1 + pad]
+        score = float(weight[filled > 0].mean())
+        clips = (x0 + bx0 == 0, y0 + by0 == 0, x0 + bx1 == W, y0 + by1 == H)
+        return BlobMask(np.ascontiguousarray(crop), int(x0 + cx0), int(y0 + cy0)), score, clips
+
+    def _mask_reject_zones(self, weight: np.ndarray, roi: tuple[int, int, int, int], boxes_pred: list) -> None:
+        """Zero the weights inside rejected-distractor zones, except where a tracked person is predicted."""
+        x0, y0, w, h = roi
+        zones = [z for z, _ in self.targets.reject_zones if _overlap(z, roi)]
+        if not zones:
+            return
+        keep = np.zeros(weight.shape, bool)
+        for p in boxes_pred:
+            px, py, pw, ph = (int(round(v)) for v in _grow(p, 0.1))
+            keep[max(0, py - y0):max(0, py + ph - y0), max(0, px - x0):max(0, px + pw - x0)] = True
+        for zx, zy, zw, zh in zones:
+            sl = np.s_[max(0, int(zy) - y0):max(0, int(zy + zh) - y0), max(0, int(zx) - x0):max(0, int(zx + zw) - x0)]
+            weight[sl] = np.where(keep[sl], weight[sl], 0.0)
+
+    def _plausible(self, det: Detections, i: int) -> bool:
+        s = self.settings
+        _, _, w, h = det.bbox_xywh_px[i]
+        area = det.area_px[i]
+        return (s.min_area_px <= area <= s.max_area_fraction * self.width_px * self.height_px
+                and s.min_aspect <= h / max(w, 1.0) <= s.max_aspect)
+
+    # ------------------------------------------------------------------ one frame
+    def process(self, frame: Frame) -> FrameResult:
+        """Track one frame (frames must come in time order); returns this frame's rows and detections."""
+        s = self.settings
+        image = frame.image
+        if image.shape[:2] != (self.height_px, self.width_px):
+            raise InputError(f"frame {frame.index} is {image.shape[1]}x{image.shape[0]}, "
+                             f"the tracker was set up for {self.width_px}x{self.height_px}")
+        fg = self.background.apply(image)
+        boxes_pred = self._predicted_boxes(frame.t_s)
+        sil = [self._silhouette(image, fg, c, boxes_pred) for c in self._clusters(fg, boxes_pred)]
+        sil = [x for x in sil if x is not None]
+        det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
+        if len(det):
+            det = det.select(np.array([self._plausible(det, i) for i in range(len(det))], dtype=bool))
+        gray = downscale(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), s.motion_scale)
+        motions = [NO_MOTION if self._inside_established(det.centroid_px[i]) else self._motion(gray, det.masks[i])
+                   for i in range(len(det))]
+        tracks = self.targets.step(frame.t_s, det, motions)
+        rows = tuple(self._rows(frame, det, tracks))
+        self.background.update(image, self._hold_mask(tracks))
+        self._prev_gray = gray
+        return FrameResult(rows=rows, detections=det, coarse=fg)
+
+    def _inside_established(self, uv: np.ndarray) -> bool:
+        """Motion is measured only for candidates: an established track's speed comes from its filter."""
+        for t in self.targets.tracks:
+            if t.established:
+                x, y, w, h = _grow(t.bbox_xywh_px, 0.1)
+                if x <= uv[0] <= x + w and y <= uv[1] <= y + h:
+                    return True
+        return False
+
+    def _motion(self, gray: np.ndarray, mask: BlobMask) -> BlobMotion:
+        if self._prev_gray is None:
+            return NO_MOTION
+        ms = self.settings.motion_scale
+        m = (mask.weights >= 0.5).astype(np.uint8)
+        if ms > 1:
+            m = cv2.resize(m, (max(1, m.shape[1] // ms), max(1, m.shape[0] // ms)), interpolation=cv2.INTER_NEAREST)
+        mo = blob_motion(self._prev_gray, gray, m, mask.x0 // ms, mask.y0 // ms, self.settings.motion)
+        return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
+
+    def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
+        s = self.settings
+        rows = []
+        for tr in tracks:
+            if tr.state == TENTATIVE and not s.emit_tentative:
+                continue
+            if tr.state == LOST:
+                if tr.key in self._lost_reported:
+                    continue
+                self._lost_reported.add(tr.key)
+            else:
+                self._lost_reported.discard(tr.key)
+            tid = tr.track_id
+            if tr.detection_index >= 0:
+                i = tr.detection_index
+                uv = det.centroid_px[i]
+                cov = det.cov_px2[i].copy()
+                bbox = det.bbox_xywh_px[i]
+                ratio = det.area_px[i] / tr.area_px if tr.area_px > 0 else 1.0
+                excess = max(0.0, abs(ratio - 1.0) - s.area_deadband)
+                cov += np.diag([(excess * bbox[2] / 2) ** 2, (excess * bbox[3] / 2) ** 2])
+                state = tr.state if tr.state != COASTING else CONFIRMED
+            else:
+                uv = tr.x[:2]
+                cov = tr.P[:2, :2] + np.eye(2) * s.tracks.gait_sigma_px**2
+                bbox = tr.bbox_xywh_px
+                state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
+            rows.append((frame.index, frame.t_s, tid, float(uv[0]), float(uv[1]), *map(float, bbox),
+                         float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state))
+        return rows
+
+    def _hold_mask(self, tracks: list[Track]) -> np.ndarray | None:
+        held = [t for t in tracks if self.targets.is_held(t)]
+        if not held:
+            return None
+        cs = self.settings.background.scale
+        cw, ch = self.background.coarse_size
+        hold = np.zeros((ch, cw), bool)
+        m = self.settings.hold_margin_px
+        for t in held:
+            x, y, w, h = t.bbox_xywh_px
+            xa, ya = int(max(0, (x - m) // cs)), int(max(0, (y - m) // cs))
+            xb, yb = int(min(cw, -(-(x + w + m) // cs))), int(min(ch, -(-(y + h + m) // cs)))
+            if xb > xa and yb > ya:
+                hold[ya:yb, xa:xb] = True
+        return hold
+
+
+def _grow(b, frac: float) -> tuple[float, float, float, float]:
+    x, y, w, h = b
+    return (x - frac * w, y - frac * h, w * (1 + 2 * frac), h * (1 + 2 * frac))
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
+
+
+def _inside_fraction(a, zone) -> float:
+    """Fraction of box a's area inside box zone."""
+    ix = max(0.0, min(a[0] + a[2], zone[0] + zone[2]) - max(a[0], zone[0]))
+    iy = max(0.0, min(a[1] + a[3], zone[1] + zone[3]) - max(a[1], zone[1]))
+    return ix * iy / max(a[2] * a[3], 1e-9)
+
+
+def _gap(a, b) -> float:
+    gx = max(0.0, max(a[0], b[0]) - min(a[0] + a[2], b[0] + b[2]))
+    gy = max(0.0, max(a[1], b[1]) - min(a[1] + a[3], b[1] + b[3]))
+    return max(gx, gy)
+
+
+class _RowBuffer:
+    """Tracks-table rows in growing numpy blocks (about 100 bytes a row, no Python objects per row)."""
+
+    def __init__(self) -> None:
+        self._num = np.zeros((1024, 12))
+        self._state = np.zeros(1024, np.int8)
+        self.n = 0
+
+    def extend(self, rows) -> None:
+        for r in rows:
+            if self.n == len(self._num):
+                self._num = np.concatenate([self._num, np.zeros_like(self._num)])
+                self._state = np.concatenate([self._state, np.zeros_like(self._state)])
+            self._num[self.n] = r[:12]
+            self._state[self.n] = STATES.index(r[12])
+            self.n += 1
+
+    def table(self) -> TracksTable:
+        a = self._num[: self.n]
+        cov = np.stack([a[:, 9], a[:, 10], a[:, 10], a[:, 11]], axis=1).reshape(-1, 2, 2)
+        return TracksTable(a[:, 0].astype(np.int64), a[:, 1], a[:, 2].astype(np.int64), a[:, 3:5], a[:, 5:9], cov,
+                           np.array(STATES, dtype=object)[self._state[: self.n]])
+
+
+def bootstrap_background(path: str | os.PathLike, settings: HumanTrackerSettings, *, start: int = 0,
+                         stop: int | None = None) -> np.ndarray:
+    """Temporal median of ``bootstrap_frames`` frames spread over the first ``bootstrap_span_s`` of a video."""
+    info = VideoReader(path)
+    info.close()
+    span = int(round(settings.bootstrap_span_s * info.info.fps))
+    last = start + span if info.info.frame_count < 0 else min(start + span, info.info.frame_count)
+    if stop is not None:
+        last = min(last, stop)
+    step = max(1, (last - start) // max(settings.bootstrap_frames, 1))
+    images = [f.image for f in VideoReader(path, start=start, stop=max(last, start + 1), step=step)]
+    return median_background(images[: settings.bootstrap_frames])
+
+
+def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
+                background_image: np.ndarray | None = None, start: int = 0, stop: int | None = None,
+                on_frame: Callable[[Frame, FrameResult], None] | None = None) -> tuple[TracksTable, VideoReader]:
+    """Track the people of one video; returns the tracks table and the (finished) reader.
+
+    The reader tells whether the video was truncated (``reader.truncated``, ``reader.damage``); ``on_frame``
+    is called with every frame and its result (overlays, progress). Memory is flat in the video length apart
+    from the table itself (about 100 bytes per row). Raises ``InputError`` for unreadable video.
+    """
+    settings = settings or HumanTrackerSettings()
+    reader = VideoReader(path, start=start, stop=stop)
+    info = reader.info
+    if background_image is not None and background_image.shape != (info.height_px, info.width_px, 3):
+        raise InputError(f"{path}: background image is {background_image.shape[1::-1]}, the video is "
+                         f"{info.width_px}x{info.height_px}")
+    if background_image is None and settings.bootstrap_frames > 0:
+        background_image = bootstrap_background(path, settings, start=start, stop=stop)
+    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image)
+    buf = _RowBuffer()
+    for frame in reader:
+        result = tracker.process(frame)
+        buf.extend(result.rows)
+        if on_frame is not None:
+            on_frame(frame, result)
+    return buf.table(), reader
+
