@@ -113,11 +113,12 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
                           ) -> tuple[float, float]:
     """Clock offset ``t_b − t_a`` between two position series of the same motion.
 
-    Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN) on a common
-    grid of step ``dt_s`` (default: the median step of ``a``; velocities over 0.5 s), over every lag keeping
-    ``min_overlap`` of ``a`` inside ``b``. Refinement: bounded 1-D minimization of the mean squared 3D position
-    difference after removing its mean (robust to a constant georeferencing bias and to the lever arm)
-    over ±max(1 s, 2 steps).
+    Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN, differences
+    over 0.5 s) on a common grid of step ``dt_s`` (default: the median step of ``a``), over every lag where
+    the series overlap by at least ``min_overlap`` of the shorter one. Refinement: bounded 1-D minimization
+    over ±max(1 s, 2 steps) of the mean squared 3D position difference after removing its mean (robust to
+    a constant georeferencing bias and to the lever arm). A constant *forward* offset between the tracked
+    point and the antenna is indistinguishable from a clock offset while the speed is constant.
     Returns (refined_s, coarse_s). Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
@@ -130,7 +131,7 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
     en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
     overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
-    score = np.where((overlap >= min_overlap * ma.sum()) & (en_a > 0) & (en_b > 0),
+    score = np.where((overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
                      num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
     if not np.isfinite(score).any() or np.max(score) <= 0.1:
         raise InputError("clock offset: the motion does not correlate between log and trajectory "
@@ -173,15 +174,16 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
 def compare_logs(test: GnssLog, reference: GnssLog, frame: LocalFrame | None = None, *, interpolate: bool = False,
                  exact_tol_s: float = 1e-3, max_gap_s: float = 1.0, clock_offset_s: float = 0.0,
                  lever_arm_up_m: float = 0.0) -> Comparison:
-    """Compare a GNSS log with a reference log on the same clock (time scales must agree).
+    """Compare a GNSS log with a reference log; ``t_reference = t_tested + clock_offset_s``.
 
+    The time scales must agree unless a clock offset is given.
     Epochs are matched exactly (within ``exact_tol_s``), or with ``interpolate`` the reference is
     interpolated linearly across gaps ≤ ``max_gap_s``. ENU about ``frame`` (default: the first reference
     epoch). Statistics are given overall and per fix quality of the tested log.
     """
-    if test.time_scale != reference.time_scale:
+    if test.time_scale != reference.time_scale and clock_offset_s == 0.0:
         raise InputError(f"{test.source} is in {test.time_scale} but {reference.source} in {reference.time_scale}; "
-                         "give --time-offset to align the two clocks")
+                         "give the clock offset (t_reference - t_tested, e.g. 18 s for GPST - UTC since 2017)")
     ref_llh = _finite_heights(reference)
     frame = frame or LocalFrame(lat_deg=ref_llh[0, 1], lon_deg=ref_llh[0, 0], h_ell_m=ref_llh[0, 2])
     enu_ref = frame.enu_from_geodetic(ref_llh)

@@ -85,3 +85,13 @@ def test_geographic_crs_with_projected_numbers_and_nan():
         make_transform("EPSG:4979", "EPSG:2100").forward(np.array([[np.nan, 37.0, 1.0]]))
     with pytest.raises(InputError):
         LocalFrame(95.0, 0.0, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5), st.integers(1, 60), st.floats(-70, 70))
+def test_local_frame_through_utm_round_trip(e, n, u, zone, lat):
+    lon = -183.0 + 6.0 * zone  # the zone's central meridian
+    frame = LocalFrame(lat, lon, 100.0)
+    crs = f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}"
+    enu = np.array([[e, n, u]])
+    assert np.allclose(frame.enu_from_crs(crs, frame.crs_from_enu(crs, enu)), enu, atol=1e-6)

@@ -121,3 +121,18 @@ def test_trajectory_outside_local_frame_refused():
     stereo = Trajectory(1, traj.t_s, traj.frame, traj.xyz_m, traj.cov_m2, traj.n_views, frame_label="stereo-left")
     with pytest.raises(Exception, match="georeference it first"):
         compare_trajectory(stereo, read_log, ATHENS)  # type: ignore[arg-type]
+
+
+def test_compare_logs_refuses_mixed_time_scales(tmp_path):
+    t = T0_UTC + np.arange(5.0)
+    llh = ATHENS.geodetic_from_enu(walk_enu(t - T0_UTC))
+    nmea = read_nmea(write_lines(tmp_path / "a.nmea", nmea_lines(t, llh)))
+    pos = tmp_path / "b.pos"
+    pos.write_text("%  GPST                  latitude(deg) longitude(deg)  height(m)   Q  ns\n" + "".join(
+        f"{int((v - 315964800) // 604800)} {(v - 315964800) % 604800:.3f} {b:.9f} {a:.9f} {h:.4f} 1 10\n"
+        for v, (a, b, h) in zip(t + 18.0, llh)))
+    ref = read_log(pos)
+    with pytest.raises(Exception, match="GPST - UTC"):
+        compare_logs(nmea, ref)
+    cmp = compare_logs(nmea, ref, clock_offset_s=18.0)
+    assert cmp.horizontal.n == 5 and cmp.horizontal.max_m < 1e-3
