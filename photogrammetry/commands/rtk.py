@@ -12,8 +12,7 @@ from photogrammetry.errors import InputError
 
 NAME = "rtk-compare"
 HELP = "compare a trajectory.csv (or a GNSS log) with a GNSS RTK log: clock offset, lever arm, error statistics"
-EXAMPLE = ("stereotrack rtk-compare --trajectory out/trajectory.csv --log rtk/rtk.nmea --out out/rtk   |   "
-           "stereotrack rtk-compare --log rover.pos --reference reference.pos --quality rtk-fixed --out cmp")
+EXAMPLE = "stereotrack rtk-compare --trajectory out/trajectory.csv --log rtk/rtk.nmea --out out/rtk"
 
 
 def add_arguments(parser) -> None:
