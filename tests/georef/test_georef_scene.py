@@ -3,14 +3,19 @@
 
 from __future__ import annotations
 
+import csv
 import datetime as dt
 
 import numpy as np
 import pytest
 
+from georef.control_io import read_control_csv
+from georef.crs import make_transform
+from georef.exports import write_trajectory_csv
 from georef.gnss.nmea import read_nmea
-from georef.local_frame import LocalFrame
+from georef.local_frame import LocalFrame, local_control_points
 from georef.rtk_compare import compare_trajectory
+from georef.sanity import check_control_points
 from photogrammetry.points import Trajectory
 
 writer = pytest.importorskip("photogrammetry.scene.writer")
@@ -38,3 +43,24 @@ def test_scene_rtk_clock_offset_within_20_ms(scene):
     assert abs(cmp.clock_offset_s - (start + truth.gnss_offset_s)) < 0.02
     assert abs(cmp.lever_arm_up_m - 0.03) < 0.01  # antenna phase centre 3 cm above the head top
     assert cmp.horizontal.median_m < 0.03
+
+
+def test_scene_control_files_agree_and_export_round_trip(scene, tmp_path):
+    truth, root = scene
+    frame = LocalFrame(truth.origin.lat_deg, truth.origin.lon_deg, truth.origin.h_ell_m)
+    sets = {crs: local_control_points(read_control_csv(root / "gcp" / f"gcp_{name}.csv", crs), frame)
+            for name, crs in (("wgs84", "EPSG:4979"), ("egsa87", "EPSG:2100"), ("enu", "local-enu"))}
+    enu = {k: np.array([p.coords for p in v]) for k, v in sets.items()}
+    assert np.abs(enu["EPSG:4979"] - enu["local-enu"]).max() < 2e-3
+    assert np.abs(enu["EPSG:2100"] - enu["local-enu"]).max() < 2e-3
+    assert check_control_points(sets["local-enu"]) == []
+    frames, xyz = truth.points("left", "head_top")
+    n = frames.size
+    traj = Trajectory(1, frames / truth.fps, frames, xyz, np.tile(np.eye(3) * 1e-4, (n, 1, 1)), np.full(n, 2))
+    path = write_trajectory_csv(tmp_path / "trajectory.csv", [traj], frame, output_crs="EPSG:2100")
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    llh = np.array([[float(r["lon_deg"]), float(r["lat_deg"]), float(r["h_ell_m"])] for r in rows])
+    grid = np.array([[float(r["easting_m"]), float(r["northing_m"]), float(r["crs_height_m"])] for r in rows])
+    back = make_transform("EPSG:4979", "EPSG:2100").inverse(grid)
+    assert np.abs(frame.enu_from_geodetic(back) - frame.enu_from_geodetic(llh)).max() < 2e-3
