@@ -64,6 +64,10 @@ class HSVTracker:
         x, y, w, h = check_bbox(bbox, img.shape)
         patch = cv2.cvtColor(img[y:y + h, x:x + w], cv2.COLOR_BGR2HSV)
         self.hue_deg = circular_mean_hue_deg(patch[:, :, 0].astype(np.float64) * OPENCV_HUE_DEG_PER_UNIT)
+        # 256-entry table: 255 where an 8-bit OpenCV hue lies within the tolerance of the mean (circularly).
+        hue_deg = np.arange(256) * OPENCV_HUE_DEG_PER_UNIT
+        distance = np.abs((hue_deg - self.hue_deg + 180.0) % 360.0 - 180.0)
+        self._hue_lut = np.where(distance <= self.tolerance_deg, 255, 0).astype(np.uint8)
         return True
 
     def update(self, image: np.ndarray) -> tuple[bool, BBox | None]:
@@ -76,7 +80,6 @@ class HSVTracker:
 
     def mask(self, hsv: np.ndarray) -> np.ndarray:
         """(H, W) uint8 mask (255 = object colour) of an (H, W, 3) 8-bit OpenCV HSV image."""
-        hue_deg = hsv[:, :, 0].astype(np.float32) * OPENCV_HUE_DEG_PER_UNIT
-        distance = np.abs((hue_deg - self.hue_deg + 180.0) % 360.0 - 180.0)
-        ok = (distance <= self.tolerance_deg) & (hsv[:, :, 1] >= self.min_saturation) & (hsv[:, :, 2] >= self.min_value)
-        return ok.astype(np.uint8) * 255
+        hue_ok = cv2.LUT(np.ascontiguousarray(hsv[:, :, 0]), self._hue_lut)
+        sv_ok = cv2.inRange(hsv, (0, self.min_saturation, self.min_value), (255, 255, 255))
+        return cv2.bitwise_and(hue_ok, sv_ok)

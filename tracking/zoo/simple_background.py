@@ -14,6 +14,8 @@ from tracking.errors import InputError
 from tracking.zoo._blobs import largest_blob_bbox
 from tracking.zoo.base import DETECTION, BBox, as_bgr_image, check_bbox
 
+_SUM_BGR = np.ones((1, 3), np.float32)
+
 
 class SimpleBackgroundTracker:
     """Background-difference tracker.
@@ -63,11 +65,11 @@ class SimpleBackgroundTracker:
         if self._background is None:
             raise InputError("simple_background: call init() before update()")
         img = as_bgr_image(image)
-        diff = cv2.absdiff(img, self._background).sum(axis=2, dtype=np.uint16)
-        mask = (diff > self.threshold).astype(np.uint8) * 255
+        diff = cv2.transform(cv2.absdiff(img, self._background), _SUM_BGR)  # (H, W) float32, B+G+R
+        mask = cv2.threshold(diff, self.threshold, 255, cv2.THRESH_BINARY)[1].astype(np.uint8)
         if self.open_px:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
         mask = cv2.blur(mask, (self.blur_px, self.blur_px))
-        mask = (mask > self.threshold).astype(np.uint8) * 255
+        mask = cv2.threshold(mask, self.threshold, 255, cv2.THRESH_BINARY)[1]
         bbox = largest_blob_bbox(mask, self.min_area_px)
         return (bbox is not None), bbox
