@@ -140,3 +140,25 @@ def test_similarity_recovers_truth_with_noise():
         fit_similarity(np.outer(np.arange(5.0), [1, 1, 0]), np.outer(np.arange(5.0), [1, 1, 0]))
     with pytest.raises(InputError, match="at least 3"):
         fit_similarity(src[:2], dst[:2])
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=300), st.sampled_from(["marks", "gcp"]))
+def test_marks_and_gcp_list_random_bytes_never_crash(tmp_path, data, kind):
+    p = tmp_path / f"fuzz_{kind}.txt"
+    p.write_bytes((b"id,camera,u,v\n" if kind == "marks" else b"WGS84\n") + data)
+    try:
+        (read_marks_csv if kind == "marks" else read_gcp_list)(p)
+    except InputError as exc:
+        assert p.name in str(exc)
+
+
+def test_gcp_list_utm_with_names(tmp_path):
+    p = _write(tmp_path, "gcp_list.txt", "+proj=utm +zone=33 +datum=WGS84 +units=m +no_defs\n"
+               "391000.1 5820000.2 35.0 100.5 200.5 img1.jpg gcpA\n391000.1 5820000.2 35.0 110.5 210.5 img2.jpg gcpA\n"
+               "391050.0 5820020.0 36.0 300.0 400.0 img1.jpg gcpB\n")
+    gcp = read_gcp_list(p)
+    assert [q.id for q in gcp.points] == ["gcpA", "gcpB"] and len(gcp.marks) == 3
+    frame = LocalFrame(52.52, 13.40, 40.0)
+    enu, _ = enu_of_points(gcp.points, frame)
+    assert np.isclose(np.linalg.norm(enu[1, :2] - enu[0, :2]), np.hypot(49.9, 19.8), rtol=2e-3)
