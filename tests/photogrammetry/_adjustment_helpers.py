@@ -27,8 +27,8 @@ def score(rig: SyntheticRig, result, track_id: int, min_views: int = 1) -> dict:
     keep = tr.n_views >= min_views
     tr = type(tr)(tr.track_id, tr.t_s[keep], tr.frame[keep], tr.xyz_m[keep], tr.cov_m2[keep], tr.n_views[keep])
     truth = next(t for t in rig.tracks if t.track_id == track_id)
-    m = np.isin(np.round(truth.t_s, 6), np.round(tr.t_s, 6))
-    err = tr.xyz_m - truth.xyz_m[m]
+    pos = {int(f): i for i, f in enumerate(truth.frame)}
+    err = tr.xyz_m - truth.xyz_m[[pos[int(f)] for f in tr.frame]]  # the epoch's frame is its first camera's
     nees = np.einsum("ni,nij,nj->n", err, np.linalg.inv(tr.cov_m2), err)
     return {
         "rmse": float(np.sqrt(np.mean(np.sum(err**2, axis=1)))),

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from photogrammetry.association import target_id
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.points import ControlPoint
@@ -165,7 +166,3 @@ def observe(
                 rows.append((cam, int(tr.frame[j]), t, pid, "target", uv[j, 0], uv[j, 1], sigma_target_px))
     return Observations.from_rows(CAMERAS, rows)
 
-
-def target_id(track_id: int, t_s: float) -> str:
-    """The point id of one epoch of one track (the convention of ``photogrammetry.association``)."""
-    return f"trk{track_id}@t={t_s:.3f}"

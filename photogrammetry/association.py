@@ -1,0 +1,188 @@
+"""Stereo association of two cameras' per-camera tracks into target rows of ``Observations``.
+
+Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every
+(left track, right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the
+stereo calibration) over their paired epochs; tracks are matched one-to-one by the Hungarian method
+(``scipy.optimize.linear_sum_assignment``) among pairs under the gate. A matched pair's epochs share one point
+id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the gate, and any
+epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left unmatched get
+fresh ids above every left id.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from photogrammetry._validate import as_float_array, as_int_array
+from photogrammetry.camera import StereoCalibration
+from photogrammetry.errors import InputError
+from photogrammetry.observations import Observations
+from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
+
+
+def target_id(track_id: int, t_s: float) -> str:
+    """Point id of one epoch of one track: ``"trk<id>@t=<t_s to ms>"``."""
+    return f"trk{int(track_id)}@t={float(t_s):.3f}"
+
+
+@dataclass(frozen=True)
+class CameraTracks:
+    """One camera's tracks (the tracks table of docs/formats.md): N rows.
+
+    Attributes:
+        camera: camera name; frame: (N,) frame numbers; t_s: (N,) epoch times (s, common clock);
+        track_id: (N,) track ids of this camera; uv_px: (N, 2) reference point (distorted px);
+        cov_px2: (N, 2, 2) its covariance (px²).
+    """
+
+    camera: str
+    frame: np.ndarray
+    t_s: np.ndarray
+    track_id: np.ndarray
+    uv_px: np.ndarray
+    cov_px2: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = as_int_array(self.frame, "CameraTracks.frame").shape[0]
+        object.__setattr__(self, "frame", as_int_array(self.frame, "CameraTracks.frame", n))
+        object.__setattr__(self, "t_s", as_float_array(np.ravel(self.t_s), "CameraTracks.t_s", (n,)))
+        object.__setattr__(self, "track_id", as_int_array(self.track_id, "CameraTracks.track_id", n))
+        object.__setattr__(self, "uv_px", as_float_array(self.uv_px, "CameraTracks.uv_px", (n, 2)))
+        object.__setattr__(self, "cov_px2", as_float_array(self.cov_px2, "CameraTracks.cov_px2", (n, 2, 2)))
+        key = np.stack([self.track_id, self.frame], axis=1)
+        if len(np.unique(key, axis=0)) != n:
+            raise InputError(f"CameraTracks {self.camera!r}: a track has two rows in the same frame")
+
+
+@dataclass(frozen=True)
+class Association:
+    """Result of ``associate``.
+
+    Attributes:
+        observations: target rows of both cameras (camera names ``(left, right)``).
+        pairs: (left track id, right track id, median epipolar distance px) of the matched tracks.
+        right_track_ids: right track id → stereo track id (matched: the left id; unmatched: a fresh id).
+        n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs split by the gate.
+    """
+
+    observations: Observations
+    pairs: tuple[tuple[int, int, float], ...]
+    right_track_ids: dict[int, int]
+    n_paired_epochs: int
+    n_gated_epochs: int
+
+
+def _nearest(values: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Index into ``values`` of the nearest value to each query."""
+    order = np.argsort(values)
+    v = values[order]
+    hi = np.clip(np.searchsorted(v, queries), 0, len(v) - 1)
+    lo = np.clip(hi - 1, 0, len(v) - 1)
+    pick = np.where(np.abs(v[lo] - queries) <= np.abs(v[hi] - queries), lo, hi)
+    return order[pick]
+
+
+def pair_epochs(t_a_s: np.ndarray, t_b_s: np.ndarray, tolerance_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-to-one pairs (i, j) of times with |t_a[i] − t_b[j]| ≤ tolerance, each the other's nearest."""
+    a, b = np.asarray(t_a_s, float), np.asarray(t_b_s, float)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    j = _nearest(b, a)
+    ok = (np.abs(b[j] - a) <= tolerance_s) & (_nearest(a, b[j]) == np.arange(len(a)))
+    return np.flatnonzero(ok), j[ok]
+
+
+def epipolar_distance_px(stereo: StereoCalibration, uv_left_px: np.ndarray, uv_right_px: np.ndarray) -> np.ndarray:
+    """(N,) symmetric epipolar distance (mean of both point-to-line distances, undistorted px)."""
+    cl, cr = stereo.left.camera, stereo.right.camera
+    F = fundamental_from_poses(cl, cr, np.eye(4), stereo.T_right_left)
+    xl = np.column_stack([undistort_to_pixels(cl, uv_left_px), np.ones(len(uv_left_px))])
+    xr = np.column_stack([undistort_to_pixels(cr, uv_right_px), np.ones(len(uv_right_px))])
+    lr = xl @ F.T  # lines in the right image
+    ll = xr @ F  # lines in the left image
+    alg = np.abs(np.sum(xr * lr, axis=1))
+    return 0.5 * (alg / np.hypot(lr[:, 0], lr[:, 1]) + alg / np.hypot(ll[:, 0], ll[:, 1]))
+
+
+def associate(
+    left: CameraTracks,
+    right: CameraTracks,
+    stereo: StereoCalibration,
+    gate_px: float = 3.0,
+    tolerance_s: float | None = None,
+) -> Association:
+    """Associate the left and right cameras' tracks (see the module docstring).
+
+    Args:
+        left, right: the two cameras' tracks; their camera names must be the stereo calibration's.
+        stereo: the stereo calibration (epipolar geometry).
+        gate_px: largest symmetric epipolar distance of a match (px).
+        tolerance_s: largest time difference of paired epochs; default: half the left camera's median frame
+            interval.
+    Raises InputError on mismatched camera names or a non-positive gate.
+    """
+    if (left.camera, right.camera) != (stereo.left.camera.name, stereo.right.camera.name):
+        raise InputError(
+            f"associate: tracks of ({left.camera!r}, {right.camera!r}) but the stereo calibration is of "
+            f"({stereo.left.camera.name!r}, {stereo.right.camera.name!r})"
+        )
+    if not gate_px > 0:
+        raise InputError(f"associate: gate_px must be > 0, got {gate_px}")
+    if tolerance_s is None:
+        dt = np.diff(np.unique(left.t_s))
+        tolerance_s = 0.5 * float(np.median(dt)) if len(dt) else 1e-3
+    lt, rt = np.unique(left.t_s), np.unique(right.t_s)
+    ia, ib = pair_epochs(lt, rt, tolerance_s)
+    t_right_of_left = dict(zip(lt[ia].tolist(), rt[ib].tolist()))
+    left_ids, right_ids = np.unique(left.track_id), np.unique(right.track_id)
+    cost = np.full((len(left_ids), len(right_ids)), np.inf)
+    dist_of: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for a, la in enumerate(left_ids.tolist()):
+        rows_l = np.flatnonzero(left.track_id == la)
+        for b, rb in enumerate(right_ids.tolist()):
+            rows_r = np.flatnonzero(right.track_id == rb)
+            by_t = {t: r for t, r in zip(right.t_s[rows_r].tolist(), rows_r.tolist())}
+            pl = [r for r in rows_l.tolist() if by_t.get(t_right_of_left.get(left.t_s[r])) is not None]
+            if not pl:
+                continue
+            pr = [by_t[t_right_of_left[left.t_s[r]]] for r in pl]
+            d = epipolar_distance_px(stereo, left.uv_px[pl], right.uv_px[pr])
+            dist_of[(la, rb)] = (np.array(pl), np.array(pr), d)
+            if np.median(d) <= gate_px:
+                cost[a, b] = float(np.median(d))
+    finite = np.where(np.isfinite(cost), cost, 1e9)
+    ra, cb = linear_sum_assignment(finite) if cost.size else (np.zeros(0, int), np.zeros(0, int))
+    pairs = [(int(left_ids[a]), int(right_ids[b]), float(cost[a, b]))
+             for a, b in zip(ra, cb) if np.isfinite(cost[a, b])]
+    next_id = int(max(left_ids.max(initial=0), 0)) + 1
+    right_map: dict[int, int] = {rb: la for la, rb, _ in pairs}
+    for rb in right_ids.tolist():
+        if rb not in right_map:
+            right_map[rb] = next_id
+            next_id += 1
+    pid_left = [target_id(i, t) for i, t in zip(left.track_id.tolist(), left.t_s.tolist())]
+    pid_right = [target_id(right_map[i], t) for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
+    n_paired = n_gated = 0
+    for la, rb, _ in pairs:
+        pl, pr, d = dist_of[(la, rb)]
+        for r_l, r_r, dd in zip(pl.tolist(), pr.tolist(), d.tolist()):
+            if dd <= gate_px:
+                pid_right[r_r] = pid_left[r_l]
+                n_paired += 1
+            else:
+                n_gated += 1
+    names = (left.camera, right.camera)
+    obs = Observations(
+        names,
+        np.concatenate([np.zeros(len(left.t_s), np.int64), np.ones(len(right.t_s), np.int64)]),
+        np.concatenate([left.frame, right.frame]),
+        np.concatenate([left.t_s, right.t_s]),
+        np.array(pid_left + pid_right, dtype=str),
+        np.full(len(pid_left) + len(pid_right), "target"),
+        np.concatenate([left.uv_px, right.uv_px]),
+        np.concatenate([left.cov_px2, right.cov_px2]),
+    )
+    return Association(obs, tuple(pairs), right_map, n_paired, n_gated)

@@ -1,0 +1,90 @@
+"""Stereo association: timestamp pairing, epipolar gating, Hungarian track matching, then an adjustment."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from photogrammetry.adjustment import adjust
+from photogrammetry.association import CameraTracks, associate, epipolar_distance_px, pair_epochs, target_id
+from photogrammetry.errors import InputError
+from photogrammetry.observations import Observations
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _synthetic_rig import make_rig, observe  # noqa: E402
+
+
+def _tracks(rig, cam, ids, rng, dt_s=0.0, frame_offset=0, sigma=0.5):
+    frames, times, tids, uvs = [], [], [], []
+    for tr, tid in zip(rig.tracks, ids):
+        uv, ok = rig.project(cam, tr.xyz_m)
+        frames += (tr.frame[ok] + frame_offset).tolist()
+        times += (tr.t_s[ok] + dt_s).tolist()
+        tids += [tid] * int(ok.sum())
+        uvs.append(uv[ok] + rng.normal(0, sigma, uv[ok].shape))
+    uv = np.concatenate(uvs)
+    return CameraTracks(cam, frames, times, tids, uv, np.broadcast_to(sigma**2 * np.eye(2), (len(uv), 2, 2)))
+
+
+def test_pair_epochs_by_time_not_frame():
+    a = np.array([0.0, 0.1, 0.2, 0.3])
+    b = np.array([0.003, 0.103, 0.25, 0.5])
+    i, j = pair_epochs(a, b, 0.02)
+    assert i.tolist() == [0, 1] and j.tolist() == [0, 1]
+    assert pair_epochs(a, np.array([]), 0.1)[0].size == 0
+
+
+def test_epipolar_distance_is_small_for_true_matches_only():
+    rig = make_rig(n_epochs=50)
+    X = rig.tracks[1].xyz_m
+    ul, ok_l = rig.project("left", X)
+    ur, ok_r = rig.project("right", X)
+    ok = ok_l & ok_r
+    d_true = epipolar_distance_px(rig.stereo, ul[ok], ur[ok])
+    assert np.max(d_true) < 1e-6
+    d_wrong = epipolar_distance_px(rig.stereo, ul[ok], ur[ok] + [0.0, 15.0])
+    assert np.min(d_wrong) > 5
+
+
+def test_associate_tracks_with_offsets_and_clutter_then_adjust():
+    rig = make_rig(n_epochs=120, seed=4)
+    rng = np.random.default_rng(0)
+    left = _tracks(rig, "left", (1, 2), rng)
+    right = _tracks(rig, "right", (7, 9), rng, dt_s=0.002, frame_offset=5)
+    clutter = CameraTracks("right", np.arange(30), rig.tracks[0].t_s[:30] + 0.002, np.full(30, 4),
+                           np.column_stack([np.linspace(100, 900, 30), np.full(30, 100.0)]),
+                           np.broadcast_to(0.25 * np.eye(2), (30, 2, 2)))
+    right = CameraTracks("right", np.concatenate([right.frame, clutter.frame]),
+                         np.concatenate([right.t_s, clutter.t_s]), np.concatenate([right.track_id, clutter.track_id]),
+                         np.concatenate([right.uv_px, clutter.uv_px]), np.concatenate([right.cov_px2, clutter.cov_px2]))
+    assoc = associate(left, right, rig.stereo)
+    assert sorted((a, b) for a, b, _ in assoc.pairs) == [(1, 7), (2, 9)]
+    assert assoc.right_track_ids[4] == 3  # unmatched right track gets a fresh id
+    assert assoc.n_paired_epochs > 80 and assoc.n_gated_epochs < 3
+    # the adjustment consumes the association's rows directly
+    static = observe(rig, rng).select(observe(rig, rng).kind != "target")
+    obs = Observations.concat([assoc.observations, static])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        res = adjust(obs, rig.calibrations, rig.control_points(rng))
+    tr = res.trajectory(2)
+    truth = rig.tracks[1]
+    err = tr.xyz_m[tr.n_views == 2] - truth.xyz_m[np.isin(truth.frame, tr.frame[tr.n_views == 2])]
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.05  # ≈ 2.5 cm predicted, mostly common-mode (cameras)
+    assert target_id(2, 1.25) == "trk2@t=1.250"
+
+
+def test_associate_bad_input():
+    rig = make_rig(n_epochs=10)
+    rng = np.random.default_rng(0)
+    left = _tracks(rig, "left", (1, 2), rng)
+    with pytest.raises(InputError, match="stereo calibration"):
+        associate(left, left, rig.stereo)
+    with pytest.raises(InputError, match="gate_px"):
+        associate(left, _tracks(rig, "right", (1, 2), rng), rig.stereo, gate_px=0)
+    with pytest.raises(InputError, match="same frame"):
+        CameraTracks("left", [0, 0], [0.0, 0.0], [1, 1], np.zeros((2, 2)), np.broadcast_to(np.eye(2), (2, 2, 2)))
