@@ -110,6 +110,7 @@ def interpolate_enu(t_ref: np.ndarray, enu_ref: np.ndarray, t_query: np.ndarray,
 
 def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
                           dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
+                          prior_s: float | None = None, max_from_prior_s: float | None = None,
                           ) -> tuple[float, float]:
     """Clock offset ``t_b − t_a`` between two position series of the same motion.
 
@@ -119,6 +120,8 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     over ±max(1 s, 2 steps) of the mean squared 3D position difference after removing its mean (robust to
     a constant georeferencing bias and to the lever arm). A constant *forward* offset between the tracked
     point and the antenna is indistinguishable from a clock offset while the speed is constant.
+    With ``prior_s`` and ``max_from_prior_s`` only offsets within that window are searched (e.g. the
+    video start time in UTC ± the clock uncertainty).
     Returns (refined_s, coarse_s). Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
@@ -131,13 +134,16 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
     en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
     overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
-    score = np.where((overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
+    offsets = t_b[0] - t_a[0] + (np.arange(num.size) - (za.size - 1)) * step
+    window = np.ones(num.size, dtype=bool)
+    if prior_s is not None and max_from_prior_s is not None:
+        window = np.abs(offsets - prior_s) <= max_from_prior_s
+    score = np.where(window & (overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
                      num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
     if not np.isfinite(score).any() or np.max(score) <= 0.1:
         raise InputError("clock offset: the motion does not correlate between log and trajectory "
                          "(no overlap in time, or too little movement); give the offset explicitly")
-    lag = int(np.argmax(score)) - (za.size - 1)
-    coarse = float(t_b[0] - t_a[0] + lag * step)
+    coarse = float(offsets[int(np.argmax(score))])
 
     def cost(delta: float) -> float:  # delta from the coarse offset: Brent's tolerance is relative to |x|
         ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
@@ -153,11 +159,14 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
-                       lever_arm_up_m: float | None = None, max_gap_s: float = 1.0) -> Comparison:
+                       lever_arm_up_m: float | None = None, max_gap_s: float = 1.0, prior_offset_s: float | None = None,
+                       max_clock_offset_s: float | None = None) -> Comparison:
     """Compare a local-ENU trajectory (video clock) with a GNSS log (its own clock).
 
     ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`); ``lever_arm_up_m`` None → the
-    median vertical difference (antenna above the tracked point). Raises InputError without overlap.
+    median vertical difference (antenna above the tracked point). ``prior_offset_s`` ± ``max_clock_offset_s``
+    bounds the search (e.g. the UTC time of video t = 0 and the ``[gnss] max_clock_offset_s`` setting).
+    Raises InputError without overlap.
     """
     if traj.frame_label != "local-enu":
         raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
@@ -166,7 +175,8 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     enu_log = frame.enu_from_geodetic(_finite_heights(log))
     coarse = float("nan")
     if clock_offset_s is None:
-        clock_offset_s, coarse = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s)
+        clock_offset_s, coarse = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
+                                                       prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s)
     ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
     return _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 
 from georef.exports import read_trajectory_csv
@@ -25,6 +26,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--quality", nargs="+", metavar="Q",
                         help="keep only these fix qualities of --log (e.g. rtk-fixed rtk-float)")
     parser.add_argument("--clock-offset", type=float, help="t_log - t_trajectory in s (default: estimated)")
+    parser.add_argument("--video-start-utc", help="UTC time of video t = 0 (ISO 8601), centre of the offset search")
+    parser.add_argument("--max-clock-offset", type=float, default=30.0,
+                        help="with --video-start-utc: search the clock offset within this many seconds of it")
     parser.add_argument("--lever-arm-up", type=float, help="antenna height above the tracked point, m "
                                                            "(default: estimated for --trajectory, 0 for --reference)")
     parser.add_argument("--interpolate", action="store_true",
@@ -56,7 +60,9 @@ def run(args) -> int:
         else:
             traj = max(trajectories, key=len)
         cmp = compare_trajectory(traj, log, frame, clock_offset_s=args.clock_offset,
-                                 lever_arm_up_m=args.lever_arm_up, max_gap_s=args.max_gap)
+                                 lever_arm_up_m=args.lever_arm_up, max_gap_s=args.max_gap,
+                                 prior_offset_s=_utc_seconds(args.video_start_utc) if args.video_start_utc else None,
+                                 max_clock_offset_s=args.max_clock_offset)
         extra = {"tested": f"{args.trajectory} track {traj.track_id}", "reference": str(args.log)}
     paths = write_comparison(args.out, cmp, extra)
     h, v = cmp.horizontal, cmp.vertical
@@ -69,3 +75,11 @@ def run(args) -> int:
           f"max {h.max_m:.3f} m | vertical RMSE {v.rmse_m:.3f} median {v.median_m:.3f} p95 {v.p95_m:.3f} m")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
+
+
+def _utc_seconds(text: str) -> float:
+    try:
+        stamp = dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as exc:
+        raise InputError(f"--video-start-utc {text!r}: expected ISO 8601, e.g. 2014-06-12T10:00:00Z") from exc
+    return (stamp if stamp.tzinfo else stamp.replace(tzinfo=dt.UTC)).timestamp()

@@ -136,3 +136,18 @@ def test_compare_logs_refuses_mixed_time_scales(tmp_path):
         compare_logs(nmea, ref)
     cmp = compare_logs(nmea, ref, clock_offset_s=18.0)
     assert cmp.horizontal.n == 5 and cmp.horizontal.max_m < 1e-3
+
+
+def test_clock_offset_search_window(tmp_path):
+    traj, _ = synthetic_trajectory(n=600)
+    log = read_nmea(_synthetic_log(tmp_path))
+    enu = ATHENS.enu_from_geodetic(log.lonlath)
+    fine, _ = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC, max_from_prior_s=30.0)
+    assert abs(fine - OFFSET_S) < 0.02
+    with pytest.raises(Exception, match="does not correlate"):
+        estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC + 500.0, max_from_prior_s=5.0)
+    csv_path = write_trajectory_csv(tmp_path / "trajectory.csv", [traj], ATHENS)
+    rc = main(["rtk-compare", "--trajectory", str(csv_path), "--log", str(tmp_path / "rtk.nmea"), "--out",
+               str(tmp_path / "o"), "--video-start-utc", "2023-11-14T22:13:20Z", "--max-clock-offset", "20"])
+    assert rc == 0
+    assert abs(json.loads((tmp_path / "o" / "rtk_comparison.json").read_text())["clock_offset_s"] - OFFSET_S) < 0.02
