@@ -1,0 +1,138 @@
+"""Ground truth of a rendered scene folder: what is written to ``truth/`` and how to read it back.
+
+Files (all ENU coordinates in the local frame of ``cameras.json``'s ``geo_origin``):
+- ``cameras.json``: per camera ``width``, ``height``, ``K`` (3x3), ``dist`` (OpenCV k1 k2 p1 p2 k3),
+  ``T_cam_world`` (4x4, world = local ENU); ``geo_origin`` (lat_deg, lon_deg, h_ell_m); ``fps``;
+  ``clock``: ``right_offset_s`` (t_right - t_left of a frame), ``gnss_offset_s`` (true UTC of video time
+  t is ``video_start_utc + t + gnss_offset_s``), ``video_start_utc``; ``mask_definition``.
+- ``trajectory.csv``: ``frame,camera,t_s,track_id`` + ``{centroid,feet,head_top,antenna}_{e,n,u}`` (m) at
+  that camera's epoch of that frame (see ``photogrammetry.scene.body.Walker`` for the definitions).
+- ``masks.csv``: ``frame,camera,t_s,track_id,bbox_x,bbox_y,bbox_w,bbox_h,centroid_u,centroid_v,area_px,
+  visible_fraction,clipped,occluded`` (px, distorted image; see ``photogrammetry.scene.video``).
+- ``masks.npz``: coverage crops ``{camera}_{frame}_{track_id}`` (uint8, 255 = full) with offsets
+  ``{key}_xy`` = (x0, y0).
+- ``targets.csv``: ``id,camera,u,v,visible`` exact projections of the target centres (px).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from photogrammetry.camera import CameraModel
+from photogrammetry.errors import InputError
+from photogrammetry.scene.geo import GeoOrigin
+
+REFERENCE_POINTS = ("centroid", "feet", "head_top", "antenna")
+TRAJECTORY_COLUMNS = ("frame", "camera", "t_s", "track_id") + tuple(
+    f"{p}_{a}" for p in REFERENCE_POINTS for a in "enu")
+MASK_COLUMNS = ("frame", "camera", "t_s", "track_id", "bbox_x", "bbox_y", "bbox_w", "bbox_h", "centroid_u",
+                "centroid_v", "area_px", "visible_fraction", "clipped", "occluded")
+
+
+@dataclass(frozen=True)
+class SceneTruth:
+    """Everything the renderer knows, read back from ``truth/``.
+
+    Attributes:
+        cameras: name -> true CameraModel; T_cam_world: name -> (4, 4) pose (world = local ENU).
+        origin: the local frame's WGS84 origin. fps: frame rate. right_offset_s, gnss_offset_s,
+        video_start_utc: clock facts (see the module docstring).
+        trajectory: column -> (N,) array (``camera`` as str), as in ``trajectory.csv``.
+        masks: column -> (M,) array, as in ``masks.csv``. targets: column -> array, as in ``targets.csv``.
+        root: the scene folder.
+    """
+
+    cameras: dict[str, CameraModel]
+    T_cam_world: dict[str, np.ndarray]
+    origin: GeoOrigin
+    fps: float
+    right_offset_s: float
+    gnss_offset_s: float
+    video_start_utc: str
+    trajectory: dict[str, np.ndarray]
+    masks: dict[str, np.ndarray]
+    targets: dict[str, np.ndarray]
+    root: Path
+
+    def points(self, camera: str, name: str, track_id: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """(frames (N,), ENU (N, 3)) of reference point ``name`` at ``camera``'s epochs for one track."""
+        tr = self.trajectory
+        sel = (tr["camera"] == camera) & (tr["track_id"] == track_id)
+        return tr["frame"][sel], np.stack([tr[f"{name}_{a}"][sel] for a in "enu"], axis=1)
+
+    def mask_crop(self, camera: str, frame: int, track_id: int = 1) -> tuple[int, int, np.ndarray]:
+        """(x0, y0, coverage (h, w) float 0..1) of one object's truth mask."""
+        key = f"{camera}_{frame}_{track_id}"
+        with np.load(self.root / "truth" / "masks.npz") as z:
+            if key not in z:
+                return 0, 0, np.zeros((0, 0))
+            x0, y0 = (int(v) for v in z[key + "_xy"])
+            return x0, y0, z[key].astype(np.float64) / 255.0
+
+
+def cameras_json(cameras: dict[str, CameraModel], T_cam_world: dict[str, np.ndarray], extra: dict) -> dict:
+    """JSON-ready truth of the cameras plus ``extra`` keys."""
+    out = {"cameras": {
+        name: {"width": c.width_px, "height": c.height_px, "K": c.K.tolist(), "dist": c.dist.tolist(),
+               "T_cam_world": np.asarray(T_cam_world[name]).tolist()}
+        for name, c in cameras.items()}}
+    out.update(extra)
+    return out
+
+
+def write_csv(path: Path, columns: tuple[str, ...], rows: list[tuple], comments: tuple[str, ...] = ()) -> None:
+    """A CSV with ``#`` comment lines, one header line and ``rows`` (floats to 6 decimals)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        for c in comments:
+            f.write(f"# {c}\n")
+        w = csv.writer(f)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([f"{v:.6f}" if isinstance(v, float) else v for v in r])
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """Column -> array for a CSV written by ``write_csv`` (numeric where every value parses)."""
+    with open(path, encoding="utf-8") as f:
+        lines = [line for line in f if not line.startswith("#")]
+    reader = csv.reader(lines)
+    header = next(reader)
+    cols: list[list[str]] = [[] for _ in header]
+    for row in reader:
+        for i, v in enumerate(row):
+            cols[i].append(v)
+    out = {}
+    for name, values in zip(header, cols):
+        try:
+            arr = np.array([float(v) for v in values])
+            out[name] = arr.astype(np.int64) if values and all(v.lstrip("-").isdigit() for v in values) else arr
+        except ValueError:
+            out[name] = np.array(values)
+    return out
+
+
+def load_truth(folder: Path | str) -> SceneTruth:
+    """Read the truth of a scene folder written by ``render_scene``; raises InputError when it is not one."""
+    root = Path(folder)
+    path = root / "truth" / "cameras.json"
+    if not path.is_file():
+        raise InputError(f"{path}: not found; render a scene with `stereotrack scene render` first")
+    data = json.loads(path.read_text(encoding="utf-8"))
+    cams, poses = {}, {}
+    for name, c in data["cameras"].items():
+        cams[name] = CameraModel(name, c["width"], c["height"], np.array(c["K"]), np.array(c["dist"]))
+        poses[name] = np.array(c["T_cam_world"])
+    o = data["geo_origin"]
+    clock = data["clock"]
+    return SceneTruth(
+        cameras=cams, T_cam_world=poses, origin=GeoOrigin(o["lat_deg"], o["lon_deg"], o["h_ell_m"]),
+        fps=float(data["fps"]), right_offset_s=float(clock["right_offset_s"]),
+        gnss_offset_s=float(clock["gnss_offset_s"]), video_start_utc=str(clock["video_start_utc"]),
+        trajectory=read_csv(root / "truth" / "trajectory.csv"), masks=read_csv(root / "truth" / "masks.csv"),
+        targets=read_csv(root / "truth" / "targets.csv"), root=root,
+    )

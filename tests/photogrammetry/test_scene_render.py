@@ -1,0 +1,159 @@
+"""Demo scene: folder layout, project file, geodesy files, target truth, masks vs projection, determinism."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from photogrammetry.errors import InputError
+from photogrammetry.scene import geo, get_preset, load_truth, render_scene, scene_cameras
+from photogrammetry.scene.rig import T_site_world, rig_poses_site
+from photogrammetry.scene.truth import read_csv
+
+SIZE = (320, 240)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("scene") / "track1"
+    render_scene("paper-track1", 3, 1.0, out, supersample=1, size=SIZE)
+    return out
+
+
+def test_layout_and_project_file(folder: Path) -> None:
+    for rel in ("board.txt", "video/left.avi", "video/right.avi", "video/timestamps.csv", "gcp/gcp_wgs84.csv",
+                "gcp/gcp_egsa87.csv", "gcp/gcp_enu.csv", "gcp/gcp_pixels.csv", "rtk/rtk.nmea",
+                "truth/cameras.json", "truth/trajectory.csv", "truth/masks.csv", "truth/targets.csv",
+                "truth/masks.npz", "scene.json"):
+        assert (folder / rel).is_file(), rel
+    assert len(list((folder / "calib/left").glob("*.png"))) >= 15
+    assert len(list((folder / "calib/right").glob("*.png"))) >= 15
+    assert len(list((folder / "calib/stereo").glob("left_*.png"))) >= 8
+    assert len(list((folder / "calib/stereo").glob("right_*.png"))) == len(list((folder / "calib/stereo").glob(
+        "left_*.png")))
+    proj = tomllib.loads((folder / "project.toml").read_text())
+    assert set(proj) == {"project", "board", "cameras", "stereo", "control", "gnss", "output"}
+    assert proj["board"]["spec"] == (folder / "board.txt").read_text().strip()
+    assert proj["control"]["crs"] == "EPSG:4979" and proj["output"]["crs"] == "EPSG:2100"
+    for key in ("video", "calibration"):
+        assert set(proj["cameras"]) == {"left", "right"} and key in proj["cameras"]["left"]
+    assert (folder / proj["cameras"]["left"]["video"]).is_file()
+    ts = read_csv(folder / "video/timestamps.csv")
+    assert ts["frame"].tolist() == list(range(10))
+    np.testing.assert_allclose(ts["t_right"] - ts["t_left"], get_preset("paper-track1").right_offset_s)
+    cap = cv2.VideoCapture(str(folder / "video/left.avi"))
+    ok, frame = cap.read()
+    assert ok and frame.shape == (SIZE[1], SIZE[0], 3)
+
+
+def test_geodesy_files_agree_to_a_millimetre(folder: Path) -> None:
+    truth = load_truth(folder)
+    wgs, grid, enu = (read_csv(folder / f"gcp/gcp_{n}.csv") for n in ("wgs84", "egsa87", "enu"))
+    assert wgs["id"].tolist() == grid["id"].tolist() == enu["id"].tolist()
+    lonlath = np.stack([wgs["lon"], wgs["lat"], wgs["h"]], axis=1)
+    enu_xyz = np.stack([enu["e"], enu["n"], enu["u"]], axis=1)
+    grid_xyz = np.stack([grid["e"], grid["n"], grid["h"]], axis=1)
+    np.testing.assert_allclose(geo.enu_from_wgs84(truth.origin, lonlath), enu_xyz, atol=1e-3)
+    np.testing.assert_allclose(geo.grid_from_wgs84(lonlath), grid_xyz, atol=1e-3)
+    np.testing.assert_allclose(geo.enu_from_wgs84(truth.origin, geo.wgs84_from_grid(grid_xyz)), enu_xyz, atol=1e-3)
+    assert set(wgs["role"]) == {"control", "check"} and len(wgs["id"]) >= 8
+    assert 37.9 < wgs["lat"].mean() < 38.1 and 23.7 < wgs["lon"].mean() < 23.9
+
+
+def test_true_target_pixels_triangulate_to_control_enu(folder: Path) -> None:
+    truth = load_truth(folder)
+    enu = read_csv(folder / "gcp/gcp_enu.csv")
+    tg = truth.targets
+    P, xy = {}, {}
+    for cam in ("left", "right"):
+        sel = (tg["camera"] == cam) & (tg["visible"] == 1)
+        ids = tg["id"][sel]
+        uv = np.stack([tg["u"][sel], tg["v"][sel]], axis=1)
+        xy[cam] = dict(zip(ids, truth.cameras[cam].normalized_from_pixels(uv)))
+        P[cam] = truth.T_cam_world[cam][:3]
+    common = sorted(set(xy["left"]) & set(xy["right"]))
+    assert len(common) >= 8
+    a = np.array([xy["left"][i] for i in common]).T
+    b = np.array([xy["right"][i] for i in common]).T
+    X = cv2.triangulatePoints(P["left"], P["right"], a, b)
+    X = (X[:3] / X[3]).T
+    ref = {i: np.array([e, n, u]) for i, e, n, u in zip(enu["id"], enu["e"], enu["n"], enu["u"])}
+    np.testing.assert_allclose(X, np.array([ref[i] for i in common]), atol=1e-3)
+
+
+def test_marks_are_noisy_true_projections(folder: Path) -> None:
+    truth = load_truth(folder)
+    marks = read_csv(folder / "gcp/gcp_pixels.csv")
+    tg = truth.targets
+    exact = {(i, c): (u, v) for i, c, u, v in zip(tg["id"], tg["camera"], tg["u"], tg["v"])}
+    d = np.array([np.subtract((u, v), exact[(i, c)]) for i, c, u, v in zip(marks["id"], marks["camera"],
+                                                                            marks["u"], marks["v"])])
+    assert 0.05 < np.sqrt((d**2).mean()) < 0.5 and np.abs(d).max() < 1.5
+    assert np.all(marks["frame"] == -1)
+
+
+def test_scene_cameras_match_truth(folder: Path) -> None:
+    truth = load_truth(folder)
+    left, right, Tl, Tr = scene_cameras("paper-track1", SIZE)
+    np.testing.assert_allclose(truth.cameras["left"].K, left.K)
+    np.testing.assert_allclose(truth.cameras["right"].dist, right.dist)
+    np.testing.assert_allclose(truth.T_cam_world["left"], Tl)
+    np.testing.assert_allclose(truth.T_cam_world["right"], Tr)
+    # base 2 m, 20 degrees convergence, intrinsics differ
+    centres = [-T[:3, :3].T @ T[:3, 3] for T in (Tl, Tr)]
+    assert np.linalg.norm(centres[0] - centres[1]) == pytest.approx(2.0)
+    axis = [T[2, :3] for T in (Tl, Tr)]
+    horiz = [a[:2] / np.linalg.norm(a[:2]) for a in axis]
+    assert np.degrees(np.arccos(horiz[0] @ horiz[1])) == pytest.approx(20.0)
+    assert left.fx != right.fx and left.cx != right.cx
+    full_l, full_r, _, _ = scene_cameras("paper-track1")
+    assert 1250 < full_l.fx < 1350 and 1250 < full_r.fx < 1350
+
+
+def test_rtk_log_follows_the_antenna(folder: Path) -> None:
+    import pynmea2
+
+    truth = load_truth(folder)
+    lines = (folder / "rtk/rtk.nmea").read_text().split()
+    gga = [pynmea2.parse(line) for line in lines if line.startswith("$GPGGA")]
+    assert all(int(m.gps_qual) == 4 for m in gga)
+    lonlath = np.array([[m.longitude, m.latitude, m.altitude + float(m.geo_sep)] for m in gga])
+    enu = geo.enu_from_wgs84(truth.origin, lonlath)
+    t_gnss = np.array([m.timestamp.second + m.timestamp.microsecond / 1e6 for m in gga])
+    t_video = t_gnss - truth.gnss_offset_s
+    frames, ant = truth.points("left", "antenna")
+    t_left = frames / truth.fps
+    inside = (t_video >= 0) & (t_video <= t_left[-1])
+    expected = np.stack([np.interp(t_video[inside], t_left, ant[:, k]) for k in range(3)], axis=1)
+    err = enu[inside] - expected
+    assert 0.003 < np.sqrt((err[:, :2] ** 2).mean()) < 0.03
+    assert np.abs(err[:, 2]).max() < 0.08
+
+
+def test_bad_options_raise_input_error(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="unknown scene preset"):
+        render_scene("nope", 0, 1.0, tmp_path / "a")
+    with pytest.raises(InputError, match="codec"):
+        render_scene("paper-track1", 0, 1.0, tmp_path / "a", codec="h265")
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("x")
+    with pytest.raises(InputError, match="not a scene folder"):
+        render_scene("paper-track1", 0, 1.0, foreign)
+    assert (foreign / "keep.txt").is_file()
+    with pytest.raises(InputError, match="4:3"):
+        scene_cameras("paper-track1", (500, 300))
+
+
+def test_site_frame_is_a_rotation_of_enu() -> None:
+    T = T_site_world(32.0)
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+    # the site's forward axis (+y) points to azimuth 32 degrees
+    fwd_enu = T[:3, :3].T @ np.array([0.0, 1.0, 0.0])
+    assert np.degrees(np.arctan2(fwd_enu[0], fwd_enu[1])) == pytest.approx(32.0)
+    left, right = rig_poses_site(get_preset("paper-track1").rig)
+    assert left[:3, 3].shape == (3,)
