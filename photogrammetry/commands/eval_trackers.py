@@ -44,6 +44,8 @@ def add_arguments(parser) -> None:
                      help="reference tracker whose centres count as truth (default: simple_background)")
     ref.add_argument("--truth", type=Path, default=None, metavar="FILE",
                      help="CSV of true centres or boxes: frame[,object],u_px,v_px or ...,x_px,y_px,w_px,h_px")
+    parser.add_argument("--truth-camera", default=None, metavar="NAME",
+                        help="rows of this camera when the truth file has a camera column (demo scene masks.csv)")
     parser.add_argument("--truth-max-gap", type=int, default=0, metavar="FRAMES",
                         help="interpolate sparse truth rows at most this many frames apart (default 0)")
     parser.add_argument("--trackers", default=None, metavar="A,B,...",
@@ -75,7 +77,7 @@ def run(args) -> int:
     if args.out is None or (args.video is None and args.from_runs is None):
         raise InputError("eval-trackers: give VIDEO (or --from-runs RUNS_CSV) and --out DIR (or --list)")
     reference = None if args.truth is not None else normalize_name(args.reference or "simple_background")
-    truth = read_truth_csv(args.truth) if args.truth is not None else None
+    truth = read_truth_csv(args.truth, args.truth_camera) if args.truth is not None else None
     if args.from_runs is not None:
         runs = runs_from_csv(args.from_runs.read_text(encoding="utf-8"), str(args.from_runs))
         title = args.title or args.from_runs.parent.name
@@ -113,9 +115,7 @@ def _score_and_write(args, runs: list, reference: str | None, truth: dict | None
                      title: str) -> None:
     frames = runs[0].frame
     if truth is not None:
-        missing = sorted(set(range(n_objects)) - set(truth))
-        if missing:
-            raise InputError(f"{args.truth}: no rows for objects {missing} (object ids follow the --bbox order)")
+        truth = _objects_in_bbox_order(truth, n_objects, args.truth)
         truth_px = {o: truth_on_frames(*truth[o], frames, args.truth_max_gap) for o in range(n_objects)}
         scores = score_runs(runs, truth_centre_px=truth_px, recovery_threshold_px=args.recovery_threshold)
         multi = score_multiple_objects(runs, truth_px, args.recovery_threshold) if n_objects > 1 else None
@@ -137,6 +137,18 @@ def _score_and_write(args, runs: list, reference: str | None, truth: dict | None
     print(accuracy.to_markdown())
     print(abilities.to_markdown())
     print(f"wrote {out}/accuracy.csv|md, abilities.csv|md, runs.csv, inaccuracy.png")
+
+
+def _objects_in_bbox_order(truth: dict, n_objects: int, path: Path) -> dict:
+    """Truth ids 0..n-1 are the --bbox order; other ids (e.g. the scene's track ids) map to it in sorted order."""
+    if set(range(n_objects)) <= set(truth):
+        return truth
+    if len(truth) == n_objects:
+        mapping = dict(zip(sorted(truth), range(n_objects)))
+        print(f"truth objects {sorted(truth)} are taken as the --bbox objects {list(range(n_objects))} in order")
+        return {mapping[k]: v for k, v in truth.items()}
+    raise InputError(f"{path}: truth has objects {sorted(truth)} but {n_objects} --bbox were given; "
+                     "ids 0..n-1 follow the --bbox order")
 
 
 def _tracker_list(text: str | None) -> list[str]:

@@ -176,3 +176,17 @@ def test_runs_csv_round_trip():
         runs_from_csv("frame,tracker\n1,kcf\n")
     with pytest.raises(InputError, match="row 2"):
         runs_from_csv(runs_to_csv(runs).replace("\n1,simple_background", "\nx,simple_background", 1))
+
+
+def test_truth_reads_the_demo_scene_masks_layout(tmp_path):
+    path = tmp_path / "masks.csv"
+    path.write_text("frame,camera,t_s,track_id,bbox_x,bbox_y,bbox_w,bbox_h,centroid_u,centroid_v,area_px\n"
+                    "0,left,0.0,1,0,0,0,0,nan,nan,0\n0,right,0.002,1,26,49,17,61,33.2,78.4,520\n"
+                    "1,left,0.1,1,5,6,10,10,10.5,11.5,90\n")
+    left = read_truth_csv(path, camera="left")
+    assert list(left) == [1] and np.isnan(left[1][1][0]).all() and np.allclose(left[1][1][1], [10.5, 11.5])
+    assert np.allclose(read_truth_csv(path, camera="right")[1][1], [[33.2, 78.4]])
+    with pytest.raises(InputError, match="choose one"):
+        read_truth_csv(path)
+    with pytest.raises(InputError, match="no rows of camera 'top'"):
+        read_truth_csv(path, camera="top")
