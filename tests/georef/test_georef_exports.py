@@ -15,7 +15,14 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from georef.accuracy import accuracy_stats, epoch_precision, error_ellipses, nees_values, point_residuals
+from georef.accuracy import (
+    PointResiduals,
+    accuracy_stats,
+    epoch_precision,
+    error_ellipses,
+    nees_values,
+    point_residuals,
+)
 from georef.crs import make_transform
 from georef.exports import (
     BASE_COLUMNS,
@@ -120,9 +127,11 @@ def test_accuracy_report_matches_independent_recomputation(tmp_path):
     optimistic = point_residuals(res.ids, res.roles, surveyed + 3 * err, surveyed, cov_est, np.tile(sig_sur, (n, 1)))
     assert accuracy_stats(optimistic).consistency == "optimistic"
     assert np.allclose(nees_values(err[:2], np.tile(np.diag(var), (2, 1, 1))), np.sum(err[:2] ** 2 / var, axis=1))
-    paths = write_accuracy(tmp_path, res, surveyed)
+    few = PointResiduals(res.ids[:20], res.roles[:20], res.d_enu_m[:20], res.cov_m2[:20])
+    paths = write_accuracy(tmp_path, few, surveyed[:20])
     report = json.loads(paths["json"].read_text())
-    assert report["check"]["n"] == n and np.isclose(report["check"]["rmse_3d_m"], st.rmse_3d_m)
+    assert report["check"]["n"] == 20 and np.isclose(report["check"]["rmse_3d_m"], accuracy_stats(few).rmse_3d_m)
+    assert len(report["points"]) == 20 and paths["csv"].read_text().count("\n") == 21
     with pytest.raises(InputError):
         accuracy_stats(res.select("control"))
 
