@@ -10,8 +10,8 @@ so rejected candidates do not consume numbers.
 
 Association cost: squared Mahalanobis distance of the detection centroid to the predicted position under the
 innovation covariance (filter covariance + detection covariance + a gait term), plus log det of it, gated by
-``gate_chi2``. A detection gated by two or more established tracks and larger than ``merge_area_ratio`` times
-each of their areas is a merged blob (people crossing): it updates none of them (they coast).
+``gate_chi2``. A detection gated by established tracks and larger than ``merge_area_ratio`` times each of
+their areas is a merged blob (people crossing): it updates none of them (they coast).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class MultiTargetSettings:
     max_speed_px_s: detections implying a faster motion are not associated.
     """
 
-    accel_sigma_px_s2: float = 400.0
+    accel_sigma_px_s2: float = 200.0
     gait_sigma_px: float = 1.5
     gate_chi2: float = 25.0
     min_hits: int = 3
@@ -189,11 +189,12 @@ class MultiTargetTracker:
                 if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
                     continue
                 cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
-        # merged blobs: one detection in the gates of >= 2 established tracks, larger than each of them
+        # merged blobs: a detection in the gate of an established track and much larger than it (two people,
+        # a person and a distractor) updates no track; its tracks coast and it gives birth to nothing
         for j in range(nd):
             owners = [i for i in range(nt) if cost[i, j] < _BIG and self.tracks[i].established]
-            if len(owners) >= 2 and all(det.area_px[j] > s.merge_area_ratio * self.tracks[i].area_px
-                                        for i in owners):
+            if owners and not det.clipped[j] and all(self.tracks[i].hits >= 5 for i in owners) and all(
+                    det.area_px[j] > s.merge_area_ratio * self.tracks[i].area_px for i in owners):
                 cost[:, j] = _BIG
                 self._merge_claims.add(j)
                 for i in owners:
@@ -220,7 +221,7 @@ class MultiTargetTracker:
         tr.last_seen_t_s = t_s
         tr.detection_index = di
         a = det.area_px[di]
-        tr.area_px = a if tr.area_px <= 0 else 0.8 * tr.area_px + 0.2 * a
+        tr.area_px = a if (tr.area_px <= 0 or det.clipped[di] or tr.hits < 5) else 0.8 * tr.area_px + 0.2 * a
         tr.bbox_xywh_px = det.bbox_xywh_px[di].copy()
         if tr.state in (COASTING, LOST):
             tr.state = CONFIRMED

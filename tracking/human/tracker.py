@@ -80,7 +80,7 @@ class HumanTrackerSettings:
     area_deadband: float = 0.2
     emit_tentative: bool = False
     bootstrap_frames: int = 25
-    bootstrap_span_s: float = 20.0
+    bootstrap_span_s: float = 60.0
 
     def __post_init__(self) -> None:
         if self.motion_scale < 1 or self.motion_scale & (self.motion_scale - 1):
@@ -101,7 +101,8 @@ def robot_settings() -> HumanTrackerSettings:
 class FrameResult:
     """What the tracker saw in one frame (for overlays and diagnostics).
 
-    rows: the tracks-table rows of this frame (ordered as ``tracks_io.COLUMNS``).
+    rows: the tracks-table rows released by this frame (ordered as ``tracks_io.COLUMNS``): this frame's rows,
+        plus, when a candidate is confirmed, its earlier (tentative) frames as confirmed rows.
     detections: this frame's silhouettes. coarse: the coarse foreground.
     """
 
@@ -123,6 +124,7 @@ class HumanTracker:
         self.targets = MultiTargetTracker(self.settings.tracks)
         self._prev_gray: np.ndarray | None = None
         self._lost_reported: set[int] = set()
+        self._pending: dict[int, list[tuple]] = {}  # tentative tracks' rows, released at confirmation
 
     # ------------------------------------------------------------------ silhouettes
     def _predicted_boxes(self, t_s: float) -> list[tuple[float, float, float, float]]:
@@ -141,9 +143,9 @@ class HumanTracker:
         keep = []
         zones = [z for z, _ in self.targets.reject_zones]
         for k, b in enumerate(fg.blobs):
-            if any(_inside_fraction(b.bbox_xywh_px, z) >= 0.5 for z in zones):
-                continue  # a rejected distractor (swaying bush, flag) still being absorbed by the background
             near_track = any(_overlap(b.bbox_xywh_px, _grow(p, 0.2)) for p in boxes_pred)
+            if not near_track and any(_inside_fraction(b.bbox_xywh_px, z) >= 0.5 for z in zones):
+                continue  # a rejected distractor (swaying bush, flag) still being absorbed by the background
             if near_track or b.saliency_ratio >= s.background.saliency_min_ratio:
                 keep.append(k)
                 boxes.append(b.bbox_xywh_px)
@@ -275,35 +277,49 @@ class HumanTracker:
         return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
 
     def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
+        """This frame's rows; a newly confirmed track also releases its tentative history (as confirmed rows)."""
         s = self.settings
         rows = []
+        live = {tr.key for tr in tracks}
+        self._pending = {k: v for k, v in self._pending.items() if k in live}
         for tr in tracks:
-            if tr.state == TENTATIVE and not s.emit_tentative:
-                continue
             if tr.state == LOST:
                 if tr.key in self._lost_reported:
                     continue
                 self._lost_reported.add(tr.key)
             else:
                 self._lost_reported.discard(tr.key)
-            tid = tr.track_id
-            if tr.detection_index >= 0:
-                i = tr.detection_index
-                uv = det.centroid_px[i]
-                cov = det.cov_px2[i].copy()
-                bbox = det.bbox_xywh_px[i]
-                ratio = det.area_px[i] / tr.area_px if tr.area_px > 0 else 1.0
-                excess = max(0.0, abs(ratio - 1.0) - s.area_deadband)
-                cov += np.diag([(excess * bbox[2] / 2) ** 2, (excess * bbox[3] / 2) ** 2])
-                state = tr.state if tr.state != COASTING else CONFIRMED
-            else:
-                uv = tr.x[:2]
-                cov = tr.P[:2, :2] + np.eye(2) * s.tracks.gait_sigma_px**2
-                bbox = tr.bbox_xywh_px
-                state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
-            rows.append((frame.index, frame.t_s, tid, float(uv[0]), float(uv[1]), *map(float, bbox),
-                         float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state))
+            row = self._row(frame, det, tr)
+            if tr.state == TENTATIVE:
+                if tr.detection_index >= 0:
+                    self._pending.setdefault(tr.key, []).append(row)
+                if s.emit_tentative:
+                    rows.append(row)
+                continue
+            if tr.key in self._pending:
+                rows.extend((*r[:2], tr.track_id, *r[3:12], CONFIRMED) for r in self._pending.pop(tr.key)
+                            if not s.emit_tentative)
+            rows.append(row)
         return rows
+
+    def _row(self, frame: Frame, det: Detections, tr: Track) -> tuple:
+        s = self.settings
+        if tr.detection_index >= 0:
+            i = tr.detection_index
+            uv = det.centroid_px[i]
+            cov = det.cov_px2[i].copy()
+            bbox = det.bbox_xywh_px[i]
+            ratio = det.area_px[i] / tr.area_px if tr.area_px > 0 else 1.0
+            excess = max(0.0, abs(ratio - 1.0) - s.area_deadband)
+            cov += np.diag([(excess * bbox[2] / 2) ** 2, (excess * bbox[3] / 2) ** 2])
+            state = tr.state if tr.state != COASTING else CONFIRMED
+        else:
+            uv = tr.x[:2]
+            cov = tr.P[:2, :2] + np.eye(2) * s.tracks.gait_sigma_px**2
+            bbox = tr.bbox_xywh_px
+            state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
+        return (frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), *map(float, bbox),
+                float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
 
     def _hold_mask(self, tracks: list[Track]) -> np.ndarray | None:
         held = [t for t in tracks if self.targets.is_held(t)]
@@ -362,6 +378,10 @@ class _RowBuffer:
             self.n += 1
 
     def table(self) -> TracksTable:
+        """The rows sorted by frame then track (confirmation releases earlier frames late)."""
+        order = np.lexsort((self._num[: self.n, 2], self._num[: self.n, 0]))
+        self._num[: self.n] = self._num[order]
+        self._state[: self.n] = self._state[order]
         a = self._num[: self.n]
         cov = np.stack([a[:, 9], a[:, 10], a[:, 10], a[:, 11]], axis=1).reshape(-1, 2, 2)
         return TracksTable(a[:, 0].astype(np.int64), a[:, 1], a[:, 2].astype(np.int64), a[:, 3:5], a[:, 5:9], cov,

@@ -1,0 +1,68 @@
+"""tracking.human.detections: blob measurements and the blob-derived centroid covariance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracking.errors import InputError
+from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks, measure_blob
+
+
+def _rect(h: int, w: int, pad: int = 2) -> np.ndarray:
+    m = np.zeros((h + 2 * pad, w + 2 * pad), np.float32)
+    m[pad:pad + h, pad:pad + w] = 1.0
+    return m
+
+
+def test_centroid_bbox_and_moments_of_a_rectangle():
+    bbox, c, mom, area, cov = measure_blob(BlobMask(_rect(40, 10), 100, 50))
+    assert np.allclose(c, [100 + 2 + 4.5, 50 + 2 + 19.5])
+    assert np.allclose(bbox, [102, 52, 10, 40])
+    assert area == pytest.approx(400)
+    assert mom[0] == pytest.approx((10**2 - 1) / 12) and mom[2] == pytest.approx((40**2 - 1) / 12)
+    assert np.allclose(cov, cov.T) and np.all(np.linalg.eigvalsh(cov) > 0)
+    assert cov[1, 1] > cov[0, 0]  # a tall blob is less certain vertically (more boundary far from c in v)
+
+
+def test_soft_weights_give_subpixel_centroid():
+    m = _rect(20, 20)
+    m[2:22, 22] = 0.5  # a half-covered column on the right
+    _, c, _, _, _ = measure_blob(BlobMask(m, 0, 0))
+    expected_u = (20 * sum(range(2, 22)) + 0.5 * 20 * 22) / (400 + 10)
+    assert c[0] == pytest.approx(expected_u)
+
+
+def test_covariance_shrinks_with_blob_size_and_grows_when_clipped():
+    _, _, _, _, small = measure_blob(BlobMask(_rect(40, 15), 0, 0))
+    _, _, _, _, big = measure_blob(BlobMask(_rect(160, 60), 0, 0))
+    assert np.trace(big) < np.trace(small)
+    _, _, _, _, clipped = measure_blob(BlobMask(_rect(40, 15), 0, 0), clip_left=True)
+    assert clipped[0, 0] > 10 * small[0, 0] and clipped[1, 1] == pytest.approx(small[1, 1])
+    model = CentroidCovarianceModel(edge_sigma_px=1.0)
+    _, _, _, _, doubled = measure_blob(BlobMask(_rect(40, 15), 0, 0), model=model)
+    assert np.trace(doubled) > 2 * np.trace(small)
+
+
+def test_detections_container_and_select():
+    masks = [BlobMask(_rect(30, 10), 0, 0), BlobMask(_rect(20, 20), 50, 60)]
+    det = detections_from_masks(masks, [0.9, 0.4], [(False,) * 4, (True, False, False, False)])
+    assert len(det) == 2 and det.clipped.tolist() == [False, True]
+    one = det.select(np.array([False, True]))
+    assert len(one) == 1 and one.masks[0].x0 == 50
+    assert len(Detections.empty()) == 0
+
+
+def test_bad_detections_raise():
+    with pytest.raises(InputError):
+        measure_blob(BlobMask(np.zeros((5, 5), np.float32), 0, 0))
+    with pytest.raises(InputError):
+        Detections(np.zeros((1, 4)), np.zeros((1, 2)), np.zeros((1, 3)), np.ones(1), np.ones(1),
+                   np.zeros((1, 2, 2)), np.zeros(1, bool))  # covariance not positive definite
+    with pytest.raises(InputError):
+        Detections(np.zeros((2, 4)), np.zeros((1, 2)), np.zeros((1, 3)), np.ones(1), np.ones(1),
+                   np.tile(np.eye(2), (1, 1, 1)), np.zeros(1, bool))
+    with pytest.raises(InputError):
+        CentroidCovarianceModel(edge_sigma_px=-1)
+    with pytest.raises(InputError):
+        detections_from_masks([BlobMask(_rect(3, 3), 0, 0)], [], [])

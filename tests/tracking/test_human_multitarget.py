@@ -1,0 +1,112 @@
+"""tracking.human.multitarget and motion: Kalman + Hungarian life cycle, LK motion confirmation."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from tracking.errors import InputError
+from tracking.human.detections import Detections
+from tracking.human.motion import NO_MOTION, BlobMotion, MotionSettings, blob_motion
+from tracking.human.multitarget import COASTING, CONFIRMED, LOST, MultiTargetSettings, MultiTargetTracker
+
+
+def _det(points, area=1000.0, sigma=0.3):
+    n = len(points)
+    if n == 0:
+        return Detections.empty()
+    c = np.asarray(points, float)
+    bbox = np.column_stack([c[:, 0] - 10, c[:, 1] - 30, np.full(n, 20.0), np.full(n, 60.0)])
+    return Detections(bbox, c, np.tile([30.0, 0.0, 300.0], (n, 1)), np.full(n, area), np.ones(n),
+                      np.tile(np.eye(2) * sigma**2, (n, 1, 1)), np.zeros(n, bool))
+
+
+def _flow(v):
+    return BlobMotion(np.asarray(v, float), 20, 0.1)
+
+
+def test_walker_is_confirmed_coasts_and_keeps_identity():
+    mt = MultiTargetTracker()
+    dt = 0.1
+    for k in range(30):
+        present = not (15 <= k < 20)  # a 0.5 s occlusion
+        p = [(100 + 8 * k, 200.0)] if present else []
+        tracks = mt.step(k * dt, _det(p), [_flow((8, 0))] * len(p))
+        if k == 5:
+            assert tracks[0].state == CONFIRMED and tracks[0].track_id == 1
+        if 15 <= k < 20:
+            assert tracks[0].state == COASTING
+            assert tracks[0].x[0] == pytest.approx(100 + 8 * k, abs=2.0)  # predicted through the gap
+    assert [t.track_id for t in mt.tracks] == [1] and mt.tracks[0].state == CONFIRMED
+    assert mt.tracks[0].x[2] == pytest.approx(80.0, abs=3.0)  # px/s
+
+
+def test_oscillating_blob_is_rejected_and_suppressed():
+    mt = MultiTargetTracker(MultiTargetSettings(confirm_window_s=1.0))
+    for k in range(60):
+        u = 300 + 6 * np.sin(2 * np.pi * 0.7 * k * 0.1)
+        du = 6 * 2 * np.pi * 0.7 * 0.1 * np.cos(2 * np.pi * 0.7 * k * 0.1)
+        tracks = mt.step(k * 0.1, _det([(u, 100.0)]), [_flow((du, 0))])
+        assert all(t.state != CONFIRMED for t in tracks)
+    assert mt.reject_zones
+
+
+def test_lost_track_recovers_identity_then_is_deleted():
+    s = MultiTargetSettings(max_coast_s=0.3, lost_keep_s=1.0)
+    mt = MultiTargetTracker(s)
+    for k in range(10):
+        mt.step(k * 0.1, _det([(100 + 5 * k, 50.0)]), [_flow((5, 0))])
+    for k in range(10, 15):
+        mt.step(k * 0.1, _det([]), [])
+    assert mt.tracks[0].state == LOST
+    mt.step(1.5, _det([(175.0, 50.0)]), [_flow((5, 0))])
+    assert mt.tracks[0].state == CONFIRMED and mt.tracks[0].track_id == 1
+    for k in range(16, 40):
+        mt.step(k * 0.1, _det([]), [])
+    assert mt.tracks == []
+
+
+def test_two_crossing_targets_keep_identities():
+    mt = MultiTargetTracker()
+    ids = {}
+    for k in range(40):
+        a, b = (100 + 10 * k, 200.0), (500 - 10 * k, 205.0)
+        close = abs(a[0] - b[0]) < 30
+        pts = [((a[0] + b[0]) / 2, 202.0)] if close else [a, b]
+        det = _det(pts, area=2500.0 if close else 1000.0)
+        tracks = mt.step(k * 0.1, det, [NO_MOTION if close else _flow((10 * (1 - 2 * i), 0))
+                                        for i in range(len(pts))])
+        for t in tracks:
+            if t.track_id > 0 and t.detection_index >= 0 and not close:
+                ids.setdefault(t.track_id, set()).add("ab"[t.detection_index])  # pts are ordered (a, b)
+    assert len(ids) == 2 and all(len(v) == 1 for v in ids.values())
+
+
+def test_bad_steps_raise():
+    mt = MultiTargetTracker()
+    mt.step(1.0, _det([(1.0, 1.0)]), [NO_MOTION])
+    with pytest.raises(InputError, match="backwards"):
+        mt.step(0.5, _det([]), [])
+    with pytest.raises(InputError, match="BlobMotion"):
+        mt.step(2.0, _det([(1.0, 1.0)]), [])
+    with pytest.raises(InputError):
+        MultiTargetSettings(gate_chi2=-1)
+
+
+def test_lk_motion_of_a_shifted_texture_with_fb_check():
+    rng = np.random.default_rng(3)
+    tex = cv2.GaussianBlur(rng.uniform(0, 255, (200, 200)).astype(np.float32), (0, 0), 1.5)
+    prev = np.clip(tex, 0, 255).astype(np.uint8)
+    M = np.float32([[1, 0, 3.4], [0, 1, -1.7]])
+    cur = cv2.warpAffine(prev, M, (200, 200), borderMode=cv2.BORDER_REFLECT)
+    mask = np.ones((60, 40), np.uint8)
+    mo = blob_motion(prev, cur, mask, 80, 70)
+    assert mo.measured and mo.n_points >= 10
+    assert np.allclose(mo.flow_px, [3.4, -1.7], atol=0.15)
+    flat = np.full((200, 200), 128, np.uint8)
+    assert not blob_motion(flat, flat, mask, 80, 70).measured  # no corners: no motion measurement
+    with pytest.raises(InputError):
+        blob_motion(prev, cur[:100], mask, 0, 0)
+    with pytest.raises(InputError):
+        MotionSettings(max_corners=0)

@@ -1,0 +1,130 @@
+"""tracking.human.tracker on synthetic videos with exact truth (walker, shadow, drift, bush, stop, crossing)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tracking.errors import InputError
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings, track_video
+from tracking.human.tracks_io import read_tracks_csv, write_tracks_csv
+from tracking.video import Frame
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+H = _load("_human_helpers")
+E = _load("_human_eval")
+
+
+def _walker(**kw):
+    return H.Walker((-10, 200), (35, -2), height_px=80, **kw)
+
+
+@pytest.fixture(scope="module")
+def plain():
+    return H.render(H.SceneSpec(n_frames=80, walkers=[_walker()], seed=1))
+
+
+def test_single_walker_accuracy_and_no_false_targets(plain):
+    frames, truth = plain
+    sc = E.score(E.run_tracker(frames), truth)
+    assert sc["n_due"] > 60
+    assert sc["detection_rate"] >= 0.97
+    assert sc["median_px"] <= 0.4 and sc["p95_px"] <= 1.2
+    assert sc["false_frames"] == 0 and sc["switches"] == [0]
+
+
+def test_covariance_is_blob_derived_and_consistent(plain):
+    frames, truth = plain
+    rows = [r for r in E.run_tracker(frames) if r[12] == "confirmed"]
+    cen = truth["centroid"][0]
+    z2 = []
+    for r in rows:
+        c = cen[r[0]]
+        if truth["visible"][0, r[0]] >= 0.8:
+            cov = np.array([[r[9], r[10]], [r[10], r[11]]])
+            d = np.array([r[3], r[4]]) - c
+            z2.append(d @ np.linalg.solve(cov, d))
+    sig = np.sqrt([r[11] for r in rows])
+    assert np.ptp(sig) > 0.01  # varies with the blob, not a constant
+    assert 0.2 < np.mean(z2) < 6.0  # normalised squared error of a 2-D Gaussian has mean 2
+
+
+def test_shadow_and_illumination_drift_create_no_targets():
+    frames, truth = H.render(H.SceneSpec(n_frames=80, walkers=[_walker()], shadow=True, illumination_ramp=0.25,
+                                         seed=2))
+    sc = E.score(E.run_tracker(frames), truth)
+    assert sc["false_frames"] == 0 and sc["detection_rate"] >= 0.95
+    assert sc["median_px"] <= 0.6
+
+
+def test_swaying_bush_is_absorbed_not_tracked():
+    frames, truth = H.render(H.SceneSpec(n_frames=90, walkers=[_walker()], bush=True, seed=3))
+    rows = E.run_tracker(frames)
+    sc = E.score(rows, truth)
+    assert sc["false_frames"] == 0 and sc["detection_rate"] >= 0.95
+    assert {r[2] for r in rows if r[12] == "confirmed"} == {1}
+
+
+def test_standing_person_is_kept_through_the_stop():
+    walker = _walker(stop_from_s=4.0, stop_to_s=6.5)
+    frames, truth = H.render(H.SceneSpec(n_frames=130, walkers=[walker], seed=4))
+    rows = E.run_tracker(frames)
+    sc = E.score(rows, truth)
+    stop = range(42, 65)
+    ids = [sc["ids"][0][k] for k in stop]
+    assert ids == [1] * len(stop)
+    assert sc["false_frames"] == 0 and sc["detection_rate"] >= 0.95
+
+
+def test_two_people_crossing_keep_their_identities():
+    walkers = [_walker(), H.Walker((330, 190), (-35, 0), height_px=75, color=(150, 80, 30))]
+    frames, truth = H.render(H.SceneSpec(n_frames=100, walkers=walkers, seed=5))
+    sc = E.score(E.run_tracker(frames), truth)
+    assert sc["switches"] == [0, 0] and sc["false_frames"] == 0
+    ids = [{i for i in s if i > 0} for s in sc["ids"]]
+    assert len(ids[0]) == 1 and len(ids[1]) == 1 and ids[0] != ids[1]
+
+
+def test_track_video_file_csv_and_truncation(tmp_path, plain):
+    frames, truth = plain
+    path = H.write_video(tmp_path / "walk.avi", frames)
+    table, reader = track_video(path)
+    assert not reader.truncated and len(table.track_ids()) == 1
+    conf = table.select(table.state == "confirmed")
+    err = np.hypot(*(conf.uv_px - truth["centroid"][0][conf.frame]).T)
+    assert np.median(err) < 0.6  # MJPG compression on top of the noise
+    out = write_tracks_csv(table, tmp_path / "tracks.csv")
+    assert len(read_tracks_csv(out)) == len(table)
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(path.read_bytes()[: int(path.stat().st_size * 0.7)])
+    table2, reader2 = track_video(cut)
+    assert reader2.truncated and 0 < table2.frame.max() < 79
+
+
+def test_tracker_rejects_bad_frames_and_settings():
+    tracker = HumanTracker(320, 240)
+    with pytest.raises(InputError, match="set up for"):
+        tracker.process(Frame(0, 0.0, np.zeros((100, 100, 3), np.uint8)))
+    with pytest.raises(InputError):
+        HumanTrackerSettings(min_aspect=2.0, max_aspect=1.0)
+    with pytest.raises(InputError):
+        HumanTracker(40, 30)  # too small for the coarse level
+
+
+def test_empty_scene_gives_empty_table(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = [np.clip(120 + rng.normal(0, 2, (240, 320, 3)), 0, 255).astype(np.uint8) for _ in range(20)]
+    table, _ = track_video(H.write_video(tmp_path / "empty.avi", frames))
+    assert len(table) == 0
