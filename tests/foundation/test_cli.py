@@ -14,11 +14,13 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "photogrammetry", *args], capture_output=True, text=True, timeout=120)
 
 
-def test_top_level_help_lists_every_command():
-    result = run_cli("--help")
-    assert result.returncode == 0
+def test_top_level_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
     for module in _command_modules():
-        assert module.NAME in result.stdout
+        assert module.NAME in out
 
 
 @pytest.mark.parametrize("name", [m.NAME for m in _command_modules()])
@@ -42,8 +44,8 @@ def test_no_command_prints_help_and_exits_2(capsys):
     assert "COMMAND" in capsys.readouterr().out
 
 
-def test_debug_shows_the_traceback(tmp_path):
+def test_module_entry_point_errors_are_one_line_and_debug_shows_the_traceback(tmp_path):
     quiet = run_cli("check", str(tmp_path / "missing.toml"))
     loud = run_cli("--debug", "check", str(tmp_path / "missing.toml"))
-    assert quiet.returncode == 2 and "Traceback" not in quiet.stderr
+    assert quiet.returncode == 2 and "Traceback" not in quiet.stderr and len(quiet.stderr.splitlines()) == 1
     assert loud.returncode != 0 and "Traceback" in loud.stderr

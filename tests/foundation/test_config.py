@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
+from photogrammetry.cli import main
 from photogrammetry.config import config_from_dict, config_to_toml, load_config
 from photogrammetry.errors import InputError
 
@@ -55,9 +58,17 @@ def job(tmp_path: Path) -> Path:
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "photogrammetry", *args], capture_output=True, text=True, cwd=cwd, timeout=120
-    )
+    """Run the CLI in-process (the subprocess entry point is tested in test_cli.py)."""
+    out, err = io.StringIO(), io.StringIO()
+    old = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(list(args))
+    finally:
+        os.chdir(old)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def test_reference_project_file_is_accepted_with_paths_resolved(job: Path):
