@@ -7,7 +7,8 @@ from pathlib import Path
 import cv2
 
 from photogrammetry.errors import InputError
-from tracking.video import iter_frames
+from tracking.human.background import median_background
+from tracking.video import count_frames, iter_frames
 from tracking.zoo.base import parse_bbox
 from tracking.zoo.evaluation import (
     RECOVERY_THRESHOLD_PX,
@@ -30,6 +31,7 @@ from tracking.zoo.tables import (
 from tracking.zoo.truth import read_truth_csv
 
 NAME = "eval-trackers"
+BACKGROUND_TRACKERS = ("simple_background", "gmm_human")
 HELP = "run trackers on a video and tabulate speed, inaccuracy, loss reporting, recovery (thesis Tables 4.1-4.3)"
 EXAMPLE = ("stereotrack eval-trackers robot.avi --bbox 239,202,147,139 --background empty.jpg "
            "--tracker-bbox hsv=345,226,7,28 --out eval/robot")
@@ -50,8 +52,10 @@ def add_arguments(parser) -> None:
                         help="interpolate sparse truth rows at most this many frames apart (default 0)")
     parser.add_argument("--trackers", default=None, metavar="A,B,...",
                         help="trackers to evaluate (default: every available one; see --list)")
-    parser.add_argument("--background", type=Path, default=None, metavar="IMAGE",
-                        help="image of the empty scene for simple_background (default: the first frame)")
+    parser.add_argument("--background", default=None, metavar="IMAGE|median",
+                        help="image of the empty scene for the background trackers (simple_background, gmm_human), "
+                             "or 'median' for the temporal median of 25 frames spread over the video "
+                             "(default: the first frame)")
     parser.add_argument("--tracker-bbox", action="append", default=[], metavar="NAME=X,Y,W,H",
                         help="initial box of object 0 for one tracker only (e.g. hsv on a one-colour patch)")
     parser.add_argument("--option", action="append", default=[], metavar="NAME.KEY=VALUE",
@@ -105,7 +109,10 @@ def _run_video(args, reference: str | None) -> list:
         name, key, value = _option(text)
         options.setdefault(name, {})[key] = value
     if args.background:
-        options.setdefault("simple_background", {})["background"] = _read_image(args.background)
+        background = (_median_background(args.video) if args.background == "median"
+                      else _read_image(Path(args.background)))
+        for name in BACKGROUND_TRACKERS:
+            options.setdefault(name, {})["background"] = background
     setups = [TrackerSetup(name, overrides.get(name, box) if obj == 0 else box, obj, options.get(name, {}))
               for name in names for obj, box in enumerate(bboxes)]
     return run_trackers(iter_frames(args.video), setups, max_frames=args.max_frames)
@@ -187,6 +194,12 @@ def _option(text: str) -> tuple[str, str, object]:
         except ValueError as exc:
             raise InputError(f"--option {text!r}: the value must be a number or none") from exc
     return normalize_name(name), key, value
+
+
+def _median_background(video: Path, n: int = 25):
+    count = count_frames(video)
+    frames = [f.image for f in iter_frames(video, step=max(1, count // n))][:n]
+    return median_background(frames)
 
 
 def _read_image(path: Path):

@@ -78,6 +78,16 @@ def test_rescore_saved_runs_against_another_reference(synthetic_video, capsys):
     assert "reference tracker 'mil' was not run" in capsys.readouterr().err
 
 
+def test_median_background_feeds_the_background_trackers(synthetic_video):
+    root, boxes = synthetic_video
+    out = root / "median"
+    assert main(["eval-trackers", str(root / "square.avi"), "--bbox", ",".join(str(int(v)) for v in boxes[0]),
+                 "--background", "median", "--trackers", "simple_background,gmm_human", "--reference", "gmm_human",
+                 "--option", "simple_background.min_area_px=100", "--out", str(out)]) == 0
+    acc = {r["Tracker"]: r for r in csv.DictReader((out / "accuracy.csv").open())}
+    assert set(acc) == {"Simple background", "GMM human"}
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--bbox", "150,100,30,30"], "outside the 160x120 image"),
     (["--bbox", "10,10,0,8"], "zero size"),

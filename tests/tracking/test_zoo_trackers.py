@@ -31,7 +31,7 @@ def _centre_errors(tracker, frames, boxes):
 def test_every_available_tracker_follows_the_square(name):
     frames, boxes, bg = scene(n_frames=25)
     options = dict(SMALL.get(name, {}))
-    if name == "simple_background":
+    if name in ("simple_background", "gmm_human"):
         options["background"] = bg
     errors = _centre_errors(create_tracker(name, **options), frames, boxes)
     # The square moves 2.2 px per frame; every tracker in the zoo keeps it within a few px.
@@ -165,3 +165,26 @@ def test_dlib_missing_is_reported(monkeypatch):
     assert not info["dlib"].available
     with pytest.raises(InputError, match="dlib"):
         DlibCorrelationTracker()
+
+
+def test_gmm_human_follows_the_silhouette_it_was_given_and_reports_loss():
+    from tests.tracking._zoo_helpers import background, object_patch
+
+    bg = background()
+    a, b = object_patch(1), object_patch(7)
+    frames, truth_b = [], []
+    for k in range(24):
+        img = bg.copy()
+        img[10:10 + SIZE_PX, 10 + 3 * k:10 + 3 * k + SIZE_PX] = a  # top square, moving right
+        if not 14 <= k < 17:  # bottom square hidden in frames 14-16
+            img[80:80 + SIZE_PX, 120 - 3 * k:120 - 3 * k + SIZE_PX] = b
+        frames.append(img)
+        truth_b.append((120 - 3 * k + SIZE_PX / 2, 80 + SIZE_PX / 2))
+    tracker = create_tracker("gmm_human", background=bg)
+    assert tracker.init(frames[0], (120, 80, SIZE_PX, SIZE_PX))
+    for k in range(1, 24):
+        ok, got = tracker.update(frames[k])
+        if 14 <= k < 17:
+            assert not ok, k
+        elif k > 2:
+            assert ok and np.hypot(*np.subtract(bbox_centre(got), truth_b[k])) < 5.0, (k, got, truth_b[k])

@@ -21,6 +21,7 @@ from importlib.metadata import entry_points
 from tracking.errors import InputError
 from tracking.zoo.base import DETECTION, SEQUENCE, Tracker
 from tracking.zoo.dlib_tracker import DlibCorrelationTracker, dlib_availability
+from tracking.zoo.gmm_human import GMMHumanTracker, gmm_human_availability
 from tracking.zoo.hsv import HSVTracker
 from tracking.zoo.opencv_trackers import OPENCV_FACTORIES, OpenCVTracker, probe_opencv
 from tracking.zoo.pattern import PatternTracker
@@ -70,6 +71,9 @@ def _builtin_entries() -> dict[str, _Entry]:
     reason = dlib_availability()
     entries["dlib"] = _Entry(TrackerInfo("dlib", SEQUENCE, not reason, "dlib", reason),
                              None if reason else DlibCorrelationTracker)
+    reason = gmm_human_availability()
+    entries["gmm_human"] = _Entry(TrackerInfo("gmm_human", DETECTION, not reason, "stereotrack", reason),
+                                  None if reason else GMMHumanTracker)
     return entries
 
 

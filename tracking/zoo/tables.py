@@ -16,7 +16,8 @@ import numpy as np
 from tracking.zoo.evaluation import MultiObjectScore, TrackerRun, TrackerScore
 
 DISPLAY_NAMES = {
-    "boosting": "Boosting", "csrt": "CSRT", "dlib": "Correlation (dlib)", "hsv": "HSV", "kcf": "KCF",
+    "boosting": "Boosting", "csrt": "CSRT", "dlib": "Correlation (dlib)", "gmm_human": "GMM human",
+    "hsv": "HSV", "kcf": "KCF",
     "medianflow": "Medianflow", "mil": "MIL", "mosse": "Mosse", "pattern": "Pattern matching",
     "simple_background": "Simple background", "tld": "TLD",
 }
