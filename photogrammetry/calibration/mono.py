@@ -230,6 +230,71 @@ def refit_from_provenance(calibration: Calibration) -> Calibration:
                                      rejected=calibration.rejected_views)
 
 
+def intrinsic_covariance(calibration: Calibration) -> tuple[tuple[str, ...], np.ndarray]:
+    """Full covariance of the free intrinsics (names as in ``Calibration.std``) from the stored corners.
+
+    Rebuilds the Gauss-Newton normal matrix of the fit (board poses + intrinsics) at the stored solution,
+    eliminates the poses (Schur complement) and scales by the residual variance. Parameters held fixed
+    are left out; with a fixed aspect ratio fx and fy move together (their covariance is then rank one).
+    Falls back to ``diag(std²)`` when the provenance holds no corners (e.g. an imported file).
+    """
+    cam = calibration.camera
+    names = ("fx", "fy", "cx", "cy", *DISTORTION_NAMES[: cam.dist.size])
+    prov = calibration.provenance
+    views = prov.get("views") or []
+    if not views or "rvec" not in views[0] or "board_object_points_m" not in prov:
+        return names, np.diag([calibration.std.get(n, 0.0) ** 2 for n in names])
+    flags = int(prov.get("flags", 0))
+    obj_all = np.asarray(prov["board_object_points_m"], dtype=np.float64)
+    fixed = _fixed_names(flags, cam.dist.size)
+    free = [i for i, n in enumerate(names) if n not in fixed]
+    tie = bool(flags & cv2.CALIB_FIX_ASPECT_RATIO)
+    cols = [i for i in free if not (tie and names[i] == "fy")]
+    n_v, n_i = len(views), len(cols)
+    blocks, res = [], []
+    for k, view in enumerate(views):
+        ids = np.asarray(view["ids"], dtype=np.int64)
+        uv, J = cv2.projectPoints(obj_all[ids], np.asarray(view["rvec"]), np.asarray(view["tvec_m"]), cam.K, cam.dist)
+        J = np.asarray(J)
+        J_int = J[:, [6 + i for i in cols]]
+        if tie:  # d/dfx with fy = a fx
+            J_int[:, cols.index(0)] += J[:, 7] * cam.fy / cam.fx
+        row = np.zeros((J.shape[0], 6 * n_v + n_i))
+        row[:, 6 * k : 6 * k + 6] = J[:, :6]
+        row[:, 6 * n_v :] = J_int
+        blocks.append(row)
+        res.append((uv.reshape(-1, 2) - np.asarray(view["image_points_px"])).ravel())
+    J_all, r = np.vstack(blocks), np.concatenate(res)
+    s2 = float(r @ r) / max(r.size - J_all.shape[1], 1)
+    try:
+        cov_all = s2 * np.linalg.inv(J_all.T @ J_all)
+    except np.linalg.LinAlgError as exc:
+        raise OptimizationError(f"camera {cam.name!r}: singular normal matrix when recomputing σ") from exc
+    cov_free = cov_all[6 * n_v :, 6 * n_v :]
+    # expand to all names: fixed parameters 0, a tied fy = a fx
+    T = np.zeros((len(names), n_i))
+    for j, i in enumerate(cols):
+        T[i, j] = 1.0
+    if tie:
+        T[1, cols.index(0)] = cam.fy / cam.fx
+    return names, T @ cov_free @ T.T
+
+
+def _fixed_names(flags: int, n_dist: int) -> set[str]:
+    fixed = set()
+    if flags & cv2.CALIB_FIX_PRINCIPAL_POINT:
+        fixed |= {"cx", "cy"}
+    if flags & cv2.CALIB_ZERO_TANGENT_DIST:
+        fixed |= {"p1", "p2"}
+    for bit, name in ((cv2.CALIB_FIX_K1, "k1"), (cv2.CALIB_FIX_K2, "k2"), (cv2.CALIB_FIX_K3, "k3"),
+                      (cv2.CALIB_FIX_K4, "k4"), (cv2.CALIB_FIX_K5, "k5"), (cv2.CALIB_FIX_K6, "k6")):
+        if flags & bit:
+            fixed.add(name)
+    if n_dist >= 12 and flags & cv2.CALIB_FIX_S1_S2_S3_S4:
+        fixed |= {"s1", "s2", "s3", "s4"}
+    return fixed
+
+
 def _fit(views: list[tuple[str, Detection]], size: tuple[int, int], options: CalibrationOptions) -> dict:
     obj = [d.object_points_m.astype(np.float32).reshape(-1, 1, 3) for _, d in views]
     img = [d.image_points_px.astype(np.float32).reshape(-1, 1, 2) for _, d in views]

@@ -17,8 +17,8 @@ import numpy as np
 
 from photogrammetry.calibration.boards import BoardSpec, parse_board
 from photogrammetry.calibration.detect import DETECTORS, Detection, detect_board
-from photogrammetry.calibration.mono import board_hint
-from photogrammetry.camera import DISTORTION_NAMES, Calibration, CameraModel, StereoCalibration
+from photogrammetry.calibration.mono import board_hint, intrinsic_covariance
+from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.errors import InputError, OptimizationError
 
 log = logging.getLogger(__name__)
@@ -172,16 +172,18 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
     """1-σ of the relative pose (rotation vector rx ry rz in rad, translation tx ty tz in m).
 
     Gauss-Newton on residuals of both cameras with parameters (board pose per pair, relative pose); the
-    residual variance s² is estimated from the fit; the intrinsics' σ (``Calibration.std``, independent per
-    parameter) are propagated through the implicit-function sensitivity of the extrinsics.
+    residual variance s² is estimated from the fit; the intrinsics' covariance (``intrinsic_covariance``,
+    independent between the cameras) is propagated through the implicit-function sensitivity of the
+    extrinsics. With ``fix_intrinsics`` off this is conservative (the pairs also refine the intrinsics).
     """
     om = cv2.Rodrigues(_orthonormal(R))[0].ravel()
     n = len(found)
     n_e = 6 * n + 6
     rows_e, rows_i, res = [], [], []
-    int_cols_l, sig_l = _intrinsic_columns(left)
-    int_cols_r, sig_r = _intrinsic_columns(right)
-    n_i = len(sig_l) + len(sig_r)
+    int_cols_l, cov_l = _intrinsic_columns(left)
+    int_cols_r, cov_r = _intrinsic_columns(right)
+    n_l = len(int_cols_l)
+    n_i = n_l + len(int_cols_r)
     for k, (_, dl, dr) in enumerate(found):
         uv_l, J_l = cv2.projectPoints(dl.object_points_m, rvecs[k], tvecs[k], left.camera.K, left.camera.dist)
         J_l = np.asarray(J_l)
@@ -189,7 +191,7 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
         block[:, 6 * k : 6 * k + 6] = J_l[:, :6]
         rows_e.append(block)
         bi = np.zeros((J_l.shape[0], n_i))
-        bi[:, : len(sig_l)] = J_l[:, int_cols_l]
+        bi[:, :n_l] = J_l[:, int_cols_l]
         rows_i.append(bi)
         res.append((uv_l.reshape(-1, 2) - dl.image_points_px).ravel())
         r3, t3, dr3dr1, dr3dt1, dr3dr2, dr3dt2, dt3dr1, dt3dt1, dt3dr2, dt3dt2 = cv2.composeRT(
@@ -204,7 +206,7 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
         block[:, 6 * n + 3 :] = Jr_r @ dr3dt2 + Jr_t @ dt3dt2
         rows_e.append(block)
         bi = np.zeros((J_r.shape[0], n_i))
-        bi[:, len(sig_l) :] = J_r[:, int_cols_r]
+        bi[:, n_l:] = J_r[:, int_cols_r]
         rows_i.append(bi)
         res.append((uv_r.reshape(-1, 2) - dr.image_points_px).ravel())
     J_e, J_i, r = np.vstack(rows_e), np.vstack(rows_i), np.concatenate(res)
@@ -218,7 +220,9 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
     cov = s2 * H_inv
     if n_i:
         A = -H_inv @ (J_e.T @ J_i)
-        cov = cov + A @ np.diag(np.concatenate([sig_l, sig_r]) ** 2) @ A.T
+        cov_int = np.zeros((n_i, n_i))
+        cov_int[:n_l, :n_l], cov_int[n_l:, n_l:] = cov_l, cov_r
+        cov = cov + A @ cov_int @ A.T
     sigma = np.sqrt(np.clip(np.diag(cov)[6 * n :], 0, None))
     return {name: float(s) for name, s in zip(EXTRINSIC_NAMES, sigma)}
 
@@ -234,11 +238,10 @@ def rectify_stereo(stereo: StereoCalibration, alpha: float = 0.0) -> Rectificati
 
 
 def _intrinsic_columns(cal: Calibration) -> tuple[list[int], np.ndarray]:
-    """Columns of projectPoints' Jacobian (fx fy cx cy dist...) with a σ > 0, and those σ."""
-    names = ["fx", "fy", "cx", "cy", *DISTORTION_NAMES[: cal.camera.dist.size]]
-    cols = [6 + i for i, name in enumerate(names) if cal.std.get(name, 0.0) > 0]
-    sig = np.array([cal.std[names[c - 6]] for c in cols])
-    return cols, sig
+    """Columns of projectPoints' Jacobian (fx fy cx cy dist...) of the non-fixed intrinsics, and their covariance."""
+    names, cov = intrinsic_covariance(cal)
+    keep = [i for i in range(len(names)) if cov[i, i] > 0]
+    return [6 + i for i in keep], cov[np.ix_(keep, keep)]
 
 
 def _undistort_px(cal: Calibration, uv: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ TRUE_LEFT = CameraModel("left", 1024, 768, [[1310.0, 0, 518.3], [0, 1308.2, 377.
                         [-0.11, 0.09, 4e-4, -3e-4, 0.0])
 TRUE_RIGHT = CameraModel("right", 1024, 768, [[1296.0, 0, 507.1], [0, 1297.5, 391.2], [0, 0, 1]],
                          [-0.13, 0.12, -2e-4, 5e-4, 0.0])
-_R_CONV, _ = cv2.Rodrigues(np.array([0.004, np.radians(-20.0), 0.003]))
+_R_CONV, _ = cv2.Rodrigues(np.array([0.004, np.radians(20.0), 0.003]))
 TRUE_R_RIGHT_LEFT = _R_CONV
 # right camera 2 m to the right of the left camera (in the left frame), rotated 20° towards it
 _C_RIGHT_IN_LEFT = np.array([2.0, 0.01, 0.02])
@@ -96,6 +96,20 @@ def chessboard_texture(board: BoardSpec, px_per_square: int = 24) -> tuple[np.nd
     return img, -2 * board.square_m  # texture pixel 0 sits two squares before inner corner 0
 
 
+_RAYS: dict[tuple, np.ndarray] = {}
+
+
+def _rays(camera: CameraModel) -> np.ndarray:
+    """(H*W, 3) undistorted ray directions (z = 1) of every pixel, cached per camera."""
+    key = (camera.size, camera.K.tobytes(), camera.dist.tobytes())
+    if key not in _RAYS:
+        w, h = camera.size
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        rays = camera.normalized_from_pixels(np.column_stack([u.ravel(), v.ravel()]))
+        _RAYS[key] = np.column_stack([rays, np.ones(rays.shape[0])])
+    return _RAYS[key]
+
+
 def render_board(camera: CameraModel, board: BoardSpec, rvec: np.ndarray, tvec: np.ndarray,
                  texture: np.ndarray | None = None, origin_m: float | None = None, m_per_px: float | None = None,
                  ) -> np.ndarray:
@@ -104,9 +118,7 @@ def render_board(camera: CameraModel, board: BoardSpec, rvec: np.ndarray, tvec: 
         texture, origin_m = chessboard_texture(board)
         m_per_px = board.square_m / 24
     w, h = camera.size
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    rays = camera.normalized_from_pixels(np.column_stack([u.ravel(), v.ravel()]))
-    d = np.column_stack([rays, np.ones(rays.shape[0])])
+    d = _rays(camera)
     R, _ = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))
     d_b = d @ R  # R^T d, rows
     o_b = -R.T @ np.asarray(tvec, dtype=np.float64)
@@ -117,3 +129,11 @@ def render_board(camera: CameraModel, board: BoardSpec, rvec: np.ndarray, tvec: 
     img = cv2.remap(texture, map_x, map_y, cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=128)
     return cv2.GaussianBlur(img, (3, 3), 0.6)
+
+
+# a small 640x480 rig for rendered stereo tests: 12 cm base, 5° convergence
+SMALL_LEFT = CameraModel("left", 640, 480, [[560.0, 0, 322.0], [0, 561.0, 236.0], [0, 0, 1]], [-0.2, 0.08, 0, 0, 0])
+SMALL_RIGHT = CameraModel("right", 640, 480, [[555.0, 0, 318.0], [0, 556.0, 242.0], [0, 0, 1]],
+                          [-0.18, 0.06, 0, 0, 0])
+SMALL_R, _ = cv2.Rodrigues(np.array([0.002, np.radians(5.0), -0.003]))
+SMALL_T = -SMALL_R @ np.array([0.12, 0.0, 0.0])
