@@ -8,7 +8,7 @@ convention: the antenna is ``lever_arm_up_m`` above the tracked point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -20,6 +20,7 @@ from photogrammetry.errors import InputError
 from photogrammetry.points import Trajectory
 
 VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
+MIN_HEADING_SPEED_MPS = 0.2  # slower than this the direction of motion (for the horizontal lever arm) is unknown
 REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
 
 
@@ -58,6 +59,8 @@ class Comparison:
         clock_offset_s: ``t_log − t_tested`` used; ``clock_offset_coarse_s`` from cross-correlation (NaN if given).
         lever_arm_up_m: vertical lever arm used (antenna above the tracked point).
         n_unmatched: tested epochs with no reference within the allowed gap.
+        lever_forward_left_estimate_m: horizontal antenna offset along/left of the motion fitted with the
+            clock offset (information only, not applied to ``d_enu_m``; NaN when the offset was given).
     """
 
     t_s: np.ndarray
@@ -70,12 +73,14 @@ class Comparison:
     clock_offset_coarse_s: float
     lever_arm_up_m: float
     n_unmatched: int
+    lever_forward_left_estimate_m: tuple[float, float] = (float("nan"), float("nan"))
 
     def summary(self) -> dict:
         """JSON-ready summary (statistics as dicts)."""
         return {
             "n": self.horizontal.n, "n_unmatched": self.n_unmatched, "clock_offset_s": self.clock_offset_s,
             "clock_offset_coarse_s": self.clock_offset_coarse_s, "lever_arm_up_m": self.lever_arm_up_m,
+            "lever_forward_left_estimate_m": list(self.lever_forward_left_estimate_m),
             "mean_d_enu_m": np.mean(self.d_enu_m, axis=0).tolist() if len(self.t_s) else None,
             "horizontal": self.horizontal.__dict__, "vertical": self.vertical.__dict__,
             "by_quality": {q: {"horizontal": h.__dict__, "vertical": v.__dict__}
@@ -108,23 +113,43 @@ def interpolate_enu(t_ref: np.ndarray, enu_ref: np.ndarray, t_query: np.ndarray,
     return out, nearest
 
 
+@dataclass(frozen=True)
+class ClockOffset:
+    """Estimated clock offset and the nuisance parameters fitted with it.
+
+    Attributes:
+        offset_s: refined ``t_b − t_a``; coarse_s: from the cross-correlation alone.
+        bias_enu_m: (3,) mean ``b − a`` at the refined offset (georeferencing bias + lever arm), metres.
+        lever_forward_left_m: (2,) horizontal offset of ``b`` from ``a`` along / left of the direction of
+            motion (ridge-regularized towards 0 with σ = ``lever_sigma_m``; 0 where the speed never varies).
+    """
+
+    offset_s: float
+    coarse_s: float
+    bias_enu_m: np.ndarray
+    lever_forward_left_m: np.ndarray
+
+
 def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
                           dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
                           prior_s: float | None = None, max_from_prior_s: float | None = None,
-                          ) -> tuple[float, float]:
-    """Clock offset ``t_b − t_a`` between two position series of the same motion.
+                          lever_sigma_m: float = 0.1) -> ClockOffset:
+    """Clock offset ``t_b − t_a`` between two position series of the same motion (``a`` e.g. the video
+    trajectory, ``b`` the GNSS antenna).
 
     Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN, differences
     over 0.5 s) on a common grid of step ``dt_s`` (default: the median step of ``a``), over every lag where
     the series overlap by at least ``min_overlap`` of the shorter one. Refinement: bounded 1-D minimization
-    over ±max(1 s, 2 steps) of the mean squared 3D position difference after removing its mean (robust to
-    a constant georeferencing bias and to the lever arm). A constant *forward* offset between the tracked
-    point and the antenna is indistinguishable from a clock offset while the speed is constant.
-    With ``prior_s`` and ``max_from_prior_s`` only offsets within that window are searched (e.g. the
-    video start time in UTC ± the clock uncertainty).
-    Returns (refined_s, coarse_s). Raises InputError when the motion gives no usable correlation.
+    over ±max(1 s, 2 steps) (grid, then Brent) of the squared 3D position differences, profiled over a constant ENU bias
+    (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction of motion
+    (forward, left), the latter with a ridge prior of σ ``lever_sigma_m``: a forward offset is
+    indistinguishable from a clock offset while the speed is constant, so it is only estimated as far as
+    speed changes reveal it. With ``prior_s`` and ``max_from_prior_s`` only offsets within that window are
+    searched (e.g. the video start time in UTC ± the clock uncertainty).
+    Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
+    enu_a, enu_b = np.asarray(enu_a, dtype=np.float64), np.asarray(enu_b, dtype=np.float64)
     if t_a.size < 5 or t_b.size < 5:
         raise InputError(f"clock offset: need at least 5 epochs in each series, got {t_a.size} and {t_b.size}")
     step = float(dt_s if dt_s is not None else np.median(np.diff(t_a)))
@@ -144,18 +169,38 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
         raise InputError("clock offset: the motion does not correlate between log and trajectory "
                          "(no overlap in time, or too little movement); give the offset explicitly")
     coarse = float(offsets[int(np.argmax(score))])
+    heading = _headings(t_a, enu_a)
 
-    def cost(delta: float) -> float:  # delta from the coarse offset: Brent's tolerance is relative to |x|
+    def fit(delta: float, ridge: float) -> tuple[float, np.ndarray]:
         ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
         ok = np.all(np.isfinite(ref), axis=1)
         if ok.sum() < 5:
-            return 1e12
-        d = enu_a[ok] - ref[ok]
-        return float(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1)))
+            return 1e12, np.zeros(5)
+        d, h = ref[ok] - enu_a[ok], heading[ok]
+        A = np.zeros((ok.sum(), 3, 5))
+        A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
+        A[:, 0, 3], A[:, 1, 3] = h[:, 0], h[:, 1]  # forward
+        A[:, 0, 4], A[:, 1, 4] = -h[:, 1], h[:, 0]  # left
+        A = A.reshape(-1, 5)
+        y = d.reshape(-1)
+        N = A.T @ A + np.diag([0.0, 0.0, 0.0, ridge, ridge])
+        x = np.linalg.solve(N, A.T @ y)
+        r = y - A @ x
+        return float((r @ r + ridge * (x[3] ** 2 + x[4] ** 2)) / ok.sum()), x
 
+    noise_var = fit(0.0, 1e12)[0] / 3.0  # per-coordinate residual variance with the lever arm held at 0
+    ridge = max(noise_var, 1e-12) / lever_sigma_m**2
     half = max(REFINE_HALF_WIDTH_S, 2 * step)
-    res = minimize_scalar(cost, bounds=(-half, half), method="bounded", options={"xatol": 1e-4})
-    return coarse + float(res.x), coarse
+    # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
+    # a grid first, then Brent around its best node, so that a noisy cost does not trap the search
+    grid = np.linspace(-half, half, 41)
+    best = float(grid[int(np.argmin([fit(float(g), ridge)[0] for g in grid]))])
+    h = grid[1] - grid[0]
+    res = minimize_scalar(lambda dl: fit(dl, ridge)[0], bounds=(best - h, best + h), method="bounded",
+                          options={"xatol": 1e-4})
+    x = fit(float(res.x), ridge)[1]
+    return ClockOffset(offset_s=coarse + float(res.x), coarse_s=coarse, bias_enu_m=x[:3],
+                       lever_forward_left_m=x[3:])
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
@@ -173,12 +218,15 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     if len(log) < 2:
         raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
     enu_log = frame.enu_from_geodetic(_finite_heights(log))
-    coarse = float("nan")
+    coarse, lever_h = float("nan"), (float("nan"), float("nan"))
     if clock_offset_s is None:
-        clock_offset_s, coarse = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
-                                                       prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s)
+        est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
+                                    prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s)
+        clock_offset_s, coarse = est.offset_s, est.coarse_s
+        lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
     ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
-    return _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
+    out = _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
+    return replace(out, lever_forward_left_estimate_m=lever_h)
 
 
 def compare_logs(test: GnssLog, reference: GnssLog, frame: LocalFrame | None = None, *, interpolate: bool = False,
@@ -224,6 +272,20 @@ def _finite_heights(log: GnssLog) -> np.ndarray:
         k = int(np.argmax(np.isnan(log.lonlath[:, 2])))
         raise InputError(f"{log.source}, line {int(log.line[k])}: no ellipsoidal height (geoid separation missing)")
     return log.lonlath
+
+
+def _headings(t: np.ndarray, enu: np.ndarray) -> np.ndarray:
+    """(N, 2) unit direction of horizontal motion (velocity over ~VELOCITY_BASELINE_S); 0 where slower than
+    MIN_HEADING_SPEED_MPS (no direction while standing)."""
+    v = np.zeros((t.size, 2))
+    k = max(1, int(round(VELOCITY_BASELINE_S / (2 * float(np.median(np.diff(t)))))))
+    if t.size > 2 * k:
+        v[k:-k] = (enu[2 * k:, :2] - enu[:-2 * k, :2]) / (t[2 * k:] - t[:-2 * k])[:, None]
+    speed = np.linalg.norm(v, axis=1)
+    moving = speed >= MIN_HEADING_SPEED_MPS
+    out = np.zeros_like(v)
+    out[moving] = v[moving] / speed[moving, None]
+    return out
 
 
 def _velocity_signal(t: np.ndarray, enu: np.ndarray, step: float, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:

@@ -43,10 +43,13 @@ def test_matrtklib_fixed_median_horizontal_error(shared_data):
     assert five_hz.horizontal.n == 371 and abs(five_hz.horizontal.median_m - 0.068) < 0.001
 
 
-def _synthetic_log(tmp_path, noise_m=0.01, bias_m=(0.0, 0.0)):
+def _synthetic_log(tmp_path, noise_m=0.01, bias_m=(0.0, 0.0), forward_m=0.0):
     rng = np.random.default_rng(7)
     t_log = np.round(T0_UTC + np.arange(-10.0, 80.0, 0.1), 2)
-    enu = walk_enu(t_log - OFFSET_S) + [bias_m[0], bias_m[1], LEVER_UP_M] + rng.normal(0, noise_m, (t_log.size, 3))
+    t = t_log - OFFSET_S
+    v = (walk_enu(t + 1e-3) - walk_enu(t - 1e-3))[:, :2]
+    ahead = np.column_stack([forward_m * v / np.linalg.norm(v, axis=1, keepdims=True), np.zeros(t.size)])
+    enu = walk_enu(t) + ahead + [bias_m[0], bias_m[1], LEVER_UP_M] + rng.normal(0, noise_m, (t_log.size, 3))
     return write_lines(tmp_path / "rtk.nmea", nmea_lines(t_log, ATHENS.geodetic_from_enu(enu)))
 
 
@@ -60,7 +63,16 @@ def test_clock_offset_and_lever_arm_recovered(tmp_path):
     # a constant georeferencing bias does not move the offset
     biased = read_nmea(_synthetic_log(tmp_path, bias_m=(0.05, -0.03)))
     assert abs(estimate_clock_offset(traj.t_s, traj.xyz_m, biased.t_s,
-                                     ATHENS.enu_from_geodetic(biased.lonlath))[0] - OFFSET_S) < 0.02
+                                     ATHENS.enu_from_geodetic(biased.lonlath)).offset_s - OFFSET_S) < 0.02
+
+
+def test_forward_antenna_offset_does_not_bias_the_clock(tmp_path):
+    traj, _ = synthetic_trajectory()
+    log = read_nmea(_synthetic_log(tmp_path, forward_m=0.08))
+    est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, ATHENS.enu_from_geodetic(log.lonlath))
+    assert abs(est.offset_s - OFFSET_S) < 0.02
+    assert abs(est.lever_forward_left_m[0] - 0.08) < 0.03 and abs(est.lever_forward_left_m[1]) < 0.02
+    assert abs(est.bias_enu_m[2] - LEVER_UP_M) < 0.01
 
 
 def test_error_stats_match_numpy():
@@ -142,8 +154,8 @@ def test_clock_offset_search_window(tmp_path):
     traj, _ = synthetic_trajectory(n=600)
     log = read_nmea(_synthetic_log(tmp_path))
     enu = ATHENS.enu_from_geodetic(log.lonlath)
-    fine, _ = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC, max_from_prior_s=30.0)
-    assert abs(fine - OFFSET_S) < 0.02
+    fine = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC, max_from_prior_s=30.0)
+    assert abs(fine.offset_s - OFFSET_S) < 0.02
     with pytest.raises(Exception, match="does not correlate"):
         estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC + 500.0, max_from_prior_s=5.0)
     csv_path = write_trajectory_csv(tmp_path / "trajectory.csv", [traj], ATHENS)

@@ -28,9 +28,12 @@ def scene():
     return truth_mod.load_truth(folder.root), folder.root
 
 
-def test_scene_rtk_clock_offset_within_20_ms(scene):
+@pytest.mark.parametrize("point", ["head_top", "centroid"])
+def test_scene_rtk_clock_offset_within_20_ms(scene, point):
+    """The head top lies 3 cm under the antenna; the body centroid ~0.77 m under it and a few cm behind
+    (a forward offset that the refinement's horizontal lever arm absorbs)."""
     truth, root = scene
-    frames, xyz = truth.points("left", "head_top")
+    frames, xyz = truth.points("left", point)
     t = frames / truth.fps  # left camera epochs (the right camera's are offset)
     rng = np.random.default_rng(5)
     n = t.size
@@ -41,8 +44,9 @@ def test_scene_rtk_clock_offset_within_20_ms(scene):
     cmp = compare_trajectory(traj, log, frame)
     start = dt.datetime.fromisoformat(truth.video_start_utc.replace("Z", "+00:00")).timestamp()
     assert abs(cmp.clock_offset_s - (start + truth.gnss_offset_s)) < 0.02
-    assert abs(cmp.lever_arm_up_m - 0.03) < 0.01  # antenna phase centre 3 cm above the head top
-    assert cmp.horizontal.median_m < 0.03
+    if point == "head_top":
+        assert abs(cmp.lever_arm_up_m - 0.03) < 0.01  # antenna phase centre 3 cm above the head top
+        assert cmp.horizontal.median_m < 0.03
 
 
 def test_scene_control_files_agree_and_export_round_trip(scene, tmp_path):
