@@ -177,6 +177,19 @@ def epoch_precision(cov_m2: np.ndarray) -> dict[str, np.ndarray]:
             "ellipse_minor_m": ell[:, 1], "ellipse_azimuth_deg": ell[:, 2]}
 
 
+def precision_summary(cov_m2: np.ndarray) -> dict[str, float]:
+    """Median and 95th percentile of the per-epoch σ_horizontal and σU (m), and the epoch count."""
+    p = epoch_precision(cov_m2)
+    if p["sigma_h_m"].size == 0:
+        return {"n": 0}
+    out: dict[str, float] = {"n": int(p["sigma_h_m"].size)}
+    for axis in ("h", "u"):
+        sig = p[f"sigma_{axis}_m"]
+        out[f"sigma_{axis}_median_m"] = float(np.median(sig))
+        out[f"sigma_{axis}_p95_m"] = float(np.percentile(sig, 95))
+    return out
+
+
 def accuracy_report(res: PointResiduals) -> dict:
     """JSON-ready report: per-point table and statistics for control and check points (where present)."""
     out: dict = {"points": residual_table(res), "method": {

@@ -22,6 +22,7 @@ import pyproj
 import simplekml
 
 from georef._text import find_column, read_lines, split_csv, to_float
+from georef.accuracy import precision_summary
 from georef.crs import WGS84_3D, make_transform, parse_crs, vertical_datum
 from georef.local_frame import LocalFrame
 from photogrammetry import __version__
@@ -216,6 +217,7 @@ def export_all(out_dir: str | Path, trajectories: Sequence[Trajectory], frame: L
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     extra = {"n_tracks": len(trajectories), "n_epochs": int(sum(len(t) for t in trajectories)),
+             "precision": {str(t.track_id): precision_summary(t.cov_m2) for t in trajectories},
              "t0_utc": t0_utc.isoformat() if t0_utc is not None else None, **(extra_metadata or {})}
     return {"csv": write_trajectory_csv(out / "trajectory.csv", trajectories, frame, output_crs),
             "meta": write_json(out / "trajectory.meta.json", metadata(frame, output_crs, extra)),

@@ -5,6 +5,8 @@ from __future__ import annotations
 import datetime as dt
 from pathlib import Path
 
+import numpy as np
+
 from georef.exports import read_trajectory_csv
 from georef.gnss import read_log, select_quality
 from georef.reports import write_comparison
@@ -68,6 +70,9 @@ def run(args) -> int:
     h, v = cmp.horizontal, cmp.vertical
     print(f"clock offset {cmp.clock_offset_s:.4f} s, lever arm up {cmp.lever_arm_up_m:.3f} m, "
           f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
+    fwd, left = cmp.lever_forward_left_estimate_m
+    if np.isfinite(fwd):
+        print(f"  antenna offset fitted with the clock (not applied): forward {fwd:+.3f} m, left {left:+.3f} m")
     for q, (hq, vq) in cmp.by_quality.items():
         print(f"  {q:10s} n={hq.n:5d}  horizontal RMSE {hq.rmse_m:.3f} median {hq.median_m:.3f} p95 {hq.p95_m:.3f} "
               f"max {hq.max_m:.3f} m | vertical RMSE {vq.rmse_m:.3f} median {vq.median_m:.3f} p95 {vq.p95_m:.3f} m")

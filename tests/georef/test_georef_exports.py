@@ -166,6 +166,7 @@ def test_export_all_and_local_control_points(tmp_path):
     assert set(paths) == {"csv", "meta", "geojson", "kml", "gpx"} and all(p.exists() for p in paths.values())
     meta = json.loads(paths["meta"].read_text())
     assert meta["n_epochs"] == 30 and meta["t0_utc"].startswith("2026-05-01T10:00")
+    assert np.isclose(meta["precision"]["1"]["sigma_u_median_m"], 0.02)
     enu = np.array([[5.0, -3.0, 1.0]])
     grid = ATHENS.crs_from_enu("EPSG:2100", enu)[0]
     pts = [ControlPoint("A", grid, "EPSG:2100", np.array([0.01, 0.01, 0.02]), "check"),
