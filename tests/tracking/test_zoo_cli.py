@@ -126,6 +126,8 @@ def test_thesis_clip_all_trackers_run(shared_data, tmp_path, capsys):
     assert len(acc) >= 10  # 3 of the thesis + 7 OpenCV (+ dlib when installed)
     assert all(r["frames compared"].endswith("/11") for r in acc.values())
     # On the first frames every tracker still sits on the robot (TLD wobbles by ~20 px; HSV follows the
-    # battery, ~45 px from the robot's centre).
+    # battery, ~45 px from the robot's centre). The GMM human tracker needs the robot to move first.
+    assert "GMM human" in acc
     for name, row in acc.items():
-        assert float(row["mean X [px]"]) < (60.0 if name == "HSV" else 30.0), (name, row)
+        if name != "GMM human":
+            assert float(row["mean X [px]"]) < (60.0 if name == "HSV" else 30.0), (name, row)
