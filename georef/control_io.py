@@ -71,9 +71,9 @@ def read_control_csv(path: str | Path, crs: str, default_sigma_m: tuple[float, f
     pcrs = None if local else parse_crs(crs, f"{path}: [control] crs")
     geographic = pcrs is not None and (pcrs.sub_crs_list[0] if pcrs.is_compound else pcrs).is_geographic
 
-    def col(names: tuple[str, ...], meaning: str, required: bool = True) -> int | None:
+    def col(names: tuple[str, ...], meaning: str) -> int:
         idx = find_column(header, names)
-        if idx is None and required:
+        if idx is None:
             raise InputError(f"{path}, line {header_line}: no {meaning} column; expected one of {', '.join(names)}")
         return idx
 
@@ -120,7 +120,7 @@ def read_control_csv(path: str | Path, crs: str, default_sigma_m: tuple[float, f
         raise InputError(f"{path}: no control points after the header")
     xyz = np.asarray(rows, dtype=np.float64)
     if pcrs is not None:
-        _check_rows(pcrs, xyz, path, line_nos)
+        check_plausible(pcrs, xyz, str(path), line_numbers=line_nos)
     crs_name = LOCAL_ENU if local else _crs_name(pcrs, crs)
     return [ControlPoint(id=i, coords=c, crs=crs_name, sigma_m=np.asarray(s), role=r)
             for i, c, s, r in zip(ids, xyz, sig, roles)]
@@ -155,7 +155,7 @@ def read_gcp_list(path: str | Path, sigma_m: tuple[float, float] = (0.05, 0.1), 
     if not coords:
         raise InputError(f"{path}: no GCP observations after the CRS line")
     xyz = np.asarray(coords)
-    _check_rows(pcrs, xyz, path, line_nos)
+    check_plausible(pcrs, xyz, str(path), line_numbers=line_nos)
     sig = np.array([sigma_m[0], sigma_m[0], sigma_m[1]])
     points = tuple(ControlPoint(id=name, coords=c, crs=crs_name, sigma_m=sig) for name, c in zip(keys.values(), xyz))
     return GcpList(crs=crs_name, points=points, marks=tuple(marks))
@@ -232,10 +232,6 @@ def read_marks_csv(path: str | Path, default_sigma_px: float = 0.5) -> list[Pixe
     if not marks:
         raise InputError(f"{path}: no marks after the header")
     return marks
-
-
-def _check_rows(pcrs, xyz: np.ndarray, path, line_nos: list[int]) -> None:
-    check_plausible(pcrs, xyz, str(path), line_numbers=line_nos)
 
 
 def _crs_name(pcrs, text: str) -> str:
