@@ -1,9 +1,10 @@
-"""Compare positions with a GNSS (RTK) log: clock offset, vertical lever arm, interpolation, error statistics.
+"""Compare positions with a GNSS (RTK) log: clock offset, lever arm, interpolation, error statistics.
 
 Two uses: a video trajectory (local ENU, video clock) against a GNSS log (``compare_trajectory``), and
 one GNSS log against a reference log on the same clock (``compare_logs``). Differences are *tested minus
 reference*, in the local ENU frame. Clock convention: ``t_log = t_video + clock_offset_s``. Lever arm
-convention: the antenna is ``lever_arm_up_m`` above the tracked point.
+convention: the antenna is ``lever_arm_up_m`` above the tracked point (applied to the differences); a
+horizontal antenna offset along/left of the motion is fitted with the clock offset and reported only.
 """
 
 from __future__ import annotations
