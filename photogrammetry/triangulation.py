@@ -170,14 +170,13 @@ def refine_points(
     Xs = X[ok]
     iterations = 0
     H = np.zeros((Xs.shape[0], 3, 3))
-    res = np.zeros((C, Xs.shape[0], 2))
-    for iterations in range(1, max_iterations + 1):  # noqa: B007 (reported)
+    while iterations < max_iterations:
+        iterations += 1
         H = np.zeros((Xs.shape[0], 3, 3))
         g = np.zeros((Xs.shape[0], 3))
         for c in range(C):
             proj, J = project_with_jacobian(cameras[c], T_cam_world[c], Xs)
             r = np.where(seen[c, ok][:, None], uv[c, ok] - proj, 0.0)
-            res[c] = r
             JtW = np.swapaxes(J, 1, 2) @ W[c, ok]
             H += JtW @ J
             g += (JtW @ r[..., None])[..., 0]

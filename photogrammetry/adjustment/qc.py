@@ -38,25 +38,28 @@ def snooping_stats(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> S
     gfg = graph.linearize(values)
     A, b = gfg.jacobian()
     A, b = np.asarray(A), np.asarray(b).ravel()
-    N = A.T @ A
-    Ninv = np.linalg.pinv(N, rcond=1e-12, hermitian=True)
-    redund_total = A.shape[0] - int(np.linalg.matrix_rank(N))
+    lam, U = np.linalg.eigh(A.T @ A)
+    rank = lam > lam.max() * 1e-12
+    Ninv = (U[:, rank] / lam[rank]) @ U[:, rank].T
+    redund_total = A.shape[0] - int(rank.sum())
     sigma0 = float(np.sqrt(b @ b / redund_total)) if redund_total > 0 else float("nan")
     AN = A @ Ninv
-    start = np.concatenate([[0], np.cumsum(dims)])
+    start = np.concatenate([[0], np.cumsum(dims)]).astype(np.int64)
+    dims = np.asarray(dims)
     F = len(dims)
     test, dof, red, wsq = np.zeros(F), np.zeros(F, dtype=np.int64), np.zeros(F), np.zeros(F)
-    for i in range(F):
-        rows = slice(start[i], start[i + 1])
-        Q = np.eye(dims[i]) - AN[rows] @ A[rows].T
+    for d in np.unique(dims).tolist():
+        which = np.flatnonzero(dims == d)
+        rows = start[which][:, None] + np.arange(d)  # (F_d, d)
+        Q = np.eye(d) - AN[rows] @ np.swapaxes(A[rows], 1, 2)
         v = b[rows]
-        w, V = np.linalg.eigh(0.5 * (Q + Q.T))
-        keep = w > 0.01
-        proj = V[:, keep].T @ v
-        test[i] = float(np.sum(proj**2 / w[keep]))
-        dof[i] = int(keep.sum())
-        red[i] = float(np.trace(Q))
-        wsq[i] = float(v @ v)
+        w, V = np.linalg.eigh(0.5 * (Q + np.swapaxes(Q, 1, 2)))
+        keep = w > 0.01  # components with redundancy < 1 % cannot be tested
+        proj = np.einsum("fij,fi->fj", V, v)
+        test[which] = np.sum(np.where(keep, proj**2 / np.where(keep, w, 1.0), 0.0), axis=1)
+        dof[which] = keep.sum(axis=1)
+        red[which] = np.trace(Q, axis1=1, axis2=2)
+        wsq[which] = np.sum(v**2, axis=1)
     return SnoopingStats(test, dof, red, wsq, sigma0, redund_total)
 
 

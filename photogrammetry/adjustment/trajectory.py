@@ -15,6 +15,7 @@ import gtsam
 import numpy as np
 
 from photogrammetry.adjustment import factors, keys
+from photogrammetry.adjustment.epochs import solve_epochs
 from photogrammetry.adjustment.network import NetworkResult, marginals, network_graph, optimize
 from photogrammetry.adjustment.problem import Problem
 from photogrammetry.poses import T_world_cam_from_pose3, invert, pose3_from_T_world_cam
@@ -169,33 +170,43 @@ def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarr
     return wsq, dof, parts
 
 
-def solve_frozen(problem: Problem, net: NetworkResult) -> TrajectorySolution:
-    """Two-stage mode: targets with the stage-1 cameras frozen, camera covariance propagated."""
+def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None = None) -> TrajectorySolution:
+    """Two-stage mode: targets with the stage-1 cameras frozen, camera covariance propagated.
+
+    Independent epochs (no motion prior) are solved by ``epochs.solve_epochs`` (the same cost, all epochs at
+    once); with a motion prior the coupled epochs go through GTSAM. ``vectorised`` overrides the choice.
+    """
     s = problem.settings
     C = len(problem.camera_names)
     T = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
     td = target_data(problem)
     included, height = select_epochs(problem)
     X0 = initial_targets(problem, T, td, included)
-    values = gtsam.Values()
-    for j in np.flatnonzero(included):
-        values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+    if vectorised is None:
+        vectorised = s.motion_prior_sigma_a_m_s2 is None
     iters = 0
     X = np.full_like(X0, np.nan)
     cov = np.full((len(X0), 3, 3), np.nan)
-    if included.any():
-        if s.robust != "none":
-            graph = gtsam.NonlinearFactorGraph()
-            _graph(problem, T, td, included, height, s.robust, graph)
-            values, iters = optimize(graph, values, problem, "trajectory (robust)")
-        gauss = gtsam.NonlinearFactorGraph()
-        _graph(problem, T, td, included, height, "none", gauss)
-        values, more = optimize(gauss, values, problem, "trajectory")
-        iters += more
-        idx = np.flatnonzero(included)
+    values = None
+    idx = np.flatnonzero(included)
+    if included.any() and vectorised:
+        hrow = None
+        if height.any():
+            n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
+            hrow = (n, d, s.height_prior_sigma_m)
+        X[idx], cov[idx], iters = solve_epochs(problem.models, T, td.uv[:, idx], td.cov[:, idx], td.seen[:, idx],
+                                               X0[idx], hrow, height[idx], s.robust, s.robust_k,
+                                               max_iterations=s.max_iterations)
+    elif included.any():
+        values = gtsam.Values()
+        for j in idx:
+            values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+        graph = gtsam.NonlinearFactorGraph()
+        _graph(problem, T, td, included, height, s.robust, graph)
+        values, iters = optimize(graph, values, problem, "trajectory")
         X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
         if s.covariances:
-            marg = marginals(gauss, values, "trajectory")
+            marg = marginals(graph, values, "trajectory")
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
     pose_cov = _pose_cov(net, C)
@@ -245,15 +256,12 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     X0 = initial_targets(problem, T1, td, included)
     idx = np.flatnonzero(included)
     results = {}
-    for robust in ([s.robust] if s.robust != "none" else []) + ["none"]:
-        graph, values, _ = network_graph(problem, net.rows, net.landmarks, robust, results.get("v", net.values))
-        _graph(problem, None, td, included, height, robust, graph)
-        for j in idx:
-            k = keys.target(int(j))
-            values.insert(k, results["v"].atPoint3(k) if "v" in results else gtsam.Point3(*X0[j]))
-        results["v"], it = optimize(graph, values, problem, f"joint adjustment ({robust})")
-        results["it"] = results.get("it", 0) + it
-        results["g"] = graph
+    graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
+    _graph(problem, None, td, included, height, s.robust, graph)
+    for j in idx:
+        values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+    results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
+    results["g"] = graph
     values = results["v"]
     T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
     X = np.full_like(X0, np.nan)

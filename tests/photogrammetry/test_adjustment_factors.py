@@ -9,14 +9,16 @@ import gtsam
 import numpy as np
 import pytest
 
-from photogrammetry.adjustment import factors, keys
+from photogrammetry.adjustment import AdjustmentSettings, factors, keys
+from photogrammetry.adjustment.build import build_problem
 from photogrammetry.adjustment.lens import _jacobian, cal3ds2, four_coefficient_model, remove_extra_terms
-from photogrammetry.adjustment.network import marginals
+from photogrammetry.adjustment.network import marginals, solve_network
+from photogrammetry.adjustment.trajectory import solve_frozen
 from photogrammetry.errors import OptimizationError
 from photogrammetry.poses import invert, pose3_from_T_world_cam
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _synthetic_rig import make_rig  # noqa: E402
+from _synthetic_rig import make_rig, observe  # noqa: E402
 
 
 def _grid_points(rig, cam):
@@ -126,3 +128,23 @@ def test_keys_and_singular_marginals_raise_optimization_error():
     values.insert(keys.target(0), gtsam.Point3(0, 0, 5))
     with pytest.raises(OptimizationError, match="x0|p0"):
         marginals(graph, values, "test")
+
+
+@pytest.mark.parametrize("robust", ["huber", "cauchy"])
+def test_vectorised_epochs_equal_gtsam_on_the_same_factors(robust):
+    rig = make_rig(n_epochs=40, seed=2)
+    rng = np.random.default_rng(3)
+    obs = observe(rig, rng)
+    uv = np.array(obs.uv_px)
+    uv[np.flatnonzero(obs.kind == "target")[::9]] += 6.0  # some outliers for the kernel to act on
+    obs = type(obs)(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, obs.cov_px2)
+    settings = AdjustmentSettings(robust=robust, height_prior_m=1.0, height_prior_sigma_m=0.05,
+                                  relative_tolerance=1e-12)
+    problem = build_problem(obs, rig.calibrations, rig.control_points(rng), settings)
+    net, _ = solve_network(problem)
+    a = solve_frozen(problem, net, vectorised=True)
+    b = solve_frozen(problem, net, vectorised=False)
+    ok = a.included
+    assert np.sum(ok & (problem.epochs.n_views == 1)) > 0
+    np.testing.assert_allclose(a.xyz_m[ok], b.xyz_m[ok], atol=1e-6)
+    np.testing.assert_allclose(a.cov_m2[ok], b.cov_m2[ok], rtol=1e-3, atol=1e-10)
