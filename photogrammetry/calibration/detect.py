@@ -1,7 +1,11 @@
 """Find a calibration board in one image: chessboard corners, ChArUco corners or circle-grid centres.
 
-Chessboards use ``findChessboardCornersSB`` (sector-based, sub-pixel by construction) and fall back to
-``findChessboardCorners`` + ``cornerSubPix``; the corner order is made canonical (the first inner square is
+Chessboards use ``findChessboardCorners`` + ``cornerSubPix`` and fall back to ``findChessboardCornersSB``
+(sector-based) when that fails. Measured on the demo scene's ray-traced views (truth known), cornerSubPix
+corners were unbiased (0.05-0.09 px RMS against the true projection in every view) while the sector-based
+corners were biased by up to 0.25 px in strongly tilted views, which cost 0.19° of stereo rotation and 10 mm
+of a 2 m baseline (0.04° and 1.7 mm with cornerSubPix); on OpenCV's real 9x6 images cornerSubPix also
+gave the lower RMS (0.20 vs 0.24 px). The corner order is made canonical (the first inner square is
 the dark one) so that the two cameras of a stereo rig number the corners alike. ChArUco uses
 ``cv2.aruco.CharucoDetector`` and ``board.matchImagePoints`` (partial boards are fine). Circle grids use
 ``findCirclesGrid`` (with the clustering variant as fallback).
@@ -61,8 +65,8 @@ def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
                  subpix_half_window: int | None = None) -> Detection | None:
     """Detect ``board`` in ``image`` ((H, W) or (H, W, 3) array); None when it is not found.
 
-    ``detector`` (chessboards only): ``"auto"`` = sector-based with classic fallback, ``"sb"`` = sector-based
-    only, ``"classic"`` = ``findChessboardCorners`` + ``cornerSubPix`` (OpenCV's calibration sample);
+    ``detector`` (chessboards only): ``"auto"`` = classic with sector-based fallback, ``"sb"`` = sector-based
+    only, ``"classic"`` = ``findChessboardCorners`` + ``cornerSubPix`` only (OpenCV's calibration sample);
     ``subpix_half_window`` is cornerSubPix's half window (None = from the corner spacing, at most 5).
     """
     gray = to_gray(image)
@@ -76,17 +80,17 @@ def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
 def _detect_chessboard(gray: np.ndarray, board: BoardSpec, detector: str,
                        subpix_half_window: int | None) -> Detection | None:
     corners, method = None, ""
-    if detector in ("auto", "sb"):
-        ok, found = cv2.findChessboardCornersSB(gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE)
-        if ok:
-            corners, method = found.reshape(-1, 2).astype(np.float64), "sb"
-    if corners is None and detector in ("auto", "classic"):
+    if detector in ("auto", "classic"):
         flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
         ok, found = cv2.findChessboardCorners(gray, board.pattern_size, flags)
         if ok:
             half = subpix_half_window or _subpix_half_window(found.reshape(-1, 2), board.cols)
             refined = cv2.cornerSubPix(gray, found.astype(np.float32), (half, half), (-1, -1), _SUBPIX_CRITERIA)
             corners, method = refined.reshape(-1, 2).astype(np.float64), "classic"
+    if corners is None and detector in ("auto", "sb"):
+        ok, found = cv2.findChessboardCornersSB(gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE)
+        if ok:
+            corners, method = found.reshape(-1, 2).astype(np.float64), "sb"
     if corners is None:
         return None
     corners = _canonical_chessboard_order(gray, corners, board.cols)

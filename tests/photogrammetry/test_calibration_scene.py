@@ -1,0 +1,66 @@
+"""Acceptance on the demo scene's ray-traced chessboard views (truth known), five seeds.
+
+Views are rendered with ``photogrammetry.scene.calib_views`` exactly as the scene writer does (18 single-camera
+views per camera, 10 stereo pairs at 5.5-11 m; stereo boards in front of the backdrop instead of the
+courtyard). Slow: about 1 min per seed on two cores.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
+from photogrammetry.calibration.stereo import calibrate_stereo
+
+scene = pytest.importorskip("photogrammetry.scene.calib_views")
+from photogrammetry.scene.presets import get_preset  # noqa: E402
+from photogrammetry.scene.rig import ray_grid, rig_poses_site  # noqa: E402
+from photogrammetry.scene.video import encode  # noqa: E402
+from photogrammetry.scene.writer import BOARD, N_SINGLE_VIEWS, N_STEREO_PAIRS, scene_cameras  # noqa: E402
+
+EXTRINSICS = ("rx", "ry", "rz", "tx", "ty", "tz")
+
+
+def _image(grid, T, background, rng) -> np.ndarray:
+    lin = scene.render_board_view(grid, T, BOARD, background)
+    return cv2.cvtColor(encode(lin, rng.normal(0.0, 1.0, lin.shape).astype(np.float32)), cv2.COLOR_RGB2GRAY)
+
+
+def _calibrate_seed(seed: int):
+    cams = dict(zip(("left", "right"), scene_cameras("paper-track1")[:2]))
+    T_site = dict(zip(("left", "right"), rig_poses_site(get_preset("paper-track1").rig)))
+    rng = np.random.default_rng([seed, 2])
+    grids = {c: ray_grid(cams[c], 2) for c in cams}
+    backgrounds = {c: scene.backdrop(grids[c], seed) for c in cams}
+    cals = {}
+    for c in cams:
+        poses = scene.single_camera_poses(cams[c], BOARD, N_SINGLE_VIEWS, rng)
+        views = [(f"{c}_{i:02d}", _image(grids[c], T, backgrounds[c], rng)) for i, T in enumerate(poses)]
+        cals[c] = calibrate_camera(views, BOARD.spec, CalibrationOptions(), c)
+    boards = scene.stereo_poses((cams["left"], cams["right"]), (T_site["left"], T_site["right"]), BOARD,
+                                N_STEREO_PAIRS, rng)
+    pairs = [(f"pair{i:02d}", _image(grids["left"], T_site["left"] @ T, backgrounds["left"], rng),
+              _image(grids["right"], T_site["right"] @ T, backgrounds["right"], rng)) for i, T in enumerate(boards)]
+    stereo = calibrate_stereo(cals["left"], cals["right"], pairs, BOARD.spec)
+    T_rl = T_site["right"] @ np.linalg.inv(T_site["left"])
+    return cams, stereo, T_rl
+
+
+@pytest.mark.slow
+def test_demo_scene_calibration_accuracy_and_sigma_over_five_seeds():
+    z = []
+    for seed in range(5):
+        cams, stereo, T_rl = _calibrate_seed(seed)
+        for cal in (stereo.left, stereo.right):
+            true, est = cams[cal.camera.name], cal.camera
+            assert abs(est.fx / true.fx - 1) < 0.003 and abs(est.fy / true.fy - 1) < 0.003
+            err = np.array([est.fx - true.fx, est.fy - true.fy, est.cx - true.cx, est.cy - true.cy])
+            assert np.all(np.abs(err[2:]) < 2.0), (seed, cal.camera.name, err)
+            z += list(err / [cal.std[k] for k in ("fx", "fy", "cx", "cy")])
+        rvec = cv2.Rodrigues(stereo.R_right_left @ T_rl[:3, :3].T)[0].ravel()
+        assert abs(stereo.baseline_m - 2.0) < 0.002
+        assert np.degrees(np.linalg.norm(rvec)) < 0.05
+        z += list(np.r_[rvec, stereo.t_right_left_m - T_rl[:3, 3]] / [stereo.std[k] for k in EXTRINSICS])
+    assert np.abs(z).max() < 3.0, np.round(z, 2)
