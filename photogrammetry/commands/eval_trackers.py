@@ -63,7 +63,9 @@ def add_arguments(parser) -> None:
                              "hsv.min_area_px=100 (numbers or none)")
     parser.add_argument("--recovery-threshold", type=float, default=RECOVERY_THRESHOLD_PX, metavar="PX",
                         help=f"max distance to the reference counted as tracked (default {RECOVERY_THRESHOLD_PX:g})")
-    parser.add_argument("--max-frames", type=int, default=None, metavar="N", help="use only the first N frames")
+    parser.add_argument("--start", type=int, default=0, metavar="FRAME",
+                        help="first frame (where --bbox holds and trackers start; default 0)")
+    parser.add_argument("--max-frames", type=int, default=None, metavar="N", help="use only N frames from --start")
     parser.add_argument("--title", default=None, help="title of the tables and plot (default: the video name)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (required unless --list)")
     parser.add_argument("--from-runs", type=Path, default=None, metavar="RUNS_CSV",
@@ -115,7 +117,9 @@ def _run_video(args, reference: str | None) -> list:
             options.setdefault(name, {})["background"] = background
     setups = [TrackerSetup(name, overrides.get(name, box) if obj == 0 else box, obj, options.get(name, {}))
               for name in names for obj, box in enumerate(bboxes)]
-    return run_trackers(iter_frames(args.video), setups, max_frames=args.max_frames)
+    if args.start < 0:
+        raise InputError(f"--start must be >= 0, got {args.start}")
+    return run_trackers(iter_frames(args.video, start=args.start), setups, max_frames=args.max_frames)
 
 
 def _score_and_write(args, runs: list, reference: str | None, truth: dict | None, n_objects: int,

@@ -60,6 +60,14 @@ def test_eval_trackers_against_truth(synthetic_video, capsys):
     acc = {r["Tracker"]: r for r in csv.DictReader((out / "accuracy.csv").open())}
     assert set(acc) == {"Pattern matching"} and float(acc["Pattern matching"]["mean X [px]"]) < 1.5
     assert "vs truth" in capsys.readouterr().out
+    late = root / "late"
+    assert main(["eval-trackers", str(root / "square.avi"), "--start", "5", "--bbox",
+                 ",".join(str(int(v)) for v in boxes[5]), "--truth", str(root / "truth.csv"), "--trackers", "pattern",
+                 "--out", str(late)]) == 0
+    frames = [int(r["frame"]) for r in csv.DictReader((late / "runs.csv").open())]
+    assert frames == list(range(6, 20))
+    acc = {r["Tracker"]: r for r in csv.DictReader((late / "accuracy.csv").open())}
+    assert acc["Pattern matching"]["frames compared"] == "10/14"  # frames 10-13 hidden
 
 
 def test_rescore_saved_runs_against_another_reference(synthetic_video, capsys):
