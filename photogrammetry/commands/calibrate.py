@@ -10,10 +10,10 @@ import numpy as np
 
 from photogrammetry.calibration.boards import parse_board
 from photogrammetry.calibration.io_json import save_calibration
-from photogrammetry.calibration.mono import MODELS, CalibrationOptions, calibrate_camera
+from photogrammetry.calibration.mono import MODELS, CalibrationOptions
 from photogrammetry.calibration.photogrammetric import format_table1, photogrammetric_parameters
-from photogrammetry.calibration.stereo import StereoOptions, calibrate_stereo, rectify_stereo
-from photogrammetry.calibration.views import load_pairs, load_views
+from photogrammetry.calibration.sources import calibrate_sources
+from photogrammetry.calibration.stereo import StereoOptions, rectify_stereo
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.errors import InputError
 
@@ -25,8 +25,8 @@ EXAMPLE = ("stereotrack calibrate --board chessboard:9x6:25mm --left 'calib/left
 
 def add_arguments(parser) -> None:
     parser.add_argument("--board", required=True, help="board spec, e.g. chessboard:9x6:25mm (inner corners)")
-    parser.add_argument("--left", required=True, help="left (or only) camera: image glob or video")
-    parser.add_argument("--right", help="right camera: image glob or video")
+    parser.add_argument("--left", required=True, help="left (or only) camera: image glob, video or calibration file")
+    parser.add_argument("--right", help="right camera: image glob, video or calibration file")
     parser.add_argument("--stereo-left", help="left images of synchronized pairs (default: --left)")
     parser.add_argument("--stereo-right", help="right images of synchronized pairs (default: --right)")
     parser.add_argument("--out", required=True, type=Path, help="calibration JSON to write")
@@ -51,10 +51,6 @@ def run(args) -> int:
     board = parse_board(args.board)
     if args.frames < 3:
         raise InputError(f"--frames {args.frames}: need at least 3")
-    if bool(args.stereo_left) != bool(args.stereo_right):
-        raise InputError("--stereo-left and --stereo-right go together; give both globs")
-    if args.stereo_left and not args.right:
-        raise InputError("--stereo-left/--stereo-right need --right (the right camera's calibration images)")
     if not args.out.parent.is_dir():
         raise InputError(f"{args.out}: the folder {args.out.parent} does not exist; create it first")
     options = CalibrationOptions(
@@ -62,22 +58,16 @@ def run(args) -> int:
         zero_tangent=args.zero_tangent, detector=args.detector, subpix_half_window=args.subpix_window,
         reject_outliers=not args.no_reject, require_board_everywhere=not args.skip_missing,
         pixel_pitch_mm=args.pixel_pitch_mm, sensor_width_mm=args.sensor_width_mm)
-    views_l = load_views(args.left, board, n_frames=args.frames, detector=args.detector)
-    pairs = None
-    if args.right:
-        views_r = load_views(args.right, board, n_frames=args.frames, detector=args.detector)
-        stereo_l, stereo_r = args.stereo_left or args.left, args.stereo_right or args.right
-        pairs = load_pairs(stereo_l, stereo_r, board, n_frames=args.frames, detector=args.detector)
-    left = calibrate_camera(views_l, board, options, "left")
-    result: Calibration | StereoCalibration = left
+    stereo_options = StereoOptions(fix_intrinsics=not args.free_intrinsics, detector=args.detector,
+                                   subpix_half_window=args.subpix_window,
+                                   require_board_everywhere=not args.skip_missing)
+    result = calibrate_sources(board, args.left, args.right, args.stereo_left, args.stereo_right, options,
+                               stereo_options, n_frames=args.frames)
     rect = None
-    if pairs is not None:
-        right = calibrate_camera(views_r, board, options, "right")
-        stereo_options = StereoOptions(fix_intrinsics=not args.free_intrinsics, detector=args.detector,
-                                       subpix_half_window=args.subpix_window,
-                                       require_board_everywhere=not args.skip_missing)
-        result = calibrate_stereo(left, right, pairs, board, stereo_options)
-        rect = rectify_stereo(result, args.rectify) if args.rectify is not None else None
+    if args.rectify is not None:
+        if not isinstance(result, StereoCalibration):
+            raise InputError("--rectify needs a stereo pair (--right)")
+        rect = rectify_stereo(result, args.rectify)
     save_calibration(args.out, result, rect)
     cams = [result.left, result.right] if isinstance(result, StereoCalibration) else [result]
     if args.figure:

@@ -33,6 +33,18 @@ def test_stereo_run_writes_json_and_figure(folder, tmp_path, capsys):
     assert fig.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_left_from_a_calibration_file_plus_stereo_pairs(folder, tmp_path, capsys):
+    out = tmp_path / "rig.json"
+    code = main(["calibrate", "--board", BOARD, "--left", str(folder / "left_intrinsics.yml"), "--right",
+                 str(folder / "right*.jpg"), "--stereo-left", str(folder / "left*.jpg"), "--stereo-right",
+                 str(folder / "right*.jpg"), "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    cal = load_calibration(out)
+    assert cal.left.camera.fx == 535.91573396163199 and abs(cal.baseline_m - 0.0834) < 0.0015
+    assert main(["calibrate", "--board", BOARD, "--left", str(out), "--out", str(tmp_path / "copy.json")]) == 0
+    assert isinstance(load_calibration(tmp_path / "copy.json"), StereoCalibration)
+
+
 def _error(argv, capsys, tmp_path) -> str:
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
