@@ -71,7 +71,8 @@ class ControlSection:
 class GnssSection:
     log: Path | None = None  # NMEA, RTKLIB .pos, CSV or GPX log of an antenna on the target
     antenna_height_m: float | None = None  # antenna above the tracked reference point; None = estimate
-    max_clock_offset_s: float = 30.0  # search window for the log-to-video clock offset
+    video_start_utc: str | None = None  # ISO time of video t = 0 (e.g. "2026-05-04T10:15:00Z"); narrows the search
+    max_clock_offset_s: float = 30.0  # with video_start_utc: the clock offset is searched within ± this (s)
 
 
 @dataclass(frozen=True)
@@ -81,9 +82,10 @@ class OutputSection:
 
 @dataclass(frozen=True)
 class TrackingSection:
-    max_targets: int = 4  # most people tracked at once per camera
-    stop_hold_s: float = 30.0  # how long a person who stops stays a target
-    processing_scale: float = 0.5  # background model resolution relative to the video
+    stop_hold_s: float = 30.0  # how long a person who stops stays a target (s)
+    max_coast_s: float = 1.5  # time without detection before a confirmed track is lost (s)
+    min_area_px: float = 300.0  # smallest silhouette (full-resolution px²)
+    background_scale: int = 4  # background model runs at 1/scale of the video size (power of two)
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,8 @@ class AdjustmentSection:
     robust_k: float = 1.345  # robust kernel threshold in σ units
     motion_sigma_mps2: float | None = 1.0  # constant-velocity prior, acceleration σ (m/s²); None = off
     height_prior: bool = True  # ground-height prior so single-camera epochs get a position
-    intrinsics: str = "fixed"  # "fixed", "prior" (σ from calibration) or "free"
+    height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
+    intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
 
 
 @dataclass(frozen=True)
@@ -130,7 +133,7 @@ _REQUIRED_SECTIONS = ("project", "board", "cameras")
 _CHOICES = {
     ("adjustment", "mode"): ("two-stage", "joint"),
     ("adjustment", "robust"): ("huber", "cauchy", "none"),
-    ("adjustment", "intrinsics"): ("fixed", "prior", "free"),
+    ("adjustment", "intrinsics"): ("fixed", "prior"),
 }
 
 

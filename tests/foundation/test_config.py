@@ -103,7 +103,7 @@ def test_config_round_trip(job: Path):
         (lambda t: t.replace('"calib/left/*.png"', '"calib/none/*.png"'), "no image matches"),
         (lambda t: t.replace('[board]\nspec = "chessboard:9x6:80mm"', "[board]"), "missing the key 'spec'"),
         (lambda t: t + "\n[adjustment]\nmode = \"magic\"\n", "expected one of"),
-        (lambda t: t + "\n[tracking]\nmax_targets = 2.5\n", "must be an integer"),
+        (lambda t: t + "\n[tracking]\nbackground_scale = 2.5\n", "must be an integer"),
         (lambda t: t.replace("[project]", "[project"), "not valid TOML"),
     ],
 )

@@ -1,0 +1,137 @@
+"""Stage ``adjust``: the GTSAM bundle adjustment of every epoch with the control points.
+
+When single-camera epochs exist and ``[adjustment] height_prior`` is on, the reference point's height above
+the ground surface (fitted to the control points) is taken from ``height_m`` or measured as the median over
+the two-camera epochs of a first solve, and the adjustment is repeated with that height prior.
+
+Artifacts: ``trajectory_local.csv`` (local frame, full covariances), ``poses.json``, ``points.csv``,
+``qc.json`` (quality control, warnings, flagged observations, epochs left out).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import logging
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
+from photogrammetry.adjustment.solve import adjust
+from photogrammetry.atomic import atomic_write_text
+from photogrammetry.config import AdjustmentSection, ProjectConfig
+from photogrammetry.pipeline import stage_calibrate, stage_observe
+from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.points import ControlPoint
+from photogrammetry.poses import camera_centre_m
+from photogrammetry.table_io import read_trajectories, write_trajectories
+
+log = logging.getLogger("stereotrack.adjust")
+
+
+def settings(config: ProjectConfig) -> dict:
+    return config.adjustment.__dict__
+
+
+def adjustment_settings(section: AdjustmentSection) -> AdjustmentSettings:
+    return AdjustmentSettings(mode=section.mode, robust=section.robust, robust_k=section.robust_k,
+                              intrinsics=section.intrinsics, motion_prior_sigma_a_m_s2=section.motion_sigma_mps2)
+
+
+def build(ctx: StageContext, out: Path) -> dict:
+    obs, control, _ = stage_observe.load(ctx)
+    calibrations, stereo = stage_calibrate.load(ctx)
+    section = ctx.config.adjustment
+    base = adjustment_settings(section)
+    result, caught = _solve(obs, calibrations, control, base, stereo)
+    height = None
+    single = int(result.qc.get("trajectory", {}).get("epochs_single_view", 0)) + len(result.epochs_left_out)
+    if section.height_prior and single and control:
+        height = (section.height_m, 0.05) if section.height_m is not None else _measured_height(result, control)
+        if height is not None:
+            log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
+            prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
+            result, caught = _solve(obs, calibrations, control, prior, stereo)
+    write_trajectories(out / "trajectory_local.csv", result.trajectories)
+    _write_poses(out / "poses.json", result)
+    _write_points(out / "points.csv", result)
+    qc = {**result.qc, "warnings": list(result.warnings) + caught, "flagged": list(result.flagged),
+          "epochs_left_out": list(result.epochs_left_out), "frame_label": result.frame_label,
+          "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]}}
+    atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
+    return {"epochs": int(sum(len(t) for t in result.trajectories)), "tracks": len(result.trajectories),
+            "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),
+            "frame": result.frame_label}
+
+
+def _solve(obs, calibrations, control, settings_, stereo) -> tuple[AdjustmentResult, list[str]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        result = adjust(obs, calibrations, control, settings_, stereo=stereo)
+    messages = [str(w.message) for w in caught if str(w.message) not in result.warnings]
+    for m in list(result.warnings) + messages:
+        log.warning("%s", m)
+    return result, messages
+
+
+def _measured_height(result: AdjustmentResult, control: list[ControlPoint]) -> tuple[float, float] | None:
+    """Median height (and robust σ) of the two-camera epochs above the plane fitted to the control points."""
+    xyz = np.array([cp.coords for cp in control])
+    if len(xyz) < 3:
+        return None
+    A = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(len(xyz))])
+    plane, *_ = np.linalg.lstsq(A, xyz[:, 2], rcond=None)
+    heights = []
+    for tr in result.trajectories:
+        two = tr.n_views >= 2
+        p = tr.xyz_m[two]
+        heights.append(p[:, 2] - (plane[0] * p[:, 0] + plane[1] * p[:, 1] + plane[2]))
+    h = np.concatenate(heights) if heights else np.zeros(0)
+    if len(h) < 5:
+        return None
+    median = float(np.median(h))
+    sigma = max(1.4826 * float(np.median(np.abs(h - median))), 0.01)
+    return median, sigma
+
+
+def _write_poses(path: Path, result: AdjustmentResult) -> None:
+    data = {name: {"T_cam_world": result.T_cam_world[i].tolist(), "pose_cov": result.pose_cov[i].tolist(),
+                   "centre_m": camera_centre_m(result.T_cam_world[i]).tolist()}
+            for i, name in enumerate(result.camera_names)}
+    atomic_write_text(path, json.dumps({"frame": result.frame_label, "cameras": data}, indent=1))
+
+
+def _write_points(path: Path, result: AdjustmentResult) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["id", "role", "e_m", "n_m", "u_m", "sigma_e_m", "sigma_n_m", "sigma_u_m", "de_m", "dn_m", "du_m"])
+    sig = np.sqrt(np.clip(np.diagonal(result.point_cov_m2, axis1=1, axis2=2), 0, None))
+    for k, pid in enumerate(result.point_ids.tolist()):
+        w.writerow([pid, result.point_role[k], *(repr(float(v)) for v in result.point_xyz_m[k]),
+                    *(repr(float(v)) for v in sig[k]), *(repr(float(v)) for v in result.point_residual_m[k])])
+    atomic_write_text(path, buf.getvalue())
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def load_trajectories(ctx: StageContext):
+    return read_trajectories(ctx.artifact("adjust", "trajectory_local.csv"))
+
+
+def load_points(ctx: StageContext) -> list[dict]:
+    with ctx.artifact("adjust", "points.csv").open(encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def load_qc(ctx: StageContext) -> dict:
+    return json.loads(ctx.artifact("adjust", "qc.json").read_text())

@@ -1,0 +1,102 @@
+"""Stage ``calibrate``: each camera's intrinsics (or its calibration file) and the stereo pair.
+
+Artifacts: ``<camera>.json`` per camera, ``stereo.json`` (when synchronized pairs are given),
+``calibration.png`` (per-view residuals and corner coverage), ``table1.txt`` (the paper's Table 1).
+"""
+
+from __future__ import annotations
+
+import glob
+import logging
+from pathlib import Path
+
+from photogrammetry.calibration.boards import parse_board
+from photogrammetry.calibration.figures import save_calibration_figure
+from photogrammetry.calibration.interop import read_calibration_file
+from photogrammetry.calibration.io_json import load_calibration, save_calibration
+from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
+from photogrammetry.calibration.photogrammetric import format_table1, photogrammetric_parameters
+from photogrammetry.calibration.stereo import calibrate_stereo
+from photogrammetry.calibration.views import load_views
+from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.config import ProjectConfig
+from photogrammetry.errors import InputError
+from photogrammetry.pipeline.runner import StageContext
+
+log = logging.getLogger("stereotrack.calibrate")
+STEREO_FILE = "stereo.json"
+
+
+def inputs(config: ProjectConfig) -> list[Path]:
+    files: list[Path] = []
+    for cam in config.cameras.values():
+        files += cam.calibration_images() if cam.calibration_kind() == "images" else [Path(cam.calibration)]
+    for pattern in (config.stereo.pairs_left, config.stereo.pairs_right):
+        if pattern:
+            files += sorted(Path(p) for p in glob.glob(pattern))
+    return files
+
+
+def settings(config: ProjectConfig) -> dict:
+    return {"board": config.board.spec, "pitch": {n: c.pixel_pitch_mm for n, c in config.cameras.items()}}
+
+
+def build(ctx: StageContext, out: Path) -> dict:
+    config = ctx.config
+    board = parse_board(config.board.spec)
+    calibrations: dict[str, Calibration] = {}
+    for name, cam in config.cameras.items():
+        if cam.calibration_kind() == "file":
+            loaded = read_calibration_file(cam.calibration, name)
+            if isinstance(loaded, StereoCalibration):
+                loaded = loaded.left if loaded.left.camera.name == name else loaded.right
+            calibrations[name] = loaded
+        else:
+            log.info("calibrating camera %s from %s", name, cam.calibration)
+            views = load_views(cam.calibration, board)
+            options = CalibrationOptions(pixel_pitch_mm=cam.pixel_pitch_mm)
+            calibrations[name] = calibrate_camera(views, board, options, name=name)
+        save_calibration(out / f"{name}.json", calibrations[name])
+    summary: dict = {"cameras": {n: {"rms_px": c.rms_px, "fx_px": c.camera.fx, "fy_px": c.camera.fy,
+                                     "views": len(c.views), "rejected": len(c.rejected_views)}
+                                 for n, c in calibrations.items()}}
+    stereo = _stereo(config, board, calibrations)
+    if stereo is not None:
+        save_calibration(out / STEREO_FILE, stereo)
+        summary["stereo"] = {"rms_px": stereo.rms_px, "baseline_m": stereo.baseline_m,
+                             "epipolar_error_px": stereo.epipolar_error_px, "pairs": len(stereo.pairs)}
+    with_views = [c for c in calibrations.values() if c.per_view_rms_px]
+    if with_views:
+        save_calibration_figure(out / "calibration.png", with_views)
+    pitched = {n: c for n, c in calibrations.items() if (config.cameras[n].pixel_pitch_mm or c.pixel_pitch_mm)}
+    if pitched:
+        rows = [photogrammetric_parameters(c, config.cameras[n].pixel_pitch_mm) for n, c in pitched.items()]
+        (out / "table1.txt").write_text(format_table1(rows) + "\n", encoding="utf-8")
+    else:
+        log.info("no pixel pitch given: Table 1 (c, x0, y0 in mm) skipped; set [cameras.X] pixel_pitch_mm")
+    return summary
+
+
+def _stereo(config: ProjectConfig, board, calibrations: dict[str, Calibration]) -> StereoCalibration | None:
+    if not config.stereo.pairs_left:
+        return None
+    left_name, right_name = config.camera_names[:2]
+    lefts = load_views(config.stereo.pairs_left, board)
+    rights = load_views(config.stereo.pairs_right, board)
+    if len(lefts) != len(rights):
+        raise InputError(f"{config.source}: [stereo] pairs_left matches {len(lefts)} images but pairs_right "
+                         f"{len(rights)}; give the same number of synchronized pairs, in the same order")
+    pairs = [(f"{Path(a).name}|{Path(b).name}", ia, ib) for (a, ia), (b, ib) in zip(lefts, rights)]
+    log.info("stereo calibration from %d pairs", len(pairs))
+    return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board)
+
+
+def load(ctx: StageContext) -> tuple[dict[str, Calibration], StereoCalibration | None]:
+    """The finished stage's calibrations per camera and the stereo calibration (None without pairs)."""
+    cals = {}
+    for name in ctx.config.camera_names:
+        cal = load_calibration(ctx.artifact("calibrate", f"{name}.json"))
+        cals[name] = cal
+    stereo_path = ctx.workspace.stage_dir("calibrate") / STEREO_FILE
+    stereo = load_calibration(stereo_path) if stereo_path.exists() else None
+    return cals, stereo

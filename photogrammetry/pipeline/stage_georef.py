@@ -1,0 +1,98 @@
+"""Stage ``georef``: the trajectory in WGS84 and the output CRS, control/check accuracy, RTK comparison.
+
+Artifacts: ``trajectory.csv`` (+ ``.meta.json``, ``.geojson``, ``.kml``, ``.gpx``), ``accuracy.json``,
+``point_residuals.csv``, ``plan_view.png``; with a GNSS log ``rtk/rtk_comparison.json``, ``rtk_errors.csv``,
+``rtk_errors.png``. Without a geodetic frame (control in ``local-enu`` or no control at all) only the local
+trajectory is written and ``georef.json`` says why.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from georef.accuracy import point_residuals
+from georef.exports import export_all
+from georef.gnss.dispatch import read_log
+from georef.reports import write_accuracy, write_comparison
+from georef.rtk_compare import compare_trajectory
+from photogrammetry.config import ProjectConfig
+from photogrammetry.errors import InputError
+from photogrammetry.pipeline import stage_adjust, stage_observe
+from photogrammetry.pipeline.runner import StageContext
+
+log = logging.getLogger("stereotrack.georef")
+
+
+def inputs(config: ProjectConfig) -> list[Path]:
+    return [config.gnss.log] if config.gnss.log is not None else []
+
+
+def settings(config: ProjectConfig) -> dict:
+    return {"output_crs": config.output.crs, "gnss": config.gnss.__dict__}
+
+
+def build(ctx: StageContext, out: Path) -> dict:
+    config = ctx.config
+    trajectories = stage_adjust.load_trajectories(ctx)
+    _, control, frame = stage_observe.load(ctx)
+    local = ctx.artifact("adjust", "trajectory_local.csv")
+    shutil.copyfile(local, out / "trajectory_local.csv")
+    georeferenced = frame is not None and all(t.frame_label == "local-enu" for t in trajectories)
+    info = {"georeferenced": georeferenced, "frame_origin": frame.to_dict() if frame else None}
+    if not georeferenced:
+        info["reason"] = ("control points are in local-enu (no geodetic origin)" if frame is None
+                          else "fewer than 3 usable control points: the frame is the stereo camera's")
+        log.warning("trajectory not georeferenced: %s; wrote trajectory_local.csv only", info["reason"])
+        (out / "georef.json").write_text(json.dumps(info, indent=1))
+        return info
+    paths = export_all(out, trajectories, frame, config.output.crs)
+    info["files"] = sorted(p.name for p in paths.values())
+    info["accuracy"] = _accuracy(ctx, out, control, trajectories)
+    if config.gnss.log is not None:
+        info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
+    (out / "georef.json").write_text(json.dumps(info, indent=1))
+    return info
+
+
+def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
+    surveyed = {cp.id: cp for cp in control}
+    rows = [r for r in stage_adjust.load_points(ctx) if r["role"] in ("control", "check") and r["id"] in surveyed]
+    if not rows:
+        return {"n": 0}
+    est = np.array([[float(r["e_m"]), float(r["n_m"]), float(r["u_m"])] for r in rows])
+    sig = np.array([[float(r["sigma_e_m"]), float(r["sigma_n_m"]), float(r["sigma_u_m"])] for r in rows])
+    cov = np.stack([np.diag(s**2) for s in sig]) if np.all(np.isfinite(sig)) else None
+    sur = np.array([surveyed[r["id"]].coords for r in rows])
+    survey_sigma = np.array([surveyed[r["id"]].sigma_m for r in rows])
+    res = point_residuals([r["id"] for r in rows], [r["role"] for r in rows], est, sur, cov, survey_sigma)
+    write_accuracy(out, res, sur, trajectories)
+    report = json.loads((out / "accuracy.json").read_text())
+    return {k: report[k] for k in report if k != "points"}
+
+
+def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
+    gnss = config.gnss
+    log_data = read_log(gnss.log)
+    if not trajectories:
+        raise InputError(f"{gnss.log}: no trajectory to compare with (no target was tracked in both cameras)")
+    longest = max(trajectories, key=len)
+    prior = None
+    if gnss.video_start_utc is not None:
+        try:
+            start = dt.datetime.fromisoformat(gnss.video_start_utc.replace("Z", "+00:00"))
+        except ValueError as exc:
+            raise InputError(f"{config.source}: [gnss] video_start_utc = {gnss.video_start_utc!r} is not an ISO "
+                             "time like 2026-05-04T10:15:00Z") from exc
+        prior = start.timestamp()
+    comparison = compare_trajectory(longest, log_data, frame, lever_arm_up_m=gnss.antenna_height_m,
+                                    prior_offset_s=prior,
+                                    max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
+    write_comparison(out, comparison, extra={"track_id": longest.track_id, "log": str(gnss.log),
+                                             "log_counts": log_data.counts(), "log_skipped": log_data.skipped})
+    return comparison.summary()

@@ -1,0 +1,196 @@
+"""Stage ``observe``: everything the adjustment measures, in one ``Observations`` table, plus the local frame.
+
+- control points → local ENU (``georef``; anchored at their mean), sanity-checked; their pixel marks;
+- tracks → target epochs, left/right associated by time and epipolar geometry (``association``);
+- static background → tie points matched left↔right and followed over several frames (``tiepoints``).
+
+Artifacts: ``observations.csv``, ``control_enu.csv`` (id, role, e, n, u, σ), ``frame.json`` (the local
+frame's WGS84 origin), ``association.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from georef.control_io import read_control_csv, read_marks_csv
+from georef.crs import LOCAL_ENU
+from georef.local_frame import LocalFrame, local_control_points
+from georef.sanity import check_control_points, enu_of_points, raise_on_errors
+from photogrammetry.association import CameraTracks, associate
+from photogrammetry.atomic import atomic_write_text
+from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.config import ProjectConfig
+from photogrammetry.errors import InputError
+from photogrammetry.observations import Observations
+from photogrammetry.pipeline import stage_calibrate, stage_track
+from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.pipeline.timestamps import frame_times
+from photogrammetry.points import ControlPoint
+from photogrammetry.resection import resect
+from photogrammetry.table_io import read_observations, write_observations
+from photogrammetry.tiepoints import tie_observations
+from tracking.video import VideoReader
+
+log = logging.getLogger("stereotrack.observe")
+TIE_FRAMES = 8
+MEASURED_STATES = ("confirmed",)
+
+
+def inputs(config: ProjectConfig) -> list[Path]:
+    files = [p for p in (config.stereo.timestamps,) if p is not None]
+    if config.control is not None:
+        files += [config.control.points, config.control.marks]
+    return files
+
+
+def settings(config: ProjectConfig) -> dict:
+    return {"crs": config.control.crs if config.control else None, "tie_frames": TIE_FRAMES}
+
+
+def build(ctx: StageContext, out: Path) -> dict:
+    config = ctx.config
+    calibrations, stereo = stage_calibrate.load(ctx)
+    names = config.camera_names
+    parts: list[Observations] = []
+    summary: dict = {}
+    control: list[ControlPoint] = []
+    frame: LocalFrame | None = None
+    if config.control is not None:
+        control, frame = _control_points(config)
+        marks = _control_marks(config, names, {cp.id for cp in control})
+        parts.append(marks)
+        summary["control"] = {"points": len(control), "marks": len(marks)}
+        if stereo is None:
+            stereo = _stereo_from_resection(control, marks, calibrations, names)
+    if stereo is None:
+        raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
+                         "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
+    targets, assoc = _targets(ctx, names, stereo)
+    parts.append(targets)
+    summary["targets"] = assoc
+    ties = _tie_points(config, names)
+    parts.append(ties)
+    summary["tie_points"] = int(len(ties.point_ids()))
+    obs = Observations.concat([p for p in parts if len(p)] or [Observations.empty(names)])
+    write_observations(out / "observations.csv", obs)
+    _write_control(out / "control_enu.csv", control)
+    (out / "frame.json").write_text(json.dumps(frame.to_dict() if frame else None))
+    (out / "association.json").write_text(json.dumps(assoc, indent=1))
+    summary["observations"] = len(obs)
+    return summary
+
+
+def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None]:
+    section = config.control
+    points = read_control_csv(section.points, section.crs)
+    if section.crs == LOCAL_ENU:
+        return points, None
+    findings = check_control_points(points)
+    for f in findings:
+        if f.severity != "error":
+            log.warning("%s: %s", section.points, f.message)
+    raise_on_errors([f for f in findings if f.code != "geometry"], str(section.points))
+    _, frame = enu_of_points(points)
+    return local_control_points(points, frame), frame
+
+
+def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str]) -> Observations:
+    marks = read_marks_csv(config.control.marks)
+    unknown_cams = sorted({m.camera for m in marks} - set(names))
+    if unknown_cams:
+        raise InputError(f"{config.control.marks}: camera(s) {unknown_cams} are not in [cameras] ({list(names)})")
+    unknown_ids = sorted({m.id for m in marks} - known)
+    if unknown_ids:
+        raise InputError(f"{config.control.marks}: mark(s) of {unknown_ids} have no surveyed point in "
+                         f"{config.control.points}; fix the ids or add the points")
+    rows = [(m.camera, m.frame, 0.0, m.id, "control", float(m.uv_px[0]), float(m.uv_px[1]), m.sigma_px)
+            for m in marks]
+    return Observations.from_rows(names, rows)
+
+
+def _stereo_from_resection(control: list[ControlPoint], marks: Observations,
+                           calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
+    xyz = {cp.id: cp.coords for cp in control}
+    poses = []
+    for name in names[:2]:
+        m = marks.of_camera(name)
+        T, rms = resect(calibrations[name].camera, np.array([xyz[p] for p in m.point_id]), m.uv_px)
+        log.info("camera %s resected on %d control marks, RMS %.2f px", name, len(m), rms)
+        poses.append(T)
+    T_rl = poses[1] @ np.linalg.inv(poses[0])
+    return StereoCalibration(calibrations[names[0]], calibrations[names[1]], T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)
+
+
+def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration) -> tuple[Observations, dict]:
+    tables = stage_track.load(ctx)
+    per_cam = []
+    for name in names[:2]:
+        table = tables[name]
+        keep = np.isin(table.state.astype(str), MEASURED_STATES)
+        info = stage_track.video_info(ctx, name)
+        t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
+        frames = table.frame[keep]
+        per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], table.uv_px[keep],
+                                    table.cov_px2[keep]))
+    assoc = associate(per_cam[0], per_cam[1], stereo)
+    summary = {"pairs": [list(p) for p in assoc.pairs], "paired_epochs": assoc.n_paired_epochs,
+               "gated_epochs": assoc.n_gated_epochs,
+               "rows": {n: int(len(c.frame)) for n, c in zip(names, per_cam)}}
+    obs = assoc.observations
+    if obs.camera_names != names:
+        obs = Observations.concat([Observations.empty(names), _rename(obs, names)])
+    return obs, summary
+
+
+def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
+    index = np.array([names.index(n) for n in obs.camera_names])
+    return Observations(names, index[obs.camera], obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px, obs.cov_px2)
+
+
+def _tie_points(config: ProjectConfig, names: tuple[str, ...]) -> Observations:
+    frames = []
+    for name in names[:2]:
+        reader = VideoReader(config.cameras[name].video)
+        count = reader.info.frame_count
+        reader.close()
+        step = max(1, count // TIE_FRAMES) if count > 0 else 1
+        reader = VideoReader(config.cameras[name].video, step=step)
+        frames.append([f.gray for _, f in zip(range(TIE_FRAMES), reader)])
+        reader.close()
+    n = min(len(frames[0]), len(frames[1]))
+    if n == 0:
+        return Observations.empty(names)
+    try:
+        ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]), id_prefix="tie")
+    except InputError as exc:
+        log.warning("no tie points: %s", exc)
+        return Observations.empty(names)
+    return ties if ties.camera_names == names else _rename(ties, names)
+
+
+def _write_control(path: Path, control: list[ControlPoint]) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["id", "role", "e_m", "n_m", "u_m", "sigma_e_m", "sigma_n_m", "sigma_u_m"])
+    for cp in control:
+        w.writerow([cp.id, cp.role, *(repr(float(v)) for v in cp.coords), *(repr(float(v)) for v in cp.sigma_m)])
+    atomic_write_text(path, buf.getvalue())
+
+
+def load(ctx: StageContext) -> tuple[Observations, list[ControlPoint], LocalFrame | None]:
+    """The observations, the control points in local ENU and the local frame (None when the CRS was local)."""
+    obs = read_observations(ctx.artifact("observe", "observations.csv"))
+    control = []
+    with ctx.artifact("observe", "control_enu.csv").open(encoding="utf-8") as handle:
+        for r in csv.DictReader(handle):
+            control.append(ControlPoint(r["id"], [float(r["e_m"]), float(r["n_m"]), float(r["u_m"])], LOCAL_ENU,
+                                        [float(r["sigma_e_m"]), float(r["sigma_n_m"]), float(r["sigma_u_m"])],
+                                        r["role"]))
+    frame_data = json.loads(ctx.artifact("observe", "frame.json").read_text())
+    return obs, control, (LocalFrame.from_dict(frame_data) if frame_data else None)

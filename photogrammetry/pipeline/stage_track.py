@@ -1,0 +1,78 @@
+"""Stage ``track``: each camera's video through the human tracker, cameras in parallel processes.
+
+Artifacts: ``tracks_<camera>.csv`` (docs/formats.md) and ``video_<camera>.json`` (frames read, fps, size,
+damage). Frame times in the tracks table are the video's own (index / fps); the observe stage maps
+frames to the common clock with the timestamps file.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+from photogrammetry.config import ProjectConfig, TrackingSection
+from photogrammetry.errors import InputError
+from photogrammetry.pipeline.runner import StageContext
+from tracking.errors import InputError as TrackingInputError
+from tracking.human.tracker import HumanTrackerSettings, track_video
+from tracking.human.tracks_io import TracksTable, read_tracks_csv, write_tracks_csv
+
+log = logging.getLogger("stereotrack.track")
+
+
+def inputs(config: ProjectConfig) -> list[Path]:
+    return [cam.video for cam in config.cameras.values()]
+
+
+def settings(config: ProjectConfig) -> dict:
+    return config.tracking.__dict__
+
+
+def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
+    """The tracker's settings from the project's [tracking] section."""
+    base = HumanTrackerSettings()
+    tracks = replace(base.tracks, hold_stopped_s=section.stop_hold_s, max_coast_s=section.max_coast_s)
+    background = replace(base.background, scale=section.background_scale)
+    return replace(base, tracks=tracks, background=background, min_area_px=section.min_area_px)
+
+
+def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) -> dict:
+    table, reader = track_video(video, tracker_settings(section))
+    write_tracks_csv(table, Path(out_dir) / f"tracks_{name}.csv", comments=[f"camera: {name}", f"video: {video}"])
+    info = reader.info
+    return {"camera": name, "video": video, "frames": int(reader.frames_read), "fps": info.fps,
+            "width_px": info.width_px, "height_px": info.height_px, "truncated": bool(reader.truncated),
+            "damage": reader.damage, "rows": len(table.frame),
+            "tracks": int(len(set(table.track_id.tolist())))}
+
+
+def build(ctx: StageContext, out: Path) -> dict:
+    cams = ctx.config.cameras
+    jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
+    try:
+        with ProcessPoolExecutor(max_workers=min(2, len(jobs))) as pool:
+            results = list(pool.map(_track_one, *zip(*jobs)))
+    except TrackingInputError as exc:
+        raise InputError(str(exc)) from exc
+    for res in results:
+        (out / f"video_{res['camera']}.json").write_text(json.dumps(res, indent=1))
+        if res["truncated"]:
+            log.warning("%s: video damaged after frame %d (%s); tracks kept up to there",
+                        res["video"], res["frames"], res["damage"])
+    counts = {r["camera"]: r["frames"] for r in results}
+    if len(set(counts.values())) > 1:
+        log.warning("cameras read different frame counts %s; epochs are paired by time", counts)
+    return {"videos": {r["camera"]: {k: r[k] for k in ("frames", "fps", "rows", "tracks", "truncated")}
+                       for r in results}}
+
+
+def load(ctx: StageContext) -> dict[str, TracksTable]:
+    """Tracks table per camera."""
+    return {name: read_tracks_csv(ctx.artifact("track", f"tracks_{name}.csv")) for name in ctx.config.camera_names}
+
+
+def video_info(ctx: StageContext, name: str) -> dict:
+    return json.loads(ctx.artifact("track", f"video_{name}.json").read_text())

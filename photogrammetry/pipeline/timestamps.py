@@ -1,0 +1,46 @@
+"""Frame epochs on the common clock: the project's timestamps file, or frame / fps."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from photogrammetry.config import ProjectConfig
+from photogrammetry.errors import InputError
+
+
+def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float) -> np.ndarray:
+    """(n_frames,) epoch of each frame of ``camera`` in seconds.
+
+    With ``[stereo] timestamps`` (CSV ``frame,t_<camera>,...``) the file's times are used and must cover
+    every frame read and increase strictly; without it, ``frame / fps``. Raises InputError naming the file.
+    """
+    path = config.stereo.timestamps
+    if path is None:
+        if not fps > 0:
+            raise InputError(f"{config.cameras[camera].video}: the video has no frame rate; give [stereo] timestamps")
+        return np.arange(n_frames) / fps
+    column = f"t_{camera}"
+    with path.open(encoding="utf-8", newline="") as handle:
+        rows = [r for r in csv.reader(handle) if r and not r[0].startswith("#")]
+    if not rows or "frame" not in rows[0] or column not in rows[0]:
+        raise InputError(f"{path}: needs a header with 'frame' and '{column}' (frame,t_left,t_right in seconds)")
+    i_frame, i_t = rows[0].index("frame"), rows[0].index(column)
+    times = np.full(n_frames, np.nan)
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            frame, t = int(row[i_frame]), float(row[i_t])
+        except (ValueError, IndexError) as exc:
+            raise InputError(f"{path}, line {line}: expected an integer frame and a time in seconds") from exc
+        if not np.isfinite(t):
+            raise InputError(f"{path}, line {line}: time is not a finite number")
+        if 0 <= frame < n_frames:
+            times[frame] = t
+    missing = np.flatnonzero(np.isnan(times))
+    if len(missing):
+        raise InputError(f"{path}: no time for {len(missing)} of the {n_frames} frames of camera {camera!r} "
+                         f"(first: frame {missing[0]}); the file must list every frame of the video")
+    if np.any(np.diff(times) <= 0):
+        raise InputError(f"{path}: times of camera {camera!r} must increase strictly with the frame number")
+    return times
