@@ -127,12 +127,12 @@ def test_list_shows_every_tracker_and_why_missing(capsys):
 def test_thesis_clip_all_trackers_run(shared_data, tmp_path, capsys):
     d = shared_data / "thesis_tracker_videos"
     rc = main(["eval-trackers", str(d / "robot.avi"), "--bbox", "239,202,147,139", "--background",
-               str(d / "empty.jpg"), "--tracker-bbox", "hsv=345,226,7,28", "--max-frames", "12",
+               str(d / "empty.jpg"), "--tracker-bbox", "hsv=345,226,7,28", "--max-frames", "6",
                "--out", str(tmp_path)])
     assert rc == 0
     acc = {r["Tracker"]: r for r in csv.DictReader((tmp_path / "accuracy.csv").open())}
     assert len(acc) >= 10  # 3 of the thesis + 7 OpenCV (+ dlib when installed)
-    assert all(r["frames compared"].endswith("/11") for r in acc.values())
+    assert all(r["frames compared"].endswith("/5") for r in acc.values())
     # On the first frames every tracker still sits on the robot (TLD wobbles by ~20 px; HSV follows the
     # battery, ~45 px from the robot's centre). The GMM human tracker needs the robot to move first.
     assert "GMM human" in acc

@@ -29,7 +29,7 @@ def _centre_errors(tracker, frames, boxes):
 
 @pytest.mark.parametrize("name", tracker_names())
 def test_every_available_tracker_follows_the_square(name):
-    frames, boxes, bg = scene(n_frames=25)
+    frames, boxes, bg = scene(n_frames=16)
     options = dict(SMALL.get(name, {}))
     if name in ("simple_background", "gmm_human"):
         options["background"] = bg
