@@ -50,16 +50,23 @@ def solve_epochs(
     """
     X = np.array(xyz0_m, dtype=float)
     L = np.linalg.cholesky(np.linalg.inv(np.where(seen[..., None, None], cov_px2, np.eye(2))))  # W = L Lᵀ
+    active = np.arange(X.shape[0])  # epochs still moving: converged ones stop iterating
     it = 0
-    while it < max_iterations:
+    while it < max_iterations and len(active):
         it += 1
-        H, g = _normal_equations(models, T_cam_world, uv_px, L, seen, X, height_row, height_mask, robust, robust_k)
+        H, g = _normal_equations(models, T_cam_world, uv_px[:, active], L[:, active], seen[:, active], X[active],
+                                 height_row, height_mask[active], robust, robust_k)
         step = np.linalg.solve(H, g[..., None])[..., 0]
-        X = X + step
-        if not np.any(np.abs(step) > tolerance_m):
-            break
+        X[active] += step
+        active = active[np.any(np.abs(step) > tolerance_m, axis=1)]
     H, _ = _normal_equations(models, T_cam_world, uv_px, L, seen, X, height_row, height_mask, robust, robust_k)
     return X, np.linalg.inv(H), it
+
+
+def information(models, T_cam_world, uv_px, cov_px2, seen, xyz_m, height_row, height_mask, robust, robust_k):
+    """(E, 3, 3) (robustly reweighted) information matrix of each point at ``xyz_m``; arguments as ``solve_epochs``."""
+    L = np.linalg.cholesky(np.linalg.inv(np.where(seen[..., None, None], cov_px2, np.eye(2))))
+    return _normal_equations(models, T_cam_world, uv_px, L, seen, xyz_m, height_row, height_mask, robust, robust_k)[0]
 
 
 def _normal_equations(models, T, uv, L, seen, X, height_row, height_mask, robust, k):

@@ -28,7 +28,8 @@ class AdjustmentSettings:
         mode: ``"two-stage"`` (network of cameras, control and tie points first, then the trajectory with the
             cameras frozen and their covariance propagated) or ``"joint"`` (everything in one graph).
         robust: robust kernel of the image observations, ``"none" | "huber" | "cauchy"``.
-        robust_k: kernel width in units of σ (whitened residual).
+        robust_k: kernel width on the norm of an observation's whitened 2D residual; 2.45 = √χ²₂(0.95), so
+            95 % of clean observations keep full weight (1.345, the 1D choice, would down-weight 40 % of them).
         intrinsics: ``"fixed"`` (calibration held) or ``"prior"`` (self-calibration under priors from the
             calibration σ; k3 and higher stay fixed).
         motion_prior_sigma_a_m_s2: σ of the mean acceleration between consecutive epochs (m/s²) of a
@@ -50,7 +51,7 @@ class AdjustmentSettings:
 
     mode: str = "two-stage"
     robust: str = "huber"
-    robust_k: float = 1.345
+    robust_k: float = 2.45
     intrinsics: str = "fixed"
     motion_prior_sigma_a_m_s2: float | None = None
     motion_max_gap_s: float = 1.0

@@ -15,7 +15,7 @@ import gtsam
 import numpy as np
 
 from photogrammetry.adjustment import factors, keys
-from photogrammetry.adjustment.epochs import solve_epochs
+from photogrammetry.adjustment.epochs import information, robust_weight, solve_epochs
 from photogrammetry.adjustment.network import NetworkResult, marginals, network_graph, optimize
 from photogrammetry.adjustment.problem import Problem
 from photogrammetry.poses import T_world_cam_from_pose3, invert, pose3_from_T_world_cam
@@ -153,7 +153,7 @@ def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray
 
 def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray, included: np.ndarray,
                     height: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
-    """Per epoch Σ whitened residual², dof (2n − 3 + height) and per-camera (J_p, W) for propagation."""
+    """Per epoch Σ whitened residual², dof (2n − 3 + height) and per-camera (mask, J_p, reweighted W)."""
     E = X.shape[0]
     wsq = np.zeros(E)
     parts = []
@@ -163,8 +163,10 @@ def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarr
         m = td.seen[c] & included
         r = np.where(m[:, None], td.uv[c] - proj, 0.0)
         W = np.linalg.inv(td.cov[c])
-        wsq += np.where(m, np.einsum("ni,nij,nj->n", r, W, r), 0.0)
-        parts.append((m, J, W))
+        sq = np.einsum("ni,nij,nj->n", r, W, r)
+        wsq += np.where(m, sq, 0.0)
+        weight = robust_weight(np.sqrt(sq), problem.settings.robust, problem.settings.robust_k)
+        parts.append((m, J, W * weight[:, None, None]))  # robustly reweighted, as the solution's information
     n = np.sum(td.seen & included[None], axis=0)
     dof = np.where(included, 2 * n - 3 + height.astype(int), 0)
     return wsq, dof, parts
@@ -268,12 +270,22 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     cov = np.full((len(X0), 3, 3), np.nan)
     X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
     pose_cov = np.zeros((6 * C, 6 * C))
+    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
     if s.covariances:
         marg = marginals(results["g"], values, "joint adjustment")
-        cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
         pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,
                                            net.stats, net.iterations, marg), C)
-    wsq, dof, _ = _residual_tests(problem, T, td, X, included, height)
+        if s.motion_prior_sigma_a_m_s2 is None and s.intrinsics == "fixed":
+            # a target connects only to the cameras: Σ_p = H_pp⁻¹ + A Σ_cam Aᵀ exactly (Schur complement)
+            hrow = None
+            if height.any():
+                n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
+                hrow = (n, d, s.height_prior_sigma_m)
+            cov[idx] = np.linalg.inv(information(problem.models, T, td.uv[:, idx], td.cov[:, idx], td.seen[:, idx],
+                                                 X[idx], hrow, height[idx], s.robust, s.robust_k))
+            cov = _propagate_cameras(problem, T, X, cov, included, parts, pose_cov)
+        else:
+            cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")

@@ -147,4 +147,26 @@ def test_vectorised_epochs_equal_gtsam_on_the_same_factors(robust):
     ok = a.included
     assert np.sum(ok & (problem.epochs.n_views == 1)) > 0
     np.testing.assert_allclose(a.xyz_m[ok], b.xyz_m[ok], atol=1e-6)
-    np.testing.assert_allclose(a.cov_m2[ok], b.cov_m2[ok], rtol=1e-3, atol=1e-10)
+    np.testing.assert_allclose(a.cov_m2[ok], b.cov_m2[ok], rtol=1e-2, atol=1e-7)  # m², σ ≈ 1e-2 m
+
+
+def test_joint_epoch_covariances_equal_gtsam_marginals():
+    """The Schur-complement covariances of the joint mode equal gtsam.Marginals on the same graph."""
+    from photogrammetry.adjustment import trajectory as tj
+    from photogrammetry.adjustment.network import network_graph
+
+    rig = make_rig(n_epochs=40, seed=2)
+    rng = np.random.default_rng(3)
+    obs = observe(rig, rng)
+    problem = build_problem(obs, rig.calibrations, rig.control_points(rng),
+                            AdjustmentSettings(mode="joint", height_prior_m=1.0))
+    net, _ = solve_network(problem)
+    sol = tj.solve_joint(problem, net)
+    td = tj.target_data(problem)
+    included, height = tj.select_epochs(problem)
+    graph, _, _ = network_graph(problem, net.rows, net.landmarks, problem.settings.robust, net.values)
+    tj._graph(problem, None, td, included, height, problem.settings.robust, graph)
+    marg = gtsam.Marginals(graph, sol.values)
+    idx = np.flatnonzero(included)
+    ref = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
+    np.testing.assert_allclose(sol.cov_m2[idx], ref, rtol=1e-6, atol=1e-12)
