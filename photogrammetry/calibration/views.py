@@ -100,7 +100,8 @@ def select_video_frames(path: str, board: BoardSpec, *, n_frames: int = 20, max_
 def _diverse(candidates: list, n: int) -> list[int]:
     """Greedy farthest-point choice on the normalised outer-corner layout of each detection."""
     feats = []
-    for _, gray, found, _ in candidates:
+    for candidate in candidates:
+        gray, found = candidate[1], candidate[2]
         h, w = gray.shape[:2]
         pts = found.image_points_px
         hull = pts[[0, -1, np.argmin(pts.sum(1)), np.argmax(pts.sum(1))]] if pts.shape[0] >= 4 else pts

@@ -112,3 +112,14 @@ def test_stereo_on_rendered_pairs_and_bad_pairs(tmp_path):
         calibrate_stereo(left, right, [("small", cv2.resize(pairs[0][1], (320, 240)), pairs[0][2])], board)
     with pytest.raises(InputError, match="no stereo pairs"):
         calibrate_stereo(left, right, [], board)
+    videos = [tmp_path / "left.avi", tmp_path / "right.avi"]
+    for path, side in zip(videos, (1, 2)):
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (640, 480))
+        for pair in pairs:
+            writer.write(cv2.cvtColor(pair[side], cv2.COLOR_GRAY2BGR))
+        writer.write(cv2.cvtColor(blank, cv2.COLOR_GRAY2BGR))
+        writer.release()
+    from_video = load_pairs(str(videos[0]), str(videos[1]), board, n_frames=3)
+    assert len(from_video) == 3 and all("#4" not in name for name, _, _ in from_video)
+    with pytest.raises(InputError, match="two image globs or two videos"):
+        load_pairs(str(videos[0]), str(tmp_path / "r*.png"), board)
