@@ -59,13 +59,28 @@ def parse_board(spec: str) -> BoardSpec:
 
 
 def board_albedo(board: BoardSpec, xb: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(albedo, on_board mask) for board-frame coordinates (m)."""
+    """(albedo, on_board mask) for board-frame coordinates (m) of (hk, wk) supersample grids.
+
+    Inside the squares the checker is box-filtered over each sample's footprint (from the finite
+    differences of the board coordinates between neighbouring samples), so square edges and inner corners
+    are anti-aliased analytically rather than by the sample count alone.
+    """
     s = board.square_m
     on = (xb >= -2 * s) & (xb <= (board.cols + 1) * s) & (yb >= -2 * s) & (yb <= (board.rows + 1) * s)
-    ix, iy = np.floor(xb / s) + 1, np.floor(yb / s) + 1
-    squares = (ix >= 0) & (ix <= board.cols) & (iy >= 0) & (iy <= board.rows)
-    black = squares & ((ix + iy) % 2 == 0)
-    return np.where(black, BOARD_BLACK, BOARD_WHITE), on
+    px, py = xb / s + 1.0, yb / s + 1.0  # square units, squares 0..cols x 0..rows
+    wx = np.maximum(np.abs(np.gradient(px, axis=0)), np.abs(np.gradient(px, axis=1))) + 1e-6
+    wy = np.maximum(np.abs(np.gradient(py, axis=0)), np.abs(np.gradient(py, axis=1))) + 1e-6
+    wx, wy = np.minimum(wx, 0.5), np.minimum(wy, 0.5)
+
+    def tri(p, w):  # box-filtered square wave in -1..1 (+1 on even squares)
+        lo = np.abs(np.mod((p - 0.5 * w) * 0.5, 1.0) - 0.5)
+        hi = np.abs(np.mod((p + 0.5 * w) * 0.5, 1.0) - 0.5)
+        return 2.0 * (lo - hi) / w
+
+    black = 0.5 + 0.5 * tri(px, wx) * tri(py, wy)  # 1 where (ix + iy) is even
+    squares = (px >= 0) & (px <= board.cols + 1) & (py >= 0) & (py <= board.rows + 1)
+    albedo = np.where(squares, BOARD_WHITE + (BOARD_BLACK - BOARD_WHITE) * black, BOARD_WHITE)
+    return albedo, on
 
 
 def _R_from_euler(rx: float, ry: float, rz: float) -> np.ndarray:
@@ -167,9 +182,9 @@ def render_board_view(grid: RayGrid, T_cam_board: np.ndarray, board: BoardSpec, 
     d = grid.dirs_cam[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
     R, t = T_cam_board[:3, :3], T_cam_board[:3, 3]
     tb = raycast.plane(np.zeros(3), d, t, R[:, 2])
-    p_board = (np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R
-    albedo, on = board_albedo(board, p_board[:, 0], p_board[:, 1])
-    on &= np.isfinite(tb)
+    p_board = ((np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R).reshape((v1 - v0) * k, (u1 - u0) * k, 3)
+    albedo, on = board_albedo(board, p_board[..., 0], p_board[..., 1])
+    albedo, on = albedo.reshape(-1), on.reshape(-1) & np.isfinite(tb)
     bg = np.repeat(np.repeat(background[v0:v1, u0:u1, 0], k, axis=0), k, axis=1).reshape(-1)
     rad = np.where(on, albedo * (0.95 + 0.05 * d[:, 0]), bg)
     out = background.copy()
@@ -186,8 +201,10 @@ def composite_board(camera: CameraModel, dirs_site: np.ndarray, origin: np.ndarr
     d = dirs_site[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
     R, t = T_site_board[:3, :3], T_site_board[:3, 3]
     tb = raycast.plane(origin, d, t, R[:, 2])
-    p_board = (origin + np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R
-    albedo, on = board_albedo(board, p_board[:, 0], p_board[:, 1])
+    p_board = ((origin + np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R).reshape(
+        (v1 - v0) * k, (u1 - u0) * k, 3)
+    albedo, on = board_albedo(board, p_board[..., 0], p_board[..., 1])
+    albedo, on = albedo.reshape(-1), on.reshape(-1)
     front = on & (tb < t_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1))
     rgb = rgb_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64).copy()
     rgb[front] = (albedo[front] * 0.9)[:, None]

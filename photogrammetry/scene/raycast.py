@@ -120,12 +120,14 @@ def capsules(origin: np.ndarray, dirs: np.ndarray, a: np.ndarray, b: np.ndarray,
     n = dirs.shape[0]
     best = np.full(n, INF)
     idx = np.full(n, -1, dtype=np.int64)
+    cols = [np.ascontiguousarray(dirs[:, k]) for k in range(3)]
+    ocols = [np.ascontiguousarray(origin[:, k]) for k in range(3)] if origin.ndim > 1 else list(origin)
     for m in range(a.shape[0]):
-        sel = subsets[m] if subsets is not None else slice(None)
-        d = dirs[sel]
-        if d.shape[0] == 0:
+        sel = subsets[m] if subsets is not None else np.arange(n)
+        if sel.size == 0:
             continue
-        o = origin[sel] if origin.ndim > 1 else origin
+        d = [c[sel] for c in cols]
+        o = [c[sel] for c in ocols] if origin.ndim > 1 else ocols
         t = capsule_distance(o, d, a[m], b[m], float(r[m]))
         cur = best[sel]
         better = t < cur
@@ -134,17 +136,21 @@ def capsules(origin: np.ndarray, dirs: np.ndarray, a: np.ndarray, b: np.ndarray,
     return best, idx
 
 
-def capsule_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-    """(N,) distance along unit rays to one capsule (segment a-b, radius r), inf on a miss."""
-    ba = b - a
-    oa = o - a
-    baba = float(ba @ ba)
-    bard = d @ ba
-    baoa = oa @ ba if oa.ndim > 1 else np.full(d.shape[0], float(oa @ ba))
-    rdoa = (d * oa).sum(axis=1) if oa.ndim > 1 else d @ oa
-    oaoa = (oa * oa).sum(axis=1) if oa.ndim > 1 else np.full(d.shape[0], float(oa @ oa))
-    t = np.full(d.shape[0], INF)
-    y = np.zeros(d.shape[0])
+def capsule_distance(o, d, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+    """(N,) distance along unit rays to one capsule (segment a-b, radius r), inf on a miss.
+
+    ``o``: ray origins as three scalars or three (N,) arrays (x, y, z); ``d``: directions as three (N,) arrays.
+    """
+    dx, dy, dz = d
+    bax, bay, baz = (float(v) for v in (b - a))
+    oax, oay, oaz = o[0] - a[0], o[1] - a[1], o[2] - a[2]
+    baba = bax * bax + bay * bay + baz * baz
+    bard = dx * bax + dy * bay + dz * baz
+    baoa = oax * bax + oay * bay + oaz * baz
+    rdoa = dx * oax + dy * oay + dz * oaz
+    oaoa = oax * oax + oay * oay + oaz * oaz
+    n = dx.shape[0]
+    t = np.full(n, INF)
     if baba > 1e-12:
         A = baba - bard * bard
         B = baba * rdoa - baoa * bard
@@ -155,14 +161,16 @@ def capsule_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray,
         y = baoa + tb * bard
         body = (h >= 0) & (A > 1e-12) & (y > 0) & (y < baba) & (tb > 1e-6)
         t = np.where(body, tb, t)
+        use_b = y >= baba
     else:
-        body = np.zeros(d.shape[0], dtype=bool)
-    # end caps: the sphere at a (y <= 0) or at b (y >= baba)
-    use_b = y >= baba
-    oc = np.where(use_b[:, None], (o - b) if oa.ndim > 1 else (o - b)[None, :], oa if oa.ndim > 1 else oa[None, :])
-    Bc = (d * oc).sum(axis=1)
-    Cc = (oc * oc).sum(axis=1) - r * r
-    hc = Bc * Bc - Cc
+        body = np.zeros(n, dtype=bool)
+        use_b = np.zeros(n, dtype=bool)
+    # end caps: the sphere at a (y <= 0) or at b (y >= baba); for a at b, (o - b) = oa - ba
+    ocx = np.where(use_b, oax - bax, oax)
+    ocy = np.where(use_b, oay - bay, oay)
+    ocz = np.where(use_b, oaz - baz, oaz)
+    Bc = dx * ocx + dy * ocy + dz * ocz
+    hc = Bc * Bc - (ocx * ocx + ocy * ocy + ocz * ocz - r * r)
     with np.errstate(invalid="ignore"):
         tc = -Bc - np.sqrt(hc)
     cap = ~body & (hc >= 0) & (tc > 1e-6)

@@ -93,46 +93,46 @@ class CameraRenderer:
     def _down(self, a: np.ndarray) -> np.ndarray:
         k = self.k
         h, w = a.shape[0] // k, a.shape[1] // k
-        return a.reshape(h, k, w, k, *a.shape[2:]).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+        if k == 1:
+            return a.astype(np.float32)
+        return (a.reshape(h, k, w, k, *a.shape[2:]).sum(axis=(1, 3)) * (1.0 / (k * k))).astype(np.float32)
 
-    def _project_rect(self, pts_site: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Pixel bbox [u0, v0, u1, v1] of points (N, 3) (unclamped) and whether any lies behind the camera."""
-        pc = pts_site @ self.T_cam_site[:3, :3].T + self.T_cam_site[:3, 3]
-        behind = bool(np.any(pc[:, 2] <= 0.05))
-        pc = pc[pc[:, 2] > 0.05]
-        if pc.shape[0] == 0:
-            return np.array([np.inf, np.inf, -np.inf, -np.inf]), behind
-        xy = pc[:, :2] / pc[:, 2:3]
+    def _project_rects(self, pts_site: np.ndarray) -> np.ndarray:
+        """Pixel bboxes [u0, v0, u1, v1] (unclamped) of point groups (M, P, 3) (site frame); points behind
+        the camera are ignored, points far outside the field of view keep only their direction."""
+        m, n = pts_site.shape[:2]
+        pc = pts_site.reshape(-1, 3) @ self.T_cam_site[:3, :3].T + self.T_cam_site[:3, 3]
+        front = pc[:, 2] > 0.05
+        xy = pc[:, :2] / np.where(front, pc[:, 2], 1.0)[:, None]
         r = np.linalg.norm(xy, axis=1, keepdims=True)
-        xy = np.where(r > 1.0, xy / np.maximum(r, 1e-12) * 1.0, xy)  # far outside: keep the direction only
-        uv = self.camera.project(np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1))
-        return np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()]), behind
+        xy = np.where(r > 1.0, xy / np.maximum(r, 1e-12), xy)
+        uv = self.camera.project(np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)).reshape(m, n, 2)
+        front = front.reshape(m, n)
+        big = np.where(front[..., None], uv, np.nan)
+        with np.errstate(all="ignore"):
+            lo, hi = np.nanmin(big, axis=1), np.nanmax(big, axis=1)
+        rects = np.concatenate([lo, hi], axis=1)
+        return np.where(np.isfinite(rects), rects, np.array([np.inf, np.inf, -np.inf, -np.inf]))
 
     def _capsule_rects(self, caps: Capsules) -> np.ndarray:
         """(M, 4) pixel rects [u0, v0, u1, v1] (unclamped, 2 px margin) of each capsule's bounding box."""
-        rects = np.empty((caps.a.shape[0], 4))
         signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-        for m in range(caps.a.shape[0]):
-            lo = np.minimum(caps.a[m], caps.b[m]) - caps.r[m]
-            hi = np.maximum(caps.a[m], caps.b[m]) + caps.r[m]
-            corners = (lo + hi) / 2 + signs * (hi - lo) / 2
-            rects[m], _ = self._project_rect(corners)
-        rects[:, :2] -= 2.0
-        rects[:, 2:] += 2.0
-        return rects
+        lo = np.minimum(caps.a, caps.b) - caps.r[:, None]
+        hi = np.maximum(caps.a, caps.b) + caps.r[:, None]
+        corners = ((lo + hi) / 2)[:, None, :] + signs[None] * ((hi - lo) / 2)[:, None, :]
+        return self._project_rects(corners) + np.array([-2.0, -2.0, 2.0, 2.0])
 
     def _shadow_rects(self, caps: Capsules) -> np.ndarray:
-        """(M, 4) pixel rects of each capsule's shadow footprint on the ground, and the ground xy boxes."""
-        s = self.lighting.s
-        rects = np.empty((caps.a.shape[0], 4))
-        for m in range(caps.a.shape[0]):
-            lo, hi = _shadow_box(caps, m, s)
-            corners = np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [lo[0], hi[1], 0], [hi[0], hi[1], 0]], float)
-            rects[m], _ = self._project_rect(corners)
-        return rects + np.array([-2.0, -2.0, 2.0, 2.0])
+        """(M, 4) pixel rects of each capsule's shadow footprint on the ground (2 px margin)."""
+        lo, hi = _shadow_boxes(caps, self.lighting.s)
+        corners = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
+                            np.stack([lo[:, 0], hi[:, 1]], 1), np.stack([hi[:, 0], hi[:, 1]], 1)], axis=1)
+        corners = np.concatenate([corners, np.zeros(corners.shape[:2] + (1,))], axis=2)
+        return self._project_rects(corners) + np.array([-2.0, -2.0, 2.0, 2.0])
 
     def render(self, objects: list[Capsules]) -> tuple[np.ndarray, list[Coverage], list[tuple[int, int, int, int]]]:
-        """Linear radiance (H, W, 3) float32 of one frame, per-object coverage truth, re-cast regions."""
+        """Linear radiance (H, W, 3) float32 of one frame, per-object coverage truth, re-cast regions
+        (u0, v0, u1, v1) (outside them the frame equals ``static_linear``)."""
         cam = self.camera
         W, H = cam.width_px, cam.height_px
         out = self.static_linear.copy()
@@ -149,29 +149,25 @@ class CameraRenderer:
         regions = _merge_rects([_clamp_rect(b, W, H) for b in boxes])
         caps_all = Capsules.concat(objects)
         owner = np.concatenate([np.full(c.a.shape[0], j) for j, c in enumerate(objects)])
-        rects_all = np.concatenate(rects)
-        shadow_all = np.concatenate(shadow_rects)
-        full = [np.zeros((H, W), np.float32) for _ in objects]
-        vis = [np.zeros((H, W), np.float32) for _ in objects]
-        for (u0, v0, u1, v1) in regions:
-            self._render_region(out, caps_all, owner, rects_all, shadow_all, (u0, v0, u1, v1), full, vis)
+        clamped = [_clamp_rect(e, W, H) for e in extents]
+        acc = [(e, np.zeros((e[3] - e[1], e[2] - e[0]), np.float32), np.zeros((e[3] - e[1], e[2] - e[0]), np.float32))
+               if e is not None else None for e in clamped]
+        for region in regions:
+            self._render_region(out, caps_all, owner, np.concatenate(rects), np.concatenate(shadow_rects), region, acc)
         coverages = []
         for j in range(len(objects)):
-            e = _clamp_rect(extents[j], W, H)
-            if e is None:
+            if acc[j] is None:
                 coverages.append(Coverage(0, 0, np.zeros((0, 0), np.float32), 0.0, 0.0, clipped[j]))
                 continue
-            u0, v0, u1, v1 = e
-            mask = vis[j][v0:v1, u0:u1]
-            coverages.append(Coverage(u0, v0, mask.copy(), float(mask.sum()), float(full[j][v0:v1, u0:u1].sum()),
-                                      clipped[j]))
+            (u0, v0, _, _), full, vis = acc[j]
+            coverages.append(Coverage(u0, v0, vis, float(vis.sum()), float(full.sum()), clipped[j]))
         return out, coverages, regions
 
-    def _render_region(self, out, caps: Capsules, owner, rects, shadow_rects, region, full, vis) -> None:
+    def _render_region(self, out, caps: Capsules, owner, rects, shadow_rects, region, acc) -> None:
         k = self.k
         u0, v0, u1, v1 = region
-        d = self.dirs[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
         hk, wk = (v1 - v0) * k, (u1 - u0) * k
+        d = self.dirs[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
         t_static = self.t_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1).astype(np.float64)
         rgb = self.rgb_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
         fac = self.fac_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1)
@@ -187,7 +183,7 @@ class CameraRenderer:
                 return np.zeros(0, dtype=np.int64)
             return (rows[b0:b1, None] * wk + cols[None, a0:a1]).ravel()
 
-        n_obj = len(full)
+        n_obj = len(acc)
         t_obj = np.full((n_obj, d.shape[0]), np.inf)
         i_obj = np.full((n_obj, d.shape[0]), -1, dtype=np.int64)
         for j in range(n_obj):
@@ -198,24 +194,7 @@ class CameraRenderer:
         first = np.argmin(t_obj, axis=0)
         t_dyn = t_obj[first, np.arange(d.shape[0])]
         person = t_dyn < t_static
-        # shadows of the moving objects on the static surfaces
-        ground = ~person & np.isfinite(t_static)
-        gi = np.nonzero(ground)[0]
-        if gi.size:
-            p = self.origin + t_static[gi, None] * d[gi]
-            s = self.lighting.s
-            gxy = p[:, :2] - (p[:, 2:3] / s[2]) * s[None, :2]
-            shadowed = np.zeros(gi.size, dtype=bool)
-            for m in range(caps.a.shape[0]):
-                lo, hi = _shadow_box(caps, m, s)
-                near = np.nonzero(~shadowed & (gxy[:, 0] >= lo[0]) & (gxy[:, 0] <= hi[0]) & (gxy[:, 1] >= lo[1])
-                                  & (gxy[:, 1] <= hi[1]))[0]
-                if near.size == 0:
-                    continue
-                ts = raycast.capsule_distance(p[near] + 1e-4 * s, np.broadcast_to(s, (near.size, 3)), caps.a[m],
-                                              caps.b[m], float(caps.r[m]))
-                shadowed[near[np.isfinite(ts)]] = True
-            rgb[gi[shadowed]] *= fac[gi[shadowed], None]
+        self._cast_shadows(caps, shadow_rects, subset, d, t_static, person, rgb, fac)
         pi = np.nonzero(person)[0]
         if pi.size:
             m = i_obj[first[pi], pi]
@@ -227,18 +206,66 @@ class CameraRenderer:
             rgb[pi] = caps.color[m] * (irr * stripe)[:, None]
         out[v0:v1, u0:u1] = self._down(rgb.reshape(hk, wk, 3))
         for j in range(n_obj):
-            full[j][v0:v1, u0:u1] = self._down(np.isfinite(t_obj[j]).reshape(hk, wk, 1).astype(np.float32))[..., 0]
-            mine = person & (first == j)
-            vis[j][v0:v1, u0:u1] = self._down(mine.reshape(hk, wk, 1).astype(np.float32))[..., 0]
+            if acc[j] is None:
+                continue
+            (e0, f0, e1, f1), full, vis = acc[j]
+            a0, b0, a1, b1 = max(u0, e0), max(v0, f0), min(u1, e1), min(v1, f1)
+            if a1 <= a0 or b1 <= b0:
+                continue
+            sl = (slice(b0 - v0, b1 - v0), slice(a0 - u0, a1 - u0))
+            dst = (slice(b0 - f0, b1 - f0), slice(a0 - e0, a1 - e0))
+            full[dst] = self._down(np.isfinite(t_obj[j]).reshape(hk, wk, 1).astype(np.float32))[..., 0][sl]
+            vis[dst] = self._down((person & (first == j)).reshape(hk, wk, 1).astype(np.float32))[..., 0][sl]
+
+    def _cast_shadows(self, caps: Capsules, shadow_rects, subset, d, t_static, person, rgb, fac) -> None:
+        """Darken ground samples whose sunlight a capsule blocks (rgb scaled by the shadow factor in place).
+
+        A ground point g is in a capsule's shadow iff the sun line through g meets the capsule, i.e. g lies in
+        the capsule's parallel projection along the sun onto z = 0: the projected segment swept by the
+        projected sphere, an ellipse (semi-axes r and r / s_z). Shrinking the sun-azimuth axis by s_z turns
+        the ellipse into a circle, so the test is a 2-D point-to-segment distance <= r.
+        """
+        s = self.lighting.s
+        union = np.array([shadow_rects[:, 0].min(), shadow_rects[:, 1].min(), shadow_rects[:, 2].max(),
+                          shadow_rects[:, 3].max()])
+        cand = subset(union)
+        if cand.size == 0:
+            return
+        cand = cand[~person[cand] & np.isfinite(t_static[cand])]
+        p = self.origin + t_static[cand, None] * d[cand]
+        ground = np.abs(p[:, 2]) < 1e-3
+        cand, p = cand[ground], p[ground]
+        if cand.size == 0:
+            return
+        az = s[:2] / np.linalg.norm(s[:2])
+        M = np.stack([az * s[2], np.array([-az[1], az[0]])])  # rows: shrunk sun-azimuth axis, perpendicular
+
+        def flat(points):
+            g = points[:, :2] - (points[:, 2:3] / s[2]) * s[None, :2]
+            return g @ M.T
+
+        q = flat(p)
+        qa, qb = flat(caps.a), flat(caps.b)
+        qx, qy = q[:, 0], q[:, 1]
+        shadowed = np.zeros(cand.size, dtype=bool)
+        for m in range(caps.a.shape[0]):
+            ex, ey = qb[m] - qa[m]
+            wx, wy = qx - qa[m, 0], qy - qa[m, 1]
+            ee = ex * ex + ey * ey
+            h = np.clip((wx * ex + wy * ey) / ee, 0.0, 1.0) if ee > 1e-12 else 0.0
+            dx, dy = wx - h * ex, wy - h * ey
+            shadowed |= dx * dx + dy * dy <= caps.r[m] ** 2
+        hit = cand[shadowed]
+        rgb[hit] *= fac[hit, None]
 
 
-def _shadow_box(caps: Capsules, m: int, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground-plane xy bounding box (lo (2,), hi (2,)) of capsule m's shadow for sun direction s."""
-    ends = np.stack([caps.a[m], caps.b[m]])
-    g = ends[:, :2] - (ends[:, 2:3] / s[2]) * s[None, :2]
-    pad = caps.r[m] * (1.0 + 1.0 / s[2])
-    lo = np.minimum(g.min(axis=0), ends[:, :2].min(axis=0)) - pad
-    hi = np.maximum(g.max(axis=0), ends[:, :2].max(axis=0)) + pad
+def _shadow_boxes(caps: Capsules, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-plane xy bounding boxes (lo (M, 2), hi (M, 2)) of each capsule's shadow for sun direction s."""
+    ga = caps.a[:, :2] - (caps.a[:, 2:3] / s[2]) * s[None, :2]
+    gb = caps.b[:, :2] - (caps.b[:, 2:3] / s[2]) * s[None, :2]
+    pad = (caps.r * (1.0 + 1.0 / s[2]))[:, None]
+    lo = np.minimum.reduce([ga, gb, caps.a[:, :2], caps.b[:, :2]]) - pad
+    hi = np.maximum.reduce([ga, gb, caps.a[:, :2], caps.b[:, :2]]) + pad
     return lo, hi
 
 
@@ -286,3 +313,33 @@ def encode(linear: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
     if noise is not None:
         v = v + noise
     return np.clip(v + 0.5, 0, 255).astype(np.uint8)
+
+
+class SensorNoise:
+    """Gaussian sensor noise (σ in DN) drawn from a few padded noise fields at random offsets, and a set
+    of pre-noised static frames so that a frame only re-encodes its re-cast regions."""
+
+    def __init__(self, rng: np.random.Generator, height: int, width: int, sigma_dn: float, n_fields: int = 4,
+                 pad: int = 16):
+        self.rng = rng
+        self.h, self.w, self.pad = height, width, pad
+        self.fields = [rng.normal(0.0, sigma_dn, (height + pad, width + pad, 3)).astype(np.float32)
+                       for _ in range(n_fields)]
+        self._static: dict[int, list[np.ndarray]] = {}
+
+    def field(self) -> np.ndarray:
+        """(H, W, 3) noise in DN (a view into one of the fields)."""
+        f = self.fields[int(self.rng.integers(len(self.fields)))]
+        oy, ox = (int(v) for v in self.rng.integers(0, self.pad, 2))
+        return f[oy:oy + self.h, ox:ox + self.w]
+
+    def frame(self, renderer: CameraRenderer, linear: np.ndarray, regions, n_static: int = 12) -> np.ndarray:
+        """uint8 RGB frame of ``linear`` whose pixels outside ``regions`` equal the renderer's static image."""
+        key = id(renderer)
+        if key not in self._static:
+            self._static[key] = [encode(renderer.static_linear, self.field()) for _ in range(n_static)]
+        base = self._static[key][int(self.rng.integers(n_static))].copy()
+        noise = self.field()
+        for u0, v0, u1, v1 in regions:
+            base[v0:v1, u0:u1] = encode(linear[v0:v1, u0:u1], noise[v0:v1, u0:u1])
+        return base

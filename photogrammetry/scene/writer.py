@@ -30,7 +30,7 @@ from photogrammetry.scene.presets import Preset, get_preset
 from photogrammetry.scene.raycast import Lighting
 from photogrammetry.scene.rig import PAPER_LEFT, PAPER_RIGHT, T_site_world, camera_from_paper, rig_poses_site
 from photogrammetry.scene.truth import MASK_COLUMNS, TRAJECTORY_COLUMNS, cameras_json, write_csv
-from photogrammetry.scene.video import CameraRenderer, encode
+from photogrammetry.scene.video import CameraRenderer, SensorNoise, encode
 
 SCENE_VERSION = 1
 CODECS = {"mjpg": ("MJPG", ".avi"), "ffv1": ("FFV1", ".avi")}
@@ -145,9 +145,8 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
         if not w.isOpened():
             raise InputError(f"codec {codec!r} ({fourcc}) is not available in this OpenCV build; use --codec mjpg")
         writers[c] = w
-    noise_rng = _rng(seed, 1)
-    H, W = cams["left"].height_px, cams["left"].width_px
-    bank = [noise_rng.normal(0.0, p.noise_dn, (H + 16, W + 16, 3)).astype(np.float32) for _ in range(4)]
+    noise = SensorNoise(_rng(seed, 1), cams["left"].height_px, cams["left"].width_px, p.noise_dn)
+    varying_light = p.cloud is not None or bool(p.drift)
     traj_rows, mask_rows, ts_rows, crops = [], [], [], {}
     for f in range(n_frames):
         times = {"left": f / p.fps, "right": f / p.fps + p.right_offset_s}
@@ -162,11 +161,11 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
                 traj_rows.append((f, c, t, wk.track_id) + tuple(float(x) for n in ("centroid", "feet", "head_top",
                                                                                     "antenna") for x in enu[n]))
             extras = [o.pose(t) for o in (bush, flag) if o is not None]
-            lin, coverage, _ = renderers[c].render(objects + extras)
-            lin = _lighting_effects(p, renderers[c], lin, t)
-            b = bank[int(noise_rng.integers(4))]
-            oy, ox = (int(v) for v in noise_rng.integers(0, 16, 2))
-            frame = encode(lin, b[oy:oy + H, ox:ox + W])
+            lin, coverage, regions = renderers[c].render(objects + extras)
+            if varying_light:
+                frame = encode(_lighting_effects(p, renderers[c], lin, t), noise.field())
+            else:
+                frame = noise.frame(renderers[c], lin, regions)
             writers[c].write(np.ascontiguousarray(frame[..., ::-1]))
             for wk, cov in zip(walkers, coverage[:len(walkers)]):
                 x, y, bw, bh = cov.bbox()
