@@ -74,16 +74,26 @@ def write_opencv_yaml(path: str | os.PathLike, calibration: Calibration | Stereo
 
 
 def read_opencv_yaml(path: str | os.PathLike, name: str = "camera", right_name: str = "right",
-                     translation_unit_m: float = 1.0) -> Calibration | StereoCalibration:
-    """Read a one-camera (``camera_matrix``) or stereo (``M1 .. T``) OpenCV FileStorage file."""
+                     translation_unit_m: float = 1.0, size_px: tuple[int, int] | None = None,
+                     ) -> Calibration | StereoCalibration:
+    """Read a one-camera (``camera_matrix``) or stereo (``M1 .. T``) OpenCV FileStorage file.
+
+    ``size_px`` (width, height) supplies the image size when the file lacks ``image_width``/``image_height``
+    (as ``stereo_calib``'s ``intrinsics.yml`` does).
+    """
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     if not fs.isOpened():
         raise InputError(f"{path}: cannot open as OpenCV FileStorage (YAML/XML)")
     try:
         width, height = _fs_int(fs, "image_width"), _fs_int(fs, "image_height")
+        if (width is None or height is None) and size_px is not None:
+            width, height = int(size_px[0]), int(size_px[1])
         if width is None or height is None:
             raise InputError(f"{path}: image_width/image_height missing; add them (the image size in px)")
         if not fs.getNode("M1").empty():
+            if fs.getNode("R").empty() or fs.getNode("T").empty():
+                raise InputError(f"{path}: holds the intrinsics M1 D1 M2 D2 but no R, T (stereo_calib writes those "
+                                 "to extrinsics.yml); merge them into one file")
             left = Calibration(CameraModel("left" if name == "camera" else name, width, height,
                                            _fs_mat(fs, "M1", path), _fs_mat(fs, "D1", path).ravel()), {}, 0.0)
             wr = _fs_int(fs, "image_width_right") or width

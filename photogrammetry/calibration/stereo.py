@@ -121,8 +121,9 @@ def stereo_from_detections(left: Calibration, right: Calibration,
     img_l = [d.image_points_px.astype(np.float32).reshape(-1, 1, 2) for _, d, _ in found]
     img_r = [d.image_points_px.astype(np.float32).reshape(-1, 1, 2) for _, _, d in found]
     flags = cv2.CALIB_FIX_INTRINSIC if options.fix_intrinsics else cv2.CALIB_USE_INTRINSIC_GUESS
-    if not options.fix_intrinsics and max(left.camera.dist.size, right.camera.dist.size) > 5:
-        flags |= cv2.CALIB_RATIONAL_MODEL
+    n_dist = max(left.camera.dist.size, right.camera.dist.size)
+    if not options.fix_intrinsics and n_dist > 5:
+        flags |= cv2.CALIB_RATIONAL_MODEL | (cv2.CALIB_THIN_PRISM_MODEL if n_dist >= 12 else 0)
     K1, D1 = left.camera.K.copy(), left.camera.dist.copy()
     K2, D2 = right.camera.K.copy(), right.camera.dist.copy()
     try:

@@ -181,6 +181,10 @@ def test_anipose_round_trip(stereo, tmp_path):
 def test_real_reference_files(shared_data):
     ref = read_opencv_yaml(shared_data / "opencv_stereo_chessboard_9x6" / "left_intrinsics.yml", "left")
     assert ref.camera.fx == pytest.approx(535.91573396163199) and ref.rms_px == pytest.approx(0.39259, abs=1e-5)
+    with pytest.raises(InputError, match="image_width/image_height missing"):
+        read_opencv_yaml(shared_data / "opencv_stereo_chessboard_9x6" / "intrinsics.yml")
+    with pytest.raises(InputError, match="no R, T"):
+        read_opencv_yaml(shared_data / "opencv_stereo_chessboard_9x6" / "intrinsics.yml", size_px=(640, 480))
     thesis = shared_data / "thesis_calib_results_16_38_43cm"
     left = read_thesis_camera(thesis / "1" / "16.json", "left")
     right = read_thesis_camera(thesis / "2" / "16.json", "right")
