@@ -81,6 +81,13 @@ def match_pair(
         raise InputError(f"tie points: only {len(good)} left-right matches pass the ratio test (need 8)")
     pl = np.array([kl[m.queryIdx].pt for m in good], dtype=np.float64)
     pr = np.array([kr[m.trainIdx].pt for m in good], dtype=np.float64)
+    # SIFT puts several keypoints (one per dominant orientation) at one location: keep one match per place,
+    # else the same measurement enters the adjustment twice as two "independent" tie points.
+    _, first = np.unique(np.round(np.hstack([pl, pr]) * 2.0), axis=0, return_index=True)
+    first = np.sort(first)
+    pl, pr = pl[first], pr[first]
+    if len(pl) < 8:
+        raise InputError(f"tie points: only {len(pl)} distinct left-right matches (need 8)")
     F, inl = cv2.findFundamentalMat(pl, pr, cv2.FM_RANSAC, ransac_px, 0.999)
     if F is None or inl is None:
         raise InputError("tie points: RANSAC found no consistent fundamental matrix")

@@ -39,6 +39,7 @@ from tracking.video import VideoReader
 
 log = logging.getLogger("stereotrack.observe")
 TIE_FRAMES = 8
+TIE_SIGMA_PX = 0.3  # floor of a tie point's σ: the left-right correspondence error of a SIFT match (measured)
 MEASURED_STATES = ("confirmed",)
 
 
@@ -50,7 +51,8 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {"crs": config.control.crs if config.control else None, "tie_frames": TIE_FRAMES}
+    return {"crs": config.control.crs if config.control else None, "tie_frames": TIE_FRAMES,
+            "tie_sigma_px": TIE_SIGMA_PX}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -167,7 +169,8 @@ def _tie_points(config: ProjectConfig, names: tuple[str, ...]) -> Observations:
     if n == 0:
         return Observations.empty(names)
     try:
-        ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]), id_prefix="tie")
+        ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]),
+                                min_sigma_px=TIE_SIGMA_PX, id_prefix="tie")
     except InputError as exc:
         log.warning("no tie points: %s", exc)
         return Observations.empty(names)
