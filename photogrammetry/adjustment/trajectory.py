@@ -92,24 +92,30 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
     """(E, 3) initial positions: N-view refinement; single views on their ray (height plane or a neighbour's depth)."""
     ref = refine_points(problem.models, T, td.uv, td.cov)
     X = ref.xyz_m.copy()
-    ep = problem.epochs
-    s = problem.settings
-    for j in np.flatnonzero(included & ~np.all(np.isfinite(X), axis=1)):
-        c = int(np.flatnonzero(td.seen[:, j])[0])
-        xy = problem.models[c].normalized_from_pixels(td.uv[c, j][None])[0]
+    ep, s = problem.epochs, problem.settings
+    todo = np.flatnonzero(included & ~np.all(np.isfinite(X), axis=1))
+    solved = np.flatnonzero(np.all(np.isfinite(ref.xyz_m), axis=1))
+    for c, model in enumerate(problem.models):
+        js = todo[td.seen[c, todo]]
+        if len(js) == 0:
+            continue
+        xy = model.normalized_from_pixels(td.uv[c, js])
         T_wc = invert(T[c])
-        origin, ray = T_wc[:3, 3], T_wc[:3, :3] @ np.array([xy[0], xy[1], 1.0])
-        depth = None
+        origin = T_wc[:3, 3]
+        ray = np.column_stack([xy, np.ones(len(js))]) @ T_wc[:3, :3].T
+        depth = np.full(len(js), np.nan)
         if s.height_prior_m is not None and problem.ground_plane is not None:
             n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
-            denom = n @ ray
-            if abs(denom) > 1e-9 and (d - n @ origin) / denom > 0:
-                depth = (d - n @ origin) / denom
-        if depth is None:
-            same = np.flatnonzero((ep.track_id == ep.track_id[j]) & np.all(np.isfinite(ref.xyz_m), axis=1))
-            near = same[np.argmin(np.abs(ep.t_s[same] - ep.t_s[j]))]
-            depth = float(np.linalg.norm(ref.xyz_m[near] - origin) / np.linalg.norm(ray))
-        X[j] = origin + depth * ray
+            denom = ray @ n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam = (d - n @ origin) / denom
+            depth = np.where((np.abs(denom) > 1e-9) & (lam > 0), lam, np.nan)
+        for k in np.flatnonzero(~np.isfinite(depth)):  # the nearest solved epoch of the same track
+            same = solved[ep.track_id[solved] == ep.track_id[js[k]]]
+            if len(same):
+                near = same[np.argmin(np.abs(ep.t_s[same] - ep.t_s[js[k]]))]
+                depth[k] = np.linalg.norm(ref.xyz_m[near] - origin) / np.linalg.norm(ray[k])
+        X[js] = origin + np.where(np.isfinite(depth), depth, 10.0)[:, None] * ray
     return X
 
 
