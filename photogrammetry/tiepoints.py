@@ -6,7 +6,9 @@
    Lucas–Kanade from the first frame (a static point must stay put). Points lost, or scattering more than
    ``max_scatter_px``, in either camera are dropped (movers, occluded points, flicker).
 3. Each kept point's pixel is the mean over the frames, its covariance the scatter over the frames divided
-   by their number, floored at ``min_sigma_px`` (detections averaged over frames: 0.5 → ≈ 0.1 px).
+   by their number, plus ``min_sigma_px``² for the detector's own localisation error, which averaging over
+   frames does not remove (on the rendered demo scene the left/right residuals were ≈ 0.15 px median, 0.5 px
+   at the 90th percentile while the temporal scatter was ≈ 0: a 0.05 px floor made the snooping flag them).
 The output is the tie rows of an ``Observations`` table (frame −1: valid for every frame of fixed cameras).
 """
 
@@ -114,7 +116,7 @@ def tie_observations(
     camera_names: tuple[str, str] = ("left", "right"),
     detector: str = "sift",
     max_scatter_px: float = 0.5,
-    min_sigma_px: float = 0.05,
+    min_sigma_px: float = 0.25,
     min_found_fraction: float = 0.9,
     id_prefix: str = "T",
     **match_kwargs,
@@ -124,7 +126,7 @@ def tie_observations(
     Args:
         frames_left, frames_right: the same number (≥ 1) of frames of each camera.
         max_scatter_px: drop a point whose RMS scatter about its mean exceeds this in either camera (px).
-        min_sigma_px: floor of the averaged point's σ (px).
+        min_sigma_px: σ of the detector's localisation, added to the averaged scatter (px).
         min_found_fraction: drop a point that LK loses in more than this fraction of frames.
         id_prefix: point ids are ``<prefix><n>``.
         match_kwargs: passed to ``match_pair`` (ratio, ransac_px, masks, max_features).
