@@ -176,7 +176,7 @@ class Walker:
             hip = P(0.0, side * 0.09 * s, pelvis_z)
             knee_p = hip + thigh * (np.sin(hip_flex) * fwd - np.cos(hip_flex) * up)
             ankle = knee_p + shin * (np.sin(hip_flex - knee) * fwd - np.cos(hip_flex - knee) * up)
-            toe = ankle + 0.17 * s * fwd - 0.03 * s * up
+            toe = ankle + 0.17 * s * fwd - 0.02 * s * up
             add(hip, knee_p, 0.075 * s, look.trousers)
             add(knee_p, ankle, 0.058 * s, look.trousers)
             add(ankle - 0.04 * s * fwd, toe, 0.045 * s, look.shoes)

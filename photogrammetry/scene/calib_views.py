@@ -136,8 +136,8 @@ def stereo_poses(cameras: tuple[CameraModel, CameraModel], T_cam_site: tuple[np.
         tries += 1
         if tries > 200 * n:
             raise RuntimeError("could not place stereo calibration boards in the common field of view")
-        y = rng.uniform(5.5, 11.0)
-        x = rng.uniform(-0.15, 0.15) * y
+        y = rng.uniform(4.8, 7.5)
+        x = rng.uniform(-0.12, 0.12) * y
         z = rng.uniform(0.7, 1.8)
         pos = np.array([x, y, z])
         look = centre_site - pos

@@ -35,14 +35,14 @@ from photogrammetry.scene.video import CameraRenderer, SensorNoise, encode
 SCENE_VERSION = 1
 CODECS = {"mjpg": ("MJPG", ".avi"), "ffv1": ("FFV1", ".avi")}
 CAMERAS = ("left", "right")
-N_SINGLE_VIEWS = 18
+N_SINGLE_VIEWS = 24
 N_STEREO_PAIRS = 10
 MARK_SIGMA_PX = 0.2
 RTK_SIGMA_H_M, RTK_SIGMA_V_M = 0.01, 0.015
 RTK_RATE_HZ = 10.0
 GCP_SIGMA_XY_M, GCP_SIGMA_Z_M = 0.005, 0.008
 VIDEO_START_UTC = datetime(2014, 6, 12, 10, 0, 0, tzinfo=UTC)
-BOARD = calib_views.BoardSpec(9, 6, 0.08)
+BOARD = calib_views.BoardSpec(13, 9, 0.05)
 
 
 @dataclass(frozen=True)
