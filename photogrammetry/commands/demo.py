@@ -33,7 +33,8 @@ def run(args) -> int:
         if s:
             print(f"  {key.replace('_', ' '):>10}: horizontal RMSE {1e3 * s['rmse_horizontal_m']:.1f} mm "
                   f"(95th pct {1e3 * s['p95_horizontal_m']:.1f} mm), vertical RMSE {1e3 * s['rmse_vertical_m']:.1f} mm,"
-                  f" NEES {s['nees_mean_3d']:.2f}, n={s['n']}")
+                  f" NEES/dof horizontal {s['nees_per_dof_horizontal']:.2f} (3D {s['nees_per_dof_3d']:.2f}),"
+                  f" n={s['n']}")
     if "rtk_clock_offset" in acc:
         print(f"  RTK clock offset error: {1e3 * acc['rtk_clock_offset']['error_s']:.1f} ms")
     print(f"details: {result.output / 'demo_accuracy.json'}")

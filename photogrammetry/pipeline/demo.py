@@ -3,7 +3,8 @@
 Scoring reads only the pipeline's exported ``georef/trajectory.csv`` (WGS84) and the scene's ``truth/``: the
 exported positions are converted into the scene's own ENU frame (pyproj, through ``georef.LocalFrame``)
 and compared with the true body centroid at each epoch's time (linear interpolation of the truth of both
-cameras' frame epochs). NEES uses the exported covariances.
+cameras' frame epochs). NEES (normalised estimation error squared, divided by the dimension: 1 for honest
+covariances) uses the exported covariances, in 3D and horizontally.
 """
 
 from __future__ import annotations
@@ -121,8 +122,12 @@ def _covariances(rows: list[dict]) -> np.ndarray:
 def _stats(d: np.ndarray, cov: np.ndarray) -> dict:
     horiz = np.hypot(d[:, 0], d[:, 1])
     nees = np.array([float(e @ np.linalg.solve(c, e)) if np.linalg.det(c) > 0 else np.nan for e, c in zip(d, cov)])
+    h = d[:, :2]
+    nees_h = np.array([float(e @ np.linalg.solve(c[:2, :2], e)) if np.linalg.det(c[:2, :2]) > 0 else np.nan
+                       for e, c in zip(h, cov)])
     return {"n": int(len(d)), "rmse_horizontal_m": float(np.sqrt(np.mean(horiz**2))),
             "p95_horizontal_m": float(np.percentile(horiz, 95)), "rmse_vertical_m": float(np.sqrt(np.mean(d[:, 2]**2))),
             "rmse_3d_m": float(np.sqrt(np.mean(np.sum(d**2, axis=1)))), "mean_enu_m": d.mean(axis=0).tolist(),
-            "nees_mean_3d": float(np.nanmean(nees)), "predicted_sigma_h_median_m":
+            "nees_per_dof_3d": float(np.nanmean(nees) / 3), "nees_per_dof_horizontal": float(np.nanmean(nees_h) / 2),
+            "predicted_sigma_h_median_m":
             float(np.median(np.sqrt(cov[:, 0, 0] + cov[:, 1, 1])))}

@@ -22,7 +22,7 @@ from georef.control_io import read_control_csv, read_marks_csv
 from georef.crs import LOCAL_ENU
 from georef.local_frame import LocalFrame, local_control_points
 from georef.sanity import check_control_points, enu_of_points, raise_on_errors
-from photogrammetry.association import CameraTracks, associate
+from photogrammetry.association import CameraTracks, associate, epipolar_distance_px
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.config import ProjectConfig
@@ -39,8 +39,10 @@ from tracking.video import VideoReader
 
 log = logging.getLogger("stereotrack.observe")
 TIE_FRAMES = 8
-TIE_SIGMA_PX = 0.3  # floor of a tie point's σ: the left-right correspondence error of a SIFT match (measured)
+TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence error at 20° convergence (measured)
 MEASURED_STATES = ("confirmed",)
+GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
+GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -140,14 +142,40 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
         frames = table.frame[keep]
         per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], table.uv_px[keep],
                                     table.cov_px2[keep]))
-    assoc = associate(per_cam[0], per_cam[1], stereo)
+    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=GATE_MIN_PX)
+    _, model_sigma_px = _with_model_error(assoc.observations, stereo)
+    gate_px = max(GATE_MIN_PX, GATE_SIGMAS * np.sqrt(2.0) * model_sigma_px)
+    if gate_px > GATE_MIN_PX:  # the silhouettes disagree more than the first gate allowed: pair again
+        assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=gate_px)
+    obs, model_sigma_px = _with_model_error(assoc.observations, stereo)
     summary = {"pairs": [list(p) for p in assoc.pairs], "paired_epochs": assoc.n_paired_epochs,
-               "gated_epochs": assoc.n_gated_epochs,
+               "gated_epochs": assoc.n_gated_epochs, "model_sigma_px": model_sigma_px, "gate_px": gate_px,
                "rows": {n: int(len(c.frame)) for n, c in zip(names, per_cam)}}
-    obs = assoc.observations
     if obs.camera_names != names:
         obs = Observations.concat([Observations.empty(names), _rename(obs, names)])
     return obs, summary
+
+
+def _with_model_error(obs: Observations, stereo: StereoCalibration) -> tuple[Observations, float]:
+    """Add the silhouette-centroid model error to every target measurement's covariance.
+
+    The two cameras' silhouette centroids are not images of one 3D point (the visible body differs between
+    views), so a target measurement errs by more than the tracker's own centroid noise. The epipolar
+    distances of the paired epochs measure that error across the epipolar lines: for isotropic per-view
+    errors of σ each, the symmetric distance is N(0, 2σ²), so σ² = median(d²) / (2 · 0.455) (0.455 is the
+    median of χ²₁). The same σ is assumed along the lines. Returns the table and σ (px; 0 with < 5 pairs).
+    """
+    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
+    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
+    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
+    if len(pairs) < 5:
+        return obs, 0.0
+    il, ir = np.array(pairs).T
+    d = epipolar_distance_px(stereo, left.uv_px[il], right.uv_px[ir])
+    sigma2 = float(np.median(d**2)) / (2 * 0.455)
+    cov = obs.cov_px2 + sigma2 * np.eye(2)
+    return Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px,
+                        cov), float(np.sqrt(sigma2))
 
 
 def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
