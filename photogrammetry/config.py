@@ -31,6 +31,7 @@ class ProjectSection:
 @dataclass(frozen=True)
 class BoardSection:
     spec: str  # e.g. "chessboard:9x6:80mm" (inner corners and square size)
+    skip_missing: bool = False  # skip (and log) calibration images where the board is not found
 
 
 @dataclass(frozen=True)

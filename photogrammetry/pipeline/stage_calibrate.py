@@ -16,7 +16,7 @@ from photogrammetry.calibration.interop import read_calibration_file
 from photogrammetry.calibration.io_json import load_calibration, save_calibration
 from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
 from photogrammetry.calibration.photogrammetric import format_table1, photogrammetric_parameters
-from photogrammetry.calibration.stereo import calibrate_stereo
+from photogrammetry.calibration.stereo import StereoOptions, calibrate_stereo
 from photogrammetry.calibration.views import load_views
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.config import ProjectConfig
@@ -38,7 +38,8 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {"board": config.board.spec, "pitch": {n: c.pixel_pitch_mm for n, c in config.cameras.items()}}
+    return {"board": config.board.spec, "skip_missing": config.board.skip_missing,
+            "pitch": {n: c.pixel_pitch_mm for n, c in config.cameras.items()}}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -54,7 +55,8 @@ def build(ctx: StageContext, out: Path) -> dict:
         else:
             log.info("calibrating camera %s from %s", name, cam.calibration)
             views = load_views(cam.calibration, board)
-            options = CalibrationOptions(pixel_pitch_mm=cam.pixel_pitch_mm)
+            options = CalibrationOptions(pixel_pitch_mm=cam.pixel_pitch_mm,
+                                         require_board_everywhere=not config.board.skip_missing)
             calibrations[name] = calibrate_camera(views, board, options, name=name)
         save_calibration(out / f"{name}.json", calibrations[name])
     summary: dict = {"cameras": {n: {"rms_px": c.rms_px, "fx_px": c.camera.fx, "fy_px": c.camera.fy,
@@ -88,7 +90,8 @@ def _stereo(config: ProjectConfig, board, calibrations: dict[str, Calibration]) 
                          f"{len(rights)}; give the same number of synchronized pairs, in the same order")
     pairs = [(f"{Path(a).name}|{Path(b).name}", ia, ib) for (a, ia), (b, ib) in zip(lefts, rights)]
     log.info("stereo calibration from %d pairs", len(pairs))
-    return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board)
+    options = StereoOptions(require_board_everywhere=not config.board.skip_missing)
+    return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board, options)
 
 
 def load(ctx: StageContext) -> tuple[dict[str, Calibration], StereoCalibration | None]:
