@@ -47,7 +47,7 @@ def adjust(
     t2 = time.perf_counter()
     sol = solve_frozen(problem, net) if settings.mode == "two-stage" else solve_joint(problem, net)
     t3 = time.perf_counter()
-    warns = list(problem.warnings) + warns
+    warns = list(problem.warnings) + warns + list(sol.warnings)
     left_out = problem.epochs.point_id[~sol.included]
     if len(left_out):
         warns.append(

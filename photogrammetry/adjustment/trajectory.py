@@ -50,6 +50,7 @@ class TrajectorySolution:
     T_cam_world: np.ndarray
     pose_cov: np.ndarray
     values: gtsam.Values | None
+    warnings: tuple[str, ...] = ()
 
 
 def target_data(problem: Problem) -> TargetData:
@@ -271,6 +272,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
     results["g"] = graph
     values = results["v"]
+    moved = _camera_shift_warnings(problem, net, values)
     T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
     X = np.full_like(X0, np.nan)
     cov = np.full((len(X0), 3, 3), np.nan)
@@ -295,4 +297,23 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
-    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values)
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values, moved)
+
+
+def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.Values) -> tuple[str, ...]:
+    """Warn when the joint solution moved a camera far beyond its network uncertainty (χ²₆ at 0.1 %).
+
+    Measured: a constant-velocity prior violated by the motion (e.g. abrupt turns) bends free cameras in the
+    joint mode (2.7 m errors at 10 000 epochs on the synthetic rig) while the two-stage mode stays sound.
+    """
+    if net.marginals is None:
+        return ()
+    out = []
+    for i, name in enumerate(problem.camera_names):
+        k = keys.camera(i)
+        d = net.values.atPose3(k).localCoordinates(values.atPose3(k))
+        m = float(d @ np.linalg.solve(net.marginals.marginalCovariance(k), d))
+        if m > 22.46:
+            out.append(f"joint adjustment moved camera {name!r} by {np.sqrt(m):.1f} sigma of the network solution: "
+                       "the target model (motion prior?) conflicts with the images; use mode='two-stage'")
+    return tuple(out)
