@@ -81,3 +81,16 @@ def test_demo_scene_calibration_accuracy_and_sigma_over_five_seeds():
         assert abs(row["baseline_mm"]) < 2.0 and row["rotation_deg"] < 0.1, row
     z = np.concatenate([row["z"] for row in rows])
     assert np.abs(z).max() < 3.0, np.round(z, 2)
+
+
+def test_photogrammetric_units_recover_the_scene_table1():
+    # the scene builds its cameras from the paper's Table 1 (PhotoModeler c, K1, K2) through a 2-term fit of
+    # OpenCV's k1, k2; converting back fits again over the image's own radius range, so K1/K2 agree loosely
+    from photogrammetry.calibration.photogrammetric import photogrammetric_parameters
+    from photogrammetry.camera import Calibration
+    from photogrammetry.scene.rig import PAPER_LEFT, PAPER_RIGHT, PIXEL_PITCH_MM
+
+    for cam, paper in zip(scene_cameras("paper-track1")[:2], (PAPER_LEFT, PAPER_RIGHT)):
+        p = photogrammetric_parameters(Calibration(cam, {}, 0.0), pixel_pitch_mm=PIXEL_PITCH_MM)
+        assert p.c_mm == pytest.approx(paper.c_mm, abs=1e-9)
+        assert p.K1 == pytest.approx(paper.K1, rel=0.06) and p.K2 == pytest.approx(paper.K2, rel=0.25)
