@@ -99,8 +99,12 @@ def make_rig(
     fps: float = 10.0,
     speed_m_s: float = 1.2,
     k3: float = -0.02,
+    smooth_turns: bool = False,
 ) -> SyntheticRig:
-    """Build the rig; each track walks back and forth along its line (9 m long) for ``n_epochs`` epochs."""
+    """Build the rig; each track walks back and forth along its line (9 m long) for ``n_epochs`` epochs.
+
+    ``smooth_turns``: a sinusoidal speed profile (bounded acceleration ≈ 0.8 m/s²) instead of instant reversals.
+    """
     rng = np.random.default_rng(seed)
     cams = {
         "left": _camera("left", 1300.0, 515.0, 381.0, (-0.12, 0.08, 1e-4, -2e-4, k3)),
@@ -116,8 +120,11 @@ def make_rig(
     tracks = []
     for track_id, north in ((1, 10.0), (2, 6.0)):
         t = np.arange(n_epochs) / fps + 0.013 * track_id
-        s = (t * speed_m_s) % 18.0
-        east = np.where(s < 9.0, -4.5 + s, 13.5 - s)
+        if smooth_turns:
+            east = -4.5 * np.cos(np.pi * t * speed_m_s / 9.0)
+        else:
+            s = (t * speed_m_s) % 18.0
+            east = np.where(s < 9.0, -4.5 + s, 13.5 - s)
         wobble = 0.05 * np.sin(2 * np.pi * 0.4 * t)
         xyz = np.column_stack([east, north + wobble, np.full_like(t, 1.0)])
         tracks.append(TrackTruth(track_id, t, np.arange(n_epochs), xyz))
