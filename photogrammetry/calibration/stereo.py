@@ -94,10 +94,61 @@ def detect_pairs(pairs: Sequence[tuple[str, np.ndarray, np.ndarray]], board: Boa
         out.append((name, _subset(det_l, il), _subset(det_r, ir)))
     if not out:
         raise InputError(f"{pairs[0][0]}: no pair shows the board {board.spec} in both images; {board_hint(board)}")
+    if is_point_symmetric(board):
+        out = resolve_symmetric_order(out, left, right)
     if len(out) < FEW_PAIRS_WARNING:
         log.warning("only %d stereo pairs used (fewer than %d); the baseline is weakly determined", len(out),
                     FEW_PAIRS_WARNING)
     return out
+
+
+def is_point_symmetric(board: BoardSpec) -> bool:
+    """True when a detector may number the board's points from either end (a 180-degree ambiguity).
+
+    Chessboards with COLS+ROWS even (e.g. 13x9: the two end squares share a colour) and symmetric circle
+    grids; the two cameras of a pair may then disagree, which ``resolve_symmetric_order`` repairs.
+    """
+    return (board.kind == "chessboard" and (board.cols + board.rows) % 2 == 0) or board.kind == "circles"
+
+
+def resolve_symmetric_order(found: list[tuple[str, Detection, Detection]], left: Calibration, right: Calibration,
+                            max_disagreement_deg: float = 10.0) -> list[tuple[str, Detection, Detection]]:
+    """Reverse the right image's point order where that makes the pair agree with the others.
+
+    For every pair the relative rotation right-from-left is computed from single-image poses (PnP with the
+    known intrinsics) with the right points as detected and reversed; the rotation that most pairs share
+    (within ``max_disagreement_deg``) is the reference and each pair keeps the order closest to it.
+    """
+    options = []
+    for _, dl, dr in found:
+        R_l = _pnp_rotation(left, dl)
+        flipped = Detection(dr.ids, dr.object_points_m, dr.image_points_px[::-1].copy(), dr.method)
+        options.append([(cand, _pnp_rotation(right, cand) @ R_l.T) for cand in (dr, flipped)])
+    limit = np.radians(max_disagreement_deg)
+    candidates = [R for pair in options for _, R in pair]
+    support = [sum(min(_angle(R, Rp) for _, Rp in pair) < limit for pair in options) for R in candidates]
+    reference = candidates[int(np.argmax(support))]
+    out = []
+    for (name, dl, dr), pair in zip(found, options):
+        best = min(pair, key=lambda option: _angle(option[1], reference))[0]
+        if best is not dr:
+            log.info("%s: right-image point order reversed to match the left (symmetric board)", name)
+        out.append((name, dl, best))
+    return out
+
+
+def _pnp_rotation(cal: Calibration, det: Detection) -> np.ndarray:
+    ok, rvec, tvec = cv2.solvePnP(det.object_points_m, det.image_points_px, cal.camera.K, cal.camera.dist,
+                                  flags=cv2.SOLVEPNP_SQPNP)
+    if not ok:
+        raise OptimizationError("solvePnP failed on a stereo calibration view")
+    rvec, _ = cv2.solvePnPRefineLM(det.object_points_m, det.image_points_px, cal.camera.K, cal.camera.dist, rvec,
+                                   tvec)
+    return cv2.Rodrigues(rvec)[0]
+
+
+def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    return float(np.linalg.norm(cv2.Rodrigues(Ra @ Rb.T)[0]))
 
 
 def calibrate_stereo(left: Calibration, right: Calibration, pairs: Sequence[tuple[str, np.ndarray, np.ndarray]],

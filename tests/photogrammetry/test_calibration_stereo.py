@@ -10,11 +10,14 @@ import cv2
 import numpy as np
 import pytest
 
+from photogrammetry.calibration.boards import parse_board
 from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera, calibrate_from_detections
 from photogrammetry.calibration.stereo import (
     StereoOptions,
     calibrate_stereo,
+    is_point_symmetric,
     rectify_stereo,
+    resolve_symmetric_order,
     stereo_from_detections,
 )
 from photogrammetry.calibration.views import load_pairs
@@ -59,6 +62,22 @@ def test_stereo_recovers_the_2m_rig():
     assert np.all(sigma > 0) and np.all(np.abs(err) < 3 * sigma)
     rect = rectify_stereo(stereo)
     assert rect.P2[0, 3] / rect.P2[0, 0] == pytest.approx(-stereo.baseline_m, rel=1e-6)
+
+
+def test_symmetric_board_orders_are_made_to_agree():
+    assert is_point_symmetric(parse_board("chessboard:13x9:50mm"))
+    assert is_point_symmetric(parse_board("circles:4x5:1cm"))
+    assert not is_point_symmetric(parse_board("chessboard:9x6:80mm"))
+    left = calibrate_from_detections(H.mono_detections(11, 12, 0.1, H.TRUE_LEFT), H.BOARD, SIZE, OPTS, "left")
+    right = calibrate_from_detections(H.mono_detections(21, 12, 0.1, H.TRUE_RIGHT), H.BOARD, SIZE, OPTS, "right")
+    pairs = H.stereo_detections(31, 8, 0.1)
+    scrambled = [(n, dl, H.Detection(dr.ids, dr.object_points_m, dr.image_points_px[::-1].copy(), dr.method))
+                 if k in (1, 4, 5) else (n, dl, dr) for k, (n, dl, dr) in enumerate(pairs)]
+    assert stereo_from_detections(left, right, scrambled, StereoOptions()).rms_px > 5
+    fixed = resolve_symmetric_order(scrambled, left, right)
+    for (_, _, good), (_, _, repaired) in zip(pairs, fixed):
+        np.testing.assert_array_equal(good.image_points_px, repaired.image_points_px)
+    assert stereo_from_detections(left, right, fixed, StereoOptions()).rms_px < 0.2
 
 
 @pytest.mark.slow
