@@ -109,7 +109,8 @@ def _canonical_chessboard_order(gray: np.ndarray, corners: np.ndarray, cols: int
     """Reverse the order when the inner square next to the first corner is light (180-degree ambiguity).
 
     For boards whose first and last inner squares differ in colour (COLS+ROWS odd, e.g. 9x6) this makes the
-    numbering independent of the detector and of the camera; for symmetric boards it is left unchanged.
+    numbering independent of the detector and of the camera; for symmetric boards it is left unchanged
+    (``stereo.resolve_symmetric_order`` makes the two cameras of a pair agree instead).
     """
     rows = corners.shape[0] // cols
     if (cols + rows) % 2 == 0:
