@@ -119,7 +119,7 @@ class Walker:
                     d = q - p
                     heading = float(np.arctan2(d[1], d[0]))
                     frac = tau / leg.duration_s
-                    ramp = min(1.0, tau / 0.4, (leg.duration_s - tau) / 0.4 + 0.0)
+                    ramp = min(1.0, tau / 0.4, (leg.duration_s - tau) / 0.4)  # start and stop over 0.4 s
                     amp = float(np.clip(ramp, 0.0, 1.0)) ** 0.5
                     return p + frac * d, heading, walked + tau * leg.speed_mps, amp
                 h0 = self._heading_of(i - 1) if i > 0 else self._heading_of(i + 1)
@@ -240,7 +240,7 @@ class Flag:
     """A flag on a pole at ``pole_xy`` (site, m): stacked horizontal tubes waving with a phase lag."""
 
     pole_xy: tuple[float, float]
-    top_m: float = 3.1
+    top_m: float = 2.2
 
     def pose(self, t: float) -> Capsules:
         rows = 6

@@ -36,7 +36,7 @@ class CloudShadow:
     removing ``strength`` of the direct sunlight at its centre."""
 
     y_m: float = 13.0
-    x0_m: float = -14.0
+    x0_m: float = -10.0
     speed_mps: float = 1.6
     radius_m: float = 3.5
     strength: float = 0.75

@@ -116,8 +116,9 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def load_truth(folder: Path | str) -> SceneTruth:
-    """Read the truth of a scene folder written by ``render_scene``; raises InputError when it is not one."""
+def load_truth(folder) -> SceneTruth:
+    """Read the truth of a scene folder (a path or a ``SceneFolder``) written by ``render_scene``; raises
+    InputError when it is not one."""
     root = Path(folder)
     path = root / "truth" / "cameras.json"
     if not path.is_file():

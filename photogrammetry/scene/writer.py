@@ -47,11 +47,14 @@ BOARD = calib_views.BoardSpec(13, 9, 0.05)
 
 @dataclass(frozen=True)
 class SceneFolder:
-    """A rendered scene folder and what produced it (paths are absolute)."""
+    """A rendered scene folder and what produced it (paths are absolute); usable wherever a path is."""
 
     root: Path
     preset: str
     seed: int
+
+    def __fspath__(self) -> str:
+        return str(self.root)
 
     @property
     def project_toml(self) -> Path:
