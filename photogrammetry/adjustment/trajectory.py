@@ -212,7 +212,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
             values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
         graph = gtsam.NonlinearFactorGraph()
         _graph(problem, T, td, included, height, s.robust, graph)
-        values, iters = optimize(graph, values, problem, "trajectory")
+        values, iters = optimize(graph, values, problem, "trajectory", gauss_newton_first=True)
         X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
         if s.covariances:
             marg = marginals(graph, values, "trajectory")
