@@ -46,6 +46,10 @@ class BackgroundSettings:
     shadow_ratio_min, shadow_ratio_max: a pixel darker than the background by a brightness ratio in this range
         and with unchanged chromaticity is a shadow (full resolution).
     shadow_chroma_max: largest chromaticity change of a shadow pixel (normalised rgb, L1).
+    shadow_texture_min_ncc: on textured ground a shadow must keep the texture: local normalised cross-correlation
+        of frame and background over ``shadow_texture_window_px`` at least this (0 disables the texture test).
+    shadow_ratio_tol: once the umbra ratio r is learned from confident (textured, correlated) shadow pixels, a
+        pixel darker than r - shadow_ratio_tol is an object, not a shadow.
     gain_compensation: divide each frame by the global gain against the background (illumination drift).
     """
 
@@ -58,12 +62,15 @@ class BackgroundSettings:
     fine_alpha: float = 0.05
     fine_alpha_slow: float = 0.004
     fine_slow_every: int = 8
-    fine_k_sigma: float = 5.0
-    fine_min_diff: float = 14.0
+    fine_k_sigma: float = 4.0
+    fine_min_diff: float = 10.0
     fine_soft_band: float = 0.35
     shadow_ratio_min: float = 0.35
     shadow_ratio_max: float = 0.92
     shadow_chroma_max: float = 0.06
+    shadow_texture_min_ncc: float = 0.5
+    shadow_ratio_tol: float = 0.1
+    shadow_texture_window_px: int = 5
     gain_compensation: bool = True
 
     def __post_init__(self) -> None:
@@ -101,6 +108,18 @@ class CoarseForeground:
     labels: np.ndarray
     blobs: tuple[CoarseBlob, ...]
     gain: float
+
+
+def _local_ncc(a: np.ndarray, b: np.ndarray, window_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Local normalised cross-correlation of two float32 images over a square window, and where ``b`` has
+    texture (local σ of b above 15 grey levels of a channel sum, well above sensor noise)."""
+    k = (window_px, window_px)
+    ma, mb = cv2.blur(a, k), cv2.blur(b, k)
+    va = cv2.blur(a * a, k) - ma * ma
+    vb = cv2.blur(b * b, k) - mb * mb
+    cab = cv2.blur(a * b, k) - ma * mb
+    ncc = cab / np.sqrt(np.maximum(va, 1e-3) * np.maximum(vb, 1e-3))
+    return ncc, vb > 225.0
 
 
 def downscale(image: np.ndarray, scale: int) -> np.ndarray:
@@ -146,6 +165,9 @@ class SaliencyGMMBackground:
         self._bg_fine: np.ndarray | None = None
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
+        self._shadow_ratio: float | None = None
+        self._shadow_ratio_acc = 0.0
+        self._shadow_samples = 0
         self.frames_seen = 0
 
     @property
@@ -256,8 +278,40 @@ class SaliencyGMMBackground:
         if len(cand[0]):
             chroma = np.abs(img[cand] / isum[cand][:, None] - ref[cand] / rsum[cand][:, None]).sum(axis=1)
             shadow = chroma <= s.shadow_chroma_max
+            if s.shadow_texture_min_ncc > 0:
+                ncc, textured = _local_ncc(isum, rsum, s.shadow_texture_window_px)
+                # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it
+                tex, corr = textured[cand], ncc[cand]
+                sure = shadow & tex & (corr >= max(0.7, s.shadow_texture_min_ncc))
+                self._learn_shadow_ratio(rel[cand][sure])
+                if self._shadow_ratio is None:
+                    shadow &= ~tex | (corr >= s.shadow_texture_min_ncc)
+            if self._shadow_ratio is not None:
+                # the umbra of cast shadows has one darkening ratio (sun vs sky light): darker is an object; once
+                # it is known it replaces the texture test (which fails in windows straddling the feet)
+                shadow &= rel[cand] >= self._shadow_ratio - s.shadow_ratio_tol
             weight[cand[0][shadow], cand[1][shadow]] = 0.0
         return weight
+
+    def _learn_shadow_ratio(self, ratios: np.ndarray) -> None:
+        """Running estimate of the umbra's darkening ratio from confidently detected shadow pixels."""
+        if len(ratios) < 30:
+            return
+        lo = float(np.percentile(ratios, 10))
+        self._shadow_samples += len(ratios)
+        if self._shadow_ratio is None:
+            self._shadow_ratio_acc = lo
+        else:
+            self._shadow_ratio_acc = 0.9 * self._shadow_ratio_acc + 0.1 * lo
+        if self._shadow_samples >= 300:
+            self._shadow_ratio = self._shadow_ratio_acc
+        else:
+            self._shadow_ratio = None
+
+    @property
+    def shadow_ratio(self) -> float | None:
+        """Learned brightness ratio of cast-shadow umbrae (None until enough shadow pixels were seen)."""
+        return self._shadow_ratio
 
     def update(self, frame_bgr: np.ndarray, hold_coarse: np.ndarray | None) -> None:
         """Learn from the frame of the last :meth:`apply` except where ``hold_coarse`` (coarse bool mask) is set."""

@@ -48,6 +48,8 @@ class MultiTargetSettings:
     stop_speed_px_s: below this speed a confirmed track counts as standing.
     hold_stopped_s: a person standing longer than this is released to the background model.
     max_speed_px_s: detections implying a faster motion are not associated.
+    area_deadband: relative area change vs the track's unoccluded area that is normal (gait); beyond it the
+        measurement covariance grows (see ``measurement_cov``).
     """
 
     accel_sigma_px_s2: float = 200.0
@@ -61,10 +63,11 @@ class MultiTargetSettings:
     reject_zone_s: float = 15.0
     max_coast_s: float = 1.5
     lost_keep_s: float = 4.0
-    merge_area_ratio: float = 1.3
+    merge_area_ratio: float = 1.2
     stop_speed_px_s: float = 6.0
     hold_stopped_s: float = 60.0
     max_speed_px_s: float = 2000.0
+    area_deadband: float = 0.2
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -89,6 +92,8 @@ class Track:
     misses: int = 0
     last_seen_t_s: float = 0.0
     area_px: float = 0.0
+    full_area_px: float = 0.0  # slowly decaying maximum of the unclipped area (the unoccluded silhouette)
+    full_hits: int = 0  # detections not clipped by the image border
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path_px: float = 0.0
@@ -183,7 +188,7 @@ class MultiTargetTracker:
         for i, tr in enumerate(self.tracks):
             dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
             for j in range(nd):
-                S = self._innovation_cov(tr, det.cov_px2[j])
+                S = self._innovation_cov(tr, self.measurement_cov(tr, det, j))
                 r = det.centroid_px[j] - tr.x[:2]
                 d2 = float(r @ np.linalg.solve(S, r))
                 if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
@@ -193,8 +198,8 @@ class MultiTargetTracker:
         # a person and a distractor) updates no track; its tracks coast and it gives birth to nothing
         for j in range(nd):
             owners = [i for i in range(nt) if cost[i, j] < _BIG and self.tracks[i].established]
-            if owners and not det.clipped[j] and all(self.tracks[i].hits >= 5 for i in owners) and all(
-                    det.area_px[j] > s.merge_area_ratio * self.tracks[i].area_px for i in owners):
+            if owners and not det.clipped[j] and all(self.tracks[i].full_hits >= 5 for i in owners) and all(
+                    det.area_px[j] > s.merge_area_ratio * self.tracks[i].full_area_px for i in owners):
                 cost[:, j] = _BIG
                 self._merge_claims.add(j)
                 for i in owners:
@@ -211,7 +216,7 @@ class MultiTargetTracker:
         prev_c = tr.x[:2].copy()
         if tr.state == LOST:
             tr.P[2:, 2:] = np.eye(2) * 200.0**2  # velocity unknown after a loss
-        self._update(tr, z, det.cov_px2[di])
+        self._update(tr, z, self.measurement_cov(tr, det, di))
         step = motion.flow_px if motion.measured else (z - prev_c if tr.state == TENTATIVE else tr.x[2:] * 0)
         if tr.state == TENTATIVE:
             tr.net_px = tr.net_px + step
@@ -222,12 +227,27 @@ class MultiTargetTracker:
         tr.detection_index = di
         a = det.area_px[di]
         tr.area_px = a if (tr.area_px <= 0 or det.clipped[di] or tr.hits < 5) else 0.8 * tr.area_px + 0.2 * a
+        if not det.clipped[di]:
+            tr.full_area_px = a if tr.full_hits == 0 else max(a, 0.97 * tr.full_area_px)
+            tr.full_hits += 1
         tr.bbox_xywh_px = det.bbox_xywh_px[di].copy()
         if tr.state in (COASTING, LOST):
             tr.state = CONFIRMED
         moving = tr.speed_px_s() > s.stop_speed_px_s or (motion.measured and np.hypot(*motion.flow_px) > 1.0)
         if moving:
             tr.last_moving_t_s = t_s
+
+    def measurement_cov(self, tr: Track, det: Detections, di: int) -> np.ndarray:
+        """(2, 2) px² covariance of detection ``di`` as a measurement of track ``tr``: the blob's own covariance
+        plus, when its area departs from the track's unoccluded area by more than ``area_deadband`` (partial
+        occlusion by a pole or another person, clipping, a merge), σ = excess × half the box size per axis."""
+        cov = det.cov_px2[di].copy()
+        ref = tr.full_area_px if tr.established and tr.full_hits >= 5 else 0.0
+        if ref > 0:
+            excess = max(0.0, abs(det.area_px[di] / ref - 1.0) - self.settings.area_deadband)
+            w, h = det.bbox_xywh_px[di, 2:]
+            cov += np.diag([(excess * w / 2) ** 2, (excess * h / 2) ** 2])
+        return cov
 
     def _suppressed(self, det: Detections, di: int) -> bool:
         u, v = det.centroid_px[di]
@@ -246,7 +266,8 @@ class MultiTargetTracker:
     def _birth(self, det: Detections, di: int, t_s: float) -> None:
         P = np.diag([*np.diag(det.cov_px2[di]) + self.settings.gait_sigma_px**2, 300.0**2, 300.0**2])
         tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=P, t_s=t_s, birth_t_s=t_s,
-                   last_seen_t_s=t_s, area_px=float(det.area_px[di]), bbox_xywh_px=det.bbox_xywh_px[di].copy(),
+                   last_seen_t_s=t_s, area_px=float(det.area_px[di]), full_area_px=float(det.area_px[di]),
+                   full_hits=int(not det.clipped[di]), bbox_xywh_px=det.bbox_xywh_px[di].copy(),
                    last_moving_t_s=t_s, detection_index=di)
         self._next_key += 1
         self.tracks.append(tr)

@@ -58,9 +58,9 @@ class HumanTrackerSettings:
     min_aspect, max_aspect: allowed bounding-box height / width (people stand upright).
     motion_scale: LK runs on the grey frame downscaled by this power of two.
     hold_margin_px: held regions extend this far beyond a track's box.
-    area_deadband: relative area change vs the track's running area that is normal (gait); beyond it the
-        reference-point covariance grows (partial occlusion, merge, clipping).
     emit_tentative: also write tentative candidates to the tracks table.
+    max_hole_fraction: holes in a silhouette up to this fraction of its area are filled (larger ones are real
+        gaps, e.g. between the legs).
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
     """
@@ -77,8 +77,8 @@ class HumanTrackerSettings:
     max_aspect: float = 8.0
     motion_scale: int = 2
     hold_margin_px: int = 12
-    area_deadband: float = 0.2
     emit_tentative: bool = False
+    max_hole_fraction: float = 0.01
     bootstrap_frames: int = 25
     bootstrap_span_s: float = 60.0
 
@@ -157,9 +157,11 @@ class HumanTracker:
                 i = parent[i]
             return i
 
+        owner = [{n for n, p in enumerate(boxes_pred) if _inside_fraction(b, _grow(p, 0.1)) >= 0.5} for b in boxes]
         for i in range(len(keep)):
             for j in range(i + 1, len(keep)):
-                if _gap(boxes[i], boxes[j]) <= s.cluster_gap_px:
+                # near each other, or both mostly inside one tracked person's predicted box (a pole in front)
+                if _gap(boxes[i], boxes[j]) <= s.cluster_gap_px or (len(owner[i]) == 1 and owner[i] == owner[j]):
                     parent[find(i)] = find(j)
         groups: dict[int, list[int]] = {}
         for i in range(len(keep)):
@@ -198,8 +200,12 @@ class HumanTracker:
             return None
         sel = np.isin(comp, touched).astype(np.uint8)
         contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        filled = np.zeros_like(sel)
-        cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+        outline = np.zeros_like(sel)
+        cv2.drawContours(outline, contours, -1, 1, thickness=cv2.FILLED)
+        # fill small holes (clothing that matches the background); keep large ones (the gap between the legs)
+        nh, holes, hstats, _ = cv2.connectedComponentsWithStats(outline & (1 - sel), connectivity=4)
+        small = [i for i in range(1, nh) if hstats[i, cv2.CC_STAT_AREA] <= s.max_hole_fraction * sel.sum()]
+        filled = sel | np.isin(holes, small).astype(np.uint8) if small else sel
         core = cv2.erode(filled, np.ones((3, 3), np.uint8))
         rim = cv2.dilate(filled, np.ones((3, 3), np.uint8))
         final = np.where(core > 0, 1.0, np.where(rim > 0, weight, 0.0)).astype(np.float32)
@@ -307,11 +313,8 @@ class HumanTracker:
         if tr.detection_index >= 0:
             i = tr.detection_index
             uv = det.centroid_px[i]
-            cov = det.cov_px2[i].copy()
+            cov = self.targets.measurement_cov(tr, det, i)
             bbox = det.bbox_xywh_px[i]
-            ratio = det.area_px[i] / tr.area_px if tr.area_px > 0 else 1.0
-            excess = max(0.0, abs(ratio - 1.0) - s.area_deadband)
-            cov += np.diag([(excess * bbox[2] / 2) ** 2, (excess * bbox[3] / 2) ** 2])
             state = tr.state if tr.state != COASTING else CONFIRMED
         else:
             uv = tr.x[:2]
