@@ -68,9 +68,7 @@ def board_albedo(board: BoardSpec, xb: np.ndarray, yb: np.ndarray) -> tuple[np.n
     s = board.square_m
     on = (xb >= -2 * s) & (xb <= (board.cols + 1) * s) & (yb >= -2 * s) & (yb <= (board.rows + 1) * s)
     px, py = xb / s + 1.0, yb / s + 1.0  # square units, squares 0..cols x 0..rows
-    wx = np.maximum(np.abs(np.gradient(px, axis=0)), np.abs(np.gradient(px, axis=1))) + 1e-6
-    wy = np.maximum(np.abs(np.gradient(py, axis=0)), np.abs(np.gradient(py, axis=1))) + 1e-6
-    wx, wy = np.minimum(wx, 0.5), np.minimum(wy, 0.5)
+    wx, wy = np.minimum(_footprint(px), 0.5), np.minimum(_footprint(py), 0.5)
 
     def tri(p, w):  # box-filtered square wave in -1..1 (+1 on even squares)
         lo = np.abs(np.mod((p - 0.5 * w) * 0.5, 1.0) - 0.5)
@@ -81,6 +79,15 @@ def board_albedo(board: BoardSpec, xb: np.ndarray, yb: np.ndarray) -> tuple[np.n
     squares = (px >= 0) & (px <= board.cols + 1) & (py >= 0) & (py <= board.rows + 1)
     albedo = np.where(squares, BOARD_WHITE + (BOARD_BLACK - BOARD_WHITE) * black, BOARD_WHITE)
     return albedo, on
+
+
+def _footprint(p: np.ndarray) -> np.ndarray:
+    """Per-sample footprint of a coordinate grid (hk, wk): the larger forward difference to a neighbour."""
+    dx = np.abs(np.diff(p, axis=1, append=p[:, -1:]))
+    dx[:, -1] = dx[:, -2] if p.shape[1] > 1 else 1.0
+    dy = np.abs(np.diff(p, axis=0, append=p[-1:, :]))
+    dy[-1, :] = dy[-2, :] if p.shape[0] > 1 else 1.0
+    return np.maximum(dx, dy) + 1e-6
 
 
 def _R_from_euler(rx: float, ry: float, rz: float) -> np.ndarray:
@@ -136,9 +143,9 @@ def stereo_poses(cameras: tuple[CameraModel, CameraModel], T_cam_site: tuple[np.
         tries += 1
         if tries > 200 * n:
             raise RuntimeError("could not place stereo calibration boards in the common field of view")
-        y = rng.uniform(4.8, 7.5)
+        y = rng.uniform(4.6, 6.4)
         x = rng.uniform(-0.12, 0.12) * y
-        z = rng.uniform(0.7, 1.8)
+        z = rng.uniform(0.9, 1.9)
         pos = np.array([x, y, z])
         look = centre_site - pos
         look /= np.linalg.norm(look)
@@ -147,7 +154,7 @@ def stereo_poses(cameras: tuple[CameraModel, CameraModel], T_cam_site: tuple[np.
         xb = np.cross([0.0, 0.0, 1.0], zb)
         xb /= np.linalg.norm(xb)
         yb = np.cross(zb, xb)
-        R = np.stack([xb, yb, zb], axis=1) @ _R_from_euler(*np.radians(rng.uniform(-25, 25, 3) * [1, 1, 0.4]))
+        R = np.stack([xb, yb, zb], axis=1) @ _R_from_euler(*np.radians(rng.uniform(-18, 18, 3) * [1, 1, 0.5]))
         T = matrix_from_rotation_translation(R, pos - R @ board.centre)
         if all(_fits(c, Tc @ T, board, 8.0) for c, Tc in zip(cameras, T_cam_site)):
             poses.append(T)
@@ -166,48 +173,50 @@ def _board_rect(camera: CameraModel, T_cam_board: np.ndarray, board: BoardSpec) 
 
 
 def backdrop(grid: RayGrid, seed: int) -> np.ndarray:
-    """(H, W, 3) linear radiance of the textured wall 6 m behind the hand-held calibration boards."""
+    """(H, W) linear radiance of the textured wall 6 m behind the hand-held calibration boards."""
     k = grid.supersample
     d = grid.dirs_cam[k // 2::k, k // 2::k].reshape(-1, 3).astype(np.float64)
     far = 6.0 / d[:, 2]
     rad = 0.18 + 0.10 * raycast.fractal_noise(far * d[:, 0], far * d[:, 1], 0.4, 3, seed)
-    img = rad.reshape(grid.camera.height_px, grid.camera.width_px)
-    return np.repeat(img[..., None], 3, axis=2).astype(np.float32)
+    return rad.reshape(grid.camera.height_px, grid.camera.width_px).astype(np.float32)
+
+
+def _board_coords(dirs_cam: np.ndarray, T_cam_board: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(xb, yb, t) for unit camera-frame rays (hk, wk, 3): board-plane coordinates (m) of each ray's hit and
+    its distance (m; inf behind the camera), via the plane's homography ``[r1 r2 t]^-1``."""
+    G = np.linalg.inv(np.column_stack([T_cam_board[:3, 0], T_cam_board[:3, 1], T_cam_board[:3, 3]]))
+    h = dirs_cam @ G.T.astype(np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / h[..., 2]
+    t = np.where(inv > 0, inv, np.inf)
+    return h[..., 0] * inv, h[..., 1] * inv, t
 
 
 def render_board_view(grid: RayGrid, T_cam_board: np.ndarray, board: BoardSpec, background: np.ndarray) -> np.ndarray:
-    """(H, W, 3) linear radiance of a hand-held board at ``T_cam_board`` in front of ``background``."""
+    """(H, W) linear radiance of a hand-held board at ``T_cam_board`` in front of ``background`` (H, W)."""
     k = grid.supersample
     u0, v0, u1, v1 = _board_rect(grid.camera, T_cam_board, board)
-    d = grid.dirs_cam[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
-    R, t = T_cam_board[:3, :3], T_cam_board[:3, 3]
-    tb = raycast.plane(np.zeros(3), d, t, R[:, 2])
-    p_board = ((np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R).reshape((v1 - v0) * k, (u1 - u0) * k, 3)
-    albedo, on = board_albedo(board, p_board[..., 0], p_board[..., 1])
-    albedo, on = albedo.reshape(-1), on.reshape(-1) & np.isfinite(tb)
-    bg = np.repeat(np.repeat(background[v0:v1, u0:u1, 0], k, axis=0), k, axis=1).reshape(-1)
-    rad = np.where(on, albedo * (0.95 + 0.05 * d[:, 0]), bg)
+    d = grid.dirs_cam[v0 * k:v1 * k, u0 * k:u1 * k]
+    xb, yb, tb = _board_coords(d, T_cam_board)
+    albedo, on = board_albedo(board, xb, yb)
+    on &= np.isfinite(tb)
+    bg = np.repeat(np.repeat(background[v0:v1, u0:u1], k, axis=0), k, axis=1)
+    rad = np.where(on, albedo * (0.95 + 0.05 * d[..., 0]), bg)
     out = background.copy()
-    out[v0:v1, u0:u1] = rad.reshape(v1 - v0, k, u1 - u0, k).mean(axis=(1, 3))[..., None]
+    out[v0:v1, u0:u1] = rad.reshape(v1 - v0, k, u1 - u0, k).mean(axis=(1, 3))
     return out
 
 
-def composite_board(camera: CameraModel, dirs_site: np.ndarray, origin: np.ndarray, t_static: np.ndarray,
-                    rgb_static: np.ndarray, static_linear: np.ndarray, T_cam_site: np.ndarray,
-                    T_site_board: np.ndarray, board: BoardSpec, k: int) -> np.ndarray:
-    """Linear (H, W, 3) image of the static scene (``static_linear``) with a board at ``T_site_board`` in
-    front of it. ``dirs_site`` (H*K, W*K, 3), ``t_static`` (H*K, W*K), ``rgb_static`` (H*K, W*K, 3)."""
-    u0, v0, u1, v1 = _board_rect(camera, T_cam_site @ T_site_board, board)
-    d = dirs_site[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
-    R, t = T_site_board[:3, :3], T_site_board[:3, 3]
-    tb = raycast.plane(origin, d, t, R[:, 2])
-    p_board = ((origin + np.where(np.isfinite(tb), tb, 0.0)[:, None] * d - t) @ R).reshape(
-        (v1 - v0) * k, (u1 - u0) * k, 3)
-    albedo, on = board_albedo(board, p_board[..., 0], p_board[..., 1])
-    albedo, on = albedo.reshape(-1), on.reshape(-1)
-    front = on & (tb < t_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1))
-    rgb = rgb_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64).copy()
-    rgb[front] = (albedo[front] * 0.9)[:, None]
+def composite_board(grid: RayGrid, t_static: np.ndarray, rgb_static: np.ndarray, static_linear: np.ndarray,
+                    T_cam_board: np.ndarray, board: BoardSpec) -> np.ndarray:
+    """Linear (H, W, 3) image of the static scene (``static_linear``) with a board at ``T_cam_board`` in front
+    of it. ``t_static`` (H*K, W*K) distances and ``rgb_static`` (H*K, W*K, 3) radiance of the static scene."""
+    k = grid.supersample
+    u0, v0, u1, v1 = _board_rect(grid.camera, T_cam_board, board)
+    xb, yb, tb = _board_coords(grid.dirs_cam[v0 * k:v1 * k, u0 * k:u1 * k], T_cam_board)
+    albedo, on = board_albedo(board, xb, yb)
+    front = on & (tb < t_static[v0 * k:v1 * k, u0 * k:u1 * k])
+    rgb = np.where(front[..., None], (albedo * 0.9)[..., None], rgb_static[v0 * k:v1 * k, u0 * k:u1 * k])
     out = static_linear.copy()
     out[v0:v1, u0:u1] = rgb.reshape(v1 - v0, k, u1 - u0, k, 3).mean(axis=(1, 3))
     return out

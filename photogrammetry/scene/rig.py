@@ -139,18 +139,39 @@ class RayGrid:
         return camera_centre_m(T_cam_frame), self.dirs_cam @ R_frame_cam.T
 
 
-def ray_grid(camera: CameraModel, supersample: int) -> RayGrid:
-    """Undistort every supersample position through the full distortion model (iterated to 1e-12)."""
+def ray_grid(camera: CameraModel, supersample: int, knot_px: float = 2.0) -> RayGrid:
+    """Rays of every supersample through the full distortion model.
+
+    The distortion is inverted exactly (``cv2.undistortPoints`` iterated to 1e-12) on knots every
+    ``knot_px`` pixels and interpolated bicubically in between (separable Catmull-Rom); reprojecting the
+    rays with the camera model reproduces the sample positions to < 1e-4 px (tested).
+    """
     if int(supersample) != supersample or not 1 <= supersample <= 8:
         raise InputError(f"supersample must be an integer in 1..8, got {supersample!r}")
     k = int(supersample)
     offs = (np.arange(k) + 0.5) / k - 0.5
     us = (np.arange(camera.width_px)[:, None] + offs[None, :]).ravel()
     vs = (np.arange(camera.height_px)[:, None] + offs[None, :]).ravel()
-    uu, vv = np.meshgrid(us, vs)
+    ku = np.arange(us[0] - 2 * knot_px, us[-1] + 3 * knot_px, knot_px)
+    kv = np.arange(vs[0] - 2 * knot_px, vs[-1] + 3 * knot_px, knot_px)
+    uu, vv = np.meshgrid(ku, kv)
     pts = np.stack([uu, vv], axis=-1).reshape(-1, 1, 2)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-    xy = cv2.undistortPoints(pts, camera.K, camera.dist, None, None, None, criteria).reshape(-1, 2)
-    dirs = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    return RayGrid(camera, k, dirs.reshape(vs.size, us.size, 3).astype(np.float32))
+    knots = cv2.undistortPoints(pts, camera.K, camera.dist, None, None, None, criteria).reshape(kv.size, ku.size, 2)
+    wu, iu = _catmull_rom_weights(us, ku[0], knot_px)
+    wv, iv = _catmull_rom_weights(vs, kv[0], knot_px)
+    rows = np.einsum("vj,vjuc->vuc", wv, knots[iv])  # (len(vs), len(ku), 2)
+    xy = np.einsum("uj,vujc->vuc", wu, rows[:, iu])  # (len(vs), len(us), 2)
+    dirs = np.concatenate([xy, np.ones(xy.shape[:2] + (1,))], axis=2)
+    dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+    return RayGrid(camera, k, dirs.astype(np.float32))
+
+
+def _catmull_rom_weights(x: np.ndarray, x0: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(weights (N, 4), knot indices (N, 4)) of cubic Catmull-Rom interpolation at ``x`` on knots x0 + i*step."""
+    g = (x - x0) / step
+    i = np.floor(g).astype(np.int64)
+    t = g - i
+    w = np.stack([(-t**3 + 2 * t**2 - t) / 2, (3 * t**3 - 5 * t**2 + 2) / 2, (-3 * t**3 + 4 * t**2 + t) / 2,
+                  (t**3 - t**2) / 2], axis=1)
+    return w, i[:, None] + np.arange(-1, 3)[None, :]

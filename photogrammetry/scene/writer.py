@@ -36,8 +36,9 @@ SCENE_VERSION = 1
 CODECS = {"mjpg": ("MJPG", ".avi"), "ffv1": ("FFV1", ".avi")}
 CAMERAS = ("left", "right")
 N_SINGLE_VIEWS = 24
-N_STEREO_PAIRS = 10
+N_STEREO_PAIRS = 12
 MARK_SIGMA_PX = 0.2
+CALIB_NOISE_DN = 1.0
 RTK_SIGMA_H_M, RTK_SIGMA_V_M = 0.01, 0.015
 RTK_RATE_HZ = 10.0
 GCP_SIGMA_XY_M, GCP_SIGMA_Z_M = 0.005, 0.008
@@ -133,7 +134,7 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
     renderers = {c: CameraRenderer(cams[c], T_site[c], k, scene, light) for c in CAMERAS}
 
     say("calibration views")
-    _write_calibration(root, cams, renderers, T_site, seed, k)
+    _write_calibration(root, cams, renderers, T_site, seed)
     (root / "board.txt").write_text(BOARD.spec + "\n", encoding="utf-8")
 
     say("video")
@@ -229,29 +230,31 @@ def _lighting_effects(p: Preset, r: CameraRenderer, lin: np.ndarray, t: float) -
     return lin * g if g != 1.0 else lin
 
 
-def _write_calibration(root: Path, cams, renderers, T_site, seed: int, k: int) -> None:
+def _write_calibration(root: Path, cams, renderers, T_site, seed: int) -> None:
     rng = _rng(seed, 2)
+    H, W = cams["left"].height_px, cams["left"].width_px
+    noise = SensorNoise(_rng(seed, 5), H, W, CALIB_NOISE_DN)
     for c in CAMERAS:
         poses = calib_views.single_camera_poses(cams[c], BOARD, N_SINGLE_VIEWS, rng)
         grid = renderers[c].grid
         background = calib_views.backdrop(grid, seed)
         for i, T in enumerate(poses):
             lin = calib_views.render_board_view(grid, T, BOARD, background)
-            img = encode(lin, rng.normal(0.0, 1.0, lin.shape).astype(np.float32))
+            img = encode(lin[..., None], noise.field()[..., :1])[..., 0]
             _imwrite(root / "calib" / c / f"{c}_{i:02d}.png", img)
     stereo = calib_views.stereo_poses((cams["left"], cams["right"]), (T_site["left"], T_site["right"]), BOARD,
                                       N_STEREO_PAIRS, rng)
     for i, T in enumerate(stereo):
         for c in CAMERAS:
             r = renderers[c]
-            lin = calib_views.composite_board(cams[c], r.dirs, r.origin, r.t_static, r.rgb_static, r.static_linear,
-                                              T_site[c], T, BOARD, k)
-            img = encode(lin, rng.normal(0.0, 1.0, lin.shape).astype(np.float32))
-            _imwrite(root / "calib" / "stereo" / f"{c}_{i:02d}.png", img)
+            lin = calib_views.composite_board(r.grid, r.t_static, r.rgb_static, r.static_linear, T_site[c] @ T, BOARD)
+            _imwrite(root / "calib" / "stereo" / f"{c}_{i:02d}.png", encode(lin, noise.field()))
 
 
-def _imwrite(path: Path, rgb: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[..., ::-1])):
+def _imwrite(path: Path, img: np.ndarray) -> None:
+    """Write an 8-bit grey (H, W) or RGB (H, W, 3) image as PNG."""
+    data = img if img.ndim == 2 else img[..., ::-1]
+    if not cv2.imwrite(str(path), np.ascontiguousarray(data), [cv2.IMWRITE_PNG_COMPRESSION, 1]):
         raise OSError(f"could not write {path}")
 
 

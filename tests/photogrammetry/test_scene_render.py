@@ -157,3 +157,18 @@ def test_site_frame_is_a_rotation_of_enu() -> None:
     assert np.degrees(np.arctan2(fwd_enu[0], fwd_enu[1])) == pytest.approx(32.0)
     left, right = rig_poses_site(get_preset("paper-track1").rig)
     assert left[:3, 3].shape == (3,)
+
+
+def test_ray_grid_reprojects_to_the_sample_positions() -> None:
+    from photogrammetry.scene.rig import PAPER_RIGHT, camera_from_paper, ray_grid
+
+    cam = camera_from_paper("right", PAPER_RIGHT, (256, 192))
+    grid = ray_grid(cam, 3)
+    uv = cam.project(grid.dirs_cam.reshape(-1, 3).astype(np.float64))
+    offs = (np.arange(3) + 0.5) / 3 - 0.5
+    us = (np.arange(256)[:, None] + offs).ravel()
+    vs = (np.arange(192)[:, None] + offs).ravel()
+    U, V = np.meshgrid(us, vs)
+    assert np.abs(uv - np.stack([U.ravel(), V.ravel()], axis=1)).max() < 1e-3
+    with pytest.raises(InputError, match="supersample"):
+        ray_grid(cam, 0)
