@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import logging
+import re
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +25,7 @@ from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettin
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.config import AdjustmentSection, ProjectConfig
+from photogrammetry.observations import Observations
 from photogrammetry.pipeline import stage_calibrate, stage_observe
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.points import ControlPoint
@@ -31,6 +33,7 @@ from photogrammetry.poses import camera_centre_m
 from photogrammetry.table_io import read_trajectories, write_trajectories
 
 log = logging.getLogger("stereotrack.adjust")
+TARGET_EPOCH = re.compile(r"^trk(-?\d+)@t=(-?[0-9.]+)$")  # point ids written by association.target_id
 
 
 def settings(config: ProjectConfig) -> dict:
@@ -51,7 +54,8 @@ def build(ctx: StageContext, out: Path) -> dict:
     height = None
     single = int(result.qc.get("trajectory", {}).get("epochs_single_view", 0)) + len(result.epochs_left_out)
     if section.height_prior and single and control:
-        height = (section.height_m, 0.05) if section.height_m is not None else _measured_height(result, control)
+        height = ((section.height_m, 0.05) if section.height_m is not None
+                  else _measured_height(result, control, obs, calibrations))
         if height is not None:
             log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
             prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
@@ -78,24 +82,58 @@ def _solve(obs, calibrations, control, settings_, stereo) -> tuple[AdjustmentRes
     return result, messages
 
 
-def _measured_height(result: AdjustmentResult, control: list[ControlPoint]) -> tuple[float, float] | None:
-    """Median height (and robust σ) of the two-camera epochs above the plane fitted to the control points."""
+def _measured_height(result: AdjustmentResult, control: list[ControlPoint], obs: Observations,
+                     calibrations: dict) -> tuple[float, float] | None:
+    """Height (m) above the ground plane at which single-camera rays should be cut, with an honest σ.
+
+    For every two-camera epoch and each of its cameras, the camera's ray is followed to where it passes
+    horizontally closest to the adjusted two-camera position; the ray's height above the plane fitted to the
+    control points there is one sample. A silhouette centroid is not the image of one 3D point, so these
+    heights differ between cameras and epochs: the median of all samples is the prior and their robust
+    spread (1.4826 MAD, pooled over both cameras) its σ. Returns None with fewer than 5 samples.
+    """
     xyz = np.array([cp.coords for cp in control])
     if len(xyz) < 3:
         return None
     A = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(len(xyz))])
     plane, *_ = np.linalg.lstsq(A, xyz[:, 2], rcond=None)
+    solved = {tr.track_id: tr for tr in result.trajectories}
+    targets = obs.of_kind("target")
     heights = []
-    for tr in result.trajectories:
-        two = tr.n_views >= 2
-        p = tr.xyz_m[two]
-        heights.append(p[:, 2] - (plane[0] * p[:, 0] + plane[1] * p[:, 1] + plane[2]))
-    h = np.concatenate(heights) if heights else np.zeros(0)
-    if len(h) < 5:
+    for i, name in enumerate(result.camera_names):
+        rows = targets.select(targets.camera == targets.camera_names.index(name))
+        if len(rows) == 0:
+            continue
+        T_world_cam = np.linalg.inv(result.T_cam_world[i])
+        xy = calibrations[name].camera.normalized_from_pixels(rows.uv_px)
+        dirs = np.column_stack([xy, np.ones(len(xy))]) @ T_world_cam[:3, :3].T
+        centre = T_world_cam[:3, 3]
+        for pid, d in zip(rows.point_id.tolist(), dirs):
+            p = _two_view_position(solved, pid)
+            if p is None:
+                continue
+            s = float(np.dot(p[:2] - centre[:2], d[:2]) / np.dot(d[:2], d[:2]))
+            q = centre + s * d
+            heights.append(q[2] - (plane[0] * q[0] + plane[1] * q[1] + plane[2]))
+    if len(heights) < 5:
         return None
+    h = np.array(heights)
     median = float(np.median(h))
     sigma = max(1.4826 * float(np.median(np.abs(h - median))), 0.01)
     return median, sigma
+
+
+def _two_view_position(trajectories: dict, point_id: str) -> np.ndarray | None:
+    """Adjusted position of the two-camera epoch a target point id names (None if single-view or absent)."""
+    m = TARGET_EPOCH.match(point_id)
+    tr = trajectories.get(int(m.group(1))) if m else None
+    if tr is None or len(tr) == 0:
+        return None
+    k = int(np.argmin(np.abs(tr.t_s - float(m.group(2)))))
+    step = float(np.median(np.diff(tr.t_s))) if len(tr) > 1 else 1.0
+    if abs(tr.t_s[k] - float(m.group(2))) > 0.5 * step or tr.n_views[k] < 2:
+        return None
+    return tr.xyz_m[k]
 
 
 def _write_poses(path: Path, result: AdjustmentResult) -> None:
