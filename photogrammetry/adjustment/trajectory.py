@@ -2,8 +2,8 @@
 
 Frozen cameras (two-stage mode): projection factors through the stage-1 cameras, optional motion and height
 priors; each epoch's covariance is its marginal plus the propagated camera-pose covariance
-``A Σ_cam Aᵀ`` with ``A = −Σ_p Σ_c J_pᵀ W J_δc`` (exact to first order without the motion prior, where the
-epochs are independent; with it the coupling between epochs is neglected in this term).
+``A Σ_cam Aᵀ`` with ``A = −H⁻¹ H_pc`` (first order; H is block diagonal without a motion prior, and one sparse
+solve over all epochs with it).
 Joint mode: the same target factors on free camera poses in one graph with the network; marginals are exact.
 """
 
@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import gtsam
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.linalg import splu
 
 from photogrammetry.adjustment import factors, keys
 from photogrammetry.adjustment.epochs import information, robust_weight, solve_epochs
@@ -241,18 +243,67 @@ def _pose_cov(net: NetworkResult, C: int) -> np.ndarray:
 
 
 def _propagate_cameras(problem, T, X, cov, included, parts, pose_cov) -> np.ndarray:
+    """Add ``A Σ_cam Aᵀ`` to each epoch's covariance, ``A = −H⁻¹ H_pc`` (first-order sensitivity to the cameras).
+
+    Without a motion prior H is block diagonal and ``H⁻¹`` is each epoch's own covariance; with it, H (the
+    targets' information: projections, motion and height priors) is sparse and A is solved exactly.
+    """
     C = len(problem.models)
     idx = np.flatnonzero(included)
     Xs = X[idx]
     B = np.zeros((len(idx), 3, 6 * C))
+    Hpp = np.zeros((len(idx), 3, 3))
     for c, (m, J, W) in enumerate(parts):
         Jd = _pose_jacobians(problem.models[c], T[c], Xs)
-        Hpc = np.swapaxes(J[idx], 1, 2) @ W[idx] @ Jd
-        B[:, :, 6 * c:6 * c + 6] = np.where(m[idx][:, None, None], Hpc, 0.0)
-    A = -cov[idx] @ B
+        JtW = np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx], 0.0)
+        B[:, :, 6 * c:6 * c + 6] = JtW @ Jd
+        Hpp += JtW @ J[idx]
+    s = problem.settings
+    if s.motion_prior_sigma_a_m_s2 is None:
+        A = -cov[idx] @ B
+    else:
+        A = -_solve_coupled(problem, idx, Hpp, B).reshape(len(idx), 3, 6 * C)
     out = cov.copy()
     out[idx] = cov[idx] + A @ pose_cov @ np.swapaxes(A, 1, 2)
     return out
+
+
+def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(3E', 6C) solution of ``H Y = B`` with H the sparse information of the included epochs ``idx``."""
+    s, ep = problem.settings, problem.epochs
+    n = len(idx)
+    pos = np.full(len(ep.point_id), -1)
+    pos[idx] = np.arange(n)
+    blk = np.arange(3)
+
+    def blocks(k: np.ndarray, l_: np.ndarray, v: np.ndarray):  # 3x3 blocks (k, l) with values v (m, 3, 3)
+        rows.append(np.broadcast_to(3 * k[:, None, None] + blk[None, :, None], v.shape).ravel())
+        cols.append(np.broadcast_to(3 * l_[:, None, None] + blk[None, None, :], v.shape).ravel())
+        vals.append(v.ravel())
+
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    blocks(np.arange(n), np.arange(n), Hpp)
+    if s.height_prior_m is not None and problem.ground_plane is not None:
+        _, height = select_epochs(problem)
+        nrow, _ = factors.height_row(problem.ground_plane, s.height_prior_m)
+        hk = np.flatnonzero(height[idx])
+        blocks(hk, hk, np.broadcast_to(np.outer(nrow, nrow) / s.height_prior_sigma_m**2, (len(hk), 3, 3)))
+    triples, coefs = [], []
+    for tr in np.unique(ep.track_id):
+        sel = idx[ep.track_id[idx] == tr]
+        sel = sel[np.argsort(ep.t_s[sel], kind="stable")]
+        for a, b, c, coef in factors.motion_prior_rows(ep.t_s[sel], s.motion_max_gap_s):
+            triples.append(pos[[sel[a], sel[b], sel[c]]])
+            coefs.append(coef)
+    if triples:
+        K, Cf = np.array(triples), np.array(coefs) / s.motion_prior_sigma_a_m_s2
+        for u in range(3):
+            for v in range(3):
+                blocks(K[:, u], K[:, v], (Cf[:, u] * Cf[:, v])[:, None, None] * np.eye(3))
+    H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+    return splu(H.tocsc()).solve(B.reshape(3 * n, -1))
 
 
 def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
