@@ -164,12 +164,15 @@ class VideoReader:
                               fourcc=_fourcc_text(cap.get(cv2.CAP_PROP_FOURCC)))
         return cap, first
 
-    def _read(self) -> np.ndarray | None:
+    def _read(self, wanted: bool = True) -> np.ndarray | bool | None:
+        """The next frame (BGR), True for a frame that was only grabbed (not wanted), None at the end."""
         if self._pending is not None:
             img, self._pending = self._pending, None
             return img
         if self._cap is None:
             return None
+        if not wanted:
+            return True if self._cap.grab() else None
         ok, img = self._cap.read()
         if not ok or img is None:
             return None
@@ -188,12 +191,13 @@ class VideoReader:
         fps = self.info.fps
         try:
             while self._stop is None or self.frames_read < self._stop:
-                img = self._read()
+                index = self.frames_read
+                wanted = index >= self._start and (index - self._start) % self._step == 0
+                img = self._read(wanted)
                 if img is None:
                     break
-                index = self.frames_read
                 self.frames_read += 1
-                if index >= self._start and (index - self._start) % self._step == 0:
+                if wanted:
                     yield Frame(index=index, t_s=index / fps, image=img)
             else:
                 return

@@ -51,6 +51,7 @@ class BackgroundSettings:
     shadow_ratio_tol: once the umbra ratio r is learned from confident (textured, correlated) shadow pixels, a
         pixel darker than r - shadow_ratio_tol is an object, not a shadow.
     gain_compensation: divide each frame by the global gain against the background (illumination drift).
+    update_every: the model learns on every k-th frame at k times the per-frame rate (speed).
     """
 
     scale: int = 4
@@ -72,10 +73,13 @@ class BackgroundSettings:
     shadow_ratio_tol: float = 0.1
     shadow_texture_window_px: int = 5
     gain_compensation: bool = True
+    update_every: int = 2
 
     def __post_init__(self) -> None:
         if self.scale < 1 or self.scale & (self.scale - 1):
             raise InputError(f"BackgroundSettings.scale must be a power of two >= 1, got {self.scale}")
+        if self.update_every < 1:
+            raise InputError(f"BackgroundSettings.update_every must be >= 1, got {self.update_every}")
         if self.history_frames < 2:
             raise InputError(f"BackgroundSettings.history_frames must be >= 2, got {self.history_frames}")
         if not (0 < self.fine_alpha <= 1):
@@ -142,7 +146,16 @@ def median_background(images: list[np.ndarray]) -> np.ndarray:
     shape = images[0].shape
     if any(im.shape != shape for im in images):
         raise InputError("median_background: all images must have the same size")
-    return np.median(np.stack(images), axis=0).astype(np.uint8)
+    # odd-even transposition sort network on whole images (K passes of vectorised min/max): much faster than
+    # np.median along a stacked axis for the few frames used here
+    arr = [np.array(im, dtype=np.uint8, copy=True) for im in images]
+    k = len(arr)
+    for p in range(k):
+        for i in range(p % 2, k - 1, 2):
+            lo = np.minimum(arr[i], arr[i + 1])
+            np.maximum(arr[i], arr[i + 1], out=arr[i + 1])
+            arr[i] = lo
+    return arr[(k - 1) // 2]
 
 
 class SaliencyGMMBackground:
@@ -319,12 +332,17 @@ class SaliencyGMMBackground:
         coarse_in = self._coarse_in
         if coarse_in is None:
             raise InputError("SaliencyGMMBackground.update called before apply")
+        self.frames_seen += 1
+        self._coarse_in = None
+        k = s.update_every
+        if self.frames_seen % k:
+            return  # learn on every k-th frame only, at k times the rate (the model changes slowly)
         if hold_coarse is not None and hold_coarse.any():
             feed = coarse_in.copy()
             np.copyto(feed, self._bg_coarse, where=hold_coarse[..., None])
         else:
             feed = coarse_in
-        self._mog.apply(feed, learningRate=1.0 / s.history_frames)
+        self._mog.apply(feed, learningRate=min(1.0, k / s.history_frames))
         self._bg_coarse = self._mog.getBackgroundImage()
         # fine level: fast learning where the coarse model sees background, slow learning (persistent changes,
         # stationary shadows) elsewhere, none in held regions
@@ -333,15 +351,13 @@ class SaliencyGMMBackground:
         if held is not None:
             quiet[held] = 0
         full = (self.width_px, self.height_px)
-        cv2.accumulateWeighted(frame_bgr, self._bg_fine, s.fine_alpha,
+        cv2.accumulateWeighted(frame_bgr, self._bg_fine, 1.0 - (1.0 - s.fine_alpha) ** k,
                                cv2.resize(quiet, full, interpolation=cv2.INTER_NEAREST))
-        if s.fine_slow_every > 0 and self.frames_seen % s.fine_slow_every == 0:
-            rate = min(1.0, s.fine_alpha_slow * s.fine_slow_every)
+        if s.fine_slow_every > 0 and (self.frames_seen // k) % s.fine_slow_every == 0:
+            rate = min(1.0, s.fine_alpha_slow * s.fine_slow_every * k)
             free = None if held is None else cv2.resize((~held).astype(np.uint8), full,
                                                         interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate, free)
-        self._coarse_in = None
-        self.frames_seen += 1
 
     def background_fine(self) -> np.ndarray:
         """(H, W, 3) uint8 current full-resolution background image (for overlays and checks)."""

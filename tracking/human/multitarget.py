@@ -48,6 +48,8 @@ class MultiTargetSettings:
     stop_speed_px_s: below this speed a confirmed track counts as standing.
     hold_stopped_s: a person standing longer than this is released to the background model.
     max_speed_px_s: detections implying a faster motion are not associated.
+    reacquire_radius: a newly confirmed track within this many box heights of a coasting or lost track takes its
+        identity (the person was lost because the prediction drifted, e.g. after a merge with a distractor).
     area_deadband: relative area change vs the track's unoccluded area that is normal (gait); beyond it the
         measurement covariance grows (see ``measurement_cov``).
     """
@@ -68,6 +70,7 @@ class MultiTargetSettings:
     hold_stopped_s: float = 60.0
     max_speed_px_s: float = 2000.0
     area_deadband: float = 0.2
+    reacquire_radius: float = 2.0
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -272,17 +275,34 @@ class MultiTargetTracker:
         self._next_key += 1
         self.tracks.append(tr)
 
+    def _lost_nearby(self, tr: Track) -> Track | None:
+        """The nearest coasting or lost track within ``reacquire_radius`` box heights of ``tr``, if any."""
+        best, best_d = None, np.inf
+        for other in self.tracks:
+            if other is tr or other.state not in (COASTING, LOST) or other.detection_index >= 0:
+                continue
+            d = float(np.hypot(*(other.x[:2] - tr.x[:2])))
+            if d <= self.settings.reacquire_radius * max(other.bbox_xywh_px[3], 1.0) and d < best_d:
+                best, best_d = other, d
+        return best
+
     def _manage_states(self, t_s: float) -> None:
         s = self.settings
         keep = []
+        dropped: set[int] = set()
         for tr in self.tracks:
             if tr.state == TENTATIVE:
                 net = float(np.hypot(*tr.net_px))
                 if (tr.hits >= s.min_hits and net >= s.confirm_min_net_px
                         and net >= s.confirm_min_straightness * tr.path_px):
                     tr.state = CONFIRMED
-                    tr.track_id = self._next_id
-                    self._next_id += 1
+                    old = self._lost_nearby(tr)
+                    if old is not None:  # the same person, whose track coasted off course: keep the identity
+                        tr.track_id = old.track_id
+                        dropped.add(old.key)
+                    else:
+                        tr.track_id = self._next_id
+                        self._next_id += 1
                 elif t_s - tr.birth_t_s > s.confirm_window_s:
                     self.reject_zones.append((self._grown(tr.bbox_xywh_px), t_s + s.reject_zone_s))
                     continue
@@ -295,7 +315,7 @@ class MultiTargetTracker:
                 if tr.state in (CONFIRMED, COASTING):
                     tr.state = LOST if unseen > s.max_coast_s else COASTING
             keep.append(tr)
-        self.tracks = keep
+        self.tracks = [t for t in keep if t.key not in dropped]
 
     @staticmethod
     def _grown(bbox: np.ndarray, frac: float = 0.25) -> np.ndarray:

@@ -79,7 +79,7 @@ class HumanTrackerSettings:
     hold_margin_px: int = 12
     emit_tentative: bool = False
     max_hole_fraction: float = 0.01
-    bootstrap_frames: int = 25
+    bootstrap_frames: int = 15
     bootstrap_span_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -122,7 +122,8 @@ class HumanTracker:
         if background_image is not None:
             self.background.prime(background_image)
         self.targets = MultiTargetTracker(self.settings.tracks)
-        self._prev_gray: np.ndarray | None = None
+        self._prev_image: np.ndarray | None = None
+        self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
         self._pending: dict[int, list[tuple]] = {}  # tentative tracks' rows, released at confirmation
 
@@ -132,8 +133,9 @@ class HumanTracker:
         out = []
         for t in self.targets.tracks:
             if t.established:
-                dt = t_s - t.t_s
-                x, y, w, h = t.bbox_xywh_px
+                # the last box not touching a distractor zone (a box grown by a merged bush would keep the bush)
+                (x, y, w, h), t0 = self._clean_boxes.get(t.key, (t.bbox_xywh_px, t.t_s))
+                dt = t_s - t0
                 out.append((x + t.x[2] * dt, y + t.x[3] * dt, w, h))
         return out
 
@@ -254,13 +256,22 @@ class HumanTracker:
         det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
         if len(det):
             det = det.select(np.array([self._plausible(det, i) for i in range(len(det))], dtype=bool))
-        gray = downscale(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), s.motion_scale)
-        motions = [NO_MOTION if self._inside_established(det.centroid_px[i]) else self._motion(gray, det.masks[i])
-                   for i in range(len(det))]
+        need = [i for i in range(len(det)) if not self._inside_established(det.centroid_px[i])]
+        motions = [NO_MOTION] * len(det)
+        if need and self._prev_image is not None:
+            prev_gray, gray = (downscale(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), s.motion_scale)
+                               for im in (self._prev_image, image))
+            for i in need:
+                motions[i] = self._motion(prev_gray, gray, det.masks[i])
         tracks = self.targets.step(frame.t_s, det, motions)
         rows = tuple(self._rows(frame, det, tracks))
+        zones = [z for z, _ in self.targets.reject_zones]
+        self._clean_boxes = {k: v for k, v in self._clean_boxes.items() if k in {t.key for t in tracks}}
+        for t in tracks:
+            if t.detection_index >= 0 and not any(_overlap(t.bbox_xywh_px, z) for z in zones):
+                self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         self.background.update(image, self._hold_mask(tracks))
-        self._prev_gray = gray
+        self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)
 
     def _inside_established(self, uv: np.ndarray) -> bool:
@@ -272,14 +283,12 @@ class HumanTracker:
                     return True
         return False
 
-    def _motion(self, gray: np.ndarray, mask: BlobMask) -> BlobMotion:
-        if self._prev_gray is None:
-            return NO_MOTION
+    def _motion(self, prev_gray: np.ndarray, gray: np.ndarray, mask: BlobMask) -> BlobMotion:
         ms = self.settings.motion_scale
         m = (mask.weights >= 0.5).astype(np.uint8)
         if ms > 1:
             m = cv2.resize(m, (max(1, m.shape[1] // ms), max(1, m.shape[0] // ms)), interpolation=cv2.INTER_NEAREST)
-        mo = blob_motion(self._prev_gray, gray, m, mask.x0 // ms, mask.y0 // ms, self.settings.motion)
+        mo = blob_motion(prev_gray, gray, m, mask.x0 // ms, mask.y0 // ms, self.settings.motion)
         return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
 
     def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
