@@ -91,11 +91,16 @@ class CameraRenderer:
         self.static_fac = self._down(self.fac_static[..., None])[..., 0]
 
     def _down(self, a: np.ndarray) -> np.ndarray:
+        """Mean over each pixel's K x K supersamples: (H*K, W*K, ...) -> (H, W, ...) float32."""
         k = self.k
-        h, w = a.shape[0] // k, a.shape[1] // k
         if k == 1:
             return a.astype(np.float32)
-        return (a.reshape(h, k, w, k, *a.shape[2:]).sum(axis=(1, 3)) * (1.0 / (k * k))).astype(np.float32)
+        acc = a[0::k, 0::k].astype(np.float32)
+        for i in range(k):
+            for j in range(k):
+                if i or j:
+                    acc += a[i::k, j::k]
+        return acc * np.float32(1.0 / (k * k))
 
     def _project_rects(self, pts_site: np.ndarray) -> np.ndarray:
         """Pixel bboxes [u0, v0, u1, v1] (unclamped) of point groups (M, P, 3) (site frame); points behind

@@ -15,6 +15,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -131,60 +132,36 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
     for sub in ("calib/left", "calib/right", "calib/stereo", "video", "gcp", "rtk", "truth"):
         (root / sub).mkdir(parents=True, exist_ok=True)
     say("casting the static scene")
-    renderers = {c: CameraRenderer(cams[c], T_site[c], k, scene, light) for c in CAMERAS}
-
-    say("calibration views")
-    _write_calibration(root, cams, renderers, T_site, seed)
-    (root / "board.txt").write_text(BOARD.spec + "\n", encoding="utf-8")
-
-    say("video")
-    n_frames = max(1, int(round(seconds * p.fps)))
-    walkers = [w.build(i + 1, seconds) for i, w in enumerate(p.walkers)]
-    bush, flag = p.bush(seed), p.flag()
-    fourcc, ext = CODECS[codec]
-    writers = {}
-    for c in CAMERAS:
-        w = cv2.VideoWriter(str(root / "video" / f"{c}{ext}"), cv2.VideoWriter_fourcc(*fourcc), p.fps,
-                            cams[c].size)
-        if not w.isOpened():
-            raise InputError(f"codec {codec!r} ({fourcc}) is not available in this OpenCV build; use --codec mjpg")
-        writers[c] = w
-    noise = SensorNoise(_rng(seed, 1), cams["left"].height_px, cams["left"].width_px, p.noise_dn)
-    varying_light = p.cloud is not None or bool(p.drift)
-    traj_rows, mask_rows, ts_rows, crops = [], [], [], {}
-    for f in range(n_frames):
-        times = {"left": f / p.fps, "right": f / p.fps + p.right_offset_s}
-        ts_rows.append((f, times["left"], times["right"]))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        renderers = dict(zip(CAMERAS, pool.map(lambda c: CameraRenderer(cams[c], T_site[c], k, scene, light),
+                                               CAMERAS)))
+        say("calibration views")
+        _write_calibration(root, cams, renderers, T_site, seed, pool)
+        (root / "board.txt").write_text(BOARD.spec + "\n", encoding="utf-8")
+        say("video")
+        n_frames = max(1, int(round(seconds * p.fps)))
+        walkers = [w.build(i + 1, seconds) for i, w in enumerate(p.walkers)]
+        fourcc, ext = CODECS[codec]
+        writers = {}
         for c in CAMERAS:
-            t = times[c]
-            objects: list[Capsules] = []
-            for wk in walkers:
-                caps, refs = wk.pose(t)
-                objects.append(caps)
-                enu = {name: (T_world_site[:3, :3] @ v + T_world_site[:3, 3]) for name, v in refs.items()}
-                traj_rows.append((f, c, t, wk.track_id) + tuple(float(x) for n in ("centroid", "feet", "head_top",
-                                                                                    "antenna") for x in enu[n]))
-            extras = [o.pose(t) for o in (bush, flag) if o is not None]
-            lin, coverage, regions = renderers[c].render(objects + extras)
-            if varying_light:
-                frame = encode(_lighting_effects(p, renderers[c], lin, t), noise.field())
-            else:
-                frame = noise.frame(renderers[c], lin, regions)
-            writers[c].write(np.ascontiguousarray(frame[..., ::-1]))
-            for wk, cov in zip(walkers, coverage[:len(walkers)]):
-                x, y, bw, bh = cov.bbox()
-                u, v = cov.centroid()
-                vf = cov.visible_fraction
-                mask_rows.append((f, c, t, wk.track_id, x, y, bw, bh, u, v, cov.area_px, vf, int(cov.clipped),
-                                  int(cov.area_px > 0 and vf < 0.999)))
-                if cov.area_px > 0:
-                    key = f"{c}_{f}_{wk.track_id}"
-                    crops[key] = np.round(cov.mask * 255).astype(np.uint8)
-                    crops[key + "_xy"] = np.array([cov.x0, cov.y0])
-        if f % 50 == 0:
-            say(f"frame {f}/{n_frames}")
-    for w in writers.values():
-        w.release()
+            w = cv2.VideoWriter(str(root / "video" / f"{c}{ext}"), cv2.VideoWriter_fourcc(*fourcc), p.fps,
+                                cams[c].size)
+            if not w.isOpened():
+                raise InputError(f"codec {codec!r} ({fourcc}) is not available in this OpenCV build; "
+                                 "use --codec mjpg")
+            writers[c] = w
+        jobs = [pool.submit(_render_video, c, p, seed, renderers[c], writers[c], walkers, n_frames, T_world_site,
+                            say if c == CAMERAS[0] else None) for c in CAMERAS]
+        results = [j.result() for j in jobs]
+    traj_rows, mask_rows, crops = [], [], {}
+    order = {c: i for i, c in enumerate(CAMERAS)}
+    for traj, masks, crop in results:
+        traj_rows += traj
+        mask_rows += masks
+        crops.update(crop)
+    traj_rows.sort(key=lambda r: (r[0], order[r[1]], r[3]))
+    mask_rows.sort(key=lambda r: (r[0], order[r[1]], r[3]))
+    ts_rows = [(f, f / p.fps, f / p.fps + p.right_offset_s) for f in range(n_frames)]
     write_csv(root / "video" / "timestamps.csv", ("frame", "t_left", "t_right"), ts_rows,
               (f"start_utc: {VIDEO_START_UTC.isoformat().replace('+00:00', 'Z')} (video clock, seconds)",))
 
@@ -221,6 +198,47 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
     (root / "scene.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
 
 
+def _render_video(c: str, p: Preset, seed: int, renderer: CameraRenderer, writer, walkers, n_frames: int,
+                  T_world_site: np.ndarray, say: Callable[[str], None] | None) -> tuple[list, list, dict]:
+    """Render and write every frame of camera ``c``; returns its (trajectory rows, mask rows, mask crops)."""
+    noise = SensorNoise(_rng(seed, 10 + CAMERAS.index(c)), renderer.camera.height_px, renderer.camera.width_px,
+                        p.noise_dn)
+    extras = [o for o in (p.bush(seed), p.flag()) if o is not None]
+    varying_light = p.cloud is not None or bool(p.drift)
+    R, t0 = T_world_site[:3, :3], T_world_site[:3, 3]
+    traj_rows, mask_rows, crops = [], [], {}
+    try:
+        for f in range(n_frames):
+            t = f / p.fps + (p.right_offset_s if c == "right" else 0.0)
+            objects: list[Capsules] = []
+            for wk in walkers:
+                caps, refs = wk.pose(t)
+                objects.append(caps)
+                traj_rows.append((f, c, t, wk.track_id) + tuple(
+                    float(x) for name in ("centroid", "feet", "head_top", "antenna") for x in R @ refs[name] + t0))
+            lin, coverage, regions = renderer.render(objects + [o.pose(t) for o in extras])
+            if varying_light:
+                frame = encode(_lighting_effects(p, renderer, lin, t), noise.field())
+            else:
+                frame = noise.frame(renderer, lin, regions)
+            writer.write(np.ascontiguousarray(frame[..., ::-1]))
+            for wk, cov in zip(walkers, coverage[:len(walkers)]):
+                x, y, bw, bh = cov.bbox()
+                u, v = cov.centroid()
+                vf = cov.visible_fraction
+                mask_rows.append((f, c, t, wk.track_id, x, y, bw, bh, u, v, cov.area_px, vf, int(cov.clipped),
+                                  int(cov.area_px > 0 and vf < 0.999)))
+                if cov.area_px > 0:
+                    key = f"{c}_{f}_{wk.track_id}"
+                    crops[key] = np.round(cov.mask * 255).astype(np.uint8)
+                    crops[key + "_xy"] = np.array([cov.x0, cov.y0])
+            if say is not None and f % 50 == 0:
+                say(f"frame {f}/{n_frames}")
+    finally:
+        writer.release()
+    return traj_rows, mask_rows, crops
+
+
 def _lighting_effects(p: Preset, r: CameraRenderer, lin: np.ndarray, t: float) -> np.ndarray:
     """Apply the preset's illumination drift and passing cloud shadow to a linear frame."""
     if p.cloud is not None:
@@ -230,25 +248,31 @@ def _lighting_effects(p: Preset, r: CameraRenderer, lin: np.ndarray, t: float) -
     return lin * g if g != 1.0 else lin
 
 
-def _write_calibration(root: Path, cams, renderers, T_site, seed: int) -> None:
-    rng = _rng(seed, 2)
+def _write_calibration(root: Path, cams, renderers, T_site, seed: int, pool: ThreadPoolExecutor) -> None:
     H, W = cams["left"].height_px, cams["left"].width_px
-    noise = SensorNoise(_rng(seed, 5), H, W, CALIB_NOISE_DN)
-    for c in CAMERAS:
-        poses = calib_views.single_camera_poses(cams[c], BOARD, N_SINGLE_VIEWS, rng)
+
+    def single(c: str) -> None:
+        rng = _rng(seed, 20 + CAMERAS.index(c))
+        noise = SensorNoise(rng, H, W, CALIB_NOISE_DN)
         grid = renderers[c].grid
         background = calib_views.backdrop(grid, seed)
-        for i, T in enumerate(poses):
+        for i, T in enumerate(calib_views.single_camera_poses(cams[c], BOARD, N_SINGLE_VIEWS, rng)):
             lin = calib_views.render_board_view(grid, T, BOARD, background)
-            img = encode(lin[..., None], noise.field()[..., :1])[..., 0]
-            _imwrite(root / "calib" / c / f"{c}_{i:02d}.png", img)
+            _imwrite(root / "calib" / c / f"{c}_{i:02d}.png", encode(lin[..., None], noise.field()[..., :1])[..., 0])
+
+    list(pool.map(single, CAMERAS))
+    rng = _rng(seed, 2)
     stereo = calib_views.stereo_poses((cams["left"], cams["right"]), (T_site["left"], T_site["right"]), BOARD,
                                       N_STEREO_PAIRS, rng)
-    for i, T in enumerate(stereo):
-        for c in CAMERAS:
-            r = renderers[c]
+
+    def pairs(c: str) -> None:
+        r = renderers[c]
+        noise = SensorNoise(_rng(seed, 30 + CAMERAS.index(c)), H, W, CALIB_NOISE_DN)
+        for i, T in enumerate(stereo):
             lin = calib_views.composite_board(r.grid, r.t_static, r.rgb_static, r.static_linear, T_site[c] @ T, BOARD)
             _imwrite(root / "calib" / "stereo" / f"{c}_{i:02d}.png", encode(lin, noise.field()))
+
+    list(pool.map(pairs, CAMERAS))
 
 
 def _imwrite(path: Path, img: np.ndarray) -> None:
