@@ -156,10 +156,12 @@ def _stereo_pair(problem: Problem) -> tuple[int | None, int | None]:
 
 
 def _worst_per_point(point_ids: np.ndarray, test: np.ndarray, crit: np.ndarray) -> np.ndarray:
-    """Mask of the observations to reject this round: per point, those within 1 % of its largest test when
-    that test exceeds its critical value (a two-view point's observations share one test: all go)."""
+    """Mask of the observations to reject this round: the worst of each point (those within 1 % of its largest
+    test: a two-view point's observations share one test, both go) among the tests above their critical value
+    and above a quarter of this round's largest test (a blunder smears into good observations; the next round,
+    without it, tests them again)."""
     bad = np.zeros(len(test), dtype=bool)
-    over = test > crit
+    over = (test > crit) & (test >= 0.25 * (test.max() if len(test) else 0.0))
     for pid in np.unique(point_ids[over]):
         m = point_ids == pid
         top = test[m].max()
@@ -178,10 +180,11 @@ def solve_network(problem: Problem) -> tuple[NetworkResult, list[str]]:
     warnings += w
     graph, values, used = network_graph(problem, rows, lm, s.robust)
     result, iters = optimize(graph, values, problem, "network adjustment")
-    for _ in range(s.max_snooping_rounds):
+    for round_ in range(s.max_snooping_rounds):
         gauss, values, used = network_graph(problem, rows, lm, "none", result)
-        result, more = optimize(gauss, values, problem, "network adjustment (Gaussian)")
-        iters += more
+        if round_ > 0:  # the first round tests the robust solution, the least smeared by blunders
+            result, more = optimize(gauss, values, problem, "network adjustment (Gaussian)")
+            iters += more
         stats = snooping_stats(gauss, result)
         bad = _worst_per_point(obs.point_id[used], stats.test[: len(used)],
                                critical_value(s.snooping_alpha, stats.dof[: len(used)]))
@@ -192,6 +195,10 @@ def solve_network(problem: Problem) -> tuple[NetworkResult, list[str]]:
         rows = np.setdiff1d(rows, used[bad])
         lm2, w = network_landmarks(problem, rows)
         warnings += w
+        orphan = rows[~np.isin(obs.point_id[rows], lm2.ids)]  # views left alone by a rejection go with it
+        flagged += orphan.tolist()
+        flagged_test += [float("nan")] * len(orphan)
+        rows = np.setdiff1d(rows, orphan)
         old_key = dict(zip(lm.ids, lm.key))
         lm = Landmarks(lm2.ids, lm2.role, tuple(old_key[pid] for pid in lm2.ids), lm2.xyz0_m)
     gauss, _, used = network_graph(problem, rows, lm, "none", result)
@@ -199,4 +206,4 @@ def solve_network(problem: Problem) -> tuple[NetworkResult, list[str]]:
     stats = snooping_stats(gauss, result)
     marg = marginals(gauss, result, "network adjustment") if s.covariances else None
     return NetworkResult(result, lm, used, np.array(flagged, dtype=np.int64), np.array(flagged_test), stats,
-                         iters + more, marg), warnings
+                         iters + more, marg), list(dict.fromkeys(warnings))

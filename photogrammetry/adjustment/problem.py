@@ -64,7 +64,7 @@ class AdjustmentSettings:
     max_iterations: int = 100
     relative_tolerance: float = 1e-6
     snooping_alpha: float = 0.001
-    max_snooping_rounds: int = 5
+    max_snooping_rounds: int = 10
     min_control_spread_m: float = 0.05
     covariances: bool = True
 

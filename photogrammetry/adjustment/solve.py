@@ -86,7 +86,9 @@ def _result(problem: Problem, original: Observations, net: NetworkResult, sol: T
     for r, test in zip(net.flagged_rows.tolist(), net.flagged_test.tolist()):
         flagged.append({"camera": original.camera_names[original.camera[r]], "point_id": str(original.point_id[r]),
                         "kind": str(problem.observations.kind[r]), "frame": int(original.frame[r]),
-                        "u_px": float(original.uv_px[r, 0]), "v_px": float(original.uv_px[r, 1]), "test": test})
+                        "u_px": float(original.uv_px[r, 0]), "v_px": float(original.uv_px[r, 1]),
+                        "test": test if np.isfinite(test) else None,
+                        "reason": "data snooping" if np.isfinite(test) else "its point lost its other views"})
     crit = critical_value(s.snooping_alpha, sol.dof)
     bad_epochs = np.flatnonzero(sol.included & (sol.test > crit))
     for j in bad_epochs.tolist():
