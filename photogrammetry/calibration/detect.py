@@ -65,7 +65,8 @@ def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
                  subpix_half_window: int | None = None) -> Detection | None:
     """Detect ``board`` in ``image`` ((H, W) or (H, W, 3) array); None when it is not found.
 
-    ``detector`` (chessboards only): ``"auto"`` = classic with sector-based fallback, ``"sb"`` = sector-based
+    ``detector`` (chessboards only): ``"auto"`` = classic, then sector-based, then classic on a 2x upscaled
+    image (narrow squares of steeply tilted boards), ``"sb"`` = sector-based
     only, ``"classic"`` = ``findChessboardCorners`` + ``cornerSubPix`` only (OpenCV's calibration sample);
     ``subpix_half_window`` is cornerSubPix's half window (None = from the corner spacing, at most 5).
     """
@@ -80,8 +81,8 @@ def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
 def _detect_chessboard(gray: np.ndarray, board: BoardSpec, detector: str,
                        subpix_half_window: int | None) -> Detection | None:
     corners, method = None, ""
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     if detector in ("auto", "classic"):
-        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
         ok, found = cv2.findChessboardCorners(gray, board.pattern_size, flags)
         if ok:
             half = subpix_half_window or _subpix_half_window(found.reshape(-1, 2), board.cols)
@@ -91,6 +92,14 @@ def _detect_chessboard(gray: np.ndarray, board: BoardSpec, detector: str,
         ok, found = cv2.findChessboardCornersSB(gray, board.pattern_size, cv2.CALIB_CB_NORMALIZE_IMAGE)
         if ok:
             corners, method = found.reshape(-1, 2).astype(np.float64), "sb"
+    if corners is None and detector == "auto":  # narrow squares (steep tilt): find on a 2x upscaled image
+        up = cv2.resize(gray, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+        ok, found = cv2.findChessboardCorners(up, board.pattern_size, flags)
+        if ok:
+            coarse = ((found.reshape(-1, 2) - 0.5) / 2.0).astype(np.float32)  # pixel centres: x_up = 2 x + 0.5
+            half = subpix_half_window or _subpix_half_window(coarse, board.cols)
+            refined = cv2.cornerSubPix(gray, coarse.reshape(-1, 1, 2), (half, half), (-1, -1), _SUBPIX_CRITERIA)
+            corners, method = refined.reshape(-1, 2).astype(np.float64), "classic-x2"
     if corners is None:
         return None
     corners = _canonical_chessboard_order(gray, corners, board.cols)

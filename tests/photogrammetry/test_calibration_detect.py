@@ -92,3 +92,17 @@ def test_circle_grids_detected_and_calibrate(spec):
         views.append((f"c{k}.png", img))
     cal = calibrate_camera(views, board, CalibrationOptions(model="fix_k3", zero_tangent=True))
     assert abs(cal.camera.fx / CAM.fx - 1) < 0.03
+
+
+def test_steep_board_with_narrow_squares_found_on_upscaled_image():
+    board = parse_board("chessboard:13x9:12mm")
+    R, _ = cv2.Rodrigues(np.radians([0.0, 65.0, 0.0]))
+    rvec, tvec = cv2.Rodrigues(R)[0].ravel(), np.array([0.0, 0.0, 0.6]) - R @ board.object_points().mean(axis=0)
+    img = H.render_board(CAM, board, rvec, tvec)
+    assert detect_board(img, board, "classic") is None and detect_board(img, board, "sb") is None
+    found = detect_board(img, board)
+    assert found is not None and found.method == "classic-x2"
+    truth = _truth(board, rvec, tvec)
+    err = np.minimum(np.linalg.norm(found.image_points_px - truth, axis=1).max(),
+                     np.linalg.norm(found.image_points_px[::-1] - truth, axis=1).max())  # symmetric board
+    assert err < 0.3
