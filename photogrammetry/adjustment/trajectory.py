@@ -226,7 +226,21 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
-    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values)
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values,
+                              cheirality_warnings(problem, T, td, X, included))
+
+
+def cheirality_warnings(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray,
+                        included: np.ndarray) -> tuple[str, ...]:
+    """A warning per camera that sees solved epochs behind it (depth <= 0): a wrong association or pose."""
+    out = []
+    for c, name in enumerate(problem.camera_names):
+        m = td.seen[c] & included
+        depth = X[m] @ T[c][2, :3] + T[c][2, 3]
+        bad = int(np.sum(depth <= 0))
+        if bad:
+            out.append(f"{bad} target epoch(s) solved behind camera {name!r} (check the association and poses)")
+    return tuple(out)
 
 
 def _pose_cov(net: NetworkResult, C: int) -> np.ndarray:
@@ -348,7 +362,8 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
-    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values, moved)
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values,
+                              moved + cheirality_warnings(problem, T, td, X, included))
 
 
 def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.Values) -> tuple[str, ...]:

@@ -99,3 +99,18 @@ def test_stereo_baseline_prior_runs(setup):
     res = adjust(obs, rig.calibrations, cps, AdjustmentSettings(stereo_baseline_prior=True), stereo=rig.stereo)
     s = score(rig, res, 2)
     assert s["rmse"] < 1.3 * s["pred"]
+
+
+def test_targets_behind_a_camera_are_reported(setup):
+    from photogrammetry.adjustment.build import build_problem
+    from photogrammetry.adjustment.trajectory import cheirality_warnings, target_data
+
+    rig, obs, cps = setup
+    problem = build_problem(obs, rig.calibrations, cps, AdjustmentSettings())
+    td = target_data(problem)
+    T = np.stack([rig.T_cam_world[n] for n in problem.camera_names])
+    X = np.tile([0.0, 8.0, 1.0], (len(problem.epochs.point_id), 1))
+    included = problem.epochs.n_views >= 2
+    assert cheirality_warnings(problem, T, td, X, included) == ()
+    X[np.flatnonzero(included)[0]] = [0.0, -8.0, 1.0]  # south of the cameras, which look north
+    assert len(cheirality_warnings(problem, T, td, X, included)) == 2
