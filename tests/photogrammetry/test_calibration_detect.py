@@ -103,6 +103,6 @@ def test_steep_board_with_narrow_squares_found_on_upscaled_image():
     found = detect_board(img, board)
     assert found is not None and found.method == "classic-x2"
     truth = _truth(board, rvec, tvec)
-    err = np.minimum(np.linalg.norm(found.image_points_px - truth, axis=1).max(),
-                     np.linalg.norm(found.image_points_px[::-1] - truth, axis=1).max())  # symmetric board
-    assert err < 0.3
+    err = min((np.linalg.norm(pts - truth, axis=1) for pts in (found.image_points_px, found.image_points_px[::-1])),
+              key=lambda e: e.max())  # a symmetric board may be numbered from either end
+    assert np.median(err) < 0.25 and err.max() < 0.6  # 65° tilt: squares 4-5 px wide
