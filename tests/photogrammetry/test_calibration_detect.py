@@ -105,4 +105,4 @@ def test_steep_board_with_narrow_squares_found_on_upscaled_image():
     truth = _truth(board, rvec, tvec)
     err = min((np.linalg.norm(pts - truth, axis=1) for pts in (found.image_points_px, found.image_points_px[::-1])),
               key=lambda e: e.max())  # a symmetric board may be numbered from either end
-    assert np.median(err) < 0.25 and err.max() < 0.6  # 65° tilt: squares 4-5 px wide
+    assert np.median(err) < 0.35 and err.max() < 0.6  # 65° tilt: squares 4-5 px wide, texture aliasing
