@@ -174,6 +174,9 @@ def test_runs_csv_round_trip():
         assert np.allclose(a.update_s, b.update_s, atol=1e-6)
     with pytest.raises(InputError, match="expected the columns"):
         runs_from_csv("frame,tracker\n1,kcf\n")
+    text = runs_to_csv(runs)
+    with pytest.raises(InputError, match="more than one row"):
+        runs_from_csv(text + text.split("\n", 1)[1])
     with pytest.raises(InputError, match="row 2"):
         runs_from_csv(runs_to_csv(runs).replace("\n1,simple_background", "\nx,simple_background", 1))
 

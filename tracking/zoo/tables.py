@@ -204,6 +204,9 @@ def runs_from_csv(text: str, source: str = "runs.csv") -> list[TrackerRun]:
             raise InputError(f"{source}: row {lineno}: {exc}") from exc
     runs = []
     for (label, obj), items in groups.items():
+        if len({i[0] for i in items}) != len(items):
+            raise InputError(f"{source}: tracker {label!r} object {obj} has more than one row for a frame "
+                             "(two runs with the same label?)")
         runs.append(TrackerRun(label=label, object_id=obj, frame=np.array([i[0] for i in items], int),
                                ok=np.array([i[1] for i in items], bool),
                                bbox_px=np.array([i[2] for i in items], float).reshape(-1, 4),
