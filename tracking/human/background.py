@@ -181,6 +181,7 @@ class SaliencyGMMBackground:
         self._shadow_ratio: float | None = None
         self._shadow_ratio_acc = 0.0
         self._shadow_samples = 0
+        self._fine_calls = 0
         self.frames_seen = 0
 
     @property
@@ -264,6 +265,7 @@ class SaliencyGMMBackground:
         (its background pixels in the region supply the local gain and noise estimates).
         """
         s = self.settings
+        self._fine_calls += 1
         x, y, w, h = roi_xywh
         img = frame_bgr[y:y + h, x:x + w].astype(np.float32)
         ref = self._bg_fine[y:y + h, x:x + w]
@@ -291,7 +293,8 @@ class SaliencyGMMBackground:
         if len(cand[0]):
             chroma = np.abs(img[cand] / isum[cand][:, None] - ref[cand] / rsum[cand][:, None]).sum(axis=1)
             shadow = chroma <= s.shadow_chroma_max
-            if s.shadow_texture_min_ncc > 0:
+            # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
+            if s.shadow_texture_min_ncc > 0 and (self._shadow_ratio is None or self._fine_calls % 8 == 0):
                 ncc, textured = _local_ncc(isum, rsum, s.shadow_texture_window_px)
                 # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it
                 tex, corr = textured[cand], ncc[cand]

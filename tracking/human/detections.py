@@ -129,14 +129,13 @@ def measure_blob(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = Fa
     centroid = np.array([cu_local + mask.x0, cv_local + mask.y0])
     moments = np.array([m["mu20"], m["mu11"], m["mu02"]]) / area
     binary = (w >= 0.5).astype(np.uint8)
-    ys, xs = np.nonzero(binary)
-    if len(xs) == 0:
-        ys, xs = np.nonzero(w > 0)
-    bbox = np.array([xs.min() + mask.x0, ys.min() + mask.y0, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
-                    dtype=np.float64)
+    if not binary.any():
+        binary = (w > 0).astype(np.uint8)
+    bx, by, bw, bh = cv2.boundingRect(binary)
+    bbox = np.array([bx + mask.x0, by + mask.y0, bw, bh], dtype=np.float64)
     edge = binary - cv2.erode(binary, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    ey, ex = np.nonzero(edge)
-    d = np.stack([ex - cu_local, ey - cv_local], axis=1)
+    pts = cv2.findNonZero(edge)
+    d = (pts.reshape(-1, 2) - np.array([cu_local, cv_local])) if pts is not None else np.zeros((0, 2))
     cov = (model.edge_sigma_px**2 * model.edge_corr_px / area**2) * (d.T @ d) if len(d) else np.zeros((2, 2))
     cov = cov + np.eye(2) * model.floor_px**2
     su = model.clipped_fraction * bbox[2]

@@ -185,7 +185,9 @@ class HumanTracker:
         self._mask_reject_zones(weight, roi, boxes_pred)
         labels = {fg.blobs[k].label for k in blob_ids}
         lab = fg.labels[y0 // cs:(y1 + cs - 1) // cs, x0 // cs:(x1 + cs - 1) // cs]
-        seed = np.isin(lab, list(labels)).astype(np.uint8)
+        lut = np.zeros(int(fg.labels.max()) + 1, np.uint8)
+        lut[list(labels)] = 1
+        seed = lut[lab]
         seed = cv2.dilate(seed, np.ones((3, 3), np.uint8))
         seed = cv2.resize(seed, (seed.shape[1] * cs, seed.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
         seed = seed[y0 % cs:y0 % cs + roi[3], x0 % cs:x0 % cs + roi[2]]
@@ -196,23 +198,30 @@ class HumanTracker:
         n, comp, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
         if n <= 1:
             return None
-        touched = np.unique(comp[(seed > 0) & (comp > 0)])
-        touched = [c for c in touched if stats[c, cv2.CC_STAT_AREA] >= 0.02 * s.min_area_px]
-        if not touched:
+        lut = np.zeros(n, np.uint8)
+        lut[comp[(seed > 0) & (comp > 0)]] = 1
+        lut[0] = 0
+        lut[stats[:, cv2.CC_STAT_AREA] < 0.02 * s.min_area_px] = 0
+        if not lut.any():
             return None
-        sel = np.isin(comp, touched).astype(np.uint8)
+        sel = lut[comp]
         contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         outline = np.zeros_like(sel)
         cv2.drawContours(outline, contours, -1, 1, thickness=cv2.FILLED)
         # fill small holes (clothing that matches the background); keep large ones (the gap between the legs)
-        nh, holes, hstats, _ = cv2.connectedComponentsWithStats(outline & (1 - sel), connectivity=4)
-        small = [i for i in range(1, nh) if hstats[i, cv2.CC_STAT_AREA] <= s.max_hole_fraction * sel.sum()]
-        filled = sel | np.isin(holes, small).astype(np.uint8) if small else sel
+        hole = outline & (1 - sel)
+        if cv2.countNonZero(hole) == 0:
+            filled = sel
+        else:
+            nh, holes, hstats, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
+            keep = (hstats[:, cv2.CC_STAT_AREA] <= s.max_hole_fraction * float(cv2.countNonZero(sel))).astype(np.uint8)
+            keep[0] = 0
+            filled = sel | keep[holes]
         core = cv2.erode(filled, np.ones((3, 3), np.uint8))
         rim = cv2.dilate(filled, np.ones((3, 3), np.uint8))
         final = np.where(core > 0, 1.0, np.where(rim > 0, weight, 0.0)).astype(np.float32)
-        ys, xs_ = np.nonzero(filled)
-        bx0, bx1, by0, by1 = xs_.min(), xs_.max() + 1, ys.min(), ys.max() + 1
+        bx0, by0, bw, bh = cv2.boundingRect(filled)
+        bx1, by1 = bx0 + bw, by0 + bh
         pad = 2
         cx0, cy0 = max(0, bx0 - pad), max(0, by0 - pad)
         crop = final[cy0:by1 + pad, cx0:bx1 + pad]
