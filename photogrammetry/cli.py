@@ -7,15 +7,21 @@ Subcommands are discovered from the modules of ``photogrammetry.commands``; each
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import logging
-import pkgutil
-import sys
-from collections.abc import Sequence
+import os
 
-from photogrammetry import commands
-from photogrammetry.errors import InputError, OptimizationError
+# Multithreaded BLAS on small dense blocks made the adjustment ~10x slower on a shared 2-core machine
+# (measured); the CLI runs single-threaded BLAS unless the user says otherwise. Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import logging  # noqa: E402
+import pkgutil  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from photogrammetry import commands  # noqa: E402
+from photogrammetry.errors import InputError, OptimizationError  # noqa: E402
 
 EXIT_USER_ERROR = 2
 

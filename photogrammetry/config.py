@@ -93,7 +93,7 @@ class TrackingSection:
 class AdjustmentSection:
     mode: str = "two-stage"  # "two-stage" (fixed network, then trajectory) or "joint"
     robust: str = "huber"  # "huber", "cauchy" or "none"
-    robust_k: float = 1.345  # robust kernel threshold in σ units
+    robust_k: float = 2.45  # robust kernel threshold on the whitened 2D residual norm (σ units)
     motion_sigma_mps2: float | None = 1.0  # constant-velocity prior, acceleration σ (m/s²); None = off
     height_prior: bool = True  # ground-height prior so single-camera epochs get a position
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
@@ -146,7 +146,7 @@ def load_config(path: str | Path) -> ProjectConfig:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from exc
+        raise InputError(f"{path}: not valid TOML ({exc}); fix the syntax") from exc
     return config_from_dict(data, path)
 
 
@@ -160,7 +160,7 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
             raise InputError(f"{source}: unknown section [{key}]; expected one of {sorted(known)}")
     for key in _REQUIRED_SECTIONS:
         if key not in data:
-            raise InputError(f"{source}: missing section [{key}]")
+            raise InputError(f"{source}: missing section [{key}]; add it (`stereotrack init DIR` writes a template)")
     sections = {name: _build(cls, data[name], source, name, base) for name, cls in _SECTIONS.items() if name in data}
     cams_table = data["cameras"]
     if not isinstance(cams_table, dict) or not cams_table:
@@ -169,7 +169,8 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
     for cam_name, table in cams_table.items():
         cameras[cam_name] = _build(CameraSection, table, source, f"cameras.{cam_name}", base)
     if len(cameras) < 2:
-        raise InputError(f"{source}: [cameras] needs at least two cameras, got {list(cameras)}")
+        raise InputError(f"{source}: [cameras] needs at least two cameras, got {list(cameras)}; "
+                         "add a [cameras.NAME] table for each camera")
     config = ProjectConfig(source=source, cameras=cameras, **sections)
     _check_files(config)
     return config
@@ -187,7 +188,8 @@ def _build(cls: type, table: Any, source: Path, section: str, base: Path):
     for name, f in fields.items():
         if name not in table:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise InputError(f"{source}: [{section}] is missing the key '{name}'")
+                raise InputError(f"{source}: [{section}] is missing the key '{name}'; add it "
+                                 "(`stereotrack init DIR` writes a commented template)")
             continue
         values[name] = _coerce(table[name], hints[name], source, section, name, base)
         choices = _CHOICES.get((section, name))
@@ -253,7 +255,8 @@ def _check_files(config: ProjectConfig) -> None:
         if cam.calibration_kind() == "images":
             if not cam.calibration_images():
                 raise InputError(
-                    f"{src}: [cameras.{name}] calibration = {cam.calibration}: no image matches this glob"
+                    f"{src}: [cameras.{name}] calibration = {cam.calibration}: no image matches this glob; "
+                    "check the folder and the pattern"
                 )
         else:
             need(Path(cam.calibration), f"cameras.{name}", "calibration", "calibration file/video")
@@ -265,9 +268,15 @@ def _check_files(config: ProjectConfig) -> None:
     for key in ("pairs_left", "pairs_right"):
         pattern = getattr(config.stereo, key)
         if pattern is not None and not glob.glob(pattern):
-            raise InputError(f"{src}: [stereo] {key} = {pattern}: no image matches this glob")
+            raise InputError(f"{src}: [stereo] {key} = {pattern}: no image matches this glob; "
+                             "check the folder and the pattern")
     if (config.stereo.pairs_left is None) != (config.stereo.pairs_right is None):
         raise InputError(f"{src}: [stereo] needs both pairs_left and pairs_right, or neither")
+    if config.stereo.pairs_left is not None:
+        n_left, n_right = len(glob.glob(config.stereo.pairs_left)), len(glob.glob(config.stereo.pairs_right))
+        if n_left != n_right:
+            raise InputError(f"{src}: [stereo] pairs_left matches {n_left} images but pairs_right {n_right}; "
+                             "give the same number of synchronized pairs, in the same order")
 
 
 def config_to_toml(config: ProjectConfig) -> str:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from photogrammetry.adjustment.build import fit_ground_plane
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.atomic import atomic_write_text
@@ -92,11 +93,9 @@ def _measured_height(result: AdjustmentResult, control: list[ControlPoint], obs:
     heights differ between cameras and epochs: the median of all samples is the prior and their robust
     spread (1.4826 MAD, pooled over both cameras) its σ. Returns None with fewer than 5 samples.
     """
-    xyz = np.array([cp.coords for cp in control])
-    if len(xyz) < 3:
+    plane = fit_ground_plane(np.array([cp.coords for cp in control]))
+    if plane is None:
         return None
-    A = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(len(xyz))])
-    plane, *_ = np.linalg.lstsq(A, xyz[:, 2], rcond=None)
     solved = {tr.track_id: tr for tr in result.trajectories}
     targets = obs.of_kind("target")
     heights = []
