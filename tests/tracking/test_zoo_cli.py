@@ -139,3 +139,20 @@ def test_thesis_clip_all_trackers_run(shared_data, tmp_path, capsys):
     for name, row in acc.items():
         if name != "GMM human":
             assert float(row["mean X [px]"]) < (60.0 if name == "HSV" else 30.0), (name, row)
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_thesis_table_4_2_fast_trackers_reproduce(shared_data, tmp_path):
+    """Experiment 2 (orange cap) over the whole clip: the published HSV/Mosse/Pattern numbers come back.
+
+    Thesis Table 4.2: HSV 20.26 ± 2.05 px, Mosse 154.97 ± 121.61, Pattern matching 136.91 ± 182.31.
+    """
+    d = shared_data / "thesis_tracker_videos"
+    assert main(["eval-trackers", str(d / "robot2.avi"), "--bbox", "193,188,168,165", "--background",
+                 str(d / "empty2.jpg"), "--tracker-bbox", "hsv=243,232,54,36", "--trackers", "hsv,mosse,pattern",
+                 "--out", str(tmp_path)]) == 0
+    acc = {r["Tracker"]: r for r in csv.DictReader((tmp_path / "accuracy.csv").open())}
+    assert 15.0 < float(acc["HSV"]["mean X [px]"]) < 26.0 and float(acc["HSV"]["sigma X [px]"]) < 6.0
+    assert 120.0 < float(acc["Mosse"]["mean X [px]"]) < 190.0
+    assert 100.0 < float(acc["Pattern matching"]["mean X [px]"]) < 170.0
