@@ -58,13 +58,15 @@ class StaticWorld:
 
 
 def _ground_target(tid: str, x: float, y: float, angle_deg: float, role: str) -> Target:
+    # plates grow with range so that their foreshortened image stays >= ~12 px tall at 1024 x 768
     a = np.radians(angle_deg)
-    return Target(tid, (x, y, 0.0), (np.cos(a), np.sin(a), 0.0), (-np.sin(a), np.cos(a), 0.0), 0.2, role)
+    half = 0.25 if y < 10.0 else 0.35
+    return Target(tid, (x, y, 0.0), (np.cos(a), np.sin(a), 0.0), (-np.sin(a), np.cos(a), 0.0), half, role)
 
 
 def _front_target(tid: str, x: float, y: float, z: float, half: float, role: str) -> Target:
-    # on a face with outward normal -y (facing the cameras): e1 = +x, e2 = -z gives normal e1 x e2 = -y
-    return Target(tid, (x, y, z), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0), half, role)
+    # on a face with outward normal -y (facing the cameras): e1 = +x, e2 = +z gives normal e1 x e2 = -y
+    return Target(tid, (x, y, z), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), half, role)
 
 
 def courtyard(seed: int = 0) -> StaticWorld:

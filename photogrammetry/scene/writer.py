@@ -102,6 +102,9 @@ def render_scene(preset: str, seed: int, seconds: float, out_dir: Path | str, su
         raise InputError(f"seconds must be in (0, 600], got {seconds!r}")
     if codec not in CODECS:
         raise InputError(f"codec {codec!r}: choose one of {', '.join(CODECS)}")
+    if int(supersample) != supersample or not 1 <= supersample <= 8:
+        raise InputError(f"supersample must be an integer in 1..8, got {supersample!r}")
+    scene_cameras(p.name, size)  # validates the size
     out = Path(out_dir).resolve()
     if out.exists() and any(out.iterdir()) and not (out / "scene.json").is_file():
         raise InputError(f"{out}: exists and is not a scene folder; choose a new or empty folder")
@@ -167,7 +170,7 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
 
     say("control points, marks, RTK log, truth")
     origin = geo.GeoOrigin()
-    marks = _write_control(root, scene, cams, renderers, T_site, T_world_site, origin, seed)
+    marks = _write_control(root, scene, cams, T_site, T_world_site, origin, seed)
     _write_rtk(root, p, walkers[0], T_world_site, origin, seed, seconds)
     extra = {
         "geo_origin": asdict(origin),
@@ -282,7 +285,7 @@ def _imwrite(path: Path, img: np.ndarray) -> None:
         raise OSError(f"could not write {path}")
 
 
-def target_pixels(scene: world.StaticWorld, camera: CameraModel, r: CameraRenderer,
+def target_pixels(scene: world.StaticWorld, camera: CameraModel,
                   T_cam_site: np.ndarray) -> list[tuple[str, float, float, bool]]:
     """(id, u, v, visible) of each target centre: exact projection; visible = inside the image (3 px margin),
     facing the camera and not hidden by a static object."""
@@ -301,7 +304,7 @@ def target_pixels(scene: world.StaticWorld, camera: CameraModel, r: CameraRender
     return out
 
 
-def _write_control(root: Path, scene, cams, renderers, T_site, T_world_site, origin, seed: int) -> list[tuple]:
+def _write_control(root: Path, scene, cams, T_site, T_world_site, origin, seed: int) -> list[tuple]:
     rng = _rng(seed, 3)
     ids = [t.id for t in scene.targets]
     site = np.array([t.centre for t in scene.targets])
@@ -321,7 +324,7 @@ def _write_control(root: Path, scene, cams, renderers, T_site, T_world_site, ori
               (f"crs: local-enu, origin WGS84 lat {origin.lat_deg} lon {origin.lon_deg} h_ell {origin.h_ell_m}",))
     truth_rows, mark_rows = [], []
     for c in CAMERAS:
-        for tid, u, v, visible in target_pixels(scene, cams[c], renderers[c], T_site[c]):
+        for tid, u, v, visible in target_pixels(scene, cams[c], T_site[c]):
             truth_rows.append((tid, c, u, v, int(visible)))
             if visible:
                 du, dv = rng.normal(0.0, MARK_SIGMA_PX, 2)

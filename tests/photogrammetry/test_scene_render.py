@@ -172,3 +172,51 @@ def test_ray_grid_reprojects_to_the_sample_positions() -> None:
     assert np.abs(uv - np.stack([U.ravel(), V.ravel()], axis=1)).max() < 1e-3
     with pytest.raises(InputError, match="supersample"):
         ray_grid(cam, 0)
+
+
+def test_rendered_targets_sit_at_their_true_pixels() -> None:
+    """cornerSubPix on the rendered background (sun off: no shadow edges) finds every visible target's X corner
+    at its true projection, within the detector's own sub-pixel error on these small plates."""
+    from photogrammetry.scene.raycast import Lighting
+    from photogrammetry.scene.video import CameraRenderer, encode
+    from photogrammetry.scene.world import courtyard
+    from photogrammetry.scene.writer import target_pixels
+
+    size = (800, 600)
+    preset = get_preset("paper-track1")
+    scene = courtyard(1)
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    for cam, T in zip(scene_cameras("paper-track1", size)[:2], rig_poses_site(preset.rig)):
+        r = CameraRenderer(cam, T, 2, scene, Lighting(sun=0.0, ambient=1.0))
+        grey = cv2.cvtColor(encode(r.static_linear, None), cv2.COLOR_RGB2GRAY)
+        errors = []
+        for _tid, u, v, visible in target_pixels(scene, cam, T):
+            if visible:
+                got = cv2.cornerSubPix(grey, np.array([[[u + 0.6, v - 0.5]]], np.float32), (3, 3), (-1, -1), crit)
+                errors.append(np.hypot(*(got.ravel() - [u, v])))
+        assert len(errors) >= 12
+        assert np.median(errors) < 0.25 and max(errors) < 0.6
+
+
+def test_cached_render_reuses_a_complete_render(tmp_path: Path, monkeypatch) -> None:
+    from photogrammetry.scene import cached_render, default_cache_dir
+
+    monkeypatch.setenv("STEREOTRACK_CACHE", str(tmp_path))
+    assert default_cache_dir() == tmp_path / "scenes"
+    first = cached_render("stop-and-go", 1, 0.2, supersample=1, size=(160, 120))
+    stamp = (first.root / "scene.json").stat().st_mtime_ns
+    second = cached_render("stop-and-go", 1, 0.2, supersample=1, size=(160, 120))
+    assert second.root == first.root and (second.root / "scene.json").stat().st_mtime_ns == stamp
+    assert first.root.parent == tmp_path / "scenes" and load_truth(second).fps == 10.0
+
+
+def test_cli_renders_and_rejects_bad_options(tmp_path: Path, capsys) -> None:
+    from photogrammetry.cli import main
+
+    out = tmp_path / "cli"
+    assert main(["scene", "render", "--preset", "distractors", "--seconds", "0.2", "--size", "160x120",
+                 "--supersample", "1", "--codec", "ffv1", "--out", str(out)]) == 0
+    assert (out / "project.toml").is_file() and cv2.VideoCapture(str(out / "video/right.avi")).read()[0]
+    assert main(["scene", "render", "--size", "12", "--out", str(tmp_path / "x")]) == 2
+    assert "--size" in capsys.readouterr().err
+    assert main(["scene", "list"]) == 0
