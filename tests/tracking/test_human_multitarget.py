@@ -33,7 +33,9 @@ def test_walker_is_confirmed_coasts_and_keeps_identity():
         present = not (15 <= k < 20)  # a 0.5 s occlusion
         p = [(100 + 8 * k, 200.0)] if present else []
         tracks = mt.step(k * dt, _det(p), [_flow((8, 0))] * len(p))
-        if k == 5:
+        if k == 4:
+            assert tracks[0].state != CONFIRMED  # judged for confirm_min_age_s first
+        if k == 11:
             assert tracks[0].state == CONFIRMED and tracks[0].track_id == 1
         if 15 <= k < 20:
             assert tracks[0].state == COASTING

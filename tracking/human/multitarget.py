@@ -39,6 +39,8 @@ class MultiTargetSettings:
     min_hits: detections needed before confirmation.
     confirm_min_net_px: net displacement needed for confirmation.
     confirm_min_straightness: net displacement / path length needed for confirmation.
+    confirm_min_age_s: a candidate is judged over at least this long (a slowly swaying bush moves one way for
+        half its period); its earlier frames are released as confirmed rows when it is confirmed.
     confirm_window_s: a tentative track not confirmed within this is rejected.
     tentative_max_miss: frames a tentative track may miss before it is dropped.
     reject_zone_s: births are suppressed inside a rejected candidate's box for this long.
@@ -59,6 +61,7 @@ class MultiTargetSettings:
     gate_chi2: float = 25.0
     min_hits: int = 3
     confirm_min_net_px: float = 8.0
+    confirm_min_age_s: float = 1.0
     confirm_min_straightness: float = 0.6
     confirm_window_s: float = 2.5
     tentative_max_miss: int = 2
@@ -293,7 +296,8 @@ class MultiTargetTracker:
         for tr in self.tracks:
             if tr.state == TENTATIVE:
                 net = float(np.hypot(*tr.net_px))
-                if (tr.hits >= s.min_hits and net >= s.confirm_min_net_px
+                if (tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
+                        and net >= s.confirm_min_net_px
                         and net >= s.confirm_min_straightness * tr.path_px):
                     tr.state = CONFIRMED
                     old = self._lost_nearby(tr)
