@@ -12,6 +12,8 @@ Files (all ENU coordinates in the local frame of ``cameras.json``'s ``geo_origin
 - ``masks.npz``: coverage crops ``{camera}_{frame}_{track_id}`` (uint8, 255 = full) with offsets
   ``{key}_xy`` = (x0, y0).
 - ``targets.csv``: ``id,camera,u,v,visible`` exact projections of the target centres (px).
+- ``board_poses.json``: true board pose of every calibration image (``T_cam_board``) and stereo pair
+  (``T_world_board``).
 """
 
 from __future__ import annotations

@@ -139,7 +139,7 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
         renderers = dict(zip(CAMERAS, pool.map(lambda c: CameraRenderer(cams[c], T_site[c], k, scene, light),
                                                CAMERAS)))
         say("calibration views")
-        _write_calibration(root, cams, renderers, T_site, seed, pool)
+        board_poses = _write_calibration(root, cams, renderers, T_site, T_world_site, seed, pool)
         (root / "board.txt").write_text(BOARD.spec + "\n", encoding="utf-8")
         say("video")
         n_frames = max(1, int(round(seconds * p.fps)))
@@ -188,6 +188,9 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
                              "head_top": "top of the head sphere", "antenna": "antenna phase centre, 3 cm above "
                              "the head top (the RTK log's point)"},
     }
+    board_truth = {"board": BOARD.spec, "frames": "T_cam_board for calib/<camera>/*, T_world_board (world = local "
+                   "ENU) for the stereo pairs; board frame as photogrammetry.scene.calib_views", "poses": board_poses}
+    (root / "truth" / "board_poses.json").write_text(json.dumps(board_truth, indent=1), encoding="utf-8")
     (root / "truth" / "cameras.json").write_text(json.dumps(cameras_json(cams, T_world, extra), indent=1),
                                                  encoding="utf-8")
     write_csv(root / "truth" / "trajectory.csv", TRAJECTORY_COLUMNS, traj_rows)
@@ -251,19 +254,28 @@ def _lighting_effects(p: Preset, r: CameraRenderer, lin: np.ndarray, t: float) -
     return lin * g if g != 1.0 else lin
 
 
-def _write_calibration(root: Path, cams, renderers, T_site, seed: int, pool: ThreadPoolExecutor) -> None:
+def _write_calibration(root: Path, cams, renderers, T_site, T_world_site, seed: int,
+                       pool: ThreadPoolExecutor) -> dict[str, list]:
+    """Write the single-camera views and the stereo pairs; returns the true board poses by file name
+    (``T_cam_board`` for single views, ``T_world_board`` for stereo pairs; 4x4 lists)."""
     H, W = cams["left"].height_px, cams["left"].width_px
+    poses: dict[str, list] = {}
 
-    def single(c: str) -> None:
+    def single(c: str) -> dict[str, list]:
         rng = _rng(seed, 20 + CAMERAS.index(c))
         noise = SensorNoise(rng, H, W, CALIB_NOISE_DN)
         grid = renderers[c].grid
         background = calib_views.backdrop(grid, seed)
+        out = {}
         for i, T in enumerate(calib_views.single_camera_poses(cams[c], BOARD, N_SINGLE_VIEWS, rng)):
             lin = calib_views.render_board_view(grid, T, BOARD, background)
-            _imwrite(root / "calib" / c / f"{c}_{i:02d}.png", encode(lin[..., None], noise.field()[..., :1])[..., 0])
+            name = f"calib/{c}/{c}_{i:02d}.png"
+            _imwrite(root / name, encode(lin[..., None], noise.field()[..., :1])[..., 0])
+            out[name] = T.tolist()
+        return out
 
-    list(pool.map(single, CAMERAS))
+    for got in pool.map(single, CAMERAS):
+        poses.update(got)
     rng = _rng(seed, 2)
     stereo = calib_views.stereo_poses((cams["left"], cams["right"]), (T_site["left"], T_site["right"]), BOARD,
                                       N_STEREO_PAIRS, rng)
@@ -276,6 +288,9 @@ def _write_calibration(root: Path, cams, renderers, T_site, seed: int, pool: Thr
             _imwrite(root / "calib" / "stereo" / f"{c}_{i:02d}.png", encode(lin, noise.field()))
 
     list(pool.map(pairs, CAMERAS))
+    for i, T in enumerate(stereo):
+        poses[f"calib/stereo/*_{i:02d}.png"] = (T_world_site @ T).tolist()
+    return poses
 
 
 def _imwrite(path: Path, img: np.ndarray) -> None:

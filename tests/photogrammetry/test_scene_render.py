@@ -28,7 +28,7 @@ def test_layout_and_project_file(folder: Path) -> None:
     for rel in ("board.txt", "video/left.avi", "video/right.avi", "video/timestamps.csv", "gcp/gcp_wgs84.csv",
                 "gcp/gcp_egsa87.csv", "gcp/gcp_enu.csv", "gcp/gcp_pixels.csv", "rtk/rtk.nmea",
                 "truth/cameras.json", "truth/trajectory.csv", "truth/masks.csv", "truth/targets.csv",
-                "truth/masks.npz", "scene.json"):
+                "truth/masks.npz", "truth/board_poses.json", "scene.json"):
         assert (folder / rel).is_file(), rel
     assert len(list((folder / "calib/left").glob("*.png"))) >= 15
     assert len(list((folder / "calib/right").glob("*.png"))) >= 15
@@ -220,3 +220,26 @@ def test_cli_renders_and_rejects_bad_options(tmp_path: Path, capsys) -> None:
     assert main(["scene", "render", "--size", "12", "--out", str(tmp_path / "x")]) == 2
     assert "--size" in capsys.readouterr().err
     assert main(["scene", "list"]) == 0
+
+
+def test_board_poses_put_the_board_inside_each_view(folder: Path) -> None:
+    import json
+
+    from photogrammetry.scene.calib_views import parse_board
+
+    truth = load_truth(folder)
+    data = json.loads((folder / "truth/board_poses.json").read_text())
+    board = parse_board(data["board"])
+    assert data["board"] == (folder / "board.txt").read_text().strip()
+    names = [n for n in data["poses"] if n.startswith("calib/left/")]
+    assert len(names) == len(list((folder / "calib/left").glob("*.png")))
+    for name in names:
+        T = np.array(data["poses"][name])
+        uv = truth.cameras["left"].project(board.object_points() @ T[:3, :3].T + T[:3, 3])
+        assert np.all(uv >= 0) and np.all(uv < SIZE)
+    stereo = [np.array(v) for n, v in data["poses"].items() if n.startswith("calib/stereo/")]
+    for T_world_board in stereo:
+        for cam in ("left", "right"):
+            T = truth.T_cam_world[cam] @ T_world_board
+            uv = truth.cameras[cam].project(board.object_points() @ T[:3, :3].T + T[:3, 3])
+            assert np.all(uv >= 0) and np.all(uv < SIZE)
