@@ -29,6 +29,7 @@ def _centre_errors(tracker, frames, boxes):
 
 @pytest.mark.parametrize("name", tracker_names())
 def test_every_available_tracker_follows_the_square(name):
+    cv2.setRNGSeed(0)  # MIL, Boosting and TLD sample with OpenCV's global RNG: earlier tests must not change them
     frames, boxes, bg = scene(n_frames=16)
     options = dict(SMALL.get(name, {}))
     if name in ("simple_background", "gmm_human"):
