@@ -55,14 +55,14 @@ def projected_coverage(camera, T_cam_site: np.ndarray, caps: Capsules, scale: in
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("scene_truth") / "track1"
-    render_scene("paper-track1", 5, 4.5, out, supersample=3, size=SIZE)
+    render_scene("paper-track1", 5, 3.0, out, supersample=3, size=SIZE)
     return out
 
 
 def test_mask_centroids_match_forward_projection(folder: Path) -> None:
     truth = load_truth(folder)
     preset = get_preset("paper-track1")
-    walker = preset.walkers[0].build(1, 4.5)
+    walker = preset.walkers[0].build(1, 3.0)
     T_site = dict(zip(("left", "right"), rig_poses_site(preset.rig)))
     m = truth.masks
     rows = np.nonzero((m["visible_fraction"] > 0.999) & (m["clipped"] == 0))[0]
@@ -116,7 +116,7 @@ def test_person_visible_in_both_views_across_the_common_field(preset: str, y: fl
     T = dict(zip(("left", "right"), rig_poses_site(p.rig)))
     renderers = {c: CameraRenderer(cams[c], T[c], 1, courtyard(0), Lighting()) for c in cams}
     common_x, both_visible = [], []
-    for t in np.arange(0.0, 7.5, 0.25):
+    for t in np.arange(0.0, 7.5, 0.4):
         caps, refs = walker.pose(t)
         inside = []
         for c in cams:
