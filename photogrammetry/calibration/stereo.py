@@ -3,7 +3,7 @@
 ``calibrate_stereo`` detects the board in synchronized pairs and runs ``cv2.stereoCalibrateExtended`` with the
 intrinsics held fixed by default. σ of the extrinsics comes from the Gauss-Newton normal matrix of the same
 problem (board poses + relative pose), with the intrinsics' own σ propagated into it (consider covariance):
-``Σ = s² H_ee⁻¹ + A Σ_int Aᵀ`` with ``A = -H_ee⁻¹ H_ei``.
+``Σ = s² H_ee⁻¹ + A Σ_int Aᵀ`` with ``A = -H_ee⁻¹ H_ei`` (the first term at least the sandwich estimate).
 """
 
 from __future__ import annotations
@@ -224,9 +224,11 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
     """1-σ of the relative pose (rotation vector rx ry rz in rad, translation tx ty tz in m).
 
     Gauss-Newton on residuals of both cameras with parameters (board pose per pair, relative pose); the
-    residual variance s² is estimated from the fit; the intrinsics' covariance (``intrinsic_covariance``,
-    independent between the cameras) is propagated through the implicit-function sensitivity of the
-    extrinsics. With ``fix_intrinsics`` off this is conservative (the pairs also refine the intrinsics).
+    measurement part is the larger (per parameter) of s² H⁻¹ (s² from the fit) and the point-wise sandwich
+    estimate, which stays honest when the noise differs between views; the intrinsics' covariance
+    (``intrinsic_covariance``, independent between the cameras) is propagated through the implicit-function
+    sensitivity of the extrinsics. With ``fix_intrinsics`` off this is conservative (the pairs also refine
+    the intrinsics).
     """
     om = cv2.Rodrigues(_orthonormal(R))[0].ravel()
     n = len(found)
@@ -269,13 +271,17 @@ def extrinsic_std(left: Calibration, right: Calibration, R: np.ndarray, T: np.nd
         H_inv = np.linalg.inv(H_ee)
     except np.linalg.LinAlgError as exc:
         raise OptimizationError("stereo normal matrix is singular (board poses degenerate?)") from exc
-    cov = s2 * H_inv
+    # measurement part: the larger of the classical s² H⁻¹ and the heteroscedasticity-robust sandwich
+    # H⁻¹ (Σ_points J_pᵀ r_p r_pᵀ J_p) H⁻¹ (far boards and steep views are noisier than the average)
+    per_point = (J_e * r[:, None]).reshape(-1, 2, n_e).sum(axis=1)
+    sandwich = H_inv @ (per_point.T @ per_point) @ H_inv * (r.size / dof)
+    var = np.maximum(s2 * np.diag(H_inv), np.diag(sandwich))
     if n_i:
         A = -H_inv @ (J_e.T @ J_i)
         cov_int = np.zeros((n_i, n_i))
         cov_int[:n_l, :n_l], cov_int[n_l:, n_l:] = cov_l, cov_r
-        cov = cov + A @ cov_int @ A.T
-    sigma = np.sqrt(np.clip(np.diag(cov)[6 * n :], 0, None))
+        var = var + np.diag(A @ cov_int @ A.T)
+    sigma = np.sqrt(np.clip(var[6 * n :], 0, None))
     return {name: float(s) for name, s in zip(EXTRINSIC_NAMES, sigma)}
 
 
