@@ -9,6 +9,7 @@ The folder is built under a temporary name beside ``out_dir`` and renamed into p
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -33,7 +34,7 @@ from photogrammetry.scene.rig import PAPER_LEFT, PAPER_RIGHT, T_site_world, came
 from photogrammetry.scene.truth import MASK_COLUMNS, TRAJECTORY_COLUMNS, cameras_json, write_csv
 from photogrammetry.scene.video import CameraRenderer, SensorNoise, encode
 
-SCENE_VERSION = 1
+SCENE_VERSION = 2
 CODECS = {"mjpg": ("MJPG", ".avi"), "ffv1": ("FFV1", ".avi")}
 CAMERAS = ("left", "right")
 N_SINGLE_VIEWS = 24
@@ -200,6 +201,7 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
     _write_project(root, p, codec)
     manifest = {"preset": p.name, "seed": seed, "seconds": seconds, "supersample": k, "codec": codec,
                 "size": list(cams["left"].size), "frames": n_frames, "version": SCENE_VERSION,
+                "source": source_digest(),
                 "render_s": round(time.perf_counter() - started, 2)}
     (root / "scene.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
 
@@ -401,6 +403,15 @@ crs = "EPSG:2100"
     (root / "project.toml").write_text(text, encoding="utf-8")
 
 
+def source_digest() -> str:
+    """Short hash of the scene package's source: part of the cache key, so a changed renderer re-renders."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:10]
+
+
 def default_cache_dir() -> Path:
     """``$STEREOTRACK_CACHE/scenes`` if set, else ``~/.cache/stereotrack/scenes``."""
     base = os.environ.get("STEREOTRACK_CACHE")
@@ -410,9 +421,11 @@ def default_cache_dir() -> Path:
 def cached_render(preset: str, seed: int, seconds: float, supersample: int = 2, codec: str = "mjpg",
                   size: tuple[int, int] | None = None, cache_dir: Path | str | None = None,
                   progress: Callable[[str], None] | None = None) -> SceneFolder:
-    """``render_scene`` into a cache folder keyed by every option; reuses a complete earlier render."""
+    """``render_scene`` into a cache folder keyed by every option and the renderer's source digest; reuses
+    a complete earlier render (one with ``scene.json``)."""
     w, h = size or (1024, 768)
-    key = f"{preset}-seed{seed}-{float(seconds):g}s-{w}x{h}-ss{supersample}-{codec}-v{SCENE_VERSION}"
+    key = (f"{preset}-seed{seed}-{float(seconds):g}s-{w}x{h}-ss{supersample}-{codec}-v{SCENE_VERSION}-"
+           f"{source_digest()}")
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     folder = root / key
     manifest = folder / "scene.json"
