@@ -9,6 +9,7 @@ no partial folder behind (at worst a ``.tmp-*`` folder that the next run removes
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -24,6 +25,7 @@ from photogrammetry.errors import InputError
 
 STAGE_FILE = "stage.json"
 _TMP_PREFIX = ".tmp-"
+_DISK_FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}  # out of space, over the file-size limit, over quota
 
 
 def fingerprint(files: Iterable[Path] = (), settings: Any = None, upstream: Iterable[str] = ()) -> str:
@@ -98,14 +100,19 @@ class Workspace:
         temporary folder is removed and any previous artifact of the stage stays untouched.
         """
         start = time.perf_counter()
-        tmp = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{stage}-", dir=self.root))
+        tmp = None
         try:
+            tmp = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{stage}-", dir=self.root))
             summary = build(tmp) or {}
             rec = StageRecord(stage, stage_fingerprint, time.time(), time.perf_counter() - start, summary)
             (tmp / STAGE_FILE).write_text(json.dumps(rec.__dict__, indent=2, default=str))
             self._publish(tmp, self.stage_dir(stage))
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+        except BaseException as exc:
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(exc, OSError) and exc.errno in _DISK_FULL:
+                raise InputError(f"{self.root}: cannot write stage '{stage}' ({exc.strerror}); free disk space (or "
+                                 "raise the file-size limit) and rerun: finished stages are kept") from exc
             raise
         return rec
 

@@ -92,8 +92,8 @@ def run_stages(
                 log.info("stage %s: current, skipped", stage.name)
                 continue
             if from_stage is not None and not redo:
-                raise InputError(f"stage '{stage.name}' (before --from {from_stage}) is not current; "
-                                 "run without --from first")
+                raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
+                                 "current in this output folder; run without --from first")
             log.info("stage %s: running", stage.name)
             record = workspace.write_stage(stage.name, fp, lambda out, s=stage: s.build(ctx, out))
             summary.actions[stage.name] = "ran"
@@ -106,8 +106,20 @@ def run_stages(
     return summary
 
 
+class _LogFile(logging.FileHandler):
+    """The run's log file; a full disk or a file-size limit drops log lines instead of printing tracebacks
+    (the stage that fails to write its artifact reports the problem as one line)."""
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        pass
+
+
 def _attach_log_file(path: Path) -> logging.Handler:
-    handler = logging.FileHandler(path, encoding="utf-8")
+    try:
+        handler = _LogFile(path, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write the log file ({exc.strerror}); free disk space or choose "
+                         "another output folder") from exc
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     handler.setLevel(logging.DEBUG)
     root = logging.getLogger()

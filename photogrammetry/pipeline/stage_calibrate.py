@@ -44,11 +44,18 @@ def settings(config: ProjectConfig) -> dict:
 
 def build(ctx: StageContext, out: Path) -> dict:
     config = ctx.config
-    board = parse_board(config.board.spec)
+    try:
+        board = parse_board(config.board.spec)
+    except InputError as exc:
+        raise InputError(f"{config.source}: [board] spec: {exc}") from exc
     calibrations: dict[str, Calibration] = {}
     for name, cam in config.cameras.items():
         if cam.calibration_kind() == "file":
-            loaded = read_calibration_file(cam.calibration, name)
+            try:
+                loaded = read_calibration_file(cam.calibration, name)
+            except InputError as exc:
+                raise InputError(f"{exc}; point [cameras.{name}] calibration at a calibration file written by "
+                                 "`stereotrack calibrate` (or OpenCV YAML), or at calibration images") from exc
             if isinstance(loaded, StereoCalibration):
                 loaded = loaded.left if loaded.left.camera.name == name else loaded.right
             calibrations[name] = loaded
@@ -57,7 +64,11 @@ def build(ctx: StageContext, out: Path) -> dict:
             views = load_views(cam.calibration, board)
             options = CalibrationOptions(pixel_pitch_mm=cam.pixel_pitch_mm,
                                          require_board_everywhere=not config.board.skip_missing)
-            calibrations[name] = calibrate_camera(views, board, options, name=name)
+            try:
+                calibrations[name] = calibrate_camera(views, board, options, name=name)
+            except InputError as exc:
+                raise InputError(f"{config.source}: [cameras.{name}] calibration with [board] spec "
+                                 f"{config.board.spec!r}: {exc}") from exc
         save_calibration(out / f"{name}.json", calibrations[name])
     summary: dict = {"cameras": {n: {"rms_px": c.rms_px, "fx_px": c.camera.fx, "fy_px": c.camera.fy,
                                      "views": len(c.views), "rejected": len(c.rejected_views)}
@@ -91,7 +102,10 @@ def _stereo(config: ProjectConfig, board, calibrations: dict[str, Calibration]) 
     pairs = [(f"{Path(a).name}|{Path(b).name}", ia, ib) for (a, ia), (b, ib) in zip(lefts, rights)]
     log.info("stereo calibration from %d pairs", len(pairs))
     options = StereoOptions(require_board_everywhere=not config.board.skip_missing)
-    return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board, options)
+    try:
+        return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board, options)
+    except InputError as exc:
+        raise InputError(f"{config.source}: [stereo] pairs with [board] spec {config.board.spec!r}: {exc}") from exc
 
 
 def load(ctx: StageContext) -> tuple[dict[str, Calibration], StereoCalibration | None]:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from georef.accuracy import point_residuals
+from georef.crs import parse_crs
 from georef.exports import export_all
 from georef.gnss.dispatch import read_log
 from georef.reports import write_accuracy, write_comparison
@@ -27,6 +28,7 @@ from photogrammetry.pipeline import stage_adjust, stage_observe
 from photogrammetry.pipeline.runner import StageContext
 
 log = logging.getLogger("stereotrack.georef")
+AREA_MARGIN_DEG = 1.0  # tolerance around a CRS's area of use (a site just across a border is still fine)
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -51,6 +53,12 @@ def build(ctx: StageContext, out: Path) -> dict:
         log.warning("trajectory not georeferenced: %s; wrote trajectory_local.csv only", info["reason"])
         (out / "georef.json").write_text(json.dumps(info, indent=1))
         return info
+    if not trajectories:
+        raise InputError(f"{local}: the adjustment solved no epoch (no person tracked in both cameras at the same "
+                         "time, see observe/association.json); check that the videos overlap in time and show the "
+                         "person, or tune [tracking]")
+    if config.output.crs:
+        _check_output_crs(config, frame)
     paths = export_all(out, trajectories, frame, config.output.crs)
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
@@ -58,6 +66,24 @@ def build(ctx: StageContext, out: Path) -> dict:
         info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
     (out / "georef.json").write_text(json.dumps(info, indent=1))
     return info
+
+
+def _check_output_crs(config: ProjectConfig, frame) -> None:
+    """The output CRS must be known and cover the site (a site outside it: lat/lon swapped, or the wrong CRS)."""
+    key = f"{config.source}: [output] crs"
+    crs = parse_crs(config.output.crs, key)
+    area = crs.area_of_use
+    if area is None:
+        return
+    lat, lon, margin = frame.lat_deg, frame.lon_deg, AREA_MARGIN_DEG
+    west, east = area.west - margin, area.east + margin
+    inside_lon = west <= lon <= east if area.west <= area.east else (lon >= west or lon <= east)  # across 180°
+    if not (area.south - margin <= lat <= area.north + margin and inside_lon):
+        points = config.control.points if config.control is not None else key
+        bounds = f"lat {area.south:g}..{area.north:g}, lon {area.west:g}..{area.east:g}"
+        raise InputError(f"{points}: the control points lie at lat {lat:.5f}, lon {lon:.5f}, outside the area of "
+                         f"use of [output] crs {config.output.crs} ({bounds}); are the lat/lon columns swapped, "
+                         "or is a CRS wrong?")
 
 
 def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
@@ -78,7 +104,11 @@ def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
 
 def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
     gnss = config.gnss
-    log_data = read_log(gnss.log)
+    try:
+        log_data = read_log(gnss.log)
+    except InputError as exc:
+        raise InputError(f"{exc}; give a valid NMEA, RTKLIB .pos, CSV or GPX log as [gnss] log, or remove the key"
+                         ) from exc
     if not trajectories:
         raise InputError(f"{gnss.log}: no trajectory to compare with (no target was tracked in both cameras)")
     longest = max(trajectories, key=len)

@@ -9,12 +9,15 @@ import numpy as np
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 
+FPS_TOLERANCE = 0.2  # relative disagreement allowed between the file's median frame interval and 1 / fps
+
 
 def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float) -> np.ndarray:
     """(n_frames,) epoch of each frame of ``camera`` in seconds.
 
     With ``[stereo] timestamps`` (CSV ``frame,t_<camera>,...``) the file's times are used and must cover
-    every frame read and increase strictly; without it, ``frame / fps``. Raises InputError naming the file.
+    every frame read, increase strictly and agree with ``fps`` (median interval within ``FPS_TOLERANCE``, so a
+    file of another recording is caught); without it, ``frame / fps``. Raises InputError naming the file.
     """
     path = config.stereo.timestamps
     if path is None:
@@ -41,6 +44,14 @@ def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float) -
     if len(missing):
         raise InputError(f"{path}: no time for {len(missing)} of the {n_frames} frames of camera {camera!r} "
                          f"(first: frame {missing[0]}); the file must list every frame of the video")
-    if np.any(np.diff(times) <= 0):
-        raise InputError(f"{path}: times of camera {camera!r} must increase strictly with the frame number")
+    bad = np.flatnonzero(np.diff(times) <= 0)
+    if len(bad):
+        raise InputError(f"{path}: times of camera {camera!r} must increase strictly with the frame number "
+                         f"(frame {bad[0] + 1} is not after frame {bad[0]}); fix or remove those rows")
+    if n_frames > 2 and fps > 0:
+        interval_s = float(np.median(np.diff(times)))
+        if abs(interval_s * fps - 1.0) > FPS_TOLERANCE:
+            raise InputError(f"{path}: camera {camera!r} frames are {interval_s:.4g} s apart here but its video "
+                             f"{config.cameras[camera].video.name} runs at {fps:.4g} fps; check that this file "
+                             "belongs to that video (or fix the video's frame rate)")
     return times
