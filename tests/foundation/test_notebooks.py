@@ -117,5 +117,5 @@ def test_demo_trajectory_notebook_runs(tmp_path, monkeypatch):
 @pytest.mark.timeout(1800)
 def test_tracker_notebook_runs(shared_data, tmp_path, monkeypatch):
     run_notebook("04_tracker_tables", tmp_path, monkeypatch, shared_data)
-    for folder in ("eval_robot", "eval_robot2"):
+    for folder in ("eval_robot", "eval_robot2", "eval_occlusion"):
         assert (tmp_path / folder / "accuracy.csv").is_file()
