@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import json
 import logging
-from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+import signal
 from dataclasses import replace
 from pathlib import Path
 
@@ -52,11 +53,17 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) ->
 def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
     jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
+    # Workers ignore SIGINT: Ctrl-C reaches the main process, which stops them at once (terminate), so an
+    # interrupted stage leaves nothing behind and no worker prints a traceback.
+    pool = multiprocessing.Pool(min(2, len(jobs)), initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
     try:
-        with ProcessPoolExecutor(max_workers=min(2, len(jobs))) as pool:
-            results = list(pool.map(_track_one, *zip(*jobs)))
+        results = pool.starmap_async(_track_one, jobs).get()
+        pool.close()
     except TrackingInputError as exc:
         raise InputError(str(exc)) from exc
+    finally:
+        pool.terminate()
+        pool.join()
     for res in results:
         (out / f"video_{res['camera']}.json").write_text(json.dumps(res, indent=1))
         if res["truncated"]:
