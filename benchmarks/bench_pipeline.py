@@ -1,0 +1,105 @@
+"""The whole job end to end on the demo preset: ``stereotrack run`` wall time vs real time and vs decode-only.
+
+Run: ``.venv/bin/python -m benchmarks.bench_pipeline [--preset paper-track1] [--seconds 60] [--seed 0]
+[--supersample 2] [--cores 2]``. The scene is rendered once into the cache (``cached_render``; its time is
+not part of the job). The job is a fresh ``stereotrack run`` process on at most ``--cores`` cores, as a
+user starts it (interpreter start and imports included). Baselines measured in the same run: decoding every
+frame of both videos, one after the other and in two processes at once (the track stage's layout). The
+per-stage split is each stage's ``stage.json`` ``seconds``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from photogrammetry.pipeline import STAGE_NAMES
+from photogrammetry.scene import cached_render
+from tracking.video import VideoReader
+
+REAL_TIME_GOAL = 5.0  # the issue's goal: the job runs at least 5x faster than the video lasts
+
+
+def decode_all(path: str) -> int:
+    """Decode every frame of ``path``; returns the frame count."""
+    return sum(1 for _ in VideoReader(path))
+
+
+def decode_seconds(videos: list[str], parallel: bool) -> float:
+    started = time.perf_counter()
+    if parallel:
+        with multiprocessing.Pool(len(videos)) as pool:
+            pool.map(decode_all, videos)
+    else:
+        for v in videos:
+            decode_all(v)
+    return time.perf_counter() - started
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="paper-track1")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--supersample", type=int, default=2)
+    ap.add_argument("--cores", type=int, default=2)
+    args = ap.parse_args()
+    cpus = sorted(os.sched_getaffinity(0))[: args.cores]
+    os.sched_setaffinity(0, cpus)  # inherited by the job's processes
+
+    started = time.perf_counter()
+    scene = cached_render(args.preset, args.seed, args.seconds, supersample=args.supersample,
+                          progress=lambda msg: print(f"  render: {msg}", flush=True))
+    render_s = time.perf_counter() - started
+    root = Path(scene.root)
+    videos = [str(root / "video" / f"{cam}.avi") for cam in ("left", "right")]
+    first = VideoReader(videos[0])
+    first.close()
+    info = first.info
+    frames = [decode_all(v) for v in videos]  # also warms the page cache for both baselines and the job
+    sequential_s = decode_seconds(videos, parallel=False)
+    parallel_s = decode_seconds(videos, parallel=True)
+
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import photogrammetry.cli, photogrammetry.pipeline.stages"], check=True)
+    imports_s = time.perf_counter() - started
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        started = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "photogrammetry", "run", str(root / "project.toml"),
+                               "--out", str(out)], capture_output=True, text=True)
+        wall_s = time.perf_counter() - started
+        if proc.returncode != 0:
+            print(proc.stderr[-4000:], file=sys.stderr)
+            raise SystemExit(f"stereotrack run failed with exit status {proc.returncode}")
+        stages = {s: json.loads((out / s / "stage.json").read_text())["seconds"] for s in STAGE_NAMES}
+
+    video_s = args.seconds
+    print(f"pipeline end to end: {args.preset} seed {args.seed}, {video_s:g} s at {info.fps:g} fps "
+          f"({frames[0]} + {frames[1]} frames, {info.width_px}x{info.height_px}, {args.supersample}x supersampled "
+          f"render), {len(cpus)} cores (cpus {cpus})")
+    print(f"  render (cached_render, not part of the job): {render_s:7.1f} s")
+    print(f"  decode-only both videos: {sequential_s:6.2f} s one after the other, {parallel_s:6.2f} s in 2 processes")
+    print(f"  stereotrack run wall time:  {wall_s:7.1f} s")
+    print(f"  ratio real time / wall:     {video_s / wall_s:7.2f} x (goal >= {REAL_TIME_GOAL:g} x)")
+    print(f"  ratio wall / decode-only:   {wall_s / parallel_s:7.1f} x (2 processes), "
+          f"{wall_s / sequential_s:.1f} x (sequential)")
+    per_video = sum(stages[s] for s in STAGE_NAMES if s != "calibrate")
+    print("  per stage (stage.json seconds):")
+    for s in STAGE_NAMES:
+        print(f"    {s:<10} {stages[s]:7.1f} s  {100 * stages[s] / wall_s:5.1f} %")
+    print(f"    {'other':<10} {wall_s - sum(stages.values()):7.1f} s  (of which interpreter start + imports "
+          f"{imports_s:.1f} s, measured alone; the rest: input fingerprints, summary)")
+    print(f"  without calibration (a once-per-rig cost): {per_video:.1f} s = {video_s / per_video:.2f} x real time")
+
+
+if __name__ == "__main__":
+    main()
