@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -62,6 +63,9 @@ def test_notebook_is_nbformat_4_json(name):
     nb = load(name)
     assert nb["nbformat"] == 4 and isinstance(nb["nbformat_minor"], int)
     assert isinstance(nb["metadata"], dict) and nb["cells"]
+    if nb["nbformat_minor"] >= 5:  # cell ids are required from nbformat 4.5 on: unique, [A-Za-z0-9_-]{1,64}
+        ids = [cell.get("id") or "" for cell in nb["cells"]]
+        assert len(set(ids)) == len(ids) and all(re.fullmatch(r"[A-Za-z0-9_-]{1,64}", i) for i in ids), ids
     for cell in nb["cells"]:
         assert cell["cell_type"] in ("markdown", "code"), cell
         assert isinstance(cell["source"], list) and all(isinstance(line, str) for line in cell["source"])
@@ -108,8 +112,9 @@ def test_calibration_notebook_runs(shared_data, tmp_path, monkeypatch):
 @pytest.mark.timeout(1800)
 def test_demo_trajectory_notebook_runs(tmp_path, monkeypatch):
     ns = run_notebook("02_demo_trajectory_table2_fig5", tmp_path, monkeypatch)
-    assert (tmp_path / "demo_out" / "georef" / "plan_view.png").is_file()
-    assert ns["accuracy"]["seen_by_2"]["n"] >= 10
+    for track, preset in ns["TRACKS"].items():
+        assert (tmp_path / f"demo_{preset}" / "georef" / "plan_view.png").is_file()
+        assert ns["accuracy"][track]["seen_by_2"]["n"] >= 10
 
 
 @pytest.mark.slow
