@@ -1,8 +1,11 @@
 """Stage ``adjust``: the GTSAM bundle adjustment of every epoch with the control points.
 
-When single-camera epochs exist and ``[adjustment] height_prior`` is on, the reference point's height above
-the ground surface (fitted to the control points) is taken from ``height_m`` or measured as the median over
-the two-camera epochs of a first solve, and the adjustment is repeated with that height prior.
+Epochs seen by one camera are kept only within ``[adjustment] single_view_max_s`` of a two-camera epoch of
+their track (they interpolate; further out a single ray extrapolates). When such epochs exist and
+``height_prior`` is on, the height above the ground surface at which their rays are cut is taken from
+``height_m`` or measured on the two-camera epochs of a first solve (see ``_measured_height``), and the
+adjustment is repeated with that height prior. The defaults were chosen by measurement on the demo scene
+(docs/accuracy.md).
 
 Artifacts: ``trajectory_local.csv`` (local frame, full covariances), ``poses.json``, ``points.csv``,
 ``qc.json`` (quality control, warnings, flagged observations, epochs left out).
@@ -51,6 +54,10 @@ def build(ctx: StageContext, out: Path) -> dict:
     calibrations, stereo = stage_calibrate.load(ctx)
     section = ctx.config.adjustment
     base = adjustment_settings(section)
+    obs, far_single = _drop_far_single_view(obs, section.single_view_max_s)
+    if far_single:
+        log.info("%d single-camera epochs more than %.2f s from a two-camera epoch left out", len(far_single),
+                 section.single_view_max_s)
     result, caught = _solve(obs, calibrations, control, base, stereo)
     height = None
     single = int(result.qc.get("trajectory", {}).get("epochs_single_view", 0)) + len(result.epochs_left_out)
@@ -66,11 +73,36 @@ def build(ctx: StageContext, out: Path) -> dict:
     _write_points(out / "points.csv", result)
     qc = {**result.qc, "warnings": list(result.warnings) + caught, "flagged": list(result.flagged),
           "epochs_left_out": list(result.epochs_left_out), "frame_label": result.frame_label,
+          "single_view_left_out": far_single, "single_view_max_s": section.single_view_max_s,
           "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]}}
     atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
     return {"epochs": int(sum(len(t) for t in result.trajectories)), "tracks": len(result.trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),
             "frame": result.frame_label}
+
+
+def _drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Observations, list[str]]:
+    """Leave out target epochs seen by one camera that lie more than ``max_s`` from any two-camera epoch
+    of their track: there a single ray plus the motion prior extrapolates (measured: 8-20 cm at 6-10 m,
+    against 2 cm for two-camera epochs), while between two-camera epochs it interpolates. None keeps all."""
+    if max_s is None:
+        return obs, []
+    targets = obs.of_kind("target")
+    ids, counts = np.unique(targets.point_id, return_counts=True)
+    by_track: dict[int, list[tuple[float, str, int]]] = {}
+    for pid, n in zip(ids.tolist(), counts.tolist()):
+        m = TARGET_EPOCH.match(pid)
+        if m:
+            by_track.setdefault(int(m.group(1)), []).append((float(m.group(2)), pid, n))
+    drop = []
+    for epochs in by_track.values():
+        two = np.array([t for t, _, n in epochs if n >= 2])
+        for t, pid, n in epochs:
+            if n == 1 and (len(two) == 0 or np.min(np.abs(two - t)) > max_s):
+                drop.append(pid)
+    if not drop:
+        return obs, []
+    return obs.select(~np.isin(obs.point_id, drop)), sorted(drop)
 
 
 def _solve(obs, calibrations, control, settings_, stereo) -> tuple[AdjustmentResult, list[str]]:

@@ -17,7 +17,7 @@ from photogrammetry.calibration.io_json import load_calibration, save_calibratio
 from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
 from photogrammetry.calibration.photogrammetric import format_table1, photogrammetric_parameters
 from photogrammetry.calibration.stereo import StereoOptions, calibrate_stereo
-from photogrammetry.calibration.views import load_views
+from photogrammetry.calibration.views import load_pairs, load_views
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
@@ -94,12 +94,7 @@ def _stereo(config: ProjectConfig, board, calibrations: dict[str, Calibration]) 
     if not config.stereo.pairs_left:
         return None
     left_name, right_name = config.camera_names[:2]
-    lefts = load_views(config.stereo.pairs_left, board)
-    rights = load_views(config.stereo.pairs_right, board)
-    if len(lefts) != len(rights):
-        raise InputError(f"{config.source}: [stereo] pairs_left matches {len(lefts)} images but pairs_right "
-                         f"{len(rights)}; give the same number of synchronized pairs, in the same order")
-    pairs = [(f"{Path(a).name}|{Path(b).name}", ia, ib) for (a, ia), (b, ib) in zip(lefts, rights)]
+    pairs = load_pairs(config.stereo.pairs_left, config.stereo.pairs_right, board)
     log.info("stereo calibration from %d pairs", len(pairs))
     options = StereoOptions(require_board_everywhere=not config.board.skip_missing)
     try:

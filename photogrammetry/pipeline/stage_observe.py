@@ -42,6 +42,7 @@ TIE_FRAMES = 8
 TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence error at 20° convergence (measured)
 MEASURED_STATES = ("confirmed",)
 GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
+GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
 GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
 
 
@@ -142,11 +143,12 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
         frames = table.frame[keep]
         per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], table.uv_px[keep],
                                     table.cov_px2[keep]))
-    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=GATE_MIN_PX)
+    # First pass with a wide gate pairs the tracks and measures how far the two silhouettes' centroids
+    # disagree; the second pass gates each epoch at GATE_SIGMAS of that disagreement.
+    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=GATE_FIRST_PX)
     _, model_sigma_px = _with_model_error(assoc.observations, stereo)
-    gate_px = max(GATE_MIN_PX, GATE_SIGMAS * np.sqrt(2.0) * model_sigma_px)
-    if gate_px > GATE_MIN_PX:  # the silhouettes disagree more than the first gate allowed: pair again
-        assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=gate_px)
+    gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * model_sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
+    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=gate_px)
     obs, model_sigma_px = _with_model_error(assoc.observations, stereo)
     summary = {"pairs": [list(p) for p in assoc.pairs], "paired_epochs": assoc.n_paired_epochs,
                "gated_epochs": assoc.n_gated_epochs, "model_sigma_px": model_sigma_px, "gate_px": gate_px,
