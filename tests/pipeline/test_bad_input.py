@@ -4,6 +4,8 @@ traceback, and every earlier artifact intact (no ``.tmp-*`` folder left behind).
 A small scene is rendered once (cached) and run once successfully; each case copies that output folder,
 writes a project file whose inputs are the scene's own files (absolute paths, so the stages before the
 broken input stay current and are skipped) except the one it breaks, reruns and checks the artifacts.
+(Copying the whole scene per case would change every input path, hence every fingerprint, and redo the
+calibration in each case.)
 """
 
 from __future__ import annotations
@@ -207,7 +209,7 @@ def _input(section: str, key: str, make: Callable[[Job], str]) -> Callable[[Job]
 class Case:
     id: str
     breaks: Callable[[Job], None]
-    names: str  # what the error line must name (a file name or a key), matched case-insensitively
+    names: str  # a regex for what the error line must name (a file name or a key), case-insensitive
     fix: str  # a regex the error line must match: how to fix it
     slow: bool = False
     xfail: str | None = None  # the owner and the exact problem, while the fix is theirs
@@ -244,7 +246,7 @@ CASES = [
     Case("one-camera", _del("cameras", "right"), r"\[cameras\]", r"add a \[cameras\."),
     Case("invalid-toml", lambda job: job.args.append("--broken-toml"), "project.toml", r"fix the syntax"),
     Case("relative-path-missing", _camera("left", "video", "video/nope.avi"), "nope.avi", r"check the path"),
-    Case("calibration-glob-empty", _camera("left", "calibration", "calib/left/*.jpg"), "*.jpg",
+    Case("calibration-glob-empty", _camera("left", "calibration", "calib/left/*.jpg"), r"\*\.jpg",
          r"check the folder"),
     Case("stereo-pair-counts", lambda job: _partial_glob(job, "pairs_right", 2), "pairs_right",
          r"same number"),
@@ -371,7 +373,7 @@ def run_case(case: Case, scene: Path, good: Path, folder: Path, capsys) -> str:
     assert len(lines) == 1, err
     line = lines[0]
     assert line.startswith("stereotrack: error: ") and "Traceback" not in err
-    assert re.search(case.names if "\\" in case.names else re.escape(case.names), line, re.I), line
+    assert re.search(case.names, line, re.I), line
     assert re.search(case.fix, line), line
     after = snapshot(out)
     for stage in case.reruns:  # rebuilt from the changed input: complete, with a new record
