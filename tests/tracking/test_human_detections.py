@@ -39,7 +39,7 @@ def test_covariance_shrinks_with_blob_size_and_grows_when_clipped():
     assert np.trace(big) < np.trace(small)
     _, _, _, _, clipped = measure_blob(BlobMask(_rect(40, 15), 0, 0), clip_left=True)
     assert clipped[0, 0] > 10 * small[0, 0] and clipped[1, 1] == pytest.approx(small[1, 1])
-    model = CentroidCovarianceModel(edge_sigma_px=1.0)
+    model = CentroidCovarianceModel(edge_sigma_px=2.0)
     _, _, _, _, doubled = measure_blob(BlobMask(_rect(40, 15), 0, 0), model=model)
     assert np.trace(doubled) > 2 * np.trace(small)
 

@@ -25,13 +25,14 @@ from tracking.errors import InputError
 class CentroidCovarianceModel:
     """Parameters of the blob-derived reference-point covariance (see module docstring).
 
-    edge_sigma_px: σ of the silhouette boundary position along its normal (px).
+    edge_sigma_px: σ of the silhouette boundary position along its normal (px); 1.0 makes the normalised
+        squared centroid error ≈ 2 (consistent) on the demo scene's walkers (benchmarks/bench_human_scene.py).
     edge_corr_px: boundary length over which boundary errors are correlated (px).
     floor_px: σ added isotropically to every detection (px).
     clipped_fraction: σ along a clipped axis as a fraction of the blob extent on that axis.
     """
 
-    edge_sigma_px: float = 0.5
+    edge_sigma_px: float = 1.0
     edge_corr_px: float = 10.0
     floor_px: float = 0.08
     clipped_fraction: float = 0.25
