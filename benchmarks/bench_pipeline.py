@@ -96,8 +96,8 @@ def main() -> None:
     print("  per stage (stage.json seconds):")
     for s in STAGE_NAMES:
         print(f"    {s:<10} {stages[s]:7.1f} s  {100 * stages[s] / wall_s:5.1f} %")
-    print(f"    {'other':<10} {wall_s - sum(stages.values()):7.1f} s  (of which interpreter start + imports "
-          f"{imports_s:.1f} s, measured alone; the rest: input fingerprints, summary)")
+    print(f"    {'other':<10} {wall_s - sum(stages.values()):7.1f} s  (interpreter start, imports, input "
+          f"fingerprints, summary; start + imports alone took {imports_s:.1f} s)")
     print(f"  without calibration (a once-per-rig cost): {per_video:.1f} s = {video_s / per_video:.2f} x real time")
 
 
