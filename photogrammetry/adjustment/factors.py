@@ -102,9 +102,10 @@ def add_intrinsic_priors(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values
 
 
 def add_control_priors(graph: gtsam.NonlinearFactorGraph, problem: Problem, index: dict[str, int]) -> None:
-    """A ``PriorFactorPoint3`` with the survey σ on every control point (check points get none)."""
+    """A ``PriorFactorPoint3`` with the survey σ on every control point still in the network (check points and
+    points whose every mark data snooping removed get none)."""
     for cp in problem.control_points:
-        if cp.role == "control":
+        if cp.role == "control" and cp.id in index:
             model = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cp.sigma_m, dtype=float))
             graph.add(gtsam.PriorFactorPoint3(keys.control(index[cp.id]), gtsam.Point3(*cp.coords), model))
 

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from georef.accuracy import point_residuals
-from georef.crs import parse_crs
 from georef.exports import export_all
 from georef.gnss.dispatch import read_log
 from georef.reports import write_accuracy, write_comparison
@@ -26,9 +25,9 @@ from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline import stage_adjust, stage_observe
 from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.pipeline.site import check_site_in_output_crs
 
 log = logging.getLogger("stereotrack.georef")
-AREA_MARGIN_DEG = 1.0  # tolerance around a CRS's area of use (a site just across a border is still fine)
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -58,7 +57,7 @@ def build(ctx: StageContext, out: Path) -> dict:
                          "time, see observe/association.json); check that the videos overlap in time and show the "
                          "person, or tune [tracking]")
     if config.output.crs:
-        _check_output_crs(config, frame)
+        check_site_in_output_crs(config, frame)
     paths = export_all(out, trajectories, frame, config.output.crs)
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
@@ -66,24 +65,6 @@ def build(ctx: StageContext, out: Path) -> dict:
         info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
     (out / "georef.json").write_text(json.dumps(info, indent=1))
     return info
-
-
-def _check_output_crs(config: ProjectConfig, frame) -> None:
-    """The output CRS must be known and cover the site (a site outside it: lat/lon swapped, or the wrong CRS)."""
-    key = f"{config.source}: [output] crs"
-    crs = parse_crs(config.output.crs, key)
-    area = crs.area_of_use
-    if area is None:
-        return
-    lat, lon, margin = frame.lat_deg, frame.lon_deg, AREA_MARGIN_DEG
-    west, east = area.west - margin, area.east + margin
-    inside_lon = west <= lon <= east if area.west <= area.east else (lon >= west or lon <= east)  # across 180°
-    if not (area.south - margin <= lat <= area.north + margin and inside_lon):
-        points = config.control.points if config.control is not None else key
-        bounds = f"lat {area.south:g}..{area.north:g}, lon {area.west:g}..{area.east:g}"
-        raise InputError(f"{points}: the control points lie at lat {lat:.5f}, lon {lon:.5f}, outside the area of "
-                         f"use of [output] crs {config.output.crs} ({bounds}); are the lat/lon columns swapped, "
-                         "or is a CRS wrong?")
 
 
 def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:

@@ -30,6 +30,7 @@ from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 from photogrammetry.pipeline import stage_calibrate, stage_track
 from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.pipeline.site import check_site_in_output_crs
 from photogrammetry.pipeline.timestamps import frame_times
 from photogrammetry.points import ControlPoint
 from photogrammetry.resection import resect
@@ -68,6 +69,8 @@ def build(ctx: StageContext, out: Path) -> dict:
     frame: LocalFrame | None = None
     if config.control is not None:
         control, frame = _control_points(config)
+        if frame is not None:  # swapped lat/lon columns put the site elsewhere: say so before adjusting
+            check_site_in_output_crs(config, frame)
         marks = _control_marks(config, names, {cp.id for cp in control})
         parts.append(marks)
         summary["control"] = {"points": len(control), "marks": len(marks)}
@@ -109,7 +112,8 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
     marks = read_marks_csv(config.control.marks)
     unknown_cams = sorted({m.camera for m in marks} - set(names))
     if unknown_cams:
-        raise InputError(f"{config.control.marks}: camera(s) {unknown_cams} are not in [cameras] ({list(names)})")
+        raise InputError(f"{config.control.marks}: camera(s) {unknown_cams} are not in [cameras] ({list(names)}); "
+                         "rename them in the marks file or add a [cameras.NAME] section")
     unknown_ids = sorted({m.id for m in marks} - known)
     if unknown_ids:
         raise InputError(f"{config.control.marks}: mark(s) of {unknown_ids} have no surveyed point in "

@@ -300,9 +300,7 @@ CASES = [
     Case("swapped-lat-lon-columns",
          _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv",
                                                          lambda t: t.replace("id,lat,lon", "id,lon,lat"))),
-         "gcp_wgs84.csv", r"lat/lon columns swapped",
-         xfail="adjustment owner: photogrammetry/adjustment/factors.py add_control_priors raises KeyError 'T01' "
-               "for a control point left out by data snooping (network.py landmarks); skip ids not in index"),
+         "gcp_wgs84.csv", r"lat/lon columns swapped"),
     Case("control-role-invalid",
          _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv",
                                                          lambda r: [*r[:-1], "maybe"] if r[0] == "T02" else r)),
