@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -13,19 +9,9 @@ import pytest
 from photogrammetry.calibration.boards import parse_board
 from photogrammetry.calibration.detect import detect_board
 from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
+from tests.photogrammetry import _calibration_helpers as calibration_helpers
 
-
-def _helpers():
-    name = "_calibration_helpers"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-H = _helpers()
+H = calibration_helpers
 CAM = H.SMALL_LEFT
 
 

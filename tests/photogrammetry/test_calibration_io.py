@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,19 +27,9 @@ from photogrammetry.calibration.photogrammetric import format_table1, photogramm
 from photogrammetry.calibration.stereo import StereoOptions, rectify_stereo, stereo_from_detections
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.errors import InputError
+from tests.photogrammetry import _calibration_helpers as calibration_helpers
 
-
-def _helpers():
-    name = "_calibration_helpers"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-H = _helpers()
+H = calibration_helpers
 
 
 @pytest.fixture(scope="module")

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -19,19 +15,9 @@ from photogrammetry.calibration.mono import (
 from photogrammetry.calibration.views import load_views
 from photogrammetry.camera import CameraModel
 from photogrammetry.errors import InputError
+from tests.photogrammetry import _calibration_helpers as calibration_helpers
 
-
-def _helpers():
-    name = "_calibration_helpers"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-H = _helpers()
+H = calibration_helpers
 SIZE = (1024, 768)
 SMALL = CameraModel("small", 640, 480, [[560.0, 0, 322.0], [0, 561.0, 236.0], [0, 0, 1]], [-0.2, 0.08, 0, 0, 0])
 
