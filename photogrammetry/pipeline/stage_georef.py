@@ -58,13 +58,28 @@ def build(ctx: StageContext, out: Path) -> dict:
                          "person, or tune [tracking]")
     if config.output.crs:
         check_site_in_output_crs(config, frame)
-    paths = export_all(out, trajectories, frame, config.output.crs)
+    paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=video_start_utc(config))
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
     if config.gnss.log is not None:
         info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
     (out / "georef.json").write_text(json.dumps(info, indent=1))
     return info
+
+
+def video_start_utc(config: ProjectConfig) -> dt.datetime | None:
+    """UTC time of video t = 0 from ``[gnss] video_start_utc`` (None when not given)."""
+    text = config.gnss.video_start_utc
+    if text is None:
+        return None
+    try:
+        start = dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as exc:
+        raise InputError(f"{config.source}: [gnss] video_start_utc = {text!r} is not an ISO time like "
+                         "2026-05-04T10:15:00Z") from exc
+    if start.tzinfo is None:
+        raise InputError(f"{config.source}: [gnss] video_start_utc = {text!r} has no time zone; add Z for UTC")
+    return start.astimezone(dt.UTC)
 
 
 def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
@@ -93,14 +108,8 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
     if not trajectories:
         raise InputError(f"{gnss.log}: no trajectory to compare with (no target was tracked in both cameras)")
     longest = max(trajectories, key=len)
-    prior = None
-    if gnss.video_start_utc is not None:
-        try:
-            start = dt.datetime.fromisoformat(gnss.video_start_utc.replace("Z", "+00:00"))
-        except ValueError as exc:
-            raise InputError(f"{config.source}: [gnss] video_start_utc = {gnss.video_start_utc!r} is not an ISO "
-                             "time like 2026-05-04T10:15:00Z") from exc
-        prior = start.timestamp()
+    start = video_start_utc(config)
+    prior = start.timestamp() if start is not None else None
     comparison = compare_trajectory(longest, log_data, frame, lever_arm_up_m=gnss.antenna_height_m,
                                     prior_offset_s=prior,
                                     max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
