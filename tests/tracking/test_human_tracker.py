@@ -6,13 +6,14 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from tracking.errors import InputError
-from tracking.human.tracker import HumanTracker, HumanTrackerSettings, track_video
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings, bootstrap_background, track_video
 from tracking.human.tracks_io import read_tracks_csv, write_tracks_csv
-from tracking.video import Frame
+from tracking.video import Frame, iter_frames
 
 
 def _load(name: str):
@@ -131,3 +132,20 @@ def test_empty_scene_gives_empty_table(tmp_path):
     frames = [np.clip(120 + rng.normal(0, 2, (240, 320, 3)), 0, 255).astype(np.uint8) for _ in range(20)]
     table, _ = track_video(H.write_video(tmp_path / "empty.avi", frames))
     assert len(table) == 0
+
+
+@pytest.mark.parametrize("fourcc", ["MJPG", "FFV1"])
+def test_bootstrap_background_samples_like_the_decoder(tmp_path, plain, fourcc):
+    """MJPG is sampled from undecoded packets (only the sampled frames decoded, by OpenCV's JPEG decoder), other
+    codecs by decoding all: both give the temporal median of the same frames. The two JPEG decoders agree within
+    a grey level in luma; their chroma upsampling differs on this pixel-scale colour noise."""
+    frames, _ = plain
+    path = H.write_video(tmp_path / f"walk_{fourcc}.avi", frames, fourcc=fourcc)
+    settings = HumanTrackerSettings(bootstrap_frames=9)
+    bg = bootstrap_background(path, settings)
+    decoded = [f.image for f in iter_frames(path, step=len(frames) // 9)][:9]
+    ref = np.median(np.stack(decoded), axis=0)
+    assert bg.shape == frames[0].shape and bg.dtype == np.uint8
+    luma = cv2.cvtColor(bg, cv2.COLOR_BGR2GRAY).astype(float) - cv2.cvtColor(ref.astype(np.uint8), cv2.COLOR_BGR2GRAY)
+    assert np.mean(np.abs(luma)) < (1.5 if fourcc == "MJPG" else 1e-9)
+    assert np.mean(np.abs(bg.astype(float) - ref)) < (5.0 if fourcc == "MJPG" else 1e-9)

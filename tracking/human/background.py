@@ -18,6 +18,7 @@ Two levels of one model:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -126,6 +127,11 @@ def _local_ncc(a: np.ndarray, b: np.ndarray, window_px: int) -> tuple[np.ndarray
     return ncc, vb > 225.0
 
 
+def _overlaps(a, b) -> bool:
+    """Whether boxes a and b (x, y, w, h) overlap."""
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
+
+
 def downscale(image: np.ndarray, scale: int) -> np.ndarray:
     """Area-averaged downscale by a power of two (repeated halving, exact pixel area)."""
     out = image
@@ -175,6 +181,8 @@ class SaliencyGMMBackground:
         self._mog.setShadowThreshold(s.shadow_threshold)
         self._saliency = cv2.saliency.StaticSaliencySpectralResidual_create()
         self._bg_coarse: np.ndarray | None = None
+        self._gain_ref: np.ndarray | None = None  # grey coarse background on every 2nd pixel (float32)
+        self._gain_ref_ok: np.ndarray | None = None  # where it is bright enough for a brightness ratio
         self._bg_fine: np.ndarray | None = None
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
@@ -195,7 +203,7 @@ class SaliencyGMMBackground:
         small = downscale(background_bgr, self.settings.scale)
         for _ in range(repeats):
             self._mog.apply(small, learningRate=1.0 / max(repeats, 2))
-        self._bg_coarse = self._mog.getBackgroundImage()
+        self._set_bg_coarse(self._mog.getBackgroundImage())
         self._bg_fine = background_bgr.astype(np.float32)
 
     def _check(self, frame: np.ndarray) -> None:
@@ -203,14 +211,19 @@ class SaliencyGMMBackground:
             raise InputError(f"frame must be ({self.height_px}, {self.width_px}, 3) uint8 BGR, "
                              f"got {frame.shape} {frame.dtype} (all frames of a video must have one size)")
 
-    def apply(self, frame_bgr: np.ndarray) -> CoarseForeground:
-        """Coarse foreground of a frame without learning (learning happens in :meth:`update`)."""
+    def apply(self, frame_bgr: np.ndarray, known_xywh_px: Sequence[Sequence[float]] = ()) -> CoarseForeground:
+        """Coarse foreground of a frame without learning (learning happens in :meth:`update`).
+
+        known_xywh_px: full-resolution boxes (x, y, w, h) of known targets (the tracker's predictions): a blob
+        overlapping one needs no saliency test, its ``saliency_ratio`` is inf, and the saliency map is only
+        computed when some blob overlaps none (the map costs as much as the mixture model).
+        """
         self._check(frame_bgr)
         s = self.settings
         small = downscale(frame_bgr, s.scale)
         if self._bg_coarse is None:
             self._mog.apply(small, learningRate=1.0)
-            self._bg_coarse = self._mog.getBackgroundImage()
+            self._set_bg_coarse(self._mog.getBackgroundImage())
             self._bg_fine = frame_bgr.astype(np.float32)
         gain = self._estimate_gain(small) if s.gain_compensation else 1.0
         self._gain = gain
@@ -225,11 +238,12 @@ class SaliencyGMMBackground:
         min_area = s.min_blob_area_px / s.scale**2
         big = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
         if big:
-            sal = self._difference_saliency(coarse_in) if s.saliency_min_ratio > 0 else None
+            unknown = {i for i in big if not any(_overlaps(stats[i, :4] * s.scale, b) for b in known_xywh_px)}
+            sal = self._difference_saliency(coarse_in) if s.saliency_min_ratio > 0 and unknown else None
             mean_sal = float(sal.mean()) + 1e-9 if sal is not None else 1.0
             for i in big:
                 x, y, w, h, area = (int(v) for v in stats[i])
-                if sal is not None:
+                if sal is not None and i in unknown:
                     ratio = float(sal[y:y + h, x:x + w][labels[y:y + h, x:x + w] == i].mean()) / mean_sal
                 else:
                     ratio = np.inf
@@ -237,13 +251,19 @@ class SaliencyGMMBackground:
                                         float(area * s.scale**2), ratio, i))
         return CoarseForeground(mask=mask, labels=labels, blobs=tuple(blobs), gain=gain)
 
+    def _set_bg_coarse(self, bg_coarse: np.ndarray) -> None:
+        """Store the coarse background image and what the gain estimate needs of it (once per update)."""
+        self._bg_coarse = bg_coarse
+        ref = cv2.cvtColor(bg_coarse[::2, ::2], cv2.COLOR_BGR2GRAY)
+        self._gain_ref_ok = ref > 10
+        self._gain_ref = ref.astype(np.float32)
+
     def _estimate_gain(self, small: np.ndarray) -> float:
-        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
-        ref = cv2.cvtColor(self._bg_coarse[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
-        ok = (ref > 10) & (cur > 3)
-        if ok.sum() < 50:
+        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY)
+        ok = self._gain_ref_ok & (cur > 3)
+        if cv2.countNonZero(ok.view(np.uint8)) < 50:
             return 1.0
-        ratio = cur[ok] / ref[ok]
+        ratio = cur[ok].astype(np.float32) / self._gain_ref[ok]
         gain = float(np.median(ratio))
         # ignore pixels far from the global gain (foreground) and re-estimate
         near = np.abs(ratio - gain) < 0.15 * gain
@@ -346,7 +366,7 @@ class SaliencyGMMBackground:
         else:
             feed = coarse_in
         self._mog.apply(feed, learningRate=min(1.0, k / s.history_frames))
-        self._bg_coarse = self._mog.getBackgroundImage()
+        self._set_bg_coarse(self._mog.getBackgroundImage())
         # fine level: fast learning where the coarse model sees background, slow learning (persistent changes,
         # stationary shadows) elsewhere, none in held regions
         quiet = cv2.erode((self._last_mask == 0).astype(np.uint8), np.ones((3, 3), np.uint8))

@@ -92,8 +92,9 @@ class Detections:
         if n:
             if np.any(self.area_px <= 0) or np.any((self.score < 0) | (self.score > 1)):
                 raise InputError("Detections need area_px > 0 and score in [0, 1]")
-            cov = self.cov_px2
-            if not np.allclose(cov, np.swapaxes(cov, 1, 2)) or np.any(np.linalg.eigvalsh(cov)[:, 0] <= 0):
+            a, b, c, d = self.cov_px2[:, 0, 0], self.cov_px2[:, 0, 1], self.cov_px2[:, 1, 0], self.cov_px2[:, 1, 1]
+            # 2x2: symmetric (np.allclose tolerances) and positive definite (leading minors), in closed form
+            if np.any(np.abs(b - c) > 1e-8 + 1e-5 * np.abs(c)) or np.any(a <= 0) or np.any(a * d - b * c <= 0):
                 raise InputError("Detections.cov_px2 must be symmetric positive definite")
 
     def __len__(self) -> int:

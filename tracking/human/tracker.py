@@ -45,7 +45,7 @@ from tracking.human.multitarget import (
     Track,
 )
 from tracking.human.tracks_io import STATES, TracksTable
-from tracking.video import Frame, VideoReader
+from tracking.video import Frame, VideoInfo, VideoReader
 
 
 @dataclass(frozen=True)
@@ -258,8 +258,8 @@ class HumanTracker:
         if image.shape[:2] != (self.height_px, self.width_px):
             raise InputError(f"frame {frame.index} is {image.shape[1]}x{image.shape[0]}, "
                              f"the tracker was set up for {self.width_px}x{self.height_px}")
-        fg = self.background.apply(image)
         boxes_pred = self._predicted_boxes(frame.t_s)
+        fg = self.background.apply(image, [_grow(p, 0.2) for p in boxes_pred])
         sil = [self._silhouette(image, fg, c, boxes_pred) for c in self._clusters(fg, boxes_pred)]
         sil = [x for x in sil if x is not None]
         det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
@@ -419,8 +419,35 @@ def bootstrap_background(path: str | os.PathLike, settings: HumanTrackerSettings
     if stop is not None:
         last = min(last, stop)
     step = max(1, (last - start) // max(settings.bootstrap_frames, 1))
-    images = [f.image for f in VideoReader(path, start=start, stop=max(last, start + 1), step=step)]
+    stop = max(last, start + 1)
+    images = _mjpg_samples(path, info.info, start, stop, step) if info.info.fourcc.upper() == "MJPG" else None
+    if images is None:
+        images = [f.image for f in VideoReader(path, start=start, stop=stop, step=step)]
     return median_background(images[: settings.bootstrap_frames])
+
+
+def _mjpg_samples(path: str | os.PathLike, info: VideoInfo, start: int, stop: int,
+                  step: int) -> list[np.ndarray] | None:
+    """Frames start, start + step, ... < stop of a Motion-JPEG video, decoding only those: the other packets are
+    read undecoded (OpenCV's raw stream mode), which makes sampling a long video nearly free. None when the
+    backend offers no raw mode or a packet does not decode to the video's size (the caller decodes instead)."""
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        if not cap.isOpened() or not cap.set(cv2.CAP_PROP_FORMAT, -1):
+            return None
+        images = []
+        for index in range(stop):
+            if not cap.grab():
+                break
+            if index >= start and (index - start) % step == 0:
+                ok, packet = cap.retrieve()
+                image = cv2.imdecode(packet, cv2.IMREAD_COLOR) if ok and packet is not None else None
+                if image is None or image.shape != (info.height_px, info.width_px, 3):
+                    return None
+                images.append(image)
+        return images or None
+    finally:
+        cap.release()
 
 
 def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
