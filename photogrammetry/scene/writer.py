@@ -30,7 +30,15 @@ from photogrammetry.scene import calib_views, geo, gnss, world
 from photogrammetry.scene.body import Capsules
 from photogrammetry.scene.presets import Preset, get_preset
 from photogrammetry.scene.raycast import Lighting
-from photogrammetry.scene.rig import PAPER_LEFT, PAPER_RIGHT, T_site_world, camera_from_paper, rig_poses_site
+from photogrammetry.scene.rig import (
+    NOMINAL_SIZE_PX,
+    PAPER_LEFT,
+    PAPER_RIGHT,
+    PIXEL_PITCH_MM,
+    T_site_world,
+    camera_from_paper,
+    rig_poses_site,
+)
 from photogrammetry.scene.truth import MASK_COLUMNS, TRAJECTORY_COLUMNS, cameras_json, write_csv
 from photogrammetry.scene.video import CameraRenderer, SensorNoise, encode
 
@@ -198,7 +206,7 @@ def _render_into(root: Path, p: Preset, seed: int, seconds: float, k: int, codec
     write_csv(root / "truth" / "masks.csv", MASK_COLUMNS, mask_rows)
     write_csv(root / "truth" / "targets.csv", ("id", "camera", "u", "v", "visible"), marks)
     np.savez_compressed(root / "truth" / "masks.npz", **crops)
-    _write_project(root, p, codec)
+    _write_project(root, p, codec, cams["left"].width_px)
     manifest = {"preset": p.name, "seed": seed, "seconds": seconds, "supersample": k, "codec": codec,
                 "size": list(cams["left"].size), "frames": n_frames, "version": SCENE_VERSION,
                 "source": source_digest(),
@@ -366,8 +374,9 @@ def _write_rtk(root: Path, p: Preset, walker, T_world_site, origin, seed: int, s
     (root / "rtk" / "rtk.nmea").write_text("\r\n".join(lines) + "\r\n", encoding="ascii")
 
 
-def _write_project(root: Path, p: Preset, codec: str) -> None:
+def _write_project(root: Path, p: Preset, codec: str, width_px: int) -> None:
     ext = CODECS[codec][1]
+    pitch_mm = PIXEL_PITCH_MM * NOMINAL_SIZE_PX[0] / width_px  # the sensor keeps its size
     text = f"""# stereotrack project for the rendered demo scene {p.name!r}: {p.description}
 [project]
 name = "{p.name}"
@@ -379,10 +388,12 @@ spec = "{BOARD.spec}"
 [cameras.left]
 video = "video/left{ext}"
 calibration = "calib/left/*.png"
+pixel_pitch_mm = {pitch_mm!r}
 
 [cameras.right]
 video = "video/right{ext}"
 calibration = "calib/right/*.png"
+pixel_pitch_mm = {pitch_mm!r}
 
 [stereo]
 pairs_left = "calib/stereo/left_*.png"
