@@ -106,10 +106,10 @@ def board_hint(board: BoardSpec) -> str:
     """A short reminder of what the board's numbers count."""
     if board.kind == "chessboard":
         return (f"{board.cols}x{board.rows} counts INNER corners (a board of {board.cols + 1}x{board.rows + 1} "
-                "squares); check --board or remove the image")
+                "squares); check the board spec (--board, or [board] spec in a project) or remove the image")
     if board.kind == "charuco":
-        return f"{board.cols}x{board.rows} counts squares; check the dictionary {board.dictionary} and --board"
-    return f"{board.cols}x{board.rows} counts circles per row x rows; check --board"
+        return f"{board.cols}x{board.rows} counts squares; check the dictionary {board.dictionary} and the board spec"
+    return f"{board.cols}x{board.rows} counts circles per row x rows; check the board spec"
 
 
 def detect_views(images: Sequence[tuple[str, np.ndarray]], board: BoardSpec, options: CalibrationOptions,
@@ -141,7 +141,8 @@ def detect_views(images: Sequence[tuple[str, np.ndarray]], board: BoardSpec, opt
                          f"{board_hint(board)}")
     if missing and options.require_board_everywhere:
         raise InputError(f"{missing[0][0]}: board {board.spec} not found ({len(missing)} of {len(images)} "
-                         f"images); {board_hint(board)}, or allow skipping (--skip-missing)")
+                         f"images); {board_hint(board)}, or allow skipping (--skip-missing, or [board] "
+                         "skip_missing = true)")
     for name, reason in missing:
         log.warning("%s: %s; view skipped", name, reason)
     if len(found) < options.min_views:

@@ -54,7 +54,7 @@ def pixel_pitch(calibration: Calibration, pixel_pitch_mm: float | None = None,
         pitch = float(calibration.pixel_pitch_mm)
     else:
         raise InputError(f"camera {calibration.camera.name!r}: photogrammetric units need the pixel pitch "
-                         "(--pixel-pitch-mm) or the sensor width (--sensor-width-mm)")
+                         "(--pixel-pitch-mm, or [cameras.NAME] pixel_pitch_mm) or the sensor width (--sensor-width-mm)")
     if not pitch > 0:
         raise InputError(f"pixel pitch must be > 0 mm, got {pitch}")
     return pitch

@@ -84,7 +84,7 @@ def detect_pairs(pairs: Sequence[tuple[str, np.ndarray, np.ndarray]], board: Boa
             side = "left" if det_l is None else "right"
             if options.require_board_everywhere:
                 raise InputError(f"{name}: board {board.spec} not found in the {side} image; {board_hint(board)}, "
-                                 "or allow skipping (--skip-missing)")
+                                 "or allow skipping (--skip-missing, or [board] skip_missing = true)")
             log.warning("%s: board not found in the %s image; pair skipped", name, side)
             continue
         common, il, ir = np.intersect1d(det_l.ids, det_r.ids, return_indices=True)

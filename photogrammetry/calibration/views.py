@@ -88,7 +88,7 @@ def select_video_frames(path: str, board: BoardSpec, *, n_frames: int = 20, max_
     if index == 0:
         raise InputError(f"{path}: no frame could be decoded")
     if not candidates:
-        raise InputError(f"{path}: the board {board.spec} was not found in any of {index} frames; check --board")
+        raise InputError(f"{path}: the board {board.spec} was not found in any of {index} frames; check the board spec")
     median_sharp = float(np.median([c[3] for c in candidates]))
     sharp = [c for c in candidates if c[3] >= 0.5 * median_sharp]
     log.info("%s: %d of %d sampled frames show the board, %d sharp enough", path, len(candidates),
@@ -156,7 +156,7 @@ def load_pairs(left: str, right: str, board: BoardSpec | None = None, *, n_frame
         for cap in caps:
             cap.release()
     if not candidates:
-        raise InputError(f"{left}: the board {board.spec} is never seen by both cameras at once; check --board")
+        raise InputError(f"{left}: the board {board.spec} is never seen by both cameras at once; check the board spec")
     chosen = _diverse(candidates, n_frames)
     return [(f"{left}#{candidates[i][0]} | {right}#{candidates[i][0]}", candidates[i][1], candidates[i][4])
             for i in sorted(chosen, key=lambda i: candidates[i][0])]
