@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 
 from photogrammetry import __version__  # noqa: E402
 from photogrammetry.atomic import atomic_write_text  # noqa: E402
+from photogrammetry.calibration.photogrammetric import photogrammetric_parameters  # noqa: E402
 from photogrammetry.camera import DISTORTION_NAMES  # noqa: E402
 from photogrammetry.pipeline import stage_adjust, stage_calibrate  # noqa: E402
 from photogrammetry.pipeline.runner import StageContext  # noqa: E402
@@ -55,10 +56,19 @@ def _calibration(ctx: StageContext, numbers: dict) -> Section:
                      "views": len(cal.views), "rejected_views": [list(v) for v in cal.rejected_views]}
     blocks: list = [Table("Interior orientation (OpenCV model, px; ± 1σ) — calibrate/<camera>.json",
                           ["camera", *params, "RMS (px)", "views"], rows)]
-    table1 = ctx.workspace.stage_dir("calibrate") / "table1.txt"
-    if table1.exists():
-        blocks.append(Text("Photogrammetric units (the paper's Table 1; σ in parentheses) — calibrate/table1.txt:\n"
-                           + table1.read_text()))
+    rows1 = []
+    for name, cal in cals.items():
+        pitch = ctx.config.cameras[name].pixel_pitch_mm if name in ctx.config.cameras else None
+        if pitch is None and cal.pixel_pitch_mm is None:
+            continue
+        p = photogrammetric_parameters(cal, pitch)
+        rows1.append([name, f"{p.c_mm:.4f} ± {p.sigma_c_mm:.4f}", f"{p.x0_mm:.4f} ± {p.sigma_x0_mm:.4f}",
+                      f"{p.y0_mm:.4f} ± {p.sigma_y0_mm:.4f}", f"{p.K1:.4e} ± {p.sigma_K1:.1e}",
+                      f"{p.K2:.4e} ± {p.sigma_K2:.1e}"])
+        num[name]["photogrammetric"] = p.__dict__
+    if rows1:
+        blocks.append(Table("The paper's Table 1: principal distance, principal point, radial distortion (± 1σ) "
+                            "— calibrate/table1.txt", ["camera", "c (mm)", "x0 (mm)", "y0 (mm)", "K1", "K2"], rows1))
     if stereo is not None:
         blocks.append(Table("Stereo pair — calibrate/stereo.json", ["baseline (m)", "RMS (px)", "epipolar RMS (px)",
                                                                     "pairs"],
