@@ -11,13 +11,13 @@ from __future__ import annotations
 import csv
 import io
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from tracking.atomic import atomic_write_text
 from tracking.errors import InputError
 
 COLUMNS = ("frame", "t_s", "track_id", "u_px", "v_px", "x_px", "y_px", "w_px", "h_px",
@@ -132,16 +132,7 @@ def write_tracks_csv(table: TracksTable, path: str | os.PathLike, comments: Sequ
     path = Path(path)
     if not path.parent.is_dir():
         raise InputError(f"{path}: the output folder does not exist (create {path.parent} first)")
-    text = format_tracks_csv(table, comments)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, format_tracks_csv(table, comments))
 
 
 def parse_tracks_csv(text: str, source: str = "<text>") -> TracksTable:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tracking.atomic import atomic_write_text
 from tracking.zoo.evaluation import MultiObjectScore, TrackerRun, TrackerScore
 
 DISPLAY_NAMES = {
@@ -115,20 +116,9 @@ def write_table(table: Table, out_dir: Path, stem: str) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out_dir / f"{stem}.csv", out_dir / f"{stem}.md"
-    _write_text(csv_path, table.to_csv())
-    _write_text(md_path, table.to_markdown())
+    atomic_write_text(csv_path, table.to_csv())
+    atomic_write_text(md_path, table.to_markdown())
     return csv_path, md_path
-
-
-def _write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def plot_inaccuracy(runs: Sequence[TrackerRun], reference_centre_px: Mapping[int, np.ndarray], path: Path,
@@ -220,5 +210,5 @@ def write_text(path: Path, text: str) -> Path:
     """Write a UTF-8 text file atomically (temp file in the same folder, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_text(path, text)
+    atomic_write_text(path, text)
     return path
