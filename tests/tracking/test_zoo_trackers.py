@@ -168,9 +168,6 @@ def test_dlib_missing_is_reported(monkeypatch):
         DlibCorrelationTracker()
 
 
-@pytest.mark.xfail(strict=True, reason="tracking/human owner: with emit_tentative the tracker now writes a tentative "
-                   "candidate's predicted box in frames where it was not detected (state 'tentative', not 'coasting'), "
-                   "so the gmm_human wrapper cannot tell a miss from a measurement (frames 14-15)")
 def test_gmm_human_follows_the_silhouette_it_was_given_and_reports_loss():
     from tests.tracking._zoo_helpers import background, object_patch
 

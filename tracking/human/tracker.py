@@ -317,7 +317,7 @@ class HumanTracker:
             if tr.state == TENTATIVE:
                 if tr.detection_index >= 0:
                     self._pending.setdefault(tr.key, []).append(row)
-                if s.emit_tentative:
+                if s.emit_tentative and tr.detection_index >= 0:  # a tentative track's prediction is no row
                     rows.append(row)
                 continue
             if tr.key in self._pending:
