@@ -132,6 +132,14 @@ def _overlaps(a, b) -> bool:
     return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
 
 
+def components8(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """8-connected components of a uint8 mask: count (with the background label 0), (h, w) int32 labels and
+    (n, 5) stats, as ``cv2.connectedComponentsWithStats``. Grana's algorithm gives the same labels and stats as
+    OpenCV's default here and is about 3 times faster on these small images."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
+    return n, labels, stats
+
+
 def downscale(image: np.ndarray, scale: int) -> np.ndarray:
     """Area-averaged downscale by a power of two (repeated halving, exact pixel area)."""
     out = image
@@ -233,7 +241,7 @@ class SaliencyGMMBackground:
         self._last_mask = mask
         fg = (mask == 255).astype(np.uint8)
         fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        n, labels, stats = components8(fg)
         blobs = []
         min_area = s.min_blob_area_px / s.scale**2
         big = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
@@ -307,26 +315,32 @@ class SaliencyGMMBackground:
         noise = 1.4826 * float(np.median(diff[::2, ::2][quiet])) if enough else 2.0
         tau = max(s.fine_k_sigma * noise, s.fine_min_diff)
         lo, hi = (1 - s.fine_soft_band) * tau, (1 + s.fine_soft_band) * tau
-        weight = np.clip((diff - lo) * (1.0 / (hi - lo)), 0.0, 1.0)
+        weight = (diff - lo) * (1.0 / (hi - lo))
+        np.clip(weight, 0.0, 1.0, out=weight)
         rel = ratio * (1.0 / gain)
-        cand = np.nonzero((weight > 0) & (rel >= s.shadow_ratio_min) & (rel <= s.shadow_ratio_max))
-        if len(cand[0]):
-            chroma = np.abs(img[cand] / isum[cand][:, None] - ref[cand] / rsum[cand][:, None]).sum(axis=1)
-            shadow = chroma <= s.shadow_chroma_max
+        # shadow candidates: foreground, darker than the background by a ratio in the shadow range (uint8 masks and
+        # whole-region OpenCV operations: cheaper than gathering the candidate pixels)
+        cand = cv2.inRange(rel, s.shadow_ratio_min, s.shadow_ratio_max)
+        cand &= cv2.compare(weight, 0.0, cv2.CMP_GT)
+        if cv2.countNonZero(cand):
+            with np.errstate(divide="ignore", invalid="ignore"):  # black pixels (isum 0) are no candidates
+                chroma = cv2.transform(cv2.absdiff(img * (1.0 / isum)[..., None], ref * (1.0 / rsum)[..., None]),
+                                       np.ones((1, 3), np.float32))
+            shadow = cand & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
             # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
             if s.shadow_texture_min_ncc > 0 and (self._shadow_ratio is None or self._fine_calls % 8 == 0):
                 ncc, textured = _local_ncc(isum, rsum, s.shadow_texture_window_px)
                 # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it
-                tex, corr = textured[cand], ncc[cand]
-                sure = shadow & tex & (corr >= max(0.7, s.shadow_texture_min_ncc))
-                self._learn_shadow_ratio(rel[cand][sure])
+                tex = textured.view(np.uint8) * np.uint8(255)
+                sure = shadow & tex & cv2.compare(ncc, max(0.7, s.shadow_texture_min_ncc), cv2.CMP_GE)
+                self._learn_shadow_ratio(rel[sure > 0])
                 if self._shadow_ratio is None:
-                    shadow &= ~tex | (corr >= s.shadow_texture_min_ncc)
+                    shadow &= ~tex | cv2.compare(ncc, s.shadow_texture_min_ncc, cv2.CMP_GE)
             if self._shadow_ratio is not None:
                 # the umbra of cast shadows has one darkening ratio (sun vs sky light): darker is an object; once
                 # it is known it replaces the texture test (which fails in windows straddling the feet)
-                shadow &= rel[cand] >= self._shadow_ratio - s.shadow_ratio_tol
-            weight[cand[0][shadow], cand[1][shadow]] = 0.0
+                shadow &= cv2.compare(rel, self._shadow_ratio - s.shadow_ratio_tol, cv2.CMP_GE)
+            weight[shadow > 0] = 0.0
         return weight
 
     def _learn_shadow_ratio(self, ratios: np.ndarray) -> None:
@@ -373,14 +387,39 @@ class SaliencyGMMBackground:
         held = hold_coarse if hold_coarse is not None and hold_coarse.any() else None
         if held is not None:
             quiet[held] = 0
-        full = (self.width_px, self.height_px)
-        cv2.accumulateWeighted(frame_bgr, self._bg_fine, 1.0 - (1.0 - s.fine_alpha) ** k,
-                               cv2.resize(quiet, full, interpolation=cv2.INTER_NEAREST))
+        self._accumulate_outside(frame_bgr, 1.0 - (1.0 - s.fine_alpha) ** k, 1 - quiet)
         if s.fine_slow_every > 0 and (self.frames_seen // k) % s.fine_slow_every == 0:
             rate = min(1.0, s.fine_alpha_slow * s.fine_slow_every * k)
-            free = None if held is None else cv2.resize((~held).astype(np.uint8), full,
-                                                        interpolation=cv2.INTER_NEAREST)
-            cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate, free)
+            self._accumulate_outside(frame_bgr, rate, None if held is None else held.view(np.uint8))
+
+    def _accumulate_outside(self, frame_bgr: np.ndarray, rate: float, excluded: np.ndarray | None) -> None:
+        """Running mean of the fine background, ``bg += rate · (frame - bg)``, except at the full-resolution pixels of
+        the coarse (h, w) uint8 mask ``excluded`` (nonzero: keep).
+
+        Same result as OpenCV's masked running mean with the mask upsampled to full resolution, but the excluded
+        pixels (a few people-sized regions) are saved and put back around an unmasked update, which is several
+        times cheaper; masks with many or large regions, or frames not a multiple of the scale, take the masked path.
+        """
+        if excluded is None:
+            cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate)
+            return
+        cs = self.settings.scale
+        n, _, stats = components8(excluded)
+        boxes = stats[1:, :4]
+        exact = excluded.shape[0] * cs == self.height_px and excluded.shape[1] * cs == self.width_px
+        if not exact or n > 64 or float((boxes[:, 2] * boxes[:, 3]).sum()) > 0.3 * excluded.size:
+            keep = cv2.resize((excluded == 0).view(np.uint8), (self.width_px, self.height_px),
+                              interpolation=cv2.INTER_NEAREST)
+            cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate, keep)
+            return
+        saved = []
+        for x, y, w, h in boxes:
+            sl = np.s_[y * cs:(y + h) * cs, x * cs:(x + w) * cs]
+            saved.append((sl, self._bg_fine[sl].copy(), excluded[y:y + h, x:x + w]))
+        cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate)
+        for sl, old, ex in saved:
+            full = cv2.resize(ex, (ex.shape[1] * cs, ex.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
+            np.copyto(self._bg_fine[sl], old, where=full[..., None] > 0)
 
     def background_fine(self) -> np.ndarray:
         """(H, W, 3) uint8 current full-resolution background image (for overlays and checks)."""

@@ -30,6 +30,7 @@ from tracking.human.background import (
     BackgroundSettings,
     CoarseForeground,
     SaliencyGMMBackground,
+    components8,
     downscale,
     median_background,
 )
@@ -195,7 +196,7 @@ class HumanTracker:
             seed = np.pad(seed, ((0, weight.shape[0] - seed.shape[0]), (0, weight.shape[1] - seed.shape[1])))
         binary = (weight >= 0.5).astype(np.uint8)
         binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        n, comp, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        n, comp, stats = components8(binary)
         if n <= 1:
             return None
         lut = np.zeros(n, np.uint8)
