@@ -329,13 +329,19 @@ class SaliencyGMMBackground:
             shadow = cand & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
             # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
             if s.shadow_texture_min_ncc > 0 and (self._shadow_ratio is None or self._fine_calls % 8 == 0):
-                ncc, textured = _local_ncc(isum, rsum, s.shadow_texture_window_px)
-                # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it
+                # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it.
+                # The local correlation is only computed in the candidates' box grown by the window's half-size
+                # (the same values at the candidates, inside the region's border handling).
+                r = s.shadow_texture_window_px // 2 + 1
+                bx, by, bw, bh = cv2.boundingRect(cand)
+                box = np.s_[max(0, by - r):by + bh + r, max(0, bx - r):bx + bw + r]
+                ncc, textured = _local_ncc(isum[box], rsum[box], s.shadow_texture_window_px)
                 tex = textured.view(np.uint8) * np.uint8(255)
-                sure = shadow & tex & cv2.compare(ncc, max(0.7, s.shadow_texture_min_ncc), cv2.CMP_GE)
-                self._learn_shadow_ratio(rel[sure > 0])
+                sh = shadow[box]
+                sure = sh & tex & cv2.compare(ncc, max(0.7, s.shadow_texture_min_ncc), cv2.CMP_GE)
+                self._learn_shadow_ratio(rel[box][sure > 0])
                 if self._shadow_ratio is None:
-                    shadow &= ~tex | cv2.compare(ncc, s.shadow_texture_min_ncc, cv2.CMP_GE)
+                    sh &= ~tex | cv2.compare(ncc, s.shadow_texture_min_ncc, cv2.CMP_GE)
             if self._shadow_ratio is not None:
                 # the umbra of cast shadows has one darkening ratio (sun vs sky light): darker is an object; once
                 # it is known it replaces the texture test (which fails in windows straddling the feet)

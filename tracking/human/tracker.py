@@ -214,10 +214,12 @@ class HumanTracker:
         if cv2.countNonZero(hole) == 0:
             filled = sel
         else:
-            nh, holes, hstats, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
+            hx, hy, hw, hh = cv2.boundingRect(hole)  # label only the holes' box (same components, less work)
+            nh, holes, hstats, _ = cv2.connectedComponentsWithStats(hole[hy:hy + hh, hx:hx + hw], connectivity=4)
             keep = (hstats[:, cv2.CC_STAT_AREA] <= s.max_hole_fraction * float(cv2.countNonZero(sel))).astype(np.uint8)
             keep[0] = 0
-            filled = sel | keep[holes]
+            filled = sel.copy()
+            filled[hy:hy + hh, hx:hx + hw] |= keep[holes]
         core = cv2.erode(filled, np.ones((3, 3), np.uint8))
         rim = cv2.dilate(filled, np.ones((3, 3), np.uint8))
         final = np.where(core > 0, 1.0, np.where(rim > 0, weight, 0.0)).astype(np.float32)
