@@ -118,7 +118,7 @@ def tie_observations(
     max_scatter_px: float = 0.5,
     min_sigma_px: float = 0.25,
     min_found_fraction: float = 0.9,
-    id_prefix: str = "T",
+    id_prefix: str = "tie",
     **match_kwargs,
 ) -> Observations:
     """Tie-point rows (kind ``"tie"``, frame −1) from synchronised frames of two fixed cameras.
@@ -128,7 +128,7 @@ def tie_observations(
         max_scatter_px: drop a point whose RMS scatter about its mean exceeds this in either camera (px).
         min_sigma_px: σ of the detector's localisation, added to the averaged scatter (px).
         min_found_fraction: drop a point that LK loses in more than this fraction of frames.
-        id_prefix: point ids are ``<prefix><n>``.
+        id_prefix: point ids are ``<prefix><n>`` (default "tie": distinct from the usual control ids T01, T1, ...).
         match_kwargs: passed to ``match_pair`` (ratio, ransac_px, masks, max_features).
     """
     if len(frames_left) == 0 or len(frames_left) != len(frames_right):
