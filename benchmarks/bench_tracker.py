@@ -6,6 +6,7 @@ Run: ``.venv/bin/python -m benchmarks.bench_tracker [--frames N] [--long-frames 
    written to a temporary folder; decode-only frames/s (``tracking.video.iter_frames``) and tracker frames/s
    (decode + ``HumanTracker.process``) are measured with OpenCV limited to one thread; the table gives both
    and the tracker-only rate (decode time subtracted). The goal is >= 80 tracker frames/s at 1024x768.
+   ``track_video`` frames/s adds what the pipeline also pays: the background bootstrapped from the file.
 2. Memory: the tracker runs over ``--long-frames`` generated frames (default 6000 = 10 minutes at 10 fps)
    without a file; the peak traced allocation of each quarter is printed: flat means streaming.
 """
@@ -21,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tracking.human.tracker import HumanTracker, HumanTrackerSettings
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings, track_video
 from tracking.video import Frame, iter_frames
 
 
@@ -55,7 +56,7 @@ class WalkerClip:
         return np.clip(img.astype(np.int16) + noise, 0, 255).astype(np.uint8)
 
 
-def speed(width: int, height: int, n: int, folder: Path) -> tuple[float, float, float]:
+def speed(width: int, height: int, n: int, folder: Path) -> tuple[float, float, float, float]:
     clip = WalkerClip(width, height)
     path = folder / f"walk_{width}x{height}.avi"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (width, height))
@@ -74,7 +75,10 @@ def speed(width: int, height: int, n: int, folder: Path) -> tuple[float, float, 
     total_s = time.perf_counter() - t0
     if rows == 0:
         raise SystemExit(f"bench_tracker: the tracker found nothing at {width}x{height}; the benchmark is invalid")
-    return n / decode_s, n / total_s, n / max(total_s - decode_s, 1e-9)
+    t0 = time.perf_counter()
+    track_video(path)  # what the pipeline runs: background bootstrapped from the file, then decode + track
+    video_s = time.perf_counter() - t0
+    return n / decode_s, n / total_s, n / max(total_s - decode_s, 1e-9), n / video_s
 
 
 def memory(n: int, width: int = 640, height: int = 480) -> list[float]:
@@ -98,11 +102,13 @@ def main() -> None:
     ap.add_argument("--long-frames", type=int, default=6000, help="frames of the memory run (0 skips it)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    print(f"{'size':>9s} {'decode fps':>10s} {'tracker fps':>11s} {'tracker-only fps':>16s} {'ratio':>6s}")
+    print(f"{'size':>9s} {'decode fps':>10s} {'tracker fps':>11s} {'tracker-only fps':>16s} {'ratio':>6s} "
+          f"{'track_video fps':>15s} {'ratio':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for w, h in ((1024, 768), (640, 480)):
-            dec, trk, only = speed(w, h, args.frames, Path(tmp))
-            print(f"{w:4d}x{h:<4d} {dec:10.0f} {trk:11.0f} {only:16.0f} {trk / dec:6.2f}", flush=True)
+            dec, trk, only, video = speed(w, h, args.frames, Path(tmp))
+            print(f"{w:4d}x{h:<4d} {dec:10.0f} {trk:11.0f} {only:16.0f} {trk / dec:6.2f} "
+                  f"{video:15.0f} {video / dec:6.2f}", flush=True)
     if args.long_frames:
         peaks = memory(args.long_frames)
         print("peak traced MiB per quarter of a", args.long_frames, "frame run (640x480):",
