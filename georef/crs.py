@@ -86,15 +86,26 @@ class CrsTransform:
         return self._run(xyz, "INVERSE", source)
 
     def _run(self, xyz: np.ndarray, direction: str, source: str) -> np.ndarray:
-        pts = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
-        if not np.all(np.isfinite(pts)):
-            row = int(np.argwhere(~np.isfinite(pts))[0][0])
-            raise InputError(f"{source}: NaN/inf coordinate at row {row}")
-        try:
-            out = self.transformer.transform(pts[:, 0], pts[:, 1], pts[:, 2], direction=direction, errcheck=True)
-        except ProjError as exc:
-            raise InputError(f"{source}: cannot transform {self.src.name} -> {self.dst.name}: {exc}") from exc
-        return np.column_stack([np.asarray(c, dtype=np.float64).ravel() for c in out])
+        return transform_points(self.transformer, xyz, direction, source,
+                                f"cannot transform {self.src.name} -> {self.dst.name}")
+
+
+def transform_points(transformer: pyproj.Transformer, xyz: np.ndarray, direction: str, source: str,
+                     failure: str) -> np.ndarray:
+    """(N, 3) points through ``transformer`` (``"FORWARD"``/``"INVERSE"``) with ``errcheck=True``.
+
+    Raises InputError naming ``source`` for NaN/inf input (with the row) or, prefixed by ``failure``, when
+    PROJ fails (the default would return inf silently).
+    """
+    pts = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(pts)):
+        row = int(np.argwhere(~np.isfinite(pts))[0][0])
+        raise InputError(f"{source}: NaN/inf coordinate at row {row}")
+    try:
+        out = transformer.transform(pts[:, 0], pts[:, 1], pts[:, 2], direction=direction, errcheck=True)
+    except ProjError as exc:
+        raise InputError(f"{source}: {failure}: {exc}") from exc
+    return np.column_stack([np.asarray(c, dtype=np.float64).ravel() for c in out])
 
 
 def make_transform(src: str | pyproj.CRS, dst: str | pyproj.CRS, source: str = "CRS") -> CrsTransform:

@@ -12,9 +12,8 @@ from functools import cached_property
 
 import numpy as np
 import pyproj
-from pyproj.exceptions import ProjError
 
-from georef.crs import LOCAL_ENU, WGS84_3D, make_transform
+from georef.crs import LOCAL_ENU, WGS84_3D, make_transform, transform_points
 from photogrammetry.errors import InputError
 from photogrammetry.points import ControlPoint
 
@@ -88,14 +87,7 @@ class LocalFrame:
             raise InputError(f"local frame: expected lat_deg, lon_deg, h_ell_m, got {data!r}") from exc
 
     def _run(self, xyz: np.ndarray, direction: str) -> np.ndarray:
-        pts = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
-        if not np.all(np.isfinite(pts)):
-            raise InputError(f"local frame: NaN/inf coordinate at row {int(np.argwhere(~np.isfinite(pts))[0][0])}")
-        try:
-            out = self._transformer.transform(pts[:, 0], pts[:, 1], pts[:, 2], direction=direction, errcheck=True)
-        except ProjError as exc:
-            raise InputError(f"local frame: transform failed: {exc}") from exc
-        return np.column_stack([np.asarray(c, dtype=np.float64).ravel() for c in out])
+        return transform_points(self._transformer, xyz, direction, "local frame", "transform failed")
 
 
 def local_control_points(points: Sequence[ControlPoint], frame: LocalFrame) -> list[ControlPoint]:
