@@ -181,6 +181,16 @@ def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarr
     return wsq, dof, parts
 
 
+def _start(problem: Problem, net: NetworkResult):
+    """The stage-1 camera poses ``T_cam_world`` (C, 4, 4), the target data, which epochs are solved (and
+    which get a height prior), and the targets' initial positions (E, 3) in the world frame (m)."""
+    C = len(problem.camera_names)
+    T = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
+    td = target_data(problem)
+    included, height = select_epochs(problem)
+    return T, td, included, height, initial_targets(problem, T, td, included)
+
+
 def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None = None) -> TrajectorySolution:
     """Two-stage mode: targets with the stage-1 cameras frozen, camera covariance propagated.
 
@@ -189,10 +199,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     """
     s = problem.settings
     C = len(problem.camera_names)
-    T = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
-    td = target_data(problem)
-    included, height = select_epochs(problem)
-    X0 = initial_targets(problem, T, td, included)
+    T, td, included, height, X0 = _start(problem, net)
     if vectorised is None:
         vectorised = s.motion_prior_sigma_a_m_s2 is None
     iters = 0
@@ -324,10 +331,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     """Joint mode: the cleaned network and all target epochs in one graph with free camera poses."""
     s = problem.settings
     C = len(problem.camera_names)
-    T1 = np.stack([invert(T_world_cam_from_pose3(net.values.atPose3(keys.camera(i)))) for i in range(C)])
-    td = target_data(problem)
-    included, height = select_epochs(problem)
-    X0 = initial_targets(problem, T1, td, included)
+    T1, td, included, height, X0 = _start(problem, net)
     idx = np.flatnonzero(included)
     results = {}
     graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
