@@ -17,7 +17,6 @@ import csv
 import io
 import json
 import logging
-import re
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
-from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
+from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.config import AdjustmentSection, ProjectConfig
@@ -37,7 +36,6 @@ from photogrammetry.poses import camera_centre_m
 from photogrammetry.table_io import read_trajectories, write_trajectories
 
 log = logging.getLogger("stereotrack.adjust")
-TARGET_EPOCH = re.compile(r"^trk(-?\d+)@t=(-?[0-9.]+)$")  # point ids written by association.target_id
 
 
 def settings(config: ProjectConfig) -> dict:
@@ -87,18 +85,14 @@ def _drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Obser
     against 2 cm for two-camera epochs), while between two-camera epochs it interpolates. None keeps all."""
     if max_s is None:
         return obs, []
-    targets = obs.of_kind("target")
-    ids, counts = np.unique(targets.point_id, return_counts=True)
-    by_track: dict[int, list[tuple[float, str, int]]] = {}
-    for pid, n in zip(ids.tolist(), counts.tolist()):
-        m = TARGET_EPOCH.match(pid)
-        if m:
-            by_track.setdefault(int(m.group(1)), []).append((float(m.group(2)), pid, n))
+    ep = parse_epochs(obs)
     drop = []
-    for epochs in by_track.values():
-        two = np.array([t for t, _, n in epochs if n >= 2])
-        for t, pid, n in epochs:
-            if n == 1 and (len(two) == 0 or np.min(np.abs(two - t)) > max_s):
+    for track in np.unique(ep.track_id):
+        mine = ep.track_id == track
+        two = ep.t_s[mine & (ep.n_views >= 2)]
+        single = mine & (ep.n_views == 1)
+        for pid, t in zip(ep.point_id[single].tolist(), ep.t_s[single]):
+            if len(two) == 0 or np.min(np.abs(two - t)) > max_s:
                 drop.append(pid)
     if not drop:
         return obs, []
@@ -128,7 +122,11 @@ def _measured_height(result: AdjustmentResult, control: list[ControlPoint], obs:
     plane = fit_ground_plane(np.array([cp.coords for cp in control]))
     if plane is None:
         return None
-    solved = {tr.track_id: tr for tr in result.trajectories}
+    two_view = {(tr.track_id, float(tr.t_s[k])): tr.xyz_m[k] for tr in result.trajectories
+                for k in np.flatnonzero(tr.n_views >= 2)}
+    ep = parse_epochs(obs)
+    position = {pid: two_view.get((int(track), float(t)))
+                for pid, track, t in zip(ep.point_id.tolist(), ep.track_id, ep.t_s)}
     targets = obs.of_kind("target")
     heights = []
     for i, name in enumerate(result.camera_names):
@@ -140,7 +138,7 @@ def _measured_height(result: AdjustmentResult, control: list[ControlPoint], obs:
         dirs = np.column_stack([xy, np.ones(len(xy))]) @ T_world_cam[:3, :3].T
         centre = T_world_cam[:3, 3]
         for pid, d in zip(rows.point_id.tolist(), dirs):
-            p = _two_view_position(solved, pid)
+            p = position.get(pid)
             if p is None:
                 continue
             s = float(np.dot(p[:2] - centre[:2], d[:2]) / np.dot(d[:2], d[:2]))
@@ -152,19 +150,6 @@ def _measured_height(result: AdjustmentResult, control: list[ControlPoint], obs:
     median = float(np.median(h))
     sigma = max(1.4826 * float(np.median(np.abs(h - median))), 0.01)
     return median, sigma
-
-
-def _two_view_position(trajectories: dict, point_id: str) -> np.ndarray | None:
-    """Adjusted position of the two-camera epoch a target point id names (None if single-view or absent)."""
-    m = TARGET_EPOCH.match(point_id)
-    tr = trajectories.get(int(m.group(1))) if m else None
-    if tr is None or len(tr) == 0:
-        return None
-    k = int(np.argmin(np.abs(tr.t_s - float(m.group(2)))))
-    step = float(np.median(np.diff(tr.t_s))) if len(tr) > 1 else 1.0
-    if abs(tr.t_s[k] - float(m.group(2))) > 0.5 * step or tr.n_views[k] < 2:
-        return None
-    return tr.xyz_m[k]
 
 
 def _write_poses(path: Path, result: AdjustmentResult) -> None:
