@@ -10,6 +10,7 @@ covariances) uses the exported covariances, in 3D and horizontally.
 from __future__ import annotations
 
 import csv
+import datetime as dt
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -102,8 +103,6 @@ def score_against_truth(scene_root: Path, output: Path) -> dict:
 
 def _true_clock_offset(truth) -> float:
     """``t_log − t_video`` of the scene: the log's UTC (POSIX s) at video time 0."""
-    import datetime as dt
-
     start = dt.datetime.fromisoformat(truth.video_start_utc.replace("Z", "+00:00")).timestamp()
     return start + truth.gnss_offset_s
 
