@@ -36,10 +36,8 @@ from photogrammetry.points import ControlPoint
 from photogrammetry.resection import resect
 from photogrammetry.table_io import read_observations, write_observations
 from photogrammetry.tiepoints import tie_observations
-from tracking.video import VideoReader
 
 log = logging.getLogger("stereotrack.observe")
-TIE_FRAMES = 8
 TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence error at 20° convergence (measured)
 MEASURED_STATES = ("confirmed",)
 GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
@@ -55,8 +53,7 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {"crs": config.control.crs if config.control else None, "tie_frames": TIE_FRAMES,
-            "tie_sigma_px": TIE_SIGMA_PX}
+    return {"crs": config.control.crs if config.control else None, "tie_sigma_px": TIE_SIGMA_PX}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -82,7 +79,7 @@ def build(ctx: StageContext, out: Path) -> dict:
     targets, assoc = _targets(ctx, names, stereo)
     parts.append(targets)
     summary["targets"] = assoc
-    ties = _tie_points(config, names)
+    ties = _tie_points(ctx, names)
     parts.append(ties)
     summary["tie_points"] = int(len(ties.point_ids()))
     obs = Observations.concat([p for p in parts if len(p)] or [Observations.empty(names)])
@@ -189,16 +186,8 @@ def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
     return Observations(names, index[obs.camera], obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px, obs.cov_px2)
 
 
-def _tie_points(config: ProjectConfig, names: tuple[str, ...]) -> Observations:
-    frames = []
-    for name in names[:2]:
-        reader = VideoReader(config.cameras[name].video)
-        count = reader.info.frame_count
-        reader.close()
-        step = max(1, count // TIE_FRAMES) if count > 0 else 1
-        reader = VideoReader(config.cameras[name].video, step=step)
-        frames.append([f.gray for _, f in zip(range(TIE_FRAMES), reader)])
-        reader.close()
+def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
+    frames = [stage_track.tie_frames(ctx, name) for name in names[:2]]  # sampled by the track stage
     n = min(len(frames[0]), len(frames[1]))
     if n == 0:
         return Observations.empty(names)

@@ -1,8 +1,10 @@
 """Stage ``track``: each camera's video through the human tracker, cameras in parallel processes.
 
-Artifacts: ``tracks_<camera>.csv`` (docs/formats.md) and ``video_<camera>.json`` (frames read, fps, size,
-damage). Frame times in the tracks table are the video's own (index / fps); the observe stage maps
-frames to the common clock with the timestamps file.
+Artifacts: ``tracks_<camera>.csv`` (docs/formats.md), ``video_<camera>.json`` (frames read, fps, size,
+damage) and ``tieframes_<camera>.npy``: (n, H, W) uint8 grayscale frames 0, s, 2s, ... (``TIE_FRAMES`` of
+them spread over the video) that the observe stage finds tie points in, kept while the tracker decodes
+them so that no stage decodes a video twice. Frame times in the tracks table are the video's own
+(index / fps); the observe stage maps frames to the common clock with the timestamps file.
 """
 
 from __future__ import annotations
@@ -14,14 +16,18 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.runner import StageContext
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
 from tracking.human.tracks_io import TracksTable, read_tracks_csv, write_tracks_csv
+from tracking.video import Frame, VideoReader
 
 log = logging.getLogger("stereotrack.track")
+TIE_FRAMES = 8  # frames kept per camera for the observe stage's tie points
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -29,7 +35,7 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return config.tracking.__dict__
+    return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES}
 
 
 def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
@@ -40,9 +46,26 @@ def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
     return replace(base, tracks=tracks, background=background, min_area_px=section.min_area_px)
 
 
+class _TieFrames:
+    """``on_frame`` hook keeping the gray images of frames 0, step, ..., (TIE_FRAMES - 1) * step."""
+
+    def __init__(self, frame_count: int):
+        self.step = max(1, frame_count // TIE_FRAMES) if frame_count > 0 else 1
+        self.images: list[np.ndarray] = []
+
+    def __call__(self, frame: Frame, _result) -> None:
+        if frame.index % self.step == 0 and len(self.images) < TIE_FRAMES:
+            self.images.append(frame.gray)
+
+
 def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) -> dict:
-    table, reader = track_video(video, tracker_settings(section))
+    probe = VideoReader(video)
+    probe.close()
+    keep = _TieFrames(probe.info.frame_count)
+    table, reader = track_video(video, tracker_settings(section), on_frame=keep)
     write_tracks_csv(table, Path(out_dir) / f"tracks_{name}.csv", comments=[f"camera: {name}", f"video: {video}"])
+    np.save(Path(out_dir) / f"tieframes_{name}.npy", np.array(keep.images, dtype=np.uint8).reshape(
+        len(keep.images), reader.info.height_px, reader.info.width_px))
     info = reader.info
     return {"camera": name, "video": video, "frames": int(reader.frames_read), "fps": info.fps,
             "width_px": info.width_px, "height_px": info.height_px, "truncated": bool(reader.truncated),
@@ -83,3 +106,8 @@ def load(ctx: StageContext) -> dict[str, TracksTable]:
 
 def video_info(ctx: StageContext, name: str) -> dict:
     return json.loads(ctx.artifact("track", f"video_{name}.json").read_text())
+
+
+def tie_frames(ctx: StageContext, name: str) -> np.ndarray:
+    """(n, H, W) uint8 grayscale frames of camera ``name`` for tie points (n <= TIE_FRAMES; 0 for no frame)."""
+    return np.load(ctx.artifact("track", f"tieframes_{name}.npy"))
