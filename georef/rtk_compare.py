@@ -23,6 +23,7 @@ from photogrammetry.points import Trajectory
 VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
 MIN_HEADING_SPEED_MPS = 0.2  # slower than this the direction of motion (for the horizontal lever arm) is unknown
 REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
+MODEL_ERROR_ITERATIONS = 2  # weighted refinement: re-estimate the model-error variance, then search again
 
 
 @dataclass(frozen=True)
@@ -134,19 +135,26 @@ class ClockOffset:
 def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
                           dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
                           prior_s: float | None = None, max_from_prior_s: float | None = None,
-                          lever_sigma_m: float = 0.1) -> ClockOffset:
+                          lever_sigma_m: float = 0.1, cov_a_m2: np.ndarray | None = None,
+                          sigma_b_m: np.ndarray | None = None) -> ClockOffset:
     """Clock offset ``t_b − t_a`` between two position series of the same motion (``a`` e.g. the video
     trajectory, ``b`` the GNSS antenna).
 
     Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN, differences
     over 0.5 s) on a common grid of step ``dt_s`` (default: the median step of ``a``), over every lag where
     the series overlap by at least ``min_overlap`` of the shorter one. Refinement: bounded 1-D minimization
-    over ±max(1 s, 2 steps) (grid, then Brent) of the squared 3D position differences, profiled over a constant ENU bias
-    (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction of motion
-    (forward, left), the latter with a ridge prior of σ ``lever_sigma_m``: a forward offset is
+    over ±max(1 s, 2 steps) (grid, then Brent) of the weighted squared 3D position differences, profiled over
+    a constant ENU bias (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction
+    of motion (forward, left), the latter with a ridge prior of σ ``lever_sigma_m``: a forward offset is
     indistinguishable from a clock offset while the speed is constant, so it is only estimated as far as
     speed changes reveal it. With ``prior_s`` and ``max_from_prior_s`` only offsets within that window are
     searched (e.g. the video start time in UTC ± the clock uncertainty).
+
+    Weights: the covariance of each difference is ``cov_a_m2`` (N, 3, 3) (default 0) plus the interpolated
+    log's variance (``sigma_b_m`` (M, 3), 1-σ east/north/up per log epoch, scaled by (1−w)² + w² for linear
+    interpolation weight w, so that interpolating between noisy epochs does not favour some offsets) plus a
+    model-error variance (horizontal, vertical) estimated from the residuals (motion of the antenna relative
+    to the tracked point, unknown log noise where ``sigma_b_m`` is NaN). Without either the fit is unweighted.
     Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
@@ -154,54 +162,57 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     if t_a.size < 5 or t_b.size < 5:
         raise InputError(f"clock offset: need at least 5 epochs in each series, got {t_a.size} and {t_b.size}")
     step = float(dt_s if dt_s is not None else np.median(np.diff(t_a)))
-    za, ma = _velocity_signal(t_a, enu_a, step, max_gap_s)
-    zb, mb = _velocity_signal(t_b, enu_b, step, max_gap_s)
-    num = correlate(zb, za, mode="full", method="fft").real
-    en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
-    en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
-    overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
-    offsets = t_b[0] - t_a[0] + (np.arange(num.size) - (za.size - 1)) * step
-    window = np.ones(num.size, dtype=bool)
-    if prior_s is not None and max_from_prior_s is not None:
-        window = np.abs(offsets - prior_s) <= max_from_prior_s
-    score = np.where(window & (overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
-                     num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
-    if not np.isfinite(score).any() or np.max(score) <= 0.1:
-        raise InputError("clock offset: the motion does not correlate between log and trajectory "
-                         "(no overlap in time, or too little movement); give the offset explicitly")
-    coarse = float(offsets[int(np.argmax(score))])
+    coarse = _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s, max_from_prior_s)
     heading = _headings(t_a, enu_a)
+    cov_a = np.zeros((t_a.size, 3, 3)) if cov_a_m2 is None else np.asarray(cov_a_m2, dtype=np.float64)
+    var_b = np.zeros((t_b.size, 3)) if sigma_b_m is None else np.nan_to_num(np.asarray(sigma_b_m, float) ** 2)
+    weighted = cov_a_m2 is not None or sigma_b_m is not None
+    model_var = np.zeros(3)  # model-error variance (east, north, up), m²
 
-    def fit(delta: float, ridge: float) -> tuple[float, np.ndarray]:
-        ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
+    def fit(delta: float, ridge: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(cost per epoch, [bias E, N, U, lever forward, left], residuals (n, 3) m, their predicted
+        variance without the model error (n, 3) m²)."""
+        ref, var_ref = _interpolate_with_variance(t_b, enu_b, var_b, t_a + coarse + delta, max_gap_s)
         ok = np.all(np.isfinite(ref), axis=1)
         if ok.sum() < 5:
-            return 1e12, np.zeros(5)
-        d, h = ref[ok] - enu_a[ok], heading[ok]
-        A = np.zeros((ok.sum(), 3, 5))
-        A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
-        A[:, 0, 3], A[:, 1, 3] = h[:, 0], h[:, 1]  # forward
-        A[:, 0, 4], A[:, 1, 4] = -h[:, 1], h[:, 0]  # left
-        A = A.reshape(-1, 5)
-        y = d.reshape(-1)
-        N = A.T @ A + np.diag([0.0, 0.0, 0.0, ridge, ridge])
-        x = np.linalg.solve(N, A.T @ y)
-        r = y - A @ x
-        return float((r @ r + ridge * (x[3] ** 2 + x[4] ** 2)) / ok.sum()), x
+            return 1e12, np.zeros(5), np.zeros((0, 3)), np.zeros((0, 3))
+        d, A = ref[ok] - enu_a[ok], _lever_design(heading[ok])
+        predicted = np.diagonal(cov_a[ok], axis1=1, axis2=2) + var_ref[ok]
+        if weighted:
+            cov = cov_a[ok] + var_ref[ok, :, None] * np.eye(3) + np.diag(model_var)
+            white = np.linalg.inv(np.linalg.cholesky(cov + 1e-12 * np.eye(3)))
+            Aw, yw = np.einsum("nij,njk->nik", white, A).reshape(-1, 5), np.einsum("nij,nj->ni", white, d).ravel()
+        else:
+            Aw, yw = A.reshape(-1, 5), d.ravel()
+        x = np.linalg.solve(Aw.T @ Aw + np.diag([0.0, 0.0, 0.0, ridge, ridge]), Aw.T @ yw)
+        r = yw - Aw @ x
+        cost = float((r @ r + ridge * (x[3] ** 2 + x[4] ** 2)) / ok.sum())
+        return cost, x, d - np.einsum("nij,j->ni", A, x), predicted
 
-    noise_var = fit(0.0, 1e12)[0] / 3.0  # per-coordinate residual variance with the lever arm held at 0
-    ridge = max(noise_var, 1e-12) / lever_sigma_m**2
-    half = max(REFINE_HALF_WIDTH_S, 2 * step)
-    # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
-    # a grid first, then Brent around its best node, so that a noisy cost does not trap the search
-    grid = np.linspace(-half, half, 41)
-    best = float(grid[int(np.argmin([fit(float(g), ridge)[0] for g in grid]))])
-    h = grid[1] - grid[0]
-    res = minimize_scalar(lambda dl: fit(dl, ridge)[0], bounds=(best - h, best + h), method="bounded",
-                          options={"xatol": 1e-4})
-    x = fit(float(res.x), ridge)[1]
-    return ClockOffset(offset_s=coarse + float(res.x), coarse_s=coarse, bias_enu_m=x[:3],
-                       lever_forward_left_m=x[3:])
+    def search(ridge: float) -> float:
+        half = max(REFINE_HALF_WIDTH_S, 2 * step)
+        # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
+        # a grid first, then Brent around its best node, so that a noisy cost does not trap the search
+        grid = np.linspace(-half, half, 41)
+        best = float(grid[int(np.argmin([fit(float(g), ridge)[0] for g in grid]))])
+        h = grid[1] - grid[0]
+        res = minimize_scalar(lambda dl: fit(dl, ridge)[0], bounds=(best - h, best + h), method="bounded",
+                              options={"xatol": 1e-4})
+        return float(res.x)
+
+    if weighted:
+        ridge = 1.0 / lever_sigma_m**2
+        delta = search(ridge)
+        for _ in range(MODEL_ERROR_ITERATIONS):
+            _, _, residual, predicted = fit(delta, ridge)
+            model_var = _model_error_variance(residual, predicted)
+            delta = search(ridge)
+    else:
+        noise_var = fit(0.0, 1e12)[0] / 3.0  # per-coordinate residual variance with the lever arm held at 0
+        ridge = max(noise_var, 1e-12) / lever_sigma_m**2
+        delta = search(ridge)
+    x = fit(delta, ridge)[1]
+    return ClockOffset(offset_s=coarse + delta, coarse_s=coarse, bias_enu_m=x[:3], lever_forward_left_m=x[3:])
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
@@ -209,7 +220,8 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
                        max_clock_offset_s: float | None = None) -> Comparison:
     """Compare a local-ENU trajectory (video clock) with a GNSS log (its own clock).
 
-    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`); ``lever_arm_up_m`` None → the
+    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`, weighted by the trajectory's
+    covariances and the log's reported σ where it has them); ``lever_arm_up_m`` None → the
     median vertical difference (antenna above the tracked point). ``prior_offset_s`` ± ``max_clock_offset_s``
     bounds the search (e.g. the UTC time of video t = 0 and the ``[gnss] max_clock_offset_s`` setting).
     Raises InputError without overlap.
@@ -222,7 +234,8 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     coarse, lever_h = float("nan"), (float("nan"), float("nan"))
     if clock_offset_s is None:
         est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
-                                    prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s)
+                                    prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s,
+                                    cov_a_m2=traj.cov_m2, sigma_b_m=log.sigma_enu_m)
         clock_offset_s, coarse = est.offset_s, est.coarse_s
         lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
     ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
@@ -301,3 +314,52 @@ def _velocity_signal(t: np.ndarray, enu: np.ndarray, step: float, max_gap_s: flo
     z = vel[:, 0] + 1j * vel[:, 1]
     z[~valid] = 0.0
     return z, valid
+
+
+def _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s, max_from_prior_s) -> float:
+    """``t_b − t_a`` at the peak of the normalized cross-correlation of the horizontal velocities (s)."""
+    za, ma = _velocity_signal(t_a, enu_a, step, max_gap_s)
+    zb, mb = _velocity_signal(t_b, enu_b, step, max_gap_s)
+    num = correlate(zb, za, mode="full", method="fft").real
+    en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
+    en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
+    overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
+    offsets = t_b[0] - t_a[0] + (np.arange(num.size) - (za.size - 1)) * step
+    window = np.ones(num.size, dtype=bool)
+    if prior_s is not None and max_from_prior_s is not None:
+        window = np.abs(offsets - prior_s) <= max_from_prior_s
+    score = np.where(window & (overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
+                     num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
+    if not np.isfinite(score).any() or np.max(score) <= 0.1:
+        raise InputError("clock offset: the motion does not correlate between log and trajectory "
+                         "(no overlap in time, or too little movement); give the offset explicitly")
+    return float(offsets[int(np.argmax(score))])
+
+
+def _interpolate_with_variance(t_ref: np.ndarray, enu_ref: np.ndarray, var_ref: np.ndarray, t_query: np.ndarray,
+                               max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear interpolation of (M, 3) positions and of their independent (M, 3) variances at (N,) times:
+    ((N, 3) positions, NaN outside or across gaps > ``max_gap_s``; (N, 3) variances (1−w)²·σ²₀ + w²·σ²₁)."""
+    ref, _ = interpolate_enu(t_ref, enu_ref, t_query, max_gap_s)
+    j = np.clip(np.searchsorted(t_ref, t_query), 1, max(t_ref.size - 1, 1))
+    span = t_ref[j] - t_ref[j - 1]
+    w = np.clip((t_query - t_ref[j - 1]) / np.where(span > 0, span, 1.0), 0.0, 1.0)[:, None]
+    return ref, (1 - w) ** 2 * var_ref[j - 1] + w**2 * var_ref[j]
+
+
+def _lever_design(heading: np.ndarray) -> np.ndarray:
+    """(N, 3, 5) design of a difference: bias east, north, up and a lever arm forward / left of the (N, 2)
+    unit direction of motion."""
+    A = np.zeros((heading.shape[0], 3, 5))
+    A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
+    A[:, 0, 3], A[:, 1, 3] = heading[:, 0], heading[:, 1]
+    A[:, 0, 4], A[:, 1, 4] = -heading[:, 1], heading[:, 0]
+    return A
+
+
+def _model_error_variance(residual_m: np.ndarray, predicted_m2: np.ndarray) -> np.ndarray:
+    """(3,) variance (east, north, up), m², that the (n, 3) residuals show beyond their predicted (n, 3)
+    variance: a moment estimate, one value shared by east and north, clipped at 0."""
+    excess = np.mean(residual_m**2 - predicted_m2, axis=0)
+    horizontal = max(0.5 * float(excess[0] + excess[1]), 0.0)
+    return np.array([horizontal, horizontal, max(float(excess[2]), 0.0)])

@@ -163,3 +163,25 @@ def test_clock_offset_search_window(tmp_path):
                str(tmp_path / "o"), "--video-start-utc", "2023-11-14T22:13:20Z", "--max-clock-offset", "20"])
     assert rc == 0
     assert abs(json.loads((tmp_path / "o" / "rtk_comparison.json").read_text())["clock_offset_s"] - OFFSET_S) < 0.02
+
+
+def test_weighted_clock_offset_down_weights_poor_epochs():
+    """A third of the epochs 15 cm noisy (like one-camera epochs), flagged by their covariance: the weighted
+    refinement stays within 3 ms on every seed, where the unweighted one scatters several times more."""
+    t = np.arange(1500) / 25.0
+    t_log = np.arange(-10.0, 80.0, 0.1)
+    weighted, unweighted = [], []
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        sigma = np.where(rng.random(t.size) < 0.3, 0.15, 0.01)
+        cov = np.zeros((t.size, 3, 3))
+        cov[:, 0, 0] = cov[:, 1, 1] = sigma**2
+        cov[:, 2, 2] = (2 * sigma) ** 2
+        xyz = walk_enu(t) + rng.normal(0, 1, (t.size, 3)) * np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+        log_enu = walk_enu(t_log - 12.345) + rng.normal(0, 0.01, (t_log.size, 3))
+        unweighted.append(estimate_clock_offset(t, xyz, t_log, log_enu).offset_s - 12.345)
+        weighted.append(estimate_clock_offset(t, xyz, t_log, log_enu, cov_a_m2=cov,
+                                              sigma_b_m=np.full((t_log.size, 3), 0.01)).offset_s - 12.345)
+    weighted, unweighted = np.abs(weighted), np.abs(unweighted)
+    assert weighted.max() < 0.003
+    assert np.sqrt(np.mean(unweighted**2)) > 3 * np.sqrt(np.mean(weighted**2))
