@@ -4,12 +4,20 @@ A stage is a :class:`Stage`: its input files and settings (from the project conf
 stages' fingerprints make its fingerprint; ``build(ctx, out_dir)`` fills its artifact folder and returns
 a JSON-able summary. Stages never pass Python objects to each other: each reads its upstream artifacts
 from disk, so a resumed run behaves exactly like an uninterrupted one.
+
+A stage marked ``side`` is built in a side process while the stages after it that do not need it run
+(calibration while the cameras are tracked); it is waited for before the first stage that needs it, and
+its error, being the earlier stage's, wins over a later stage's.
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing
+import os
+import signal
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +53,7 @@ class Stage:
     inputs: Callable[[ProjectConfig], Sequence[Path]] = lambda config: ()
     settings: Callable[[ProjectConfig], object] = lambda config: None
     upstream: tuple[str, ...] = ()
+    side: bool = False  # may be built in a side process while later stages that do not need it run
 
 
 @dataclass
@@ -75,35 +84,142 @@ def run_stages(
     handler = _attach_log_file(workspace.root / LOG_FILE)
     ctx = StageContext(config, workspace, show_progress)
     summary = RunSummary()
-    fingerprints: dict[str, str] = {}
     start = time.perf_counter()
-    redo = force
+    side: dict[str, _SideBuild] = {}
     try:
-        for stage in stages:
-            redo = redo or stage.name == from_stage
-            fp = fingerprint(
-                stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
-                [fingerprints[u] for u in stage.upstream],
-            )
-            fingerprints[stage.name] = fp
-            if not redo and workspace.is_current(stage.name, fp):
+        plan = _plan(config, stages, workspace, from_stage, force)
+        for k, (stage, fp, run) in enumerate(plan):
+            for name in stage.upstream:
+                if name in side:
+                    summary.records[name] = side.pop(name).wait()
+            if not run:
                 summary.actions[stage.name] = "skipped"
                 summary.records[stage.name] = workspace.record(stage.name)
                 log.info("stage %s: current, skipped", stage.name)
                 continue
-            if from_stage is not None and not redo:
-                raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
-                                 "current in this output folder; run without --from first")
-            log.info("stage %s: running", stage.name)
-            record = workspace.write_stage(stage.name, fp, lambda out, s=stage: s.build(ctx, out))
             summary.actions[stage.name] = "ran"
-            summary.records[stage.name] = record
-            log.info("stage %s: done in %.1f s", stage.name, record.seconds)
+            nxt = plan[k + 1] if k + 1 < len(plan) else None
+            if stage.side and nxt is not None and nxt[2] and stage.name not in nxt[0].upstream:
+                log.info("stage %s: running in a side process", stage.name)
+                side[stage.name] = _SideBuild(stage, lambda s=stage, fp=fp: _build(ctx, s, fp))
+                continue
+            summary.records[stage.name] = _build(ctx, stage, fp)
+        for name in list(side):
+            summary.records[name] = side.pop(name).wait()
+    except BaseException as exc:
+        _settle(side, exc)
+        raise
     finally:
         logging.getLogger().removeHandler(handler)
         handler.close()
+    summary.records = {s.name: summary.records[s.name] for s in stages}
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _plan(config: ProjectConfig, stages: Sequence[Stage], workspace: Workspace, from_stage: str | None,
+          force: bool) -> list[tuple[Stage, str, bool]]:
+    """Per stage: its fingerprint and whether it must be built (InputError when --from skips an unfinished one)."""
+    fingerprints: dict[str, str] = {}
+    plan = []
+    redo = force
+    for stage in stages:
+        redo = redo or stage.name == from_stage
+        fp = fingerprint(
+            stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
+            [fingerprints[u] for u in stage.upstream],
+        )
+        fingerprints[stage.name] = fp
+        run = redo or not workspace.is_current(stage.name, fp)
+        if run and from_stage is not None and not redo:
+            raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
+                             "current in this output folder; run without --from first")
+        plan.append((stage, fp, run))
+    return plan
+
+
+def _build(ctx: StageContext, stage: Stage, fp: str) -> StageRecord:
+    log.info("stage %s: running", stage.name)
+    record = ctx.workspace.write_stage(stage.name, fp, lambda out: stage.build(ctx, out))
+    log.info("stage %s: done in %.1f s", stage.name, record.seconds)
+    return record
+
+
+class _SideBuild:
+    """``build()`` in a forked process; ``wait()`` returns its result or raises its exception.
+
+    The child turns the first SIGINT into KeyboardInterrupt (the stage removes its temporary folder) and
+    ignores later ones, so a Ctrl-C that reaches it both from the terminal and from the parent is handled once.
+    """
+
+    def __init__(self, stage: Stage, build: Callable[[], StageRecord]):
+        self.stage = stage
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child_conn = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_side_main, args=(build, child_conn), name=f"stage-{stage.name}",
+                                 daemon=True)
+        self._proc.start()
+        child_conn.close()
+
+    def wait(self) -> StageRecord:
+        """The stage's record; its exception (KeyboardInterrupt when it was interrupted) otherwise. Ctrl-C while
+        waiting reaches the child too."""
+        try:
+            kind, value = self._conn.recv()
+        except EOFError:
+            kind, value = "error", RuntimeError(f"stage {self.stage.name}: its process ended without a result "
+                                                f"(exit status {self._proc.exitcode})")
+        finally:
+            self.interrupt()  # a no-op once the child has answered (it ignores SIGINT from then on)
+            self._proc.join()
+            self._conn.close()
+        if kind == "ok":
+            return value
+        if kind == "interrupted":
+            raise KeyboardInterrupt
+        raise value
+
+    def interrupt(self) -> None:
+        if self._proc.is_alive():
+            os.kill(self._proc.pid, signal.SIGINT)
+
+
+def _side_main(build: Callable[[], StageRecord], conn) -> None:
+    def once(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, once)
+    try:
+        result = ("ok", build())
+    except KeyboardInterrupt:
+        result = ("interrupted", None)
+    except BaseException as exc:  # every failure goes back to the parent
+        result = ("error", exc)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        conn.send(result)
+    except Exception:  # the exception does not pickle: send its text
+        conn.send(("error", RuntimeError("".join(traceback.format_exception(result[1])))))
+    conn.close()
+
+
+def _settle(side: dict[str, _SideBuild], exc: BaseException) -> None:
+    """After ``exc`` in a later stage: stop (on Ctrl-C) or finish the side builds; an error of one of them is
+    raised instead of ``exc`` (it is an earlier stage's)."""
+    interrupted = isinstance(exc, KeyboardInterrupt)
+    for build in side.values():
+        if interrupted:
+            build.interrupt()
+    for build in side.values():
+        try:
+            build.wait()
+        except KeyboardInterrupt:
+            pass
+        except BaseException as side_exc:
+            if not interrupted:
+                raise side_exc from exc
+    side.clear()
 
 
 class _LogFile(logging.FileHandler):

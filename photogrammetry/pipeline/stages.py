@@ -18,7 +18,7 @@ from photogrammetry.pipeline import (
 from photogrammetry.pipeline.runner import RunSummary, Stage, run_stages
 
 STAGES = (
-    Stage("calibrate", stage_calibrate.build, stage_calibrate.inputs, stage_calibrate.settings),
+    Stage("calibrate", stage_calibrate.build, stage_calibrate.inputs, stage_calibrate.settings, side=True),
     Stage("track", stage_track.build, stage_track.inputs, stage_track.settings),
     Stage("observe", stage_observe.build, stage_observe.inputs, stage_observe.settings, ("calibrate", "track")),
     Stage("adjust", stage_adjust.build, settings=stage_adjust.settings, upstream=("observe", "calibrate")),
