@@ -63,6 +63,7 @@ class Comparison:
         n_unmatched: tested epochs with no reference within the allowed gap.
         lever_forward_left_estimate_m: horizontal antenna offset along/left of the motion fitted with the
             clock offset (information only, not applied to ``d_enu_m``; NaN when the offset was given).
+        clock_offset_sigma_s: 1-σ of the estimated clock offset (:attr:`ClockOffset.sigma_s`; NaN when given).
     """
 
     t_s: np.ndarray
@@ -76,12 +77,14 @@ class Comparison:
     lever_arm_up_m: float
     n_unmatched: int
     lever_forward_left_estimate_m: tuple[float, float] = (float("nan"), float("nan"))
+    clock_offset_sigma_s: float = float("nan")
 
     def summary(self) -> dict:
         """JSON-ready summary (statistics as dicts)."""
         return {
             "n": self.horizontal.n, "n_unmatched": self.n_unmatched, "clock_offset_s": self.clock_offset_s,
-            "clock_offset_coarse_s": self.clock_offset_coarse_s, "lever_arm_up_m": self.lever_arm_up_m,
+            "clock_offset_coarse_s": self.clock_offset_coarse_s, "clock_offset_sigma_s": self.clock_offset_sigma_s,
+            "lever_arm_up_m": self.lever_arm_up_m,
             "lever_forward_left_estimate_m": list(self.lever_forward_left_estimate_m),
             "mean_d_enu_m": np.mean(self.d_enu_m, axis=0).tolist() if len(self.t_s) else None,
             "horizontal": self.horizontal.__dict__, "vertical": self.vertical.__dict__,
@@ -124,12 +127,17 @@ class ClockOffset:
         bias_enu_m: (3,) mean ``b − a`` at the refined offset (georeferencing bias + lever arm), metres.
         lever_forward_left_m: (2,) horizontal offset of ``b`` from ``a`` along / left of the direction of
             motion (ridge-regularized towards 0 with σ = ``lever_sigma_m``; 0 where the speed never varies).
+        sigma_s: 1-σ of ``offset_s`` from the curvature of the cost profiled over the bias and the lever arm
+            (scaled by the fit's variance factor; epochs taken as independent, so correlated errors along
+            the track make it optimistic). Large where the speed never changes: there a forward antenna
+            offset and a clock offset are the same displacement.
     """
 
     offset_s: float
     coarse_s: float
     bias_enu_m: np.ndarray
     lever_forward_left_m: np.ndarray
+    sigma_s: float = float("nan")
 
 
 def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
@@ -211,8 +219,15 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
         noise_var = fit(0.0, 1e12)[0] / 3.0  # per-coordinate residual variance with the lever arm held at 0
         ridge = max(noise_var, 1e-12) / lever_sigma_m**2
         delta = search(ridge)
-    x = fit(delta, ridge)[1]
-    return ClockOffset(offset_s=coarse + delta, coarse_s=coarse, bias_enu_m=x[:3], lever_forward_left_m=x[3:])
+    cost, x, residual, used = fit(delta, ridge)
+    h = 0.5 * float(np.median(np.diff(t_b)))
+    chi2 = [fit(delta + k * h, ridge) for k in (-1, 1)]
+    curvature = (sum(c * u.shape[0] for c, _, _, u in chi2) - 2 * cost * used.shape[0]) / h**2
+    variance_factor = cost * used.shape[0] / max(3 * used.shape[0] - 5, 1)
+    sigma = float(np.sqrt(2 * variance_factor * _correlation_inflation(residual) / curvature)) \
+        if curvature > 0 else float("inf")
+    return ClockOffset(offset_s=coarse + delta, coarse_s=coarse, bias_enu_m=x[:3], lever_forward_left_m=x[3:],
+                       sigma_s=sigma)
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
@@ -231,16 +246,17 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     if len(log) < 2:
         raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
     enu_log = frame.enu_from_geodetic(_finite_heights(log))
-    coarse, lever_h = float("nan"), (float("nan"), float("nan"))
+    coarse, lever_h, sigma = float("nan"), (float("nan"), float("nan")), float("nan")
     if clock_offset_s is None:
         est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
                                     prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s,
                                     cov_a_m2=traj.cov_m2, sigma_b_m=log.sigma_enu_m)
         clock_offset_s, coarse = est.offset_s, est.coarse_s
         lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
+        sigma = est.sigma_s
     ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
     out = _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
-    return replace(out, lever_forward_left_estimate_m=lever_h)
+    return replace(out, lever_forward_left_estimate_m=lever_h, clock_offset_sigma_s=sigma)
 
 
 def compare_logs(test: GnssLog, reference: GnssLog, frame: LocalFrame | None = None, *, interpolate: bool = False,
@@ -363,3 +379,20 @@ def _model_error_variance(residual_m: np.ndarray, predicted_m2: np.ndarray) -> n
     excess = np.mean(residual_m**2 - predicted_m2, axis=0)
     horizontal = max(0.5 * float(excess[0] + excess[1]), 0.0)
     return np.array([horizontal, horizontal, max(float(excess[2]), 0.0)])
+
+
+def _correlation_inflation(residual_m: np.ndarray) -> float:
+    """Variance inflation 1 + 2·Σ ρ_k of an estimate from (n, 3) residuals in time order that are correlated
+    along the track (smoothed trajectories, systematic motion of the antenna relative to the tracked point):
+    the mean autocorrelation of the three components, summed over lags until it first drops to ≤ 0."""
+    r = residual_m - residual_m.mean(axis=0)
+    denom = np.sum(r * r, axis=0)
+    if r.shape[0] < 3 or np.any(denom <= 0):
+        return 1.0
+    total = 0.0
+    for lag in range(1, r.shape[0] // 2):
+        rho = float(np.mean(np.sum(r[lag:] * r[:-lag], axis=0) / denom))
+        if rho <= 0:
+            break
+        total += rho
+    return 1.0 + 2.0 * total

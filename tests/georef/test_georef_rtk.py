@@ -167,10 +167,11 @@ def test_clock_offset_search_window(tmp_path):
 
 def test_weighted_clock_offset_down_weights_poor_epochs():
     """A third of the epochs 15 cm noisy (like one-camera epochs), flagged by their covariance: the weighted
-    refinement stays within 3 ms on every seed, where the unweighted one scatters several times more."""
+    refinement stays within 3 ms on every seed, where the unweighted one scatters several times more; its
+    formal σ describes the weighted scatter within a factor of 2."""
     t = np.arange(1500) / 25.0
     t_log = np.arange(-10.0, 80.0, 0.1)
-    weighted, unweighted = [], []
+    weighted, unweighted, z = [], [], []
     for seed in range(12):
         rng = np.random.default_rng(seed)
         sigma = np.where(rng.random(t.size) < 0.3, 0.15, 0.01)
@@ -180,8 +181,10 @@ def test_weighted_clock_offset_down_weights_poor_epochs():
         xyz = walk_enu(t) + rng.normal(0, 1, (t.size, 3)) * np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
         log_enu = walk_enu(t_log - 12.345) + rng.normal(0, 0.01, (t_log.size, 3))
         unweighted.append(estimate_clock_offset(t, xyz, t_log, log_enu).offset_s - 12.345)
-        weighted.append(estimate_clock_offset(t, xyz, t_log, log_enu, cov_a_m2=cov,
-                                              sigma_b_m=np.full((t_log.size, 3), 0.01)).offset_s - 12.345)
+        est = estimate_clock_offset(t, xyz, t_log, log_enu, cov_a_m2=cov, sigma_b_m=np.full((t_log.size, 3), 0.01))
+        weighted.append(est.offset_s - 12.345)
+        z.append(weighted[-1] / est.sigma_s)
     weighted, unweighted = np.abs(weighted), np.abs(unweighted)
     assert weighted.max() < 0.003
     assert np.sqrt(np.mean(unweighted**2)) > 3 * np.sqrt(np.mean(weighted**2))
+    assert 0.5 < np.sqrt(np.mean(np.square(z))) < 2.0
