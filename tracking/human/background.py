@@ -49,8 +49,11 @@ class BackgroundSettings:
     shadow_chroma_max: largest chromaticity change of a shadow pixel (normalised rgb, L1).
     shadow_texture_min_ncc: on textured ground a shadow must keep the texture: local normalised cross-correlation
         of frame and background over ``shadow_texture_window_px`` at least this (0 disables the texture test).
-    shadow_ratio_tol: once the umbra ratio r is learned from confident (textured, correlated) shadow pixels, a
-        pixel darker than r - shadow_ratio_tol is an object, not a shadow.
+    shadow_ratio_k_sigma, shadow_ratio_tol: once the umbra ratio r and its spread σ_r (the mode of their histogram
+        and its width) are learned from confident (textured, correlated) shadow pixels, a pixel darker
+        than r - max(shadow_ratio_k_sigma·σ_r, shadow_ratio_tol) is an object (dark hair, shoes), not a shadow.
+    shadow_umbra_min_fraction: a connected shadow region must have at least this fraction of umbra pixels (ratio
+        within r ± max(shadow_ratio_k_sigma·σ_r, shadow_ratio_tol)); the rest of a shadow is its thin penumbra.
     gain_compensation: divide each frame by the global gain against the background (illumination drift).
     update_every: the model learns on every k-th frame at k times the per-frame rate (speed).
     """
@@ -71,7 +74,9 @@ class BackgroundSettings:
     shadow_ratio_max: float = 0.92
     shadow_chroma_max: float = 0.06
     shadow_texture_min_ncc: float = 0.5
-    shadow_ratio_tol: float = 0.1
+    shadow_ratio_k_sigma: float = 4.0
+    shadow_ratio_tol: float = 0.03
+    shadow_umbra_min_fraction: float = 0.5
     shadow_texture_window_px: int = 5
     gain_compensation: bool = True
     update_every: int = 2
@@ -85,6 +90,9 @@ class BackgroundSettings:
             raise InputError(f"BackgroundSettings.history_frames must be >= 2, got {self.history_frames}")
         if not (0 < self.fine_alpha <= 1):
             raise InputError(f"BackgroundSettings.fine_alpha must be in (0, 1], got {self.fine_alpha}")
+        if not (0 <= self.shadow_umbra_min_fraction <= 1):
+            raise InputError("BackgroundSettings.shadow_umbra_min_fraction must be in [0, 1], "
+                             f"got {self.shadow_umbra_min_fraction}")
         if not (0 <= self.shadow_ratio_min < self.shadow_ratio_max <= 1):
             raise InputError("BackgroundSettings needs 0 <= shadow_ratio_min < shadow_ratio_max <= 1")
 
@@ -113,6 +121,21 @@ class CoarseForeground:
     labels: np.ndarray
     blobs: tuple[CoarseBlob, ...]
     gain: float
+
+
+@dataclass(frozen=True)
+class FineForeground:
+    """Result of :meth:`SaliencyGMMBackground.fine_foreground` for one region of interest.
+
+    weight: (h, w) float32 soft foreground weight in [0, 1] (shadows removed).
+    image: (h, w, 3) float32 the frame's colours in the region; background: (h, w, 3) float32 the background model
+        there, gain-corrected to the frame. tau: the region's foreground threshold (grey levels, max over channels).
+    """
+
+    weight: np.ndarray
+    image: np.ndarray
+    background: np.ndarray
+    tau: float
 
 
 def _local_ncc(a: np.ndarray, b: np.ndarray, window_px: int) -> tuple[np.ndarray, np.ndarray]:
@@ -195,7 +218,9 @@ class SaliencyGMMBackground:
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
         self._shadow_ratio: float | None = None
-        self._shadow_ratio_acc = 0.0
+        self._shadow_hist = np.zeros(200)  # confident shadow ratios in bins of 0.005
+        self._shadow_floor: float | None = None  # darkest ratio of a shadow once r is learned
+        self._shadow_ceil = 1.0  # lightest ratio of an umbra (lighter: penumbra)
         self._shadow_samples = 0
         self._fine_calls = 0
         self.frames_seen = 0
@@ -286,8 +311,9 @@ class SaliencyGMMBackground:
         return sal.astype(np.float32)
 
     def fine_foreground(self, frame_bgr: np.ndarray, roi_xywh: tuple[int, int, int, int],
-                        coarse_mask: np.ndarray) -> np.ndarray:
-        """Soft full-resolution foreground weight (h, w) float32 in [0, 1] inside a region of interest.
+                        coarse_mask: np.ndarray) -> FineForeground:
+        """Soft full-resolution foreground weight (h, w) float32 in [0, 1] inside a region of interest, with the
+        region's colours, background and threshold (:class:`FineForeground`).
 
         roi_xywh: integer region (x, y, w, h) inside the frame. coarse_mask: the coarse MOG2 mask of this frame
         (its background pixels in the region supply the local gain and noise estimates).
@@ -309,7 +335,8 @@ class SaliencyGMMBackground:
         ratio = isum / rsum
         enough = int(quiet.sum()) > 30
         gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
-        d3 = cv2.absdiff(img, ref * gain)
+        ref_g = ref * gain
+        d3 = cv2.absdiff(img, ref_g)
         b, g, r = cv2.split(d3)
         diff = cv2.max(cv2.max(b, g), r)
         noise = 1.4826 * float(np.median(diff[::2, ::2][quiet])) if enough else 2.0
@@ -342,31 +369,50 @@ class SaliencyGMMBackground:
                 self._learn_shadow_ratio(rel[box][sure > 0])
                 if self._shadow_ratio is None:
                     sh &= ~tex | cv2.compare(ncc, s.shadow_texture_min_ncc, cv2.CMP_GE)
-            if self._shadow_ratio is not None:
+            if self._shadow_floor is not None:
                 # the umbra of cast shadows has one darkening ratio (sun vs sky light): darker is an object; once
-                # it is known it replaces the texture test (which fails in windows straddling the feet)
-                shadow &= cv2.compare(rel, self._shadow_ratio - s.shadow_ratio_tol, cv2.CMP_GE)
+                # it is known it replaces the texture test (which fails in windows straddling the feet). Lighter
+                # shadow pixels are penumbra, a thin band along an umbra's border: a connected shadow-like region
+                # that is mostly lighter than the umbra is an object of the background's colour (a shaded face in
+                # front of a wooden crate, whose brightness varies over a wide range of ratios).
+                shadow &= cv2.compare(rel, self._shadow_floor, cv2.CMP_GE)
+                umbra = shadow & cv2.compare(rel, self._shadow_ceil, cv2.CMP_LE)
+                if cv2.countNonZero(shadow) > cv2.countNonZero(umbra):
+                    n, lab, stats = components8(shadow)
+                    umb = np.bincount(lab[umbra > 0], minlength=n)
+                    keep = (umb >= s.shadow_umbra_min_fraction * stats[:, cv2.CC_STAT_AREA]).astype(np.uint8)
+                    keep[0] = 0
+                    shadow = keep[lab]
             weight[shadow > 0] = 0.0
-        return weight
+        return FineForeground(weight, img, ref_g, tau)
 
     def _learn_shadow_ratio(self, ratios: np.ndarray) -> None:
-        """Running estimate of the umbra's darkening ratio from confidently detected shadow pixels."""
+        """Running estimate of the umbra's darkening ratio and spread from confidently detected shadow pixels.
+
+        The umbra is one narrow mode of their ratios; penumbra pixels and the odd dark object that passed the texture
+        test are broad tails. The samples go into a slowly forgetting histogram: r is its mode, σ_r its half width
+        at half maximum on the dark side (/ 1.1774, the Gaussian σ), so neither tail moves the estimate."""
         if len(ratios) < 30:
             return
-        lo = float(np.percentile(ratios, 10))
+        hist = self._shadow_hist
+        hist *= 0.95
+        hist += np.bincount(np.clip((ratios * len(hist)).astype(np.int64), 0, len(hist) - 1), minlength=len(hist))
         self._shadow_samples += len(ratios)
-        if self._shadow_ratio is None:
-            self._shadow_ratio_acc = lo
-        else:
-            self._shadow_ratio_acc = 0.9 * self._shadow_ratio_acc + 0.1 * lo
-        if self._shadow_samples >= 300:
-            self._shadow_ratio = self._shadow_ratio_acc
-        else:
-            self._shadow_ratio = None
+        if self._shadow_samples < 300:
+            return
+        smooth = np.convolve(hist, np.array([1.0, 2.0, 1.0]) / 4.0, mode="same")
+        mode = int(np.argmax(smooth))
+        below = np.nonzero(smooth[:mode + 1] < 0.5 * smooth[mode])[0]
+        half = (mode - below[-1]) if len(below) else mode + 1
+        step = 1.0 / len(hist)
+        s = self.settings
+        self._shadow_ratio = (mode + 0.5) * step
+        tol = max(s.shadow_ratio_k_sigma * half * step / 1.1774, s.shadow_ratio_tol)
+        self._shadow_floor, self._shadow_ceil = self._shadow_ratio - tol, self._shadow_ratio + tol
 
     @property
     def shadow_ratio(self) -> float | None:
-        """Learned brightness ratio of cast-shadow umbrae (None until enough shadow pixels were seen)."""
+        """Learned brightness ratio (median) of cast-shadow umbrae (None until enough shadow pixels were seen)."""
         return self._shadow_ratio
 
     def update(self, frame_bgr: np.ndarray, hold_coarse: np.ndarray | None) -> None:

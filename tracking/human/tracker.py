@@ -34,6 +34,7 @@ from tracking.human.background import (
     downscale,
     median_background,
 )
+from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
 from tracking.human.motion import NO_MOTION, BlobMotion, MotionSettings, blob_motion
 from tracking.human.multitarget import (
@@ -62,6 +63,9 @@ class HumanTrackerSettings:
     emit_tentative: also write tentative candidates to the tracks table.
     max_hole_fraction: holes in a silhouette up to this fraction of its area are filled (larger ones are real
         gaps, e.g. between the legs).
+    rim_min_contrast_tau, rim_window_px: a silhouette's boundary pixels get their coverage from an alpha estimate
+        against the interior colour averaged over ``rim_window_px`` (``tracking.human.coverage``) where the person
+        contrasts with the background by at least this many foreground thresholds; elsewhere their soft weight.
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
     """
@@ -80,6 +84,8 @@ class HumanTrackerSettings:
     hold_margin_px: int = 12
     emit_tentative: bool = False
     max_hole_fraction: float = 0.01
+    rim_min_contrast_tau: float = 4.0
+    rim_window_px: int = 5
     bootstrap_frames: int = 15
     bootstrap_span_s: float = 60.0
 
@@ -182,7 +188,8 @@ class HumanTracker:
         x1 = min(W, max(b[0] + b[2] for b in xs) + s.roi_margin_px)
         y1 = min(H, max(b[1] + b[3] for b in xs) + s.roi_margin_px)
         roi = (x0, y0, x1 - x0, y1 - y0)
-        weight = self.background.fine_foreground(image, roi, fg.mask)
+        fine = self.background.fine_foreground(image, roi, fg.mask)
+        weight = fine.weight
         self._mask_reject_zones(weight, roi, boxes_pred)
         labels = {fg.blobs[k].label for k in blob_ids}
         lab = fg.labels[y0 // cs:(y1 + cs - 1) // cs, x0 // cs:(x1 + cs - 1) // cs]
@@ -221,8 +228,9 @@ class HumanTracker:
             filled = sel.copy()
             filled[hy:hy + hh, hx:hx + hw] |= keep[holes]
         core = cv2.erode(filled, np.ones((3, 3), np.uint8))
-        rim = cv2.dilate(filled, np.ones((3, 3), np.uint8))
-        final = np.where(core > 0, 1.0, np.where(rim > 0, weight, 0.0)).astype(np.float32)
+        rim = cv2.dilate(filled, np.ones((3, 3), np.uint8)) & (1 - core) & cv2.compare(weight, 0.0, cv2.CMP_GT)
+        final = rim_coverage(fine.image, fine.background, core, rim, weight, s.rim_min_contrast_tau * fine.tau,
+                             s.rim_window_px)
         bx0, by0, bw, bh = cv2.boundingRect(filled)
         bx1, by1 = bx0 + bw, by0 + bh
         pad = 2
