@@ -5,18 +5,19 @@ from __future__ import annotations
 import io
 import os
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from photogrammetry.atomic import atomic_write_bytes  # noqa: E402
-from photogrammetry.camera import Calibration  # noqa: E402
+from photogrammetry.atomic import atomic_write_bytes
+from photogrammetry.camera import Calibration
 
 
 def calibration_figure(calibrations: list[Calibration]) -> bytes:
     """PNG bytes: one row per camera, per-view RMS bars (rejected views listed) and the corner coverage map."""
+    import matplotlib  # here, not at module level: the calibration package loads without matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(len(calibrations), 2, figsize=(11, 3.6 * len(calibrations)), squeeze=False)
     for row, cal in zip(axes, calibrations):
         ax = row[0]

@@ -7,7 +7,6 @@ from pathlib import Path
 import cv2
 
 from photogrammetry.errors import InputError
-from tracking.human.background import median_background
 from tracking.video import count_frames, iter_frames
 from tracking.zoo.base import parse_bbox
 from tracking.zoo.evaluation import (
@@ -201,6 +200,8 @@ def _option(text: str) -> tuple[str, str, object]:
 
 
 def _median_background(video: Path, n: int = 25):
+    from tracking.human.background import median_background  # imports the tracker package (scipy): only when used
+
     count = count_frames(video)
     frames = [f.image for f in iter_frames(video, step=max(1, count // n))][:n]
     return median_background(frames)

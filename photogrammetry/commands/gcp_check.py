@@ -4,11 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from georef.control_io import read_control_csv, read_gcp_list, read_geojson_control
-from georef.local_frame import LocalFrame
-from georef.sanity import check_agreement, check_control_points, enu_of_points, raise_on_errors
 from photogrammetry.errors import InputError
 
 NAME = "gcp-check"
@@ -23,6 +18,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from georef.control_io import read_control_csv, read_gcp_list, read_geojson_control
+    from georef.local_frame import LocalFrame
+    from georef.sanity import check_agreement, check_control_points, enu_of_points, raise_on_errors
+
     name = args.file.name.lower()
     local = []
     frame = None

@@ -5,12 +5,6 @@ from __future__ import annotations
 import datetime as dt
 from pathlib import Path
 
-import numpy as np
-
-from georef.exports import read_trajectory_csv
-from georef.gnss import read_log, select_quality
-from georef.reports import write_comparison
-from georef.rtk_compare import compare_logs, compare_trajectory
 from photogrammetry.errors import InputError
 
 NAME = "rtk-compare"
@@ -39,6 +33,13 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from georef.exports import read_trajectory_csv
+    from georef.gnss import read_log, select_quality
+    from georef.reports import write_comparison
+    from georef.rtk_compare import compare_logs, compare_trajectory
+
     log = read_log(args.log)
     print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
           + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from photogrammetry.commands.demo import PRESET_NAMES  # the scene package loads only when rendering
 from photogrammetry.errors import InputError
 
 NAME = "scene"
@@ -13,13 +14,11 @@ EXAMPLE = "stereotrack scene render --preset paper-track1 --seed 0 --seconds 20 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from photogrammetry.scene import PRESETS
-
     sub = parser.add_subparsers(dest="scene_command", metavar="ACTION")
     render = sub.add_parser("render", help="render a preset into a folder", description="render a preset into a "
                             "folder holding videos, calibration images, control points, an RTK log and the truth",
                             epilog=f"Example:\n  {EXAMPLE}", formatter_class=argparse.RawDescriptionHelpFormatter)
-    render.add_argument("--preset", default="paper-track1", choices=sorted(PRESETS), help="scene to render")
+    render.add_argument("--preset", default="paper-track1", choices=sorted(PRESET_NAMES), help="scene to render")
     render.add_argument("--seed", type=int, default=0, help="seed for textures and noise (default 0)")
     render.add_argument("--seconds", type=float, default=20.0, help="clip length in seconds (default 20)")
     render.add_argument("--out", required=True, help="output folder (replaced if it holds an earlier render)")

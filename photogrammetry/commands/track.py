@@ -5,13 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import cv2
-
 from photogrammetry.errors import InputError
-from tracking.human.overlay import ContactSheet, OverlayWriter
-from tracking.human.tracker import HumanTrackerSettings, robot_settings, track_video
-from tracking.human.tracks_io import write_tracks_csv
-from tracking.video import probe_video
 
 NAME = "track"
 HELP = "track the people in one camera's video and write its tracks table (optional overlay video, contact sheet)"
@@ -32,6 +26,13 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import cv2
+
+    from tracking.human.overlay import ContactSheet, OverlayWriter
+    from tracking.human.tracker import HumanTrackerSettings, robot_settings, track_video
+    from tracking.human.tracks_io import write_tracks_csv
+    from tracking.video import probe_video
+
     for out in (args.out, args.overlay, args.sheet):
         if out is not None and not out.resolve().parent.is_dir():
             raise InputError(f"{out}: the output folder does not exist (create it first)")

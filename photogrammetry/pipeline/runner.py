@@ -37,6 +37,7 @@ class StageContext:
     config: ProjectConfig
     workspace: Workspace
     show_progress: bool = True
+    warm_up: Callable[[], None] = lambda: None  # a stage waiting on worker processes calls it (imports ahead)
 
     def artifact(self, stage: str, name: str) -> Path:
         """Path of file ``name`` in the finished ``stage``'s folder (raises InputError when missing)."""
@@ -72,8 +73,10 @@ def run_stages(
     from_stage: str | None = None,
     force: bool = False,
     show_progress: bool = True,
+    warm_up: Callable[[], None] | None = None,
 ) -> RunSummary:
     """Run ``stages`` in order. ``from_stage`` redoes that stage and every later one; ``force`` redoes all.
+    ``warm_up`` is handed to the stages (``StageContext.warm_up``).
 
     Raises InputError for an unknown ``from_stage`` or when a stage before it has never finished.
     """
@@ -82,24 +85,33 @@ def run_stages(
         raise InputError(f"--from {from_stage}: unknown stage; expected one of {names}")
     workspace = Workspace(config.project.output)
     handler = _attach_log_file(workspace.root / LOG_FILE)
-    ctx = StageContext(config, workspace, show_progress)
+    ctx = StageContext(config, workspace, show_progress, warm_up or (lambda: None))
     summary = RunSummary()
     start = time.perf_counter()
     side: dict[str, _SideBuild] = {}
+    fingerprints: dict[str, str] = {}
+    redo = force
     try:
-        plan = _plan(config, stages, workspace, from_stage, force)
-        for k, (stage, fp, run) in enumerate(plan):
+        for k, stage in enumerate(stages):
             for name in stage.upstream:
                 if name in side:
                     summary.records[name] = side.pop(name).wait()
-            if not run:
+            redo = redo or stage.name == from_stage
+            fp = fingerprint(  # a stage's inputs and settings are read only when the run gets to it
+                stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
+                [fingerprints[u] for u in stage.upstream],
+            )
+            fingerprints[stage.name] = fp
+            if not redo and workspace.is_current(stage.name, fp):
                 summary.actions[stage.name] = "skipped"
                 summary.records[stage.name] = workspace.record(stage.name)
                 log.info("stage %s: current, skipped", stage.name)
                 continue
+            if from_stage is not None and not redo:
+                raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
+                                 "current in this output folder; run without --from first")
             summary.actions[stage.name] = "ran"
-            nxt = plan[k + 1] if k + 1 < len(plan) else None
-            if stage.side and nxt is not None and nxt[2] and stage.name not in nxt[0].upstream:
+            if stage.side and k + 1 < len(stages) and stage.name not in stages[k + 1].upstream:
                 log.info("stage %s: running in a side process", stage.name)
                 side[stage.name] = _SideBuild(stage, lambda s=stage, fp=fp: _build(ctx, s, fp))
                 continue
@@ -115,27 +127,6 @@ def run_stages(
     summary.records = {s.name: summary.records[s.name] for s in stages}
     summary.seconds = time.perf_counter() - start
     return summary
-
-
-def _plan(config: ProjectConfig, stages: Sequence[Stage], workspace: Workspace, from_stage: str | None,
-          force: bool) -> list[tuple[Stage, str, bool]]:
-    """Per stage: its fingerprint and whether it must be built (InputError when --from skips an unfinished one)."""
-    fingerprints: dict[str, str] = {}
-    plan = []
-    redo = force
-    for stage in stages:
-        redo = redo or stage.name == from_stage
-        fp = fingerprint(
-            stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
-            [fingerprints[u] for u in stage.upstream],
-        )
-        fingerprints[stage.name] = fp
-        run = redo or not workspace.is_current(stage.name, fp)
-        if run and from_stage is not None and not redo:
-            raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
-                             "current in this output folder; run without --from first")
-        plan.append((stage, fp, run))
-    return plan
 
 
 def _build(ctx: StageContext, stage: Stage, fp: str) -> StageRecord:

@@ -80,7 +80,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     # interrupted stage leaves nothing behind and no worker prints a traceback.
     pool = multiprocessing.Pool(min(2, len(jobs)), initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
     try:
-        results = pool.starmap_async(_track_one, jobs).get()
+        pending = pool.starmap_async(_track_one, jobs)
+        ctx.warm_up()  # the workers decode and track; meanwhile the later stages' libraries load here
+        results = pending.get()
         pool.close()
     except TrackingInputError as exc:
         raise InputError(str(exc)) from exc

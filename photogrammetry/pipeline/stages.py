@@ -2,28 +2,46 @@
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 from photogrammetry.config import ProjectConfig, load_config
-from photogrammetry.pipeline import (
-    STAGE_NAMES,
-    stage_adjust,
-    stage_calibrate,
-    stage_georef,
-    stage_observe,
-    stage_report,
-    stage_track,
-)
+from photogrammetry.pipeline import STAGE_NAMES
 from photogrammetry.pipeline.runner import RunSummary, Stage, run_stages
 
+
+def _module(stage: str):
+    return importlib.import_module(f"photogrammetry.pipeline.stage_{stage}")
+
+
+def _part(stage: str, attr: str) -> Callable:
+    """Function ``attr`` of the stage's module, imported on first call: a run loads a stage's libraries (OpenCV,
+    GTSAM, pyproj, matplotlib...) when it gets there, or earlier in ``warm_up``, not at start-up."""
+
+    def call(*args):
+        return getattr(_module(stage), attr)(*args)
+
+    return call
+
+
+def warm_up() -> None:
+    """Import every stage's module; the track stage calls it while its worker processes run."""
+    for name in STAGE_NAMES:
+        _module(name)
+
+
 STAGES = (
-    Stage("calibrate", stage_calibrate.build, stage_calibrate.inputs, stage_calibrate.settings, side=True),
-    Stage("track", stage_track.build, stage_track.inputs, stage_track.settings),
-    Stage("observe", stage_observe.build, stage_observe.inputs, stage_observe.settings, ("calibrate", "track")),
-    Stage("adjust", stage_adjust.build, settings=stage_adjust.settings, upstream=("observe", "calibrate")),
-    Stage("georef", stage_georef.build, stage_georef.inputs, stage_georef.settings, ("adjust", "observe")),
-    Stage("report", stage_report.build, upstream=("calibrate", "adjust", "georef")),
+    Stage("calibrate", _part("calibrate", "build"), _part("calibrate", "inputs"), _part("calibrate", "settings"),
+          side=True),
+    Stage("track", _part("track", "build"), _part("track", "inputs"), _part("track", "settings")),
+    Stage("observe", _part("observe", "build"), _part("observe", "inputs"), _part("observe", "settings"),
+          ("calibrate", "track")),
+    Stage("adjust", _part("adjust", "build"), settings=_part("adjust", "settings"), upstream=("observe", "calibrate")),
+    Stage("georef", _part("georef", "build"), _part("georef", "inputs"), _part("georef", "settings"),
+          ("adjust", "observe")),
+    Stage("report", _part("report", "build"), upstream=("calibrate", "adjust", "georef")),
 )
 if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a programming error, caught by any test
     raise RuntimeError("photogrammetry.pipeline.STAGE_NAMES is out of date")
@@ -34,7 +52,8 @@ def run_project(config: ProjectConfig, *, from_stage: str | None = None, force: 
     """Run every stage of ``config`` (optionally into another ``output`` folder)."""
     if output is not None:
         config = replace(config, project=replace(config.project, output=Path(output).resolve()))
-    return run_stages(config, STAGES, from_stage=from_stage, force=force, show_progress=show_progress)
+    return run_stages(config, STAGES, from_stage=from_stage, force=force, show_progress=show_progress,
+                      warm_up=warm_up)
 
 
 def run_project_file(path: str | Path, **kwargs) -> RunSummary:
