@@ -117,3 +117,29 @@ def test_shadow_model_learns_the_umbra_and_keeps_a_shadow_coloured_object():
     assert weight[shadow > 0.99].mean() < 0.05  # the cast shadow is removed
     assert weight[face > 0.99].mean() > 0.8  # the face of the same chromaticity is kept
     assert fine.image.shape == (h, w, 3) and fine.background.shape == (h, w, 3) and fine.tau > 0
+
+
+def test_shadow_coloured_hair_above_the_body_is_kept():
+    """Hair exactly as dark as the umbra, with the ground's chromaticity, on top of a body: only the region at the
+    feet is a cast shadow."""
+    rng = np.random.default_rng(6)
+    h, w = 120, 160
+    bgm = SaliencyGMMBackground(w, h, BackgroundSettings(scale=4))
+    ground = _ground(rng, h, w)
+    bgm.prime(np.clip(ground, 0, 255).astype(np.uint8))
+    coarse = np.zeros((h // 4, w // 4), np.uint8)
+    for _ in range(12):
+        frame, _, _, _ = _shadow_scene(rng, ground)
+        bgm.fine_foreground(frame, (0, 0, w, h), coarse)  # learn the umbra ratio (0.6)
+    body = np.zeros((h, w), np.float32)
+    body[30:95, 100:130] = 1.0
+    hair = _antialiased_ellipse(h, w, (115, 24), (12, 8)) * (1 - body)
+    shadow = _antialiased_ellipse(h, w, (80, 92), (30, 4)) * (1 - body)
+    frame = ground * (1 - 0.4 * shadow[..., None])
+    frame = frame * (1 - hair[..., None]) + 0.6 * ground.mean(axis=(0, 1)) * hair[..., None]
+    frame = frame * (1 - body[..., None]) + np.array([40, 60, 170], np.float32) * body[..., None]
+    frame = np.clip(frame + rng.normal(0, 1.5, frame.shape), 0, 255).astype(np.uint8)
+    weight = bgm.fine_foreground(frame, (0, 0, w, h), coarse).weight
+    assert weight[hair > 0.99].mean() > 0.8
+    assert weight[shadow > 0.99].mean() < 0.05
+    assert weight[body > 0.99].mean() > 0.95

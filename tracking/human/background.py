@@ -54,6 +54,8 @@ class BackgroundSettings:
         than r - max(shadow_ratio_k_sigma·σ_r, shadow_ratio_tol) is an object (dark hair, shoes), not a shadow.
     shadow_umbra_min_fraction: a connected shadow region must have at least this fraction of umbra pixels (ratio
         within r ± max(shadow_ratio_k_sigma·σ_r, shadow_ratio_tol)); the rest of a shadow is its thin penumbra.
+    shadow_min_depth: a connected shadow region must reach below this fraction of the region's foreground height
+        (0: top, 1: bottom; a person's cast shadow lies on the ground at their feet).
     gain_compensation: divide each frame by the global gain against the background (illumination drift).
     update_every: the model learns on every k-th frame at k times the per-frame rate (speed).
     """
@@ -77,6 +79,7 @@ class BackgroundSettings:
     shadow_ratio_k_sigma: float = 4.0
     shadow_ratio_tol: float = 0.03
     shadow_umbra_min_fraction: float = 0.5
+    shadow_min_depth: float = 0.5
     shadow_texture_window_px: int = 5
     gain_compensation: bool = True
     update_every: int = 2
@@ -90,6 +93,8 @@ class BackgroundSettings:
             raise InputError(f"BackgroundSettings.history_frames must be >= 2, got {self.history_frames}")
         if not (0 < self.fine_alpha <= 1):
             raise InputError(f"BackgroundSettings.fine_alpha must be in (0, 1], got {self.fine_alpha}")
+        if not (0 <= self.shadow_min_depth <= 1):
+            raise InputError(f"BackgroundSettings.shadow_min_depth must be in [0, 1], got {self.shadow_min_depth}")
         if not (0 <= self.shadow_umbra_min_fraction <= 1):
             raise InputError("BackgroundSettings.shadow_umbra_min_fraction must be in [0, 1], "
                              f"got {self.shadow_umbra_min_fraction}")
@@ -376,13 +381,22 @@ class SaliencyGMMBackground:
                 # that is mostly lighter than the umbra is an object of the background's colour (a shaded face in
                 # front of a wooden crate, whose brightness varies over a wide range of ratios).
                 shadow &= cv2.compare(rel, self._shadow_floor, cv2.CMP_GE)
-                umbra = shadow & cv2.compare(rel, self._shadow_ceil, cv2.CMP_LE)
-                if cv2.countNonZero(shadow) > cv2.countNonZero(umbra):
-                    n, lab, stats = components8(shadow)
+                n, lab, stats = components8(shadow)
+                if n > 1:
+                    umbra = shadow & cv2.compare(rel, self._shadow_ceil, cv2.CMP_LE)
                     umb = np.bincount(lab[umbra > 0], minlength=n)
-                    keep = (umb >= s.shadow_umbra_min_fraction * stats[:, cv2.CC_STAT_AREA]).astype(np.uint8)
-                    keep[0] = 0
-                    shadow = keep[lab]
+                    keep = umb >= s.shadow_umbra_min_fraction * stats[:, cv2.CC_STAT_AREA]
+                    # a person's cast shadow lies on the ground at their feet: shadow-like regions whose lowest
+                    # row is in the upper part of the foreground (hair, a shaded face) are the person
+                    solid = cv2.compare(weight, 0.5, cv2.CMP_GE)
+                    rows_obj = np.flatnonzero(cv2.reduce(solid & ~shadow, 1, cv2.REDUCE_MAX).ravel())
+                    rows_all = np.flatnonzero(cv2.reduce(solid, 1, cv2.REDUCE_MAX).ravel())
+                    if len(rows_obj):
+                        top = rows_obj[0]
+                        low = top + s.shadow_min_depth * (rows_all[-1] - top)
+                        keep &= stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT] - 1 >= low
+                    keep[0] = False
+                    shadow = keep.view(np.uint8)[lab]
             weight[shadow > 0] = 0.0
         return FineForeground(weight, img, ref_g, tau)
 
