@@ -5,7 +5,8 @@ Run: ``.venv/bin/python -m benchmarks.bench_pipeline [--preset paper-track1] [--
 not part of the job). The job is a fresh ``stereotrack run`` process on at most ``--cores`` cores, as a
 user starts it (interpreter start and imports included). Baselines measured in the same run: decoding every
 frame of both videos, one after the other and in two processes at once (the track stage's layout). The
-per-stage split is each stage's ``stage.json`` ``seconds``.
+per-stage split is each stage's ``stage.json`` ``seconds``; calibration builds in a side process while the
+cameras are tracked, so it is listed apart and "other" is the wall time outside the main line's stages.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 from photogrammetry.pipeline import STAGE_NAMES
+from photogrammetry.pipeline.stages import STAGES
 from photogrammetry.scene import cached_render
 from tracking.video import VideoReader
 
@@ -68,7 +70,8 @@ def main() -> None:
     parallel_s = decode_seconds(videos, parallel=True)
 
     started = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import photogrammetry.cli, photogrammetry.pipeline.stages"], check=True)
+    warm = "import photogrammetry.cli, photogrammetry.pipeline.stages as s; s.warm_up()"
+    subprocess.run([sys.executable, "-c", warm], check=True)
     imports_s = time.perf_counter() - started
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,14 +95,17 @@ def main() -> None:
     print(f"  ratio real time / wall:     {video_s / wall_s:7.2f} x (goal >= {REAL_TIME_GOAL:g} x)")
     print(f"  ratio wall / decode-only:   {wall_s / parallel_s:7.1f} x (2 processes), "
           f"{wall_s / sequential_s:.1f} x (sequential)")
+    side = {s.name for s in STAGES if s.side}
+    main_line = [s for s in STAGE_NAMES if s not in side]
     per_video = sum(stages[s] for s in STAGE_NAMES if s != "calibrate")
     print("  per stage (stage.json seconds):")
     for s in STAGE_NAMES:
-        print(f"    {s:<10} {stages[s]:7.1f} s  {100 * stages[s] / wall_s:5.1f} %")
-    print(f"    {'other':<10} {wall_s - sum(stages.values()):7.1f} s  (interpreter start, imports, input "
-          f"fingerprints, summary; start + imports alone took {imports_s:.1f} s)")
+        note = "  (side process, overlaps the next stages)" if s in side else ""
+        print(f"    {s:<10} {stages[s]:7.1f} s  {100 * stages[s] / wall_s:5.1f} %{note}")
+    print(f"    {'other':<10} {wall_s - sum(stages[s] for s in main_line):7.1f} s  (interpreter start, imports, input "
+          f"fingerprints, waiting for a side stage, summary; start + every stage's imports alone took "
+          f"{imports_s:.1f} s, most of them load while the cameras are tracked)")
     print(f"  without calibration (a once-per-rig cost): {per_video:.1f} s = {video_s / per_video:.2f} x real time")
-
 
 if __name__ == "__main__":
     main()
