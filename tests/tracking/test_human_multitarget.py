@@ -69,6 +69,41 @@ def test_lost_track_recovers_identity_then_is_deleted():
     assert mt.tracks == []
 
 
+def test_person_returning_after_a_loss_restarts_its_motion_and_is_followed():
+    """A walker leaves to the right and comes back walking left, first clipped by the image border (imprecise
+    centroids): the recovered track must not keep the old velocity, which would carry its prediction away and gate
+    out the returning walker's precise detections."""
+    s = MultiTargetSettings(max_coast_s=0.3, lost_keep_s=4.0)
+    mt = MultiTargetTracker(s)
+    for k in range(12):
+        mt.step(k * 0.1, _det([(100 + 10 * k, 50.0 - 4 * k)]), [_flow((10, -4))])
+    for k in range(12, 30):
+        mt.step(k * 0.1, _det([]), [])
+    assert mt.tracks[0].state == LOST
+    for k in range(30, 42):
+        d = _det([(200 - 10 * (k - 30), 90.0)], sigma=30.0 if k < 34 else 0.3)
+        tracks = mt.step(k * 0.1, d, [_flow((-10, 0))])
+        assert [t.track_id for t in tracks] == [1] and tracks[0].detection_index == 0, k
+    assert mt.tracks[0].x[2] == pytest.approx(-100.0, abs=15.0) and abs(mt.tracks[0].x[3]) < 15.0
+
+
+def test_partial_detection_is_weighted_by_the_tracks_full_size_and_gait_scales_with_height():
+    mt = MultiTargetTracker()
+    for k in range(12):
+        mt.step(k * 0.1, _det([(100 + 8 * k, 200.0)]), [_flow((8, 0))])
+    tr = mt.tracks[0]
+    assert tr.state == CONFIRMED and tr.full_wh_px.tolist() == [20.0, 60.0]
+    small = _det([(196.0, 200.0)], area=100.0)  # a tenth of the silhouette, in a box as small as it
+    small = Detections(np.array([[175.0, 195.0, 10.0, 10.0]]), small.centroid_px, small.moments_px2, small.area_px,
+                       small.score, small.cov_px2, small.clipped)
+    cov = mt.measurement_cov(tr, small, 0)
+    excess = 0.9 - mt.settings.area_deadband
+    assert np.sqrt(cov[1, 1]) == pytest.approx(np.hypot(excess * 60 / 2, 0.3), rel=1e-6)
+    assert mt.gait_var_px2(tr) == pytest.approx(max(mt.settings.gait_sigma_px, 0.02 * 60) ** 2)
+    tr.full_wh_px = np.array([100.0, 300.0])
+    assert mt.gait_var_px2(tr) == pytest.approx((0.02 * 300) ** 2)
+
+
 def test_two_crossing_targets_keep_identities():
     mt = MultiTargetTracker()
     ids = {}

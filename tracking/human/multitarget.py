@@ -34,7 +34,8 @@ class MultiTargetSettings:
     """Track management parameters (times in seconds, distances in px, px/s, px/s²).
 
     accel_sigma_px_s2: white-noise acceleration of the constant-velocity model.
-    gait_sigma_px: extra σ of a centroid measurement (limb swing about the body's path).
+    gait_sigma_px, gait_sigma_fraction: extra σ of a centroid measurement about the body's smooth path (limb swing,
+        the bob of each step): the larger of gait_sigma_px and gait_sigma_fraction × the track's unclipped box height.
     gate_chi2: association gate on the squared Mahalanobis distance (2 dof).
     min_hits: detections needed before confirmation.
     confirm_min_net_px: net displacement needed for confirmation.
@@ -58,6 +59,7 @@ class MultiTargetSettings:
 
     accel_sigma_px_s2: float = 200.0
     gait_sigma_px: float = 1.5
+    gait_sigma_fraction: float = 0.02
     gate_chi2: float = 25.0
     min_hits: int = 3
     confirm_min_net_px: float = 8.0
@@ -100,6 +102,7 @@ class Track:
     area_px: float = 0.0
     full_area_px: float = 0.0  # slowly decaying maximum of the unclipped area (the unoccluded silhouette)
     full_hits: int = 0  # detections not clipped by the image border
+    full_wh_px: np.ndarray = field(default_factory=lambda: np.zeros(2))  # decaying maximum of the unclipped box size
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path_px: float = 0.0
@@ -143,8 +146,13 @@ class MultiTargetTracker:
         tr.bbox_xywh_px = tr.bbox_xywh_px + np.array([tr.x[2] * dt, tr.x[3] * dt, 0, 0])
         tr.t_s = t_s
 
+    def gait_var_px2(self, tr: Track) -> float:
+        """Variance (px²) of the centroid about the body's smooth path for this track (see the settings)."""
+        s = self.settings
+        return max(s.gait_sigma_px, s.gait_sigma_fraction * tr.full_wh_px[1]) ** 2
+
     def _innovation_cov(self, tr: Track, R: np.ndarray) -> np.ndarray:
-        return tr.P[:2, :2] + R + np.eye(2) * self.settings.gait_sigma_px**2
+        return tr.P[:2, :2] + R + np.eye(2) * self.gait_var_px2(tr)
 
     def _update(self, tr: Track, z: np.ndarray, R: np.ndarray) -> None:
         S = self._innovation_cov(tr, R)
@@ -220,8 +228,11 @@ class MultiTargetTracker:
         s = self.settings
         z = det.centroid_px[di]
         prev_c = tr.x[:2].copy()
-        if tr.state == LOST:
-            tr.P[2:, 2:] = np.eye(2) * 200.0**2  # velocity unknown after a loss
+        if tr.state == LOST:  # after a loss the person may have turned: restart the motion like a birth
+            tr.x[2:] = 0.0
+            tr.P[2:, :] = 0.0
+            tr.P[:, 2:] = 0.0
+            tr.P[2:, 2:] = np.eye(2) * 300.0**2
         self._update(tr, z, self.measurement_cov(tr, det, di))
         step = motion.flow_px if motion.measured else (z - prev_c if tr.state == TENTATIVE else tr.x[2:] * 0)
         if tr.state == TENTATIVE:
@@ -235,6 +246,8 @@ class MultiTargetTracker:
         tr.area_px = a if (tr.area_px <= 0 or det.clipped[di] or tr.hits < 5) else 0.8 * tr.area_px + 0.2 * a
         if not det.clipped[di]:
             tr.full_area_px = a if tr.full_hits == 0 else max(a, 0.97 * tr.full_area_px)
+            wh = det.bbox_xywh_px[di, 2:]
+            tr.full_wh_px = wh.copy() if tr.full_hits == 0 else np.maximum(wh, 0.97 * tr.full_wh_px)
             tr.full_hits += 1
         tr.bbox_xywh_px = det.bbox_xywh_px[di].copy()
         if tr.state in (COASTING, LOST):
@@ -246,12 +259,13 @@ class MultiTargetTracker:
     def measurement_cov(self, tr: Track, det: Detections, di: int) -> np.ndarray:
         """(2, 2) px² covariance of detection ``di`` as a measurement of track ``tr``: the blob's own covariance
         plus, when its area departs from the track's unoccluded area by more than ``area_deadband`` (partial
-        occlusion by a pole or another person, clipping, a merge), σ = excess × half the box size per axis."""
+        occlusion by a pole or another person, clipping, a merge), σ = excess × half the box size per axis (the
+        larger of the detection's box and the track's unclipped box: the unseen part can be anywhere in the body)."""
         cov = det.cov_px2[di].copy()
         ref = tr.full_area_px if tr.established and tr.full_hits >= 5 else 0.0
         if ref > 0:
             excess = max(0.0, abs(det.area_px[di] / ref - 1.0) - self.settings.area_deadband)
-            w, h = det.bbox_xywh_px[di, 2:]
+            w, h = np.maximum(det.bbox_xywh_px[di, 2:], tr.full_wh_px)
             cov += np.diag([(excess * w / 2) ** 2, (excess * h / 2) ** 2])
         return cov
 
@@ -270,11 +284,13 @@ class MultiTargetTracker:
         return False
 
     def _birth(self, det: Detections, di: int, t_s: float) -> None:
-        P = np.diag([*np.diag(det.cov_px2[di]) + self.settings.gait_sigma_px**2, 300.0**2, 300.0**2])
-        tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=P, t_s=t_s, birth_t_s=t_s,
-                   last_seen_t_s=t_s, area_px=float(det.area_px[di]), full_area_px=float(det.area_px[di]),
-                   full_hits=int(not det.clipped[di]), bbox_xywh_px=det.bbox_xywh_px[di].copy(),
-                   last_moving_t_s=t_s, detection_index=di)
+        clipped = bool(det.clipped[di])
+        tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=np.zeros((4, 4)), t_s=t_s,
+                   birth_t_s=t_s, last_seen_t_s=t_s, area_px=float(det.area_px[di]),
+                   full_area_px=float(det.area_px[di]), full_hits=int(not clipped),
+                   full_wh_px=np.zeros(2) if clipped else det.bbox_xywh_px[di, 2:].copy(),
+                   bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di)
+        tr.P = np.diag([*np.diag(det.cov_px2[di]) + self.gait_var_px2(tr), 300.0**2, 300.0**2])
         self._next_key += 1
         self.tracks.append(tr)
 

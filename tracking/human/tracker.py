@@ -338,7 +338,6 @@ class HumanTracker:
         return rows
 
     def _row(self, frame: Frame, det: Detections, tr: Track) -> tuple:
-        s = self.settings
         if tr.detection_index >= 0:
             i = tr.detection_index
             uv = det.centroid_px[i]
@@ -347,7 +346,7 @@ class HumanTracker:
             state = tr.state if tr.state != COASTING else CONFIRMED
         else:
             uv = tr.x[:2]
-            cov = tr.P[:2, :2] + np.eye(2) * s.tracks.gait_sigma_px**2
+            cov = tr.P[:2, :2] + np.eye(2) * self.targets.gait_var_px2(tr)
             bbox = tr.bbox_xywh_px
             state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
         return (frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), *map(float, bbox),
