@@ -17,13 +17,13 @@ from scipy.signal import correlate
 
 from georef.gnss.log import GnssLog
 from georef.local_frame import LocalFrame
+from photogrammetry._validate import as_float_array
 from photogrammetry.errors import InputError
 from photogrammetry.points import Trajectory
 
 VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
 MIN_HEADING_SPEED_MPS = 0.2  # slower than this the direction of motion (for the horizontal lever arm) is unknown
 REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
-MODEL_ERROR_ITERATIONS = 2  # weighted refinement: re-estimate the model-error variance, then search again
 
 
 @dataclass(frozen=True)
@@ -126,11 +126,12 @@ class ClockOffset:
         offset_s: refined ``t_b − t_a``; coarse_s: from the cross-correlation alone.
         bias_enu_m: (3,) mean ``b − a`` at the refined offset (georeferencing bias + lever arm), metres.
         lever_forward_left_m: (2,) horizontal offset of ``b`` from ``a`` along / left of the direction of
-            motion (ridge-regularized towards 0 with σ = ``lever_sigma_m``; 0 where the speed never varies).
-        sigma_s: 1-σ of ``offset_s`` from the curvature of the cost profiled over the bias and the lever arm
-            (scaled by the fit's variance factor; epochs taken as independent, so correlated errors along
-            the track make it optimistic). Large where the speed never changes: there a forward antenna
-            offset and a clock offset are the same displacement.
+            motion (ridge-regularized towards ``lever_prior_m`` with σ = ``lever_sigma_m``; the prior where the
+            speed never varies).
+        sigma_s: 1-σ of ``offset_s``: the half-width of the offsets whose χ², profiled over the bias and
+            the lever arm, stays within one (variance factor × correlation inflation) of the minimum, and
+            at least the σ from the curvature at the minimum. Large where the speed never changes: there a
+            forward antenna offset and a clock offset are the same displacement.
     """
 
     offset_s: float
@@ -143,27 +144,21 @@ class ClockOffset:
 def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
                           dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
                           prior_s: float | None = None, max_from_prior_s: float | None = None,
-                          lever_sigma_m: float = 0.1, cov_a_m2: np.ndarray | None = None,
-                          sigma_b_m: np.ndarray | None = None) -> ClockOffset:
+                          lever_sigma_m: float = 0.1, lever_prior_m: tuple[float, float] = (0.0, 0.0)) -> ClockOffset:
     """Clock offset ``t_b − t_a`` between two position series of the same motion (``a`` e.g. the video
     trajectory, ``b`` the GNSS antenna).
 
     Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN, differences
     over 0.5 s) on a common grid of step ``dt_s`` (default: the median step of ``a``), over every lag where
     the series overlap by at least ``min_overlap`` of the shorter one. Refinement: bounded 1-D minimization
-    over ±max(1 s, 2 steps) (grid, then Brent) of the weighted squared 3D position differences, profiled over
-    a constant ENU bias (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction
-    of motion (forward, left), the latter with a ridge prior of σ ``lever_sigma_m``: a forward offset is
-    indistinguishable from a clock offset while the speed is constant, so it is only estimated as far as
-    speed changes reveal it. With ``prior_s`` and ``max_from_prior_s`` only offsets within that window are
-    searched (e.g. the video start time in UTC ± the clock uncertainty).
-
-    Weights: the covariance of each difference is ``cov_a_m2`` (N, 3, 3) (default 0) plus the interpolated
-    log's variance (``sigma_b_m`` (M, 3), 1-σ east/north/up per log epoch, scaled by (1−w)² + w² for linear
-    interpolation weight w, so that interpolating between noisy epochs does not favour some offsets) plus a
-    model-error variance (horizontal, vertical) estimated from the residuals (motion of the antenna relative
-    to the tracked point, unknown log noise where ``sigma_b_m`` is NaN). Without either the fit is unweighted.
-    Raises InputError when the motion gives no usable correlation.
+    over ±max(1 s, 2 steps) (grid, then Brent) of the squared 3D position differences, profiled over a
+    constant ENU bias (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction
+    of motion (forward, left; the direction from ``a``'s own velocity, never across its gaps), the latter
+    with a prior ``lever_prior_m`` ± ``lever_sigma_m`` (e.g. a backpack antenna 0.15 m behind the tracked
+    point: (−0.15, 0) ± 0.02): a forward offset is indistinguishable from a clock offset while the speed is
+    constant, so the data estimate it only as far as speed changes reveal it. With ``prior_s`` and
+    ``max_from_prior_s`` only offsets within that window are searched (e.g. the video start time in UTC ±
+    the clock uncertainty). Raises InputError when the motion gives no usable correlation.
     """
     t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
     enu_a, enu_b = np.asarray(enu_a, dtype=np.float64), np.asarray(enu_b, dtype=np.float64)
@@ -172,74 +167,61 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
     step = float(dt_s if dt_s is not None else np.median(np.diff(t_a)))
     coarse = _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s, max_from_prior_s)
     heading = _headings(t_a, enu_a)
-    cov_a = np.zeros((t_a.size, 3, 3)) if cov_a_m2 is None else np.asarray(cov_a_m2, dtype=np.float64)
-    var_b = np.zeros((t_b.size, 3)) if sigma_b_m is None else np.nan_to_num(np.asarray(sigma_b_m, float) ** 2)
-    weighted = cov_a_m2 is not None or sigma_b_m is not None
-    model_var = np.zeros(3)  # model-error variance (east, north, up), m²
+    prior = np.array([0.0, 0.0, 0.0, *as_float_array(lever_prior_m, "lever_prior_m", (2,))])
 
-    def fit(delta: float, ridge: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """(cost per epoch, [bias E, N, U, lever forward, left], residuals (n, 3) m, their predicted
-        variance without the model error (n, 3) m²)."""
-        ref, var_ref = _interpolate_with_variance(t_b, enu_b, var_b, t_a + coarse + delta, max_gap_s)
+    def fit(delta: float, ridge: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """([bias E, N, U, lever forward, left], residuals (n, 3) m, χ² of the residuals and the prior m²)."""
+        ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
         ok = np.all(np.isfinite(ref), axis=1)
         if ok.sum() < 5:
-            return 1e12, np.zeros(5), np.zeros((0, 3)), np.zeros((0, 3))
+            return np.zeros(5), np.zeros((0, 3)), 1e12
         d, A = ref[ok] - enu_a[ok], _lever_design(heading[ok])
-        predicted = np.diagonal(cov_a[ok], axis1=1, axis2=2) + var_ref[ok]
-        if weighted:
-            cov = cov_a[ok] + var_ref[ok, :, None] * np.eye(3) + np.diag(model_var)
-            white = np.linalg.inv(np.linalg.cholesky(cov + 1e-12 * np.eye(3)))
-            Aw, yw = np.einsum("nij,njk->nik", white, A).reshape(-1, 5), np.einsum("nij,nj->ni", white, d).ravel()
-        else:
-            Aw, yw = A.reshape(-1, 5), d.ravel()
-        x = np.linalg.solve(Aw.T @ Aw + np.diag([0.0, 0.0, 0.0, ridge, ridge]), Aw.T @ yw)
-        r = yw - Aw @ x
-        cost = float((r @ r + ridge * (x[3] ** 2 + x[4] ** 2)) / ok.sum())
-        return cost, x, d - np.einsum("nij,j->ni", A, x), predicted
+        A2 = A.reshape(-1, 5)
+        x = np.linalg.solve(A2.T @ A2 + np.diag([0.0, 0.0, 0.0, ridge, ridge]), A2.T @ d.ravel() + ridge * prior)
+        r = d - np.einsum("nij,j->ni", A, x)
+        return x, r, float(np.sum(r * r) + ridge * np.sum((x - prior)[3:] ** 2))
+
+    def cost(delta: float, ridge: float) -> float:
+        _, r, chi2 = fit(delta, ridge)
+        return chi2 / max(r.shape[0], 1)
+
+    half = max(REFINE_HALF_WIDTH_S, 2 * step)
 
     def search(ridge: float) -> float:
-        half = max(REFINE_HALF_WIDTH_S, 2 * step)
         # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
         # a grid first, then Brent around its best node, so that a noisy cost does not trap the search
         grid = np.linspace(-half, half, 41)
-        best = float(grid[int(np.argmin([fit(float(g), ridge)[0] for g in grid]))])
+        best = float(grid[int(np.argmin([cost(float(g), ridge) for g in grid]))])
         h = grid[1] - grid[0]
-        res = minimize_scalar(lambda dl: fit(dl, ridge)[0], bounds=(best - h, best + h), method="bounded",
-                              options={"xatol": 1e-4})
-        return float(res.x)
+        return float(minimize_scalar(lambda dl: cost(dl, ridge), bounds=(best - h, best + h), method="bounded",
+                                     options={"xatol": 1e-4}).x)
 
-    if weighted:
-        ridge = 1.0 / lever_sigma_m**2
-        delta = search(ridge)
-        for _ in range(MODEL_ERROR_ITERATIONS):
-            _, _, residual, predicted = fit(delta, ridge)
-            model_var = _model_error_variance(residual, predicted)
-            delta = search(ridge)
-    else:
-        noise_var = fit(0.0, 1e12)[0] / 3.0  # per-coordinate residual variance with the lever arm held at 0
-        ridge = max(noise_var, 1e-12) / lever_sigma_m**2
-        delta = search(ridge)
-    cost, x, residual, used = fit(delta, ridge)
-    h = 0.5 * float(np.median(np.diff(t_b)))
-    chi2 = [fit(delta + k * h, ridge) for k in (-1, 1)]
-    curvature = (sum(c * u.shape[0] for c, _, _, u in chi2) - 2 * cost * used.shape[0]) / h**2
-    variance_factor = cost * used.shape[0] / max(3 * used.shape[0] - 5, 1)
-    sigma = float(np.sqrt(2 * variance_factor * _correlation_inflation(residual) / curvature)) \
-        if curvature > 0 else float("inf")
+    # the prior's weight against the data: the per-coordinate residual variance at the best offset with the
+    # lever arm held at the prior (the clock then absorbs what a lever arm would explain), inflated for the
+    # residuals' correlation along the track (the data hold fewer independent epochs than rows)
+    _, r0, chi2_0 = fit(search(1e12), 1e12)
+    unit0 = chi2_0 / max(3 * r0.shape[0], 1) * _correlation_inflation(r0)
+    ridge = max(unit0, 1e-12) / lever_sigma_m**2
+    delta = search(ridge)
+    x, residual, chi2 = fit(delta, ridge)
+    unit = chi2 / max(3 * residual.shape[0] - 5, 1) * _correlation_inflation(residual)
+    sigma = _profile_sigma(lambda dl: fit(dl, ridge)[2], delta, unit, half, 0.5 * float(np.median(np.diff(t_b))))
     return ClockOffset(offset_s=coarse + delta, coarse_s=coarse, bias_enu_m=x[:3], lever_forward_left_m=x[3:],
                        sigma_s=sigma)
 
 
 def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
                        lever_arm_up_m: float | None = None, max_gap_s: float = 1.0, prior_offset_s: float | None = None,
-                       max_clock_offset_s: float | None = None) -> Comparison:
+                       max_clock_offset_s: float | None = None, lever_forward_left_m: tuple[float, float] = (0.0, 0.0),
+                       lever_sigma_m: float = 0.1) -> Comparison:
     """Compare a local-ENU trajectory (video clock) with a GNSS log (its own clock).
 
-    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`, weighted by the trajectory's
-    covariances and the log's reported σ where it has them); ``lever_arm_up_m`` None → the
+    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`); ``lever_arm_up_m`` None → the
     median vertical difference (antenna above the tracked point). ``prior_offset_s`` ± ``max_clock_offset_s``
     bounds the search (e.g. the UTC time of video t = 0 and the ``[gnss] max_clock_offset_s`` setting).
-    Raises InputError without overlap.
+    ``lever_forward_left_m`` ± ``lever_sigma_m``: what is known of the antenna's horizontal offset from the
+    tracked point, along / left of the direction of motion (the clock estimate needs it where the speed is
+    constant). Raises InputError without overlap.
     """
     if traj.frame_label != "local-enu":
         raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
@@ -250,7 +232,7 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     if clock_offset_s is None:
         est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
                                     prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s,
-                                    cov_a_m2=traj.cov_m2, sigma_b_m=log.sigma_enu_m)
+                                    lever_prior_m=lever_forward_left_m, lever_sigma_m=lever_sigma_m)
         clock_offset_s, coarse = est.offset_s, est.coarse_s
         lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
         sigma = est.sigma_s
@@ -305,12 +287,21 @@ def _finite_heights(log: GnssLog) -> np.ndarray:
 
 
 def _headings(t: np.ndarray, enu: np.ndarray) -> np.ndarray:
-    """(N, 2) unit direction of horizontal motion (velocity over ~VELOCITY_BASELINE_S); 0 where slower than
-    MIN_HEADING_SPEED_MPS (no direction while standing)."""
+    """(N, 2) unit direction of horizontal motion (velocity over ~VELOCITY_BASELINE_S, one-sided next to a
+    gap of the series or its ends, never across a gap of more than 3 median steps); 0 where slower than
+    MIN_HEADING_SPEED_MPS (no direction while standing) or where no neighbour is in reach."""
+    half = VELOCITY_BASELINE_S / 2
+    gap = 3.0 * float(np.median(np.diff(t)))
+    xy = np.column_stack([enu[:, :2], np.zeros(t.size)])
+    ahead, _ = interpolate_enu(t, xy, t + half, gap)
+    behind, _ = interpolate_enu(t, xy, t - half, gap)
+    has_a, has_b = np.isfinite(ahead[:, 0]), np.isfinite(behind[:, 0])
     v = np.zeros((t.size, 2))
-    k = max(1, int(round(VELOCITY_BASELINE_S / (2 * float(np.median(np.diff(t)))))))
-    if t.size > 2 * k:
-        v[k:-k] = (enu[2 * k:, :2] - enu[:-2 * k, :2]) / (t[2 * k:] - t[:-2 * k])[:, None]
+    both = has_a & has_b
+    v[both] = (ahead[both, :2] - behind[both, :2]) / (2 * half)
+    only_a, only_b = has_a & ~has_b, has_b & ~has_a
+    v[only_a] = (ahead[only_a, :2] - xy[only_a, :2]) / half
+    v[only_b] = (xy[only_b, :2] - behind[only_b, :2]) / half
     speed = np.linalg.norm(v, axis=1)
     moving = speed >= MIN_HEADING_SPEED_MPS
     out = np.zeros_like(v)
@@ -352,17 +343,6 @@ def _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s
     return float(offsets[int(np.argmax(score))])
 
 
-def _interpolate_with_variance(t_ref: np.ndarray, enu_ref: np.ndarray, var_ref: np.ndarray, t_query: np.ndarray,
-                               max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Linear interpolation of (M, 3) positions and of their independent (M, 3) variances at (N,) times:
-    ((N, 3) positions, NaN outside or across gaps > ``max_gap_s``; (N, 3) variances (1−w)²·σ²₀ + w²·σ²₁)."""
-    ref, _ = interpolate_enu(t_ref, enu_ref, t_query, max_gap_s)
-    j = np.clip(np.searchsorted(t_ref, t_query), 1, max(t_ref.size - 1, 1))
-    span = t_ref[j] - t_ref[j - 1]
-    w = np.clip((t_query - t_ref[j - 1]) / np.where(span > 0, span, 1.0), 0.0, 1.0)[:, None]
-    return ref, (1 - w) ** 2 * var_ref[j - 1] + w**2 * var_ref[j]
-
-
 def _lever_design(heading: np.ndarray) -> np.ndarray:
     """(N, 3, 5) design of a difference: bias east, north, up and a lever arm forward / left of the (N, 2)
     unit direction of motion."""
@@ -371,14 +351,6 @@ def _lever_design(heading: np.ndarray) -> np.ndarray:
     A[:, 0, 3], A[:, 1, 3] = heading[:, 0], heading[:, 1]
     A[:, 0, 4], A[:, 1, 4] = -heading[:, 1], heading[:, 0]
     return A
-
-
-def _model_error_variance(residual_m: np.ndarray, predicted_m2: np.ndarray) -> np.ndarray:
-    """(3,) variance (east, north, up), m², that the (n, 3) residuals show beyond their predicted (n, 3)
-    variance: a moment estimate, one value shared by east and north, clipped at 0."""
-    excess = np.mean(residual_m**2 - predicted_m2, axis=0)
-    horizontal = max(0.5 * float(excess[0] + excess[1]), 0.0)
-    return np.array([horizontal, horizontal, max(float(excess[2]), 0.0)])
 
 
 def _correlation_inflation(residual_m: np.ndarray) -> float:
@@ -396,3 +368,15 @@ def _correlation_inflation(residual_m: np.ndarray) -> float:
             break
         total += rho
     return 1.0 + 2.0 * total
+
+
+def _profile_sigma(chi2_at, best: float, unit_chi2: float, half_width_s: float, step_s: float) -> float:
+    """1-σ of a 1-D estimate ``best`` from its profiled χ² (callable of the parameter): the largest distance
+    from ``best`` at which χ² on a grid of ``step_s`` over ±``half_width_s`` is within ``unit_chi2`` of the
+    minimum, or the σ from the curvature at ``best`` where that is larger (inf where the profile is flat)."""
+    chi2_min = chi2_at(best)
+    curvature = (chi2_at(best - step_s) + chi2_at(best + step_s) - 2 * chi2_min) / step_s**2
+    local = float(np.sqrt(2 * unit_chi2 / curvature)) if curvature > 0 else float("inf")
+    grid = best + np.arange(-half_width_s, half_width_s + step_s / 2, step_s)
+    inside = [abs(g - best) for g in grid if chi2_at(float(g)) <= chi2_min + unit_chi2]
+    return float(max(local, max(inside, default=0.0)))

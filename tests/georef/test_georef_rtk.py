@@ -165,26 +165,49 @@ def test_clock_offset_search_window(tmp_path):
     assert abs(json.loads((tmp_path / "o" / "rtk_comparison.json").read_text())["clock_offset_s"] - OFFSET_S) < 0.02
 
 
-def test_weighted_clock_offset_down_weights_poor_epochs():
-    """A third of the epochs 15 cm noisy (like one-camera epochs), flagged by their covariance: the weighted
-    refinement stays within 3 ms on every seed, where the unweighted one scatters several times more; its
-    formal σ describes the weighted scatter within a factor of 2."""
-    t = np.arange(1500) / 25.0
-    t_log = np.arange(-10.0, 80.0, 0.1)
-    weighted, unweighted, z = [], [], []
+def _back_and_forth(t: np.ndarray, behind_m: float = 0.0, sway_m: float = 0.0) -> np.ndarray:
+    """(N, 3) 9 m back and forth at 1.2 m/s (turning at once at the ends, period 15 s), the speed swinging
+    with the gait by ``sway_m``·2π m/s at 1 Hz; ``behind_m`` behind the body along the direction of motion."""
+    p = np.mod(t, 15.0)
+    going = p < 7.5
+    x = np.where(going, 1.2 * p, 9.0 - 1.2 * (p - 7.5)) + sway_m * np.sin(2 * np.pi * p)
+    x = x - behind_m * np.where(going, 1.0, -1.0)
+    return np.column_stack([x, np.full(t.size, 10.0), np.full(t.size, 1.0)])
+
+
+def test_clock_offset_sigma_describes_the_scatter():
+    """Over 12 noise draws of the synthetic walk, the errors divided by the reported σ have an RMS of about 1."""
+    traj, truth = synthetic_trajectory(n=750)
+    t_log = np.arange(-10.0, 50.0, 0.1)
+    z = []
     for seed in range(12):
         rng = np.random.default_rng(seed)
-        sigma = np.where(rng.random(t.size) < 0.3, 0.15, 0.01)
-        cov = np.zeros((t.size, 3, 3))
-        cov[:, 0, 0] = cov[:, 1, 1] = sigma**2
-        cov[:, 2, 2] = (2 * sigma) ** 2
-        xyz = walk_enu(t) + rng.normal(0, 1, (t.size, 3)) * np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
         log_enu = walk_enu(t_log - 12.345) + rng.normal(0, 0.01, (t_log.size, 3))
-        unweighted.append(estimate_clock_offset(t, xyz, t_log, log_enu).offset_s - 12.345)
-        est = estimate_clock_offset(t, xyz, t_log, log_enu, cov_a_m2=cov, sigma_b_m=np.full((t_log.size, 3), 0.01))
-        weighted.append(est.offset_s - 12.345)
-        z.append(weighted[-1] / est.sigma_s)
-    weighted, unweighted = np.abs(weighted), np.abs(unweighted)
-    assert weighted.max() < 0.003
-    assert np.sqrt(np.mean(unweighted**2)) > 3 * np.sqrt(np.mean(weighted**2))
+        est = estimate_clock_offset(traj.t_s, truth + rng.normal(0, 0.03, truth.shape), t_log, log_enu)
+        z.append((est.offset_s - 12.345) / est.sigma_s)
     assert 0.5 < np.sqrt(np.mean(np.square(z))) < 2.0
+
+
+def test_forward_lever_arm_next_to_gaps_and_a_known_lever_arm():
+    """The video data has gaps (the turns are not seen) and walks back and forth on one line. (1) The body
+    speed swings with the gait (±0.3 m/s) and the antenna (on the head, moving steadily) is 4 cm ahead: the
+    swing makes the clock estimable (σ < 50 ms, error within 3σ); the direction of motion is taken from each
+    side of a gap, not across it. (2) At one constant speed an antenna on a backpack 0.15 m behind is 125 ms
+    of clock: without the lever arm the estimate says it does not know (σ > 30 ms); given, the clock is
+    right."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 20.0, 0.1)  # 1.33 periods: a clock offset one period away overlaps < 50 %
+    phase = np.mod(t, 15.0)
+    seen = ((phase > 0.5) & (phase < 7.0)) | ((phase > 8.0) & (phase < 14.5))
+    t_log = np.arange(0.0, 23.0, 0.2)
+    log_noise = rng.normal(0, 0.01, (t_log.size, 3))
+    swaying = _back_and_forth(t[seen], 0.0, 0.05) + rng.normal(0, 0.02, (seen.sum(), 3))
+    ahead = estimate_clock_offset(t[seen], swaying, t_log, _back_and_forth(t_log - 3.21, -0.04) + log_noise)
+    assert ahead.sigma_s < 0.05 and abs(ahead.offset_s - 3.21) < 3 * ahead.sigma_s
+    steady = _back_and_forth(t[seen]) + rng.normal(0, 0.02, (seen.sum(), 3))
+    log_enu = _back_and_forth(t_log - 3.21, 0.15) + log_noise
+    blind = estimate_clock_offset(t[seen], steady, t_log, log_enu)
+    known = estimate_clock_offset(t[seen], steady, t_log, log_enu, lever_prior_m=(-0.15, 0.0), lever_sigma_m=0.01)
+    assert blind.sigma_s > 0.03  # says that it does not know
+    assert abs(known.offset_s - 3.21) < 0.02 and abs(known.lever_forward_left_m[0] + 0.15) < 0.02
+    assert known.sigma_s < blind.sigma_s / 2
