@@ -74,6 +74,9 @@ class GnssSection:
     antenna_height_m: float | None = None  # antenna above the tracked reference point; None = estimate
     video_start_utc: str | None = None  # ISO time of video t = 0 (e.g. "2026-05-04T10:15:00Z"); narrows the search
     max_clock_offset_s: float = 30.0  # with video_start_utc: the clock offset is searched within ± this (s)
+    antenna_forward_m: float = 0.0  # antenna ahead of the tracked point along the direction of motion (m)
+    antenna_left_m: float = 0.0  # antenna left of the tracked point, seen in the direction of motion (m)
+    antenna_horizontal_sigma_m: float = 0.1  # how well those two are known (m); the clock estimate needs them
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,7 @@ _SECTIONS: dict[str, type] = {
     "adjustment": AdjustmentSection,
 }
 _REQUIRED_SECTIONS = ("project", "board", "cameras")
+_POSITIVE = {("gnss", "antenna_horizontal_sigma_m"), ("gnss", "max_clock_offset_s")}
 _CHOICES = {
     ("adjustment", "mode"): ("two-stage", "joint"),
     ("adjustment", "robust"): ("huber", "cauchy", "none"),
@@ -193,6 +197,8 @@ def _build(cls: type, table: Any, source: Path, section: str, base: Path):
                                  "(`stereotrack init DIR` writes a commented template)")
             continue
         values[name] = _coerce(table[name], hints[name], source, section, name, base)
+        if (section, name) in _POSITIVE and values[name] <= 0:
+            raise InputError(f"{source}: [{section}] {name} = {values[name]!r}; it must be positive")
         choices = _CHOICES.get((section, name))
         if choices and values[name] not in choices:
             raise InputError(f"{source}: [{section}] {name} = {values[name]!r}; expected one of {choices}")

@@ -111,6 +111,8 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
     start = video_start_utc(config)
     prior = start.timestamp() if start is not None else None
     comparison = compare_trajectory(longest, log_data, frame, lever_arm_up_m=gnss.antenna_height_m,
+                                    lever_forward_left_m=(gnss.antenna_forward_m, gnss.antenna_left_m),
+                                    lever_sigma_m=gnss.antenna_horizontal_sigma_m,
                                     prior_offset_s=prior,
                                     max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
     write_comparison(out, comparison, extra={"track_id": longest.track_id, "log": str(gnss.log),

@@ -105,6 +105,7 @@ def test_config_round_trip(job: Path):
         (lambda t: t + "\n[adjustment]\nmode = \"magic\"\n", "expected one of"),
         (lambda t: t + "\n[tracking]\nbackground_scale = 2.5\n", "must be an integer"),
         (lambda t: t.replace("[project]", "[project"), "not valid TOML"),
+        (lambda t: t.replace("[gnss]\n", "[gnss]\nantenna_horizontal_sigma_m = 0\n"), "it must be positive"),
     ],
 )
 def test_bad_config_is_one_line_error_exit_2(job: Path, edit, message):
