@@ -27,6 +27,11 @@ def add_arguments(parser) -> None:
                         help="with --video-start-utc: search the clock offset within this many seconds of it")
     parser.add_argument("--lever-arm-up", type=float, help="antenna height above the tracked point, m "
                                                            "(default: estimated for --trajectory, 0 for --reference)")
+    parser.add_argument("--antenna-forward", type=float, default=0.0,
+                        help="antenna ahead of the tracked point along the motion, m (backpack: negative)")
+    parser.add_argument("--antenna-left", type=float, default=0.0, help="antenna left of the tracked point, m")
+    parser.add_argument("--antenna-horizontal-sigma", type=float, default=0.1,
+                        help="how well --antenna-forward/--antenna-left are known, m")
     parser.add_argument("--interpolate", action="store_true",
                         help="with --reference: interpolate the reference instead of matching epochs exactly")
     parser.add_argument("--max-gap", type=float, default=1.0, help="largest reference gap to interpolate across, s")
@@ -40,6 +45,8 @@ def run(args) -> int:
     from georef.reports import write_comparison
     from georef.rtk_compare import compare_logs, compare_trajectory
 
+    if args.antenna_horizontal_sigma <= 0:
+        raise InputError(f"--antenna-horizontal-sigma {args.antenna_horizontal_sigma}: must be positive (metres)")
     log = read_log(args.log)
     print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
           + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))
@@ -65,11 +72,14 @@ def run(args) -> int:
         cmp = compare_trajectory(traj, log, frame, clock_offset_s=args.clock_offset,
                                  lever_arm_up_m=args.lever_arm_up, max_gap_s=args.max_gap,
                                  prior_offset_s=_utc_seconds(args.video_start_utc) if args.video_start_utc else None,
-                                 max_clock_offset_s=args.max_clock_offset)
+                                 max_clock_offset_s=args.max_clock_offset,
+                                 lever_forward_left_m=(args.antenna_forward, args.antenna_left),
+                                 lever_sigma_m=args.antenna_horizontal_sigma)
         extra = {"tested": f"{args.trajectory} track {traj.track_id}", "reference": str(args.log)}
     paths = write_comparison(args.out, cmp, extra)
     h, v = cmp.horizontal, cmp.vertical
-    print(f"clock offset {cmp.clock_offset_s:.4f} s, lever arm up {cmp.lever_arm_up_m:.3f} m, "
+    sigma = f" ± {cmp.clock_offset_sigma_s:.4f}" if np.isfinite(cmp.clock_offset_sigma_s) else ""
+    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s, lever arm up {cmp.lever_arm_up_m:.3f} m, "
           f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):
