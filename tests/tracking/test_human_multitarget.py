@@ -54,6 +54,22 @@ def test_oscillating_blob_is_rejected_and_suppressed():
     assert mt.reject_zones
 
 
+def test_flickering_oscillating_blob_that_fades_leaves_a_reject_zone():
+    mt = MultiTargetTracker()
+    for k in range(8):  # back and forth for 0.8 s, then gone (a flag fluttering in and out of the foreground)
+        u = 300 + (6 if k % 2 else -6)
+        mt.step(k * 0.1, _det([(u, 100.0)]), [_flow((12 if k % 2 else -12, 0))])
+    for k in range(8, 12):
+        mt.step(k * 0.1, _det([]), [])
+    assert mt.tracks == [] and len(mt.reject_zones) == 1
+    mt2 = MultiTargetTracker()
+    for k in range(4):  # a walker seen briefly, then hidden: no zone
+        mt2.step(k * 0.1, _det([(100 + 8 * k, 100.0)]), [_flow((8, 0))])
+    for k in range(4, 8):
+        mt2.step(k * 0.1, _det([]), [])
+    assert mt2.tracks == [] and mt2.reject_zones == []
+
+
 def test_lost_track_recovers_identity_then_is_deleted():
     s = MultiTargetSettings(max_coast_s=0.3, lost_keep_s=1.0)
     mt = MultiTargetTracker(s)

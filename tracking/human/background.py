@@ -18,13 +18,17 @@ Two levels of one model:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from tracking.errors import InputError
+from tracking.human.dynamic import DynamicSettings, SampleHistory
+
+DYNAMIC = 64  # coarse mask value of foreground explained by the recent samples (swaying vegetation, a flag)
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,11 @@ class BackgroundSettings:
     shadow_min_depth: a connected shadow region must reach below this fraction of the region's foreground height
         (0: top, 1: bottom; a person's cast shadow lies on the ground at their feet).
     gain_compensation: divide each frame by the global gain against the background (illumination drift).
+    gain_tile_px: also divide the coarse frame by a smooth local gain field estimated in tiles of this side
+        (full-resolution px; soft cloud shadows, a background learned under a partial shadow); 0: global gain only.
     update_every: the model learns on every k-th frame at k times the per-frame rate (speed).
+    dynamic: the sample-history test that turns foreground matching recent frames into dynamic background
+        (``tracking.human.dynamic``; coarse mask value ``DYNAMIC``).
     """
 
     scale: int = 4
@@ -82,6 +90,8 @@ class BackgroundSettings:
     shadow_min_depth: float = 0.5
     shadow_texture_window_px: int = 5
     gain_compensation: bool = True
+    gain_tile_px: int = 128
+    dynamic: DynamicSettings = field(default_factory=DynamicSettings)
     update_every: int = 2
 
     def __post_init__(self) -> None:
@@ -116,7 +126,7 @@ class CoarseBlob:
 class CoarseForeground:
     """Result of :meth:`SaliencyGMMBackground.apply` for one frame.
 
-    mask: (h, w) uint8 coarse MOG2 output (255 foreground, 127 shadow, 0 background).
+    mask: (h, w) uint8 coarse MOG2 output (255 foreground, 127 shadow, ``DYNAMIC`` dynamic background, 0 background).
     labels: (h, w) int32 connected-component labels of the cleaned foreground (0 = background).
     blobs: the blobs at least ``min_blob_area_px`` large (salient or not: see ``saliency_ratio``).
     gain: global brightness gain of the frame against the background (1 = unchanged).
@@ -153,6 +163,29 @@ def _local_ncc(a: np.ndarray, b: np.ndarray, window_px: int) -> tuple[np.ndarray
     cab = cv2.blur(a * b, k) - ma * mb
     ncc = cab / np.sqrt(np.maximum(va, 1e-3) * np.maximum(vb, 1e-3))
     return ncc, vb > 225.0
+
+
+def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray | None:
+    """Brightness ratio of frame to background across a region as a robustly fitted plane, (h, w) float32 at full
+    resolution, or None when it varies by less than 2 % over the region (a single gain does).
+
+    ratio: (h', w') ratios on every 2nd pixel; quiet: (h', w') bool, where the coarse model sees background."""
+    ys, xs = np.nonzero(quiet)
+    r = ratio[ys, xs].astype(np.float64)
+    A = np.column_stack([np.ones(len(r)), xs * 2.0, ys * 2.0])
+    coef = np.array([np.median(r), 0.0, 0.0])  # start from the median: a cast shadow is a far outlier of it
+    for _ in range(3):  # least squares on the inliers of the last fit (not foreground the coarse model missed)
+        res = r - A @ coef
+        mad = 1.4826 * float(np.median(np.abs(res)))
+        keep = np.abs(res) <= max(3.0 * mad, 0.01)
+        if keep.sum() < 30:
+            return None
+        coef = np.linalg.lstsq(A[keep], r[keep], rcond=None)[0]
+    h, w = shape_hw
+    if abs(coef[1]) * w + abs(coef[2]) * h < 0.02 * abs(coef[0] + coef[1] * w / 2 + coef[2] * h / 2):
+        return None
+    return (coef[0] + coef[1] * np.arange(w, dtype=np.float32)[None, :]
+            + coef[2] * np.arange(h, dtype=np.float32)[:, None]).astype(np.float32)
 
 
 def _overlaps(a, b) -> bool:
@@ -228,6 +261,7 @@ class SaliencyGMMBackground:
         self._shadow_ceil = 1.0  # lightest ratio of an umbra (lighter: penumbra)
         self._shadow_samples = 0
         self._fine_calls = 0
+        self._history = SampleHistory((self.coarse_size[1], self.coarse_size[0]), s.dynamic)
         self.frames_seen = 0
 
     @property
@@ -265,9 +299,15 @@ class SaliencyGMMBackground:
             self._bg_fine = frame_bgr.astype(np.float32)
         gain = self._estimate_gain(small) if s.gain_compensation else 1.0
         self._gain = gain
-        coarse_in = small if abs(gain - 1.0) < 1e-3 else cv2.convertScaleAbs(small, alpha=1.0 / gain)
+        field = self._gain_field(small, gain) if s.gain_compensation and s.gain_tile_px > 0 else None
+        if field is not None:
+            coarse_in = cv2.convertScaleAbs(small.astype(np.float32) * (1.0 / field)[..., None])
+        else:
+            coarse_in = small if abs(gain - 1.0) < 1e-3 else cv2.convertScaleAbs(small, alpha=1.0 / gain)
         self._coarse_in = coarse_in
         mask = self._mog.apply(coarse_in, learningRate=0.0)
+        if self._history.size:
+            self._mark_dynamic(mask, coarse_in)
         self._last_mask = mask
         fg = (mask == 255).astype(np.uint8)
         fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
@@ -289,6 +329,16 @@ class SaliencyGMMBackground:
                                         float(area * s.scale**2), ratio, i))
         return CoarseForeground(mask=mask, labels=labels, blobs=tuple(blobs), gain=gain)
 
+    def _mark_dynamic(self, mask: np.ndarray, coarse_in: np.ndarray) -> None:
+        """Set foreground pixels (255) that match the recent samples to ``DYNAMIC``, blob by blob (only the blobs'
+        boxes are tested)."""
+        n, _, stats = components8(cv2.compare(mask, 255, cv2.CMP_EQ))
+        for x, y, w, h, area in stats[1:]:
+            if area < 4:
+                continue
+            sub = mask[y:y + h, x:x + w]
+            sub[self._history.matched(coarse_in, (x, y, w, h)) & (sub == 255)] = DYNAMIC
+
     def _set_bg_coarse(self, bg_coarse: np.ndarray) -> None:
         """Store the coarse background image and what the gain estimate needs of it (once per update)."""
         self._bg_coarse = bg_coarse
@@ -306,6 +356,40 @@ class SaliencyGMMBackground:
         # ignore pixels far from the global gain (foreground) and re-estimate
         near = np.abs(ratio - gain) < 0.15 * gain
         return float(np.median(ratio[near])) if near.sum() > 50 else gain
+
+    def _gain_field(self, small: np.ndarray, gain: float) -> np.ndarray | None:
+        """Smooth brightness ratio of the frame against the background, (h, w) float32 at the coarse level, or None
+        where it is uniform (within 1 % of ``gain``): a soft cloud shadow or a background learned under a partial
+        shadow brightens or darkens large regions by a few percent, which a single gain cannot remove.
+
+        Robust median of the ratio in tiles of ``gain_tile_px`` (pixels within 10 % of the tile's median, people
+        and other objects differ more), tiles with too few such pixels take the global gain, a 3 x 3 median over
+        the tiles removes the odd tile dominated by an object, then bilinear interpolation."""
+        s = self.settings
+        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        ratio = np.where(self._gain_ref_ok & (cur > 3), cur / np.maximum(self._gain_ref, 1.0), np.nan)
+        t = max(2, s.gain_tile_px // (2 * s.scale))
+        h, w = ratio.shape
+        ny, nx = -(-h // t), -(-w // t)
+        if ny < 2 and nx < 2:
+            return None
+        pad = np.full((ny * t, nx * t), np.nan, np.float32)
+        pad[:h, :w] = ratio
+        tiles = pad.reshape(ny, t, nx, t).transpose(0, 2, 1, 3).reshape(ny, nx, t * t)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN tiles (dark or beyond the frame)
+            med = np.nanmedian(tiles, axis=2)
+            near = np.abs(tiles - med[..., None]) < 0.1 * med[..., None]
+            count = near.sum(axis=2)
+            med = np.nanmedian(np.where(near, tiles, np.nan), axis=2)
+        grid = np.where(count >= 0.25 * t * t, med, gain).astype(np.float32)
+        if min(ny, nx) >= 3:
+            grid = cv2.medianBlur(grid, 3)
+        if float(np.max(np.abs(grid / gain - 1.0))) < 0.01:
+            return None
+        # tile centres at (i + 0.5) t on the half-coarse grid: stretch the grid over the tiles' full extent, crop
+        field = cv2.resize(grid, (nx * t * 2, ny * t * 2), interpolation=cv2.INTER_LINEAR)
+        return np.ascontiguousarray(field[:small.shape[0], :small.shape[1]])
 
     def _difference_saliency(self, coarse_in: np.ndarray) -> np.ndarray:
         b, g, r = cv2.split(cv2.absdiff(coarse_in, self._bg_coarse))
@@ -339,8 +423,15 @@ class SaliencyGMMBackground:
         isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
         ratio = isum / rsum
         enough = int(quiet.sum()) > 30
-        gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
-        ref_g = ref * gain
+        # the plane also sees coarse shadow pixels: a soft cloud shadow is a smooth brightness change to follow
+        # (a person's cast shadow is a minority of the region, and an outlier of the robust fit)
+        gmap = _gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w)) if enough else None
+        if gmap is None:
+            gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
+            ref_g = ref * gain
+        else:  # brightness changes across the region (the soft edge of a cloud shadow)
+            gain = gmap
+            ref_g = ref * gain[..., None]
         d3 = cv2.absdiff(img, ref_g)
         b, g, r = cv2.split(d3)
         diff = cv2.max(cv2.max(b, g), r)
@@ -349,7 +440,7 @@ class SaliencyGMMBackground:
         lo, hi = (1 - s.fine_soft_band) * tau, (1 + s.fine_soft_band) * tau
         weight = (diff - lo) * (1.0 / (hi - lo))
         np.clip(weight, 0.0, 1.0, out=weight)
-        rel = ratio * (1.0 / gain)
+        rel = ratio / gain if gmap is not None else ratio * (1.0 / gain)
         # shadow candidates: foreground, darker than the background by a ratio in the shadow range (uint8 masks and
         # whole-region OpenCV operations: cheaper than gathering the candidate pixels)
         cand = cv2.inRange(rel, s.shadow_ratio_min, s.shadow_ratio_max)
@@ -437,6 +528,7 @@ class SaliencyGMMBackground:
             raise InputError("SaliencyGMMBackground.update called before apply")
         self.frames_seen += 1
         self._coarse_in = None
+        self._history.offer(coarse_in, self._bg_coarse, hold_coarse)
         k = s.update_every
         if self.frames_seen % k:
             return  # learn on every k-th frame only, at k times the rate (the model changes slowly)

@@ -327,6 +327,11 @@ class MultiTargetTracker:
                     self.reject_zones.append((self._grown(tr.bbox_xywh_px), t_s + s.reject_zone_s))
                     continue
                 elif tr.misses > s.tentative_max_miss:
+                    if (tr.hits >= s.min_hits and tr.path_px >= s.confirm_min_net_px
+                            and net < s.confirm_min_straightness * tr.path_px):
+                        # it went back and forth before it faded (a flickering flag, a bush swaying in and out of
+                        # the foreground): a distractor too, although it was not seen for a whole window
+                        self.reject_zones.append((self._grown(tr.bbox_xywh_px), t_s + s.reject_zone_s))
                     continue
             elif tr.detection_index < 0:
                 unseen = t_s - tr.last_seen_t_s
