@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import importlib
+import signal
+import sys
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +16,31 @@ from photogrammetry.pipeline.runner import RunSummary, Stage, run_stages
 
 
 def _module(stage: str):
-    return importlib.import_module(f"photogrammetry.pipeline.stage_{stage}")
+    name = f"photogrammetry.pipeline.stage_{stage}"
+    if name in sys.modules:
+        return sys.modules[name]
+    with _interrupt_after():
+        return importlib.import_module(name)
+
+
+@contextmanager
+def _interrupt_after():
+    """Hold Ctrl-C back until the block ends (a module is being imported mid-run). Inside an extension module's
+    initialisation an interrupt becomes an ImportError (gtsam), and inside code that a library builds with
+    ``exec`` (dataclasses) CPython marks it unhandled even when caught, so ``python -m`` would end by the signal
+    instead of exit status 130."""
+    pending: list[int] = []
+    try:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+    except ValueError:  # not the main thread: nothing to hold back
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if pending:
+        raise KeyboardInterrupt
 
 
 def _part(stage: str, attr: str) -> Callable:
