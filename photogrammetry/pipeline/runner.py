@@ -37,7 +37,8 @@ class StageContext:
     config: ProjectConfig
     workspace: Workspace
     show_progress: bool = True
-    warm_up: Callable[[], None] = lambda: None  # a stage waiting on worker processes calls it (imports ahead)
+    idle: Callable[[], None] = lambda: None  # a stage waiting on worker processes calls it now and then
+
 
     def artifact(self, stage: str, name: str) -> Path:
         """Path of file ``name`` in the finished ``stage``'s folder (raises InputError when missing)."""
@@ -76,7 +77,8 @@ def run_stages(
     warm_up: Callable[[], None] | None = None,
 ) -> RunSummary:
     """Run ``stages`` in order. ``from_stage`` redoes that stage and every later one; ``force`` redoes all.
-    ``warm_up`` is handed to the stages (``StageContext.warm_up``).
+    ``warm_up`` runs at the first ``StageContext.idle()`` call (a stage waiting on its workers: imports ahead);
+    every call raises the error of a side stage that has failed, so a wrong board stops the tracking at once.
 
     Raises InputError for an unknown ``from_stage`` or when a stage before it has never finished.
     """
@@ -85,10 +87,18 @@ def run_stages(
         raise InputError(f"--from {from_stage}: unknown stage; expected one of {names}")
     workspace = Workspace(config.project.output)
     handler = _attach_log_file(workspace.root / LOG_FILE)
-    ctx = StageContext(config, workspace, show_progress, warm_up or (lambda: None))
+    side: dict[str, _SideBuild] = {}
+    todo = [warm_up] if warm_up is not None else []
+
+    def idle() -> None:
+        while todo:
+            todo.pop()()
+        for build in side.values():
+            build.raise_if_failed()
+
+    ctx = StageContext(config, workspace, show_progress, idle)
     summary = RunSummary()
     start = time.perf_counter()
-    side: dict[str, _SideBuild] = {}
     fingerprints: dict[str, str] = {}
     redo = force
     try:
@@ -151,19 +161,33 @@ class _SideBuild:
                                  daemon=True)
         self._proc.start()
         child_conn.close()
+        self._result: tuple[str, object] | None = None
+
+    def raise_if_failed(self) -> None:
+        """Raise the stage's exception if it has already failed (does not wait)."""
+        if self._result is None and self._conn.poll():
+            self._receive()
+        if self._result is not None and self._result[0] == "error":
+            raise self._result[1]
+
+    def _receive(self) -> None:
+        try:
+            self._result = self._conn.recv()
+        except EOFError:
+            self._result = "error", RuntimeError(f"stage {self.stage.name}: its process ended without a result "
+                                                 f"(exit status {self._proc.exitcode})")
 
     def wait(self) -> StageRecord:
         """The stage's record; its exception (KeyboardInterrupt when it was interrupted) otherwise. Ctrl-C while
         waiting reaches the child too."""
         try:
-            kind, value = self._conn.recv()
-        except EOFError:
-            kind, value = "error", RuntimeError(f"stage {self.stage.name}: its process ended without a result "
-                                                f"(exit status {self._proc.exitcode})")
+            if self._result is None:
+                self._receive()
         finally:
             self.interrupt()  # a no-op once the child has answered (it ignores SIGINT from then on)
             self._proc.join()
             self._conn.close()
+        kind, value = self._result
         if kind == "ok":
             return value
         if kind == "interrupted":
@@ -171,7 +195,7 @@ class _SideBuild:
         raise value
 
     def interrupt(self) -> None:
-        if self._proc.is_alive():
+        if self._result is None and self._proc.is_alive():
             os.kill(self._proc.pid, signal.SIGINT)
 
 
@@ -208,7 +232,7 @@ def _settle(side: dict[str, _SideBuild], exc: BaseException) -> None:
         except KeyboardInterrupt:
             pass
         except BaseException as side_exc:
-            if not interrupted:
+            if not interrupted and side_exc is not exc:
                 raise side_exc from exc
     side.clear()
 

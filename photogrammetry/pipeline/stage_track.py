@@ -81,7 +81,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     pool = multiprocessing.Pool(min(2, len(jobs)), initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
     try:
         pending = pool.starmap_async(_track_one, jobs)
-        ctx.warm_up()  # the workers decode and track; meanwhile the later stages' libraries load here
+        while not pending.ready():  # the workers decode and track; meanwhile the later stages' libraries load
+            ctx.idle()             # and a failed side stage (calibration) stops the run
+            pending.wait(0.1)
         results = pending.get()
         pool.close()
     except TrackingInputError as exc:
