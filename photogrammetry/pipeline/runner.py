@@ -27,6 +27,7 @@ from photogrammetry.errors import InputError
 from photogrammetry.workspace import StageRecord, Workspace, fingerprint
 
 log = logging.getLogger("stereotrack.pipeline")
+_CAN_FORK = "fork" in multiprocessing.get_all_start_methods()  # side stages need it (else they run in line)
 LOG_FILE = "stereotrack.log"
 
 
@@ -121,7 +122,7 @@ def run_stages(
                 raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
                                  "current in this output folder; run without --from first")
             summary.actions[stage.name] = "ran"
-            if stage.side and k + 1 < len(stages) and stage.name not in stages[k + 1].upstream:
+            if stage.side and _CAN_FORK and k + 1 < len(stages) and stage.name not in stages[k + 1].upstream:
                 log.info("stage %s: running in a side process", stage.name)
                 side[stage.name] = _SideBuild(stage, lambda s=stage, fp=fp: _build(ctx, s, fp))
                 continue
