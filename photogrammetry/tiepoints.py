@@ -53,26 +53,37 @@ def _detector(name: str, max_features: int):
     raise InputError(f"tie points: detector must be 'sift' or 'orb', got {name!r}")
 
 
-def match_pair(
-    image_left: np.ndarray,
-    image_right: np.ndarray,
-    detector: str = "sift",
-    max_features: int = 4000,
-    ratio: float = 0.75,
-    ransac_px: float = 1.0,
-    mask_left: np.ndarray | None = None,
-    mask_right: np.ndarray | None = None,
-) -> TieMatches:
-    """Match features of two images: ratio test, mutual best, RANSAC on F (threshold ``ransac_px``).
+@dataclass(frozen=True)
+class Features:
+    """Keypoints of one image: (N, 2) pixel positions and their (N, D) descriptors (None when there are none),
+    from ``detector`` ("sift": float32 descriptors, "orb": uint8)."""
 
-    Masks (uint8, non-zero = usable) exclude e.g. moving regions. Raises InputError when fewer than 8
-    matches survive (F cannot be estimated).
+    uv_px: np.ndarray
+    descriptors: np.ndarray | None
+    detector: str
+
+
+def detect_features(image: np.ndarray, detector: str = "sift", max_features: int = 4000,
+                    mask: np.ndarray | None = None) -> Features:
+    """Keypoints and descriptors of one image (mask: uint8, non-zero = usable)."""
+    det, _ = _detector(detector, max_features)
+    keypoints, descriptors = det.detectAndCompute(_gray(image), mask)
+    uv = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+    return Features(uv, descriptors, detector)
+
+
+def match_features(left: Features, right: Features, ratio: float = 0.75, ransac_px: float = 1.0) -> TieMatches:
+    """Match two images' features: ratio test, mutual best, RANSAC on F (threshold ``ransac_px``).
+
+    Raises InputError when an image has fewer than 8 features or fewer than 8 matches survive.
     """
-    det, norm = _detector(detector, max_features)
-    gl, gr = _gray(image_left), _gray(image_right)
-    kl, dl = det.detectAndCompute(gl, mask_left)
-    kr, dr = det.detectAndCompute(gr, mask_right)
-    if dl is None or dr is None or len(kl) < 8 or len(kr) < 8:
+    if left.detector != right.detector:
+        raise InputError(f"tie points: cannot match {left.detector} features with {right.detector} features")
+    norm = {"sift": cv2.NORM_L2, "orb": cv2.NORM_HAMMING}.get(left.detector)
+    if norm is None:
+        raise InputError(f"tie points: detector must be 'sift' or 'orb', got {left.detector!r}")
+    dl, dr = left.descriptors, right.descriptors
+    if dl is None or dr is None or len(left.uv_px) < 8 or len(right.uv_px) < 8:
         raise InputError("tie points: fewer than 8 features in an image (texture-less background or a bad mask)")
     matcher = cv2.BFMatcher(norm)
     fwd = matcher.knnMatch(dl, dr, k=2)
@@ -81,8 +92,8 @@ def match_pair(
             and back.get(m[0].trainIdx) == m[0].queryIdx]
     if len(good) < 8:
         raise InputError(f"tie points: only {len(good)} left-right matches pass the ratio test (need 8)")
-    pl = np.array([kl[m.queryIdx].pt for m in good], dtype=np.float64)
-    pr = np.array([kr[m.trainIdx].pt for m in good], dtype=np.float64)
+    pl = left.uv_px[[m.queryIdx for m in good]]
+    pr = right.uv_px[[m.trainIdx for m in good]]
     # SIFT puts several keypoints (one per dominant orientation) at one location: keep one match per place,
     # else the same measurement enters the adjustment twice as two "independent" tie points.
     _, first = np.unique(np.round(np.hstack([pl, pr]) * 2.0), axis=0, return_index=True)
@@ -95,6 +106,25 @@ def match_pair(
         raise InputError("tie points: RANSAC found no consistent fundamental matrix")
     keep = inl.ravel().astype(bool)
     return TieMatches(pl[keep], pr[keep], F[:3])
+
+
+def match_pair(
+    image_left: np.ndarray,
+    image_right: np.ndarray,
+    detector: str = "sift",
+    max_features: int = 4000,
+    ratio: float = 0.75,
+    ransac_px: float = 1.0,
+    mask_left: np.ndarray | None = None,
+    mask_right: np.ndarray | None = None,
+) -> TieMatches:
+    """Match features of two images (``detect_features`` on each, then ``match_features``).
+
+    Masks (uint8, non-zero = usable) exclude e.g. moving regions. Raises InputError when fewer than 8
+    matches survive (F cannot be estimated).
+    """
+    return match_features(detect_features(image_left, detector, max_features, mask_left),
+                          detect_features(image_right, detector, max_features, mask_right), ratio, ransac_px)
 
 
 def _follow(frames: Sequence[np.ndarray], uv0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +149,7 @@ def tie_observations(
     min_sigma_px: float = 0.25,
     min_found_fraction: float = 0.9,
     id_prefix: str = "tie",
+    features: tuple[Features, Features] | None = None,
     **match_kwargs,
 ) -> Observations:
     """Tie-point rows (kind ``"tie"``, frame −1) from synchronised frames of two fixed cameras.
@@ -129,11 +160,16 @@ def tie_observations(
         min_sigma_px: σ of the detector's localisation, added to the averaged scatter (px).
         min_found_fraction: drop a point that LK loses in more than this fraction of frames.
         id_prefix: point ids are ``<prefix><n>`` (default "tie": distinct from the usual control ids T01, T1, ...).
+        features: the first frames' features when already detected (``detect_features``; then ``detector``,
+            masks and max_features are theirs and match_kwargs may hold only ratio and ransac_px).
         match_kwargs: passed to ``match_pair`` (ratio, ransac_px, masks, max_features).
     """
     if len(frames_left) == 0 or len(frames_left) != len(frames_right):
         raise InputError(f"tie points: need equal, non-zero frame counts, got {len(frames_left)}/{len(frames_right)}")
-    m = match_pair(frames_left[0], frames_right[0], detector=detector, **match_kwargs)
+    if features is None:
+        m = match_pair(frames_left[0], frames_right[0], detector=detector, **match_kwargs)
+    else:
+        m = match_features(*features, **match_kwargs)
     means, covs = [], []
     keep = np.ones(len(m.uv_left_px), dtype=bool)
     for frames, uv0 in ((frames_left, m.uv_left_px), (frames_right, m.uv_right_px)):

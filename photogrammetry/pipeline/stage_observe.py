@@ -191,9 +191,10 @@ def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
     n = min(len(frames[0]), len(frames[1]))
     if n == 0:
         return Observations.empty(names)
+    features = (stage_track.tie_features(ctx, names[0]), stage_track.tie_features(ctx, names[1]))
     try:
         ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]),
-                                min_sigma_px=TIE_SIGMA_PX, id_prefix="tie")
+                                min_sigma_px=TIE_SIGMA_PX, id_prefix="tie", features=features)
     except InputError as exc:
         log.warning("no tie points: %s", exc)
         return Observations.empty(names)

@@ -1,10 +1,12 @@
 """Stage ``track``: each camera's video through the human tracker, cameras in parallel processes.
 
 Artifacts: ``tracks_<camera>.csv`` (docs/formats.md), ``video_<camera>.json`` (frames read, fps, size,
-damage) and ``tieframes_<camera>.npy``: (n, H, W) uint8 grayscale frames 0, s, 2s, ... (``TIE_FRAMES`` of
+damage), ``tieframes_<camera>.npy``: (n, H, W) uint8 grayscale frames 0, s, 2s, ... (``TIE_FRAMES`` of
 them spread over the video) that the observe stage finds tie points in, kept while the tracker decodes
-them so that no stage decodes a video twice. Frame times in the tracks table are the video's own
-(index / fps); the observe stage maps frames to the common clock with the timestamps file.
+them so that no stage decodes a video twice, and ``tiefeatures_<camera>.npz``: the SIFT features of the
+first of them (``uv_px``, ``descriptors``; detected here, where the cameras run in parallel). Frame times
+in the tracks table are the video's own (index / fps); the observe stage maps frames to the common clock
+with the timestamps file.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.tiepoints import Features, detect_features
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
 from tracking.human.tracks_io import TracksTable, read_tracks_csv, write_tracks_csv
@@ -28,6 +31,7 @@ from tracking.video import Frame, VideoReader
 
 log = logging.getLogger("stereotrack.track")
 TIE_FRAMES = 8  # frames kept per camera for the observe stage's tie points
+TIE_DETECTOR = "sift"
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -35,7 +39,7 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES}
+    return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES, "tie_detector": TIE_DETECTOR}
 
 
 def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
@@ -66,6 +70,10 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) ->
     write_tracks_csv(table, Path(out_dir) / f"tracks_{name}.csv", comments=[f"camera: {name}", f"video: {video}"])
     np.save(Path(out_dir) / f"tieframes_{name}.npy", np.array(keep.images, dtype=np.uint8).reshape(
         len(keep.images), reader.info.height_px, reader.info.width_px))
+    if keep.images:
+        features = detect_features(keep.images[0], TIE_DETECTOR)
+        descriptors = features.descriptors if features.descriptors is not None else np.zeros((0, 128), np.float32)
+        np.savez(Path(out_dir) / f"tiefeatures_{name}.npz", uv_px=features.uv_px, descriptors=descriptors)
     info = reader.info
     return {"camera": name, "video": video, "frames": int(reader.frames_read), "fps": info.fps,
             "width_px": info.width_px, "height_px": info.height_px, "truncated": bool(reader.truncated),
@@ -115,3 +123,10 @@ def video_info(ctx: StageContext, name: str) -> dict:
 def tie_frames(ctx: StageContext, name: str) -> np.ndarray:
     """(n, H, W) uint8 grayscale frames of camera ``name`` for tie points (n <= TIE_FRAMES; 0 for no frame)."""
     return np.load(ctx.artifact("track", f"tieframes_{name}.npy"))
+
+
+def tie_features(ctx: StageContext, name: str) -> Features:
+    """The features of camera ``name``'s first tie frame (only when it has one)."""
+    with np.load(ctx.artifact("track", f"tiefeatures_{name}.npz")) as data:
+        descriptors = data["descriptors"]
+        return Features(data["uv_px"], descriptors if len(descriptors) else None, TIE_DETECTOR)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from photogrammetry.errors import InputError
-from photogrammetry.tiepoints import match_pair, tie_observations
+from photogrammetry.tiepoints import detect_features, match_features, match_pair, tie_observations
 
 W, H = 640, 480
 K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
@@ -76,6 +76,14 @@ def test_tie_observations_kept_across_time(views):
     assert not on_box.any()
 
 
+def test_features_detected_ahead_give_the_same_tie_points(views):
+    frames_l, frames_r, _, _ = views
+    ahead = (detect_features(frames_l[0]), detect_features(frames_r[0]))
+    a, b = tie_observations(frames_l, frames_r), tie_observations(frames_l, frames_r, features=ahead)
+    assert a.point_id.tolist() == b.point_id.tolist()
+    assert np.array_equal(a.uv_px, b.uv_px) and np.array_equal(a.cov_px2, b.cov_px2)
+
+
 def test_bad_input():
     with pytest.raises(InputError, match="frame counts"):
         tie_observations([], [])
@@ -84,3 +92,5 @@ def test_bad_input():
         match_pair(flat, flat)
     with pytest.raises(InputError, match="detector"):
         match_pair(flat, flat, detector="surf")
+    with pytest.raises(InputError, match="cannot match sift features with orb"):
+        match_features(detect_features(flat), detect_features(flat, "orb"))
