@@ -18,7 +18,6 @@ Two levels of one model:
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -171,6 +170,9 @@ def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int])
 
     ratio: (h', w') ratios on every 2nd pixel; quiet: (h', w') bool, where the coarse model sees background."""
     ys, xs = np.nonzero(quiet)
+    if len(ys) > 1024:  # a plane needs few points
+        pick = np.linspace(0, len(ys) - 1, 1024).astype(np.int64)
+        ys, xs = ys[pick], xs[pick]
     r = ratio[ys, xs].astype(np.float64)
     A = np.column_stack([np.ones(len(r)), xs * 2.0, ys * 2.0])
     coef = np.array([np.median(r), 0.0, 0.0])  # start from the median: a cast shadow is a far outlier of it
@@ -255,6 +257,7 @@ class SaliencyGMMBackground:
         self._bg_fine: np.ndarray | None = None
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
+        self._field_seen = False  # the last frame's brightness varied across the image (local gain field)
         self._shadow_ratio: float | None = None
         self._shadow_hist = np.zeros(200)  # confident shadow ratios in bins of 0.005
         self._shadow_floor: float | None = None  # darkest ratio of a shadow once r is learned
@@ -300,6 +303,7 @@ class SaliencyGMMBackground:
         gain = self._estimate_gain(small) if s.gain_compensation else 1.0
         self._gain = gain
         field = self._gain_field(small, gain) if s.gain_compensation and s.gain_tile_px > 0 else None
+        self._field_seen = field is not None
         if field is not None:
             coarse_in = cv2.convertScaleAbs(small.astype(np.float32) * (1.0 / field)[..., None])
         else:
@@ -307,7 +311,7 @@ class SaliencyGMMBackground:
         self._coarse_in = coarse_in
         mask = self._mog.apply(coarse_in, learningRate=0.0)
         if self._history.size:
-            self._mark_dynamic(mask, coarse_in)
+            self._mark_dynamic(mask, coarse_in, known_xywh_px)
         self._last_mask = mask
         fg = (mask == 255).astype(np.uint8)
         fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
@@ -329,12 +333,14 @@ class SaliencyGMMBackground:
                                         float(area * s.scale**2), ratio, i))
         return CoarseForeground(mask=mask, labels=labels, blobs=tuple(blobs), gain=gain)
 
-    def _mark_dynamic(self, mask: np.ndarray, coarse_in: np.ndarray) -> None:
+    def _mark_dynamic(self, mask: np.ndarray, coarse_in: np.ndarray, known_xywh_px: Sequence[Sequence[float]]) -> None:
         """Set foreground pixels (255) that match the recent samples to ``DYNAMIC``, blob by blob (only the blobs'
-        boxes are tested)."""
+        boxes are tested; a blob inside a known target's box is that target)."""
+        sc = self.settings.scale
         n, _, stats = components8(cv2.compare(mask, 255, cv2.CMP_EQ))
         for x, y, w, h, area in stats[1:]:
-            if area < 4:
+            if area < 4 or any(x * sc >= b[0] and y * sc >= b[1] and (x + w) * sc <= b[0] + b[2]
+                               and (y + h) * sc <= b[1] + b[3] for b in known_xywh_px):
                 continue
             sub = mask[y:y + h, x:x + w]
             sub[self._history.matched(coarse_in, (x, y, w, h)) & (sub == 255)] = DYNAMIC
@@ -362,33 +368,32 @@ class SaliencyGMMBackground:
         where it is uniform (within 1 % of ``gain``): a soft cloud shadow or a background learned under a partial
         shadow brightens or darkens large regions by a few percent, which a single gain cannot remove.
 
-        Robust median of the ratio in tiles of ``gain_tile_px`` (pixels within 10 % of the tile's median, people
-        and other objects differ more), tiles with too few such pixels take the global gain, a 3 x 3 median over
-        the tiles removes the odd tile dominated by an object, then bilinear interpolation."""
+        Median of the ratio in tiles of ``gain_tile_px`` (robust to people and other objects covering less than
+        half a tile); tiles where fewer than a quarter of the pixels lie within 10 % of it take the global gain, a
+        3 x 3 median over the tiles removes the odd tile dominated by an object, then bilinear interpolation."""
         s = self.settings
-        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY).astype(np.float32)
-        ratio = np.where(self._gain_ref_ok & (cur > 3), cur / np.maximum(self._gain_ref, 1.0), np.nan)
-        t = max(2, s.gain_tile_px // (2 * s.scale))
+        step = 4  # every 4th coarse pixel is plenty for a field that is smooth over a tile
+        cur = cv2.cvtColor(small[::step, ::step], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        ref = self._gain_ref[::step // 2, ::step // 2][:cur.shape[0], :cur.shape[1]]
+        ok = self._gain_ref_ok[::step // 2, ::step // 2][:cur.shape[0], :cur.shape[1]] & (cur > 3)
+        ratio = np.where(ok, cur / np.maximum(ref, 1.0), np.float32(gain))  # no information: the global gain
+        t = max(2, s.gain_tile_px // (step * s.scale))
         h, w = ratio.shape
         ny, nx = -(-h // t), -(-w // t)
         if ny < 2 and nx < 2:
             return None
-        pad = np.full((ny * t, nx * t), np.nan, np.float32)
+        pad = np.full((ny * t, nx * t), gain, np.float32)
         pad[:h, :w] = ratio
         tiles = pad.reshape(ny, t, nx, t).transpose(0, 2, 1, 3).reshape(ny, nx, t * t)
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN tiles (dark or beyond the frame)
-            med = np.nanmedian(tiles, axis=2)
-            near = np.abs(tiles - med[..., None]) < 0.1 * med[..., None]
-            count = near.sum(axis=2)
-            med = np.nanmedian(np.where(near, tiles, np.nan), axis=2)
+        med = np.median(tiles, axis=2)
+        count = (np.abs(tiles - med[..., None]) < 0.1 * med[..., None]).sum(axis=2)
         grid = np.where(count >= 0.25 * t * t, med, gain).astype(np.float32)
         if min(ny, nx) >= 3:
             grid = cv2.medianBlur(grid, 3)
         if float(np.max(np.abs(grid / gain - 1.0))) < 0.01:
             return None
-        # tile centres at (i + 0.5) t on the half-coarse grid: stretch the grid over the tiles' full extent, crop
-        field = cv2.resize(grid, (nx * t * 2, ny * t * 2), interpolation=cv2.INTER_LINEAR)
+        # tile centres at (i + 0.5) t on the sampled grid: stretch the grid over the tiles' full extent, crop
+        field = cv2.resize(grid, (nx * t * step, ny * t * step), interpolation=cv2.INTER_LINEAR)
         return np.ascontiguousarray(field[:small.shape[0], :small.shape[1]])
 
     def _difference_saliency(self, coarse_in: np.ndarray) -> np.ndarray:
@@ -423,9 +428,11 @@ class SaliencyGMMBackground:
         isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
         ratio = isum / rsum
         enough = int(quiet.sum()) > 30
-        # the plane also sees coarse shadow pixels: a soft cloud shadow is a smooth brightness change to follow
-        # (a person's cast shadow is a minority of the region, and an outlier of the robust fit)
-        gmap = _gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w)) if enough else None
+        # where the frame's brightness varies across the image (a soft cloud shadow), the region's gain is a plane
+        # fitted also to coarse shadow pixels: a soft cloud shadow is a smooth brightness change to follow (a
+        # person's cast shadow is a minority of the region, and an outlier of the robust fit)
+        gmap = (_gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w))
+                if enough and self._field_seen else None)
         if gmap is None:
             gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
             ref_g = ref * gain

@@ -38,18 +38,16 @@ def rim_coverage(image: np.ndarray, background: np.ndarray, inside: np.ndarray, 
     if window_px < 3 or window_px % 2 == 0:
         raise InputError(f"rim_coverage: window_px must be odd and >= 3, got {window_px}")
     out = (inside > 0).astype(np.float32)
-    if not cv2.countNonZero(rim):
+    ys, xs = np.nonzero(rim)
+    if not len(ys):
         return out
     k = (window_px, window_px)
-    den = cv2.blur(out, k)
-    F = cv2.blur(image * out[..., None], k) / np.maximum(den, 1e-6)[..., None]
-    FB = F - background
-    n2 = cv2.transform(FB * FB, np.ones((1, 3), np.float32))
-    alpha = cv2.transform((image - background) * FB, np.ones((1, 3), np.float32)) / np.maximum(n2, 1e-6)
-    np.clip(alpha, 0.0, 1.0, out=alpha)
-    sel = rim > 0
-    ok = sel & (den > 0) & (n2 >= min_contrast**2)
-    out[ok] = alpha[ok]
-    low = sel & ~ok
-    out[low] = fallback[low]
+    den = cv2.blur(out, k)[ys, xs]
+    F = cv2.blur(image * out[..., None], k)[ys, xs] / np.maximum(den, 1e-6)[:, None]
+    B = background[ys, xs]
+    FB = F - B
+    n2 = (FB * FB).sum(axis=1)
+    alpha = np.clip(((image[ys, xs] - B) * FB).sum(axis=1) / np.maximum(n2, 1e-6), 0.0, 1.0)
+    ok = (den > 0) & (n2 >= min_contrast**2)
+    out[ys, xs] = np.where(ok, alpha, fallback[ys, xs])
     return out

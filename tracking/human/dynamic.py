@@ -86,6 +86,8 @@ class SampleHistory:
         cur = coarse_bgr[y:y + h, x:x + w][None]
         lo = self._lo[:n, y:y + h, x:x + w]
         ok = ((cur >= lo) & (cur <= self._hi[:n, y:y + h, x:x + w])).all(axis=3)
-        # only where the samples themselves vary: a static background that matches is a camouflaged object
-        spread = (lo.max(axis=0).astype(np.int16) - lo.min(axis=0)).max(axis=2)
-        return (ok.sum(axis=0) >= self.settings.min_matches) & (spread >= self.settings.min_spread)
+        out = ok.sum(axis=0) >= self.settings.min_matches
+        if out.any():  # only where the samples themselves vary: a static background that matches is camouflage
+            spread = (lo.max(axis=0).astype(np.int16) - lo.min(axis=0)).max(axis=2)
+            out &= spread >= self.settings.min_spread
+        return out

@@ -227,15 +227,16 @@ class HumanTracker:
             keep[0] = 0
             filled = sel.copy()
             filled[hy:hy + hh, hx:hx + hw] |= keep[holes]
-        core = cv2.erode(filled, np.ones((3, 3), np.uint8))
-        rim = cv2.dilate(filled, np.ones((3, 3), np.uint8)) & (1 - core) & cv2.compare(weight, 0.0, cv2.CMP_GT)
-        final = rim_coverage(fine.image, fine.background, core, rim, weight, s.rim_min_contrast_tau * fine.tau,
-                             s.rim_window_px)
         bx0, by0, bw, bh = cv2.boundingRect(filled)
         bx1, by1 = bx0 + bw, by0 + bh
-        pad = 2
+        pad = 2 + s.rim_window_px // 2  # the rim and the interior pixels its alpha estimate averages
         cx0, cy0 = max(0, bx0 - pad), max(0, by0 - pad)
-        crop = final[cy0:by1 + pad, cx0:bx1 + pad]
+        box = np.s_[cy0:by1 + pad, cx0:bx1 + pad]
+        core = cv2.erode(filled[box], np.ones((3, 3), np.uint8))
+        rim = cv2.dilate(filled[box], np.ones((3, 3), np.uint8)) & (1 - core) & cv2.compare(weight[box], 0.0,
+                                                                                             cv2.CMP_GT)
+        crop = rim_coverage(fine.image[box], fine.background[box], core, rim, weight[box],
+                            s.rim_min_contrast_tau * fine.tau, s.rim_window_px)
         score = float(weight[filled > 0].mean())
         clips = (x0 + bx0 == 0, y0 + by0 == 0, x0 + bx1 == W, y0 + by1 == H)
         return BlobMask(np.ascontiguousarray(crop), int(x0 + cx0), int(y0 + cy0)), score, clips
