@@ -103,6 +103,21 @@ def test_person_returning_after_a_loss_restarts_its_motion_and_is_followed():
     assert mt.tracks[0].x[2] == pytest.approx(-100.0, abs=15.0) and abs(mt.tracks[0].x[3]) < 15.0
 
 
+def test_a_sliver_at_the_border_does_not_recover_a_lost_track():
+    s = MultiTargetSettings(max_coast_s=0.3, lost_keep_s=4.0)
+    mt = MultiTargetTracker(s)
+    for k in range(12):
+        mt.step(k * 0.1, _det([(100 + 10 * k, 200.0)], area=1000.0), [_flow((10, 0))])
+    for k in range(12, 20):
+        mt.step(k * 0.1, _det([]), [])
+    assert mt.tracks[0].state == LOST
+    sliver = _det([(300.0, 220.0)], area=100.0)
+    sliver = Detections(sliver.bbox_xywh_px, sliver.centroid_px, sliver.moments_px2, sliver.area_px, sliver.score,
+                        sliver.cov_px2, np.ones(1, bool))
+    tracks = mt.step(2.0, sliver, [NO_MOTION])
+    assert [t.state for t in tracks if t.track_id == 1] == [LOST]  # the sliver starts a candidate instead
+
+
 def test_partial_detection_is_weighted_by_the_tracks_full_size_and_gait_scales_with_height():
     mt = MultiTargetTracker()
     for k in range(12):

@@ -53,6 +53,8 @@ class MultiTargetSettings:
     max_speed_px_s: detections implying a faster motion are not associated.
     reacquire_radius: a newly confirmed track within this many box heights of a coasting or lost track takes its
         identity (the person was lost because the prediction drifted, e.g. after a merge with a distractor).
+    reacquire_min_area: a lost track is not recovered by a detection clipped by the image border that is smaller
+        than this fraction of the track's unoccluded area.
     area_deadband: relative area change vs the track's unoccluded area that is normal (gait); beyond it the
         measurement covariance grows (see ``measurement_cov``).
     """
@@ -76,6 +78,7 @@ class MultiTargetSettings:
     max_speed_px_s: float = 2000.0
     area_deadband: float = 0.2
     reacquire_radius: float = 2.0
+    reacquire_min_area: float = 0.25
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -202,6 +205,9 @@ class MultiTargetTracker:
         for i, tr in enumerate(self.tracks):
             dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
             for j in range(nd):
+                if (tr.state == LOST and det.clipped[j]
+                        and det.area_px[j] < s.reacquire_min_area * tr.full_area_px):
+                    continue  # a sliver at the border (a foot entering) is no evidence that the lost person is back
                 S = self._innovation_cov(tr, self.measurement_cov(tr, det, j))
                 r = det.centroid_px[j] - tr.x[:2]
                 d2 = float(r @ np.linalg.solve(S, r))
