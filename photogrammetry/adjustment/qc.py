@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import gtsam
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv  # chi2.ppf(p, k) = 2 gammaincinv(k/2, p); scipy.stats costs 0.3 s to import
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def snooping_stats(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> S
 def critical_value(alpha: float, dof: np.ndarray) -> np.ndarray:
     """(1 − α) χ² quantiles for each dof (inf where dof is 0: nothing can be tested)."""
     dof = np.asarray(dof)
-    return np.where(dof > 0, chi2.ppf(1 - alpha, np.maximum(dof, 1)), np.inf)
+    return np.where(dof > 0, 2.0 * gammaincinv(np.maximum(dof, 1) / 2.0, 1 - alpha), np.inf)
 
 
 def epoch_tests(whitened_sq: np.ndarray, dof: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
