@@ -257,7 +257,6 @@ class SaliencyGMMBackground:
         self._bg_fine: np.ndarray | None = None
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
-        self._field_seen = False  # the last frame's brightness varied across the image (local gain field)
         self._shadow_ratio: float | None = None
         self._shadow_hist = np.zeros(200)  # confident shadow ratios in bins of 0.005
         self._shadow_floor: float | None = None  # darkest ratio of a shadow once r is learned
@@ -303,7 +302,6 @@ class SaliencyGMMBackground:
         gain = self._estimate_gain(small) if s.gain_compensation else 1.0
         self._gain = gain
         field = self._gain_field(small, gain) if s.gain_compensation and s.gain_tile_px > 0 else None
-        self._field_seen = field is not None
         if field is not None:
             coarse_in = cv2.convertScaleAbs(small.astype(np.float32) * (1.0 / field)[..., None])
         else:
@@ -428,11 +426,9 @@ class SaliencyGMMBackground:
         isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
         ratio = isum / rsum
         enough = int(quiet.sum()) > 30
-        # where the frame's brightness varies across the image (a soft cloud shadow), the region's gain is a plane
-        # fitted also to coarse shadow pixels: a soft cloud shadow is a smooth brightness change to follow (a
-        # person's cast shadow is a minority of the region, and an outlier of the robust fit)
-        gmap = (_gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w))
-                if enough and self._field_seen else None)
+        # the region's gain is a plane fitted also to coarse shadow pixels: a soft cloud shadow is a smooth brightness
+        # change to follow (a person's cast shadow is a minority of the region, and an outlier of the robust fit)
+        gmap = _gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w)) if enough else None
         if gmap is None:
             gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
             ref_g = ref * gain
@@ -502,8 +498,9 @@ class SaliencyGMMBackground:
         """Running estimate of the umbra's darkening ratio and spread from confidently detected shadow pixels.
 
         The umbra is one narrow mode of their ratios; penumbra pixels and the odd dark object that passed the texture
-        test are broad tails. The samples go into a slowly forgetting histogram: r is its mode, σ_r its half width
-        at half maximum on the dark side (/ 1.1774, the Gaussian σ), so neither tail moves the estimate."""
+        test are broad tails. The samples go into a slowly forgetting histogram: r is its darkest mode at least half
+        as high as the highest, σ_r its half width at half maximum on the dark side (/ 1.1774, the Gaussian
+        σ), so neither tail nor the lighter shadow of a passing cloud moves the estimate."""
         if len(ratios) < 30:
             return
         hist = self._shadow_hist
@@ -513,7 +510,10 @@ class SaliencyGMMBackground:
         if self._shadow_samples < 300:
             return
         smooth = np.convolve(hist, np.array([1.0, 2.0, 1.0]) / 4.0, mode="same")
-        mode = int(np.argmax(smooth))
+        # the darkest substantial mode: sunlight blocked by a person gives the darkest shadows of the scene, the soft
+        # edge of a passing cloud or a fading penumbra lighter ones
+        peak = (smooth >= np.roll(smooth, 1)) & (smooth >= np.roll(smooth, -1)) & (smooth >= 0.5 * smooth.max())
+        mode = int(np.flatnonzero(peak)[0])
         below = np.nonzero(smooth[:mode + 1] < 0.5 * smooth[mode])[0]
         half = (mode - below[-1]) if len(below) else mode + 1
         step = 1.0 / len(hist)
