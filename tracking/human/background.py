@@ -257,6 +257,8 @@ class SaliencyGMMBackground:
         self._bg_fine: np.ndarray | None = None
         self._coarse_in: np.ndarray | None = None
         self._gain = 1.0
+        self._field_seen = False  # the last frame's brightness varied across the image (local gain field)
+        self._field_rel: np.ndarray | None = None  # the last estimated gain field / its global gain (empty: uniform)
         self._shadow_ratio: float | None = None
         self._shadow_hist = np.zeros(200)  # confident shadow ratios in bins of 0.005
         self._shadow_floor: float | None = None  # darkest ratio of a shadow once r is learned
@@ -301,7 +303,15 @@ class SaliencyGMMBackground:
             self._bg_fine = frame_bgr.astype(np.float32)
         gain = self._estimate_gain(small) if s.gain_compensation else 1.0
         self._gain = gain
-        field = self._gain_field(small, gain) if s.gain_compensation and s.gain_tile_px > 0 else None
+        field = None
+        if s.gain_compensation and s.gain_tile_px > 0:
+            # the field moves slowly (a cloud's shadow): estimated on the learning frames, relative to the gain
+            if self._field_rel is None or self.frames_seen % s.update_every == 0:
+                f = self._gain_field(small, gain)
+                self._field_rel = np.zeros(0, np.float32) if f is None else f * (1.0 / gain)
+            if self._field_rel.size:
+                field = self._field_rel * gain
+        self._field_seen = field is not None
         if field is not None:
             coarse_in = cv2.convertScaleAbs(small.astype(np.float32) * (1.0 / field)[..., None])
         else:
@@ -351,11 +361,14 @@ class SaliencyGMMBackground:
         self._gain_ref = ref.astype(np.float32)
 
     def _estimate_gain(self, small: np.ndarray) -> float:
-        cur = cv2.cvtColor(small[::2, ::2], cv2.COLOR_BGR2GRAY)
-        ok = self._gain_ref_ok & (cur > 3)
+        cur = cv2.cvtColor(small[::4, ::4], cv2.COLOR_BGR2GRAY)  # every 4th coarse pixel: plenty for one number
+        h, w = cur.shape
+        ref, ref_ok = self._gain_ref[::2, ::2][:h, :w], self._gain_ref_ok[::2, ::2][:h, :w]
+        cur = cur[:ref.shape[0], :ref.shape[1]]
+        ok = ref_ok & (cur > 3)
         if cv2.countNonZero(ok.view(np.uint8)) < 50:
             return 1.0
-        ratio = cur[ok].astype(np.float32) / self._gain_ref[ok]
+        ratio = cur[ok].astype(np.float32) / ref[ok]
         gain = float(np.median(ratio))
         # ignore pixels far from the global gain (foreground) and re-estimate
         near = np.abs(ratio - gain) < 0.15 * gain
@@ -426,9 +439,11 @@ class SaliencyGMMBackground:
         isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
         ratio = isum / rsum
         enough = int(quiet.sum()) > 30
-        # the region's gain is a plane fitted also to coarse shadow pixels: a soft cloud shadow is a smooth brightness
-        # change to follow (a person's cast shadow is a minority of the region, and an outlier of the robust fit)
-        gmap = _gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w)) if enough else None
+        # where the frame's brightness varies across the image (the coarse gain field), the region's gain is a plane
+        # fitted also to coarse shadow pixels: a soft cloud shadow is a smooth brightness change to follow (a
+        # person's cast shadow is a minority of the region, and an outlier of the robust fit)
+        gmap = (_gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w))
+                if enough and self._field_seen else None)
         if gmap is None:
             gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
             ref_g = ref * gain
