@@ -24,6 +24,8 @@ from photogrammetry.points import Trajectory
 VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
 MIN_HEADING_SPEED_MPS = 0.2  # slower than this the direction of motion (for the horizontal lever arm) is unknown
 REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
+MAX_RECENTRES = 5  # ... moving that window up to this many times while its best node is in its outer part
+RECENTRE_FRACTION = 0.75  # the outer part: beyond this fraction of the half-width
 
 
 @dataclass(frozen=True)
@@ -189,12 +191,21 @@ def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, e
 
     def search(ridge: float) -> float:
         # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
-        # a grid first, then Brent around its best node, so that a noisy cost does not trap the search
-        grid = np.linspace(-half, half, 41)
-        best = float(grid[int(np.argmin([cost(float(g), ridge) for g in grid]))])
-        h = grid[1] - grid[0]
-        return float(minimize_scalar(lambda dl: cost(dl, ridge), bounds=(best - h, best + h), method="bounded",
-                                     options={"xatol": 1e-4}).x)
+        # a grid first, then Brent around its best node, so that a noisy cost does not trap the search; a
+        # best node in the outer quarter of the grid (the cross-correlation peak may be off by more than the
+        # window) moves the grid there, within the prior window when one is given
+        centre = 0.0
+        for _ in range(MAX_RECENTRES + 1):
+            grid = centre + np.linspace(-half, half, 41)
+            if prior_s is not None and max_from_prior_s is not None:
+                grid = grid[np.abs(coarse + grid - prior_s) <= max_from_prior_s]
+            k = int(np.argmin([cost(float(g), ridge) for g in grid]))
+            if abs(grid[k] - centre) <= RECENTRE_FRACTION * half or grid[k] == centre:
+                break
+            centre = float(grid[k])
+        h = 2 * half / 40
+        return float(minimize_scalar(lambda dl: cost(dl, ridge), bounds=(grid[k] - h, grid[k] + h),
+                                     method="bounded", options={"xatol": 1e-4}).x)
 
     # the prior's weight against the data: the per-coordinate residual variance at the best offset with the
     # lever arm held at the prior (the clock then absorbs what a lever arm would explain), inflated for the

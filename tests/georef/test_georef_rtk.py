@@ -211,3 +211,16 @@ def test_forward_lever_arm_next_to_gaps_and_a_known_lever_arm():
     assert blind.sigma_s > 0.03  # says that it does not know
     assert abs(known.offset_s - 3.21) < 0.02 and abs(known.lever_forward_left_m[0] + 0.15) < 0.02
     assert known.sigma_s < blind.sigma_s / 2
+
+
+def test_refinement_follows_a_cross_correlation_peak_off_by_more_than_its_window(monkeypatch):
+    """The refinement grid (± 1 s) moves while its best node lies in its outer quarter: a coarse offset 1.6 s
+    off (as a short back-and-forth clip can give) still ends at the true offset."""
+    import georef.rtk_compare as rtk
+
+    traj, truth = synthetic_trajectory(n=750)
+    t_log = np.arange(-10.0, 50.0, 0.1)
+    log_enu = walk_enu(t_log - 12.345) + np.random.default_rng(2).normal(0, 0.01, (t_log.size, 3))
+    monkeypatch.setattr(rtk, "_coarse_offset", lambda *args: 12.345 + 1.6)
+    est = rtk.estimate_clock_offset(traj.t_s, traj.xyz_m, t_log, log_enu)
+    assert abs(est.offset_s - 12.345) < 0.01
