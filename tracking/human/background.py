@@ -266,6 +266,8 @@ class SaliencyGMMBackground:
         self._shadow_samples = 0
         self._fine_calls = 0
         self._history = SampleHistory((self.coarse_size[1], self.coarse_size[0]), s.dynamic)
+        g = 2 * max(1, 16 // s.scale) + 1  # held regions grown by 16 full-resolution px for the samples
+        self._sample_guard = np.ones((g, g), np.uint8)
         self.frames_seen = 0
 
     @property
@@ -550,7 +552,12 @@ class SaliencyGMMBackground:
             raise InputError("SaliencyGMMBackground.update called before apply")
         self.frames_seen += 1
         self._coarse_in = None
-        self._history.offer(coarse_in, self._bg_coarse, hold_coarse)
+        # neither people (held regions, grown: a silhouette may have missed a camouflaged head) nor their cast shadows
+        # (the mixture's shadow pixels) are dynamic background
+        keep_out = self._last_mask == 127
+        if hold_coarse is not None and hold_coarse.any():
+            keep_out |= cv2.dilate(hold_coarse.view(np.uint8), self._sample_guard) > 0
+        self._history.offer(coarse_in, self._bg_coarse, keep_out)
         k = s.update_every
         if self.frames_seen % k:
             return  # learn on every k-th frame only, at k times the rate (the model changes slowly)

@@ -6,7 +6,8 @@ seconds of exposure, and not at all while the tracker holds the region as a cand
 frames, are kept with the held regions (people being tracked) replaced by the background, so a person is never a
 sample. A foreground pixel whose colour matches at least ``min_matches`` samples, each within ``match_diff``
 grey levels of the sample's range over a 3 x 3 neighbourhood (the sway moves things by a pixel or so at the coarse
-level), is something the scene has shown recently at that place: dynamic background, not a new object, provided
+level; the range is capped at twice that about the pixel's own value, sharp static edges would match anything), is
+something the scene has shown recently at that place: dynamic background, not a new object, provided
 the samples themselves vary there by ``min_spread`` or more (a static background that matches is a camouflaged
 object, which the mixture model has already judged). A walker
 crossing the region does not match (the samples there show the background or the bush, not the walker); a person
@@ -73,8 +74,11 @@ class SampleHistory:
             np.copyto(sample, background_bgr, where=held[..., None])
         k = self._count % s.n_samples
         t = int(round(s.match_diff))
-        cv2.subtract(cv2.erode(sample, self._kernel), (t, t, t, 0), dst=self._lo[k])
-        cv2.add(cv2.dilate(sample, self._kernel), (t, t, t, 0), dst=self._hi[k])
+        c = 2 * t  # the neighbourhood's range is capped: at a sharp static edge it would accept any colour
+        cv2.max(cv2.subtract(cv2.erode(sample, self._kernel), (t, t, t, 0)), cv2.subtract(sample, (c, c, c, 0)),
+                dst=self._lo[k])
+        cv2.min(cv2.add(cv2.dilate(sample, self._kernel), (t, t, t, 0)), cv2.add(sample, (c, c, c, 0)),
+                dst=self._hi[k])
         self._count += 1
 
     def matched(self, coarse_bgr: np.ndarray, box_xywh: tuple[int, int, int, int]) -> np.ndarray:
