@@ -18,6 +18,7 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from photogrammetry.config import ProjectConfig, TrackingSection
@@ -62,6 +63,15 @@ class _TieFrames:
             self.images.append(frame.gray)
 
 
+def _worker_init() -> None:
+    """Workers ignore SIGINT: Ctrl-C reaches the main process, which stops them at once (terminate), so an
+    interrupted stage leaves nothing behind and no worker prints a traceback. Each worker runs OpenCV on one
+    thread: the cameras already fill the cores, and OpenCV's own threads only added ~12 % CPU (measured on
+    the 60 s demo, tracks identical)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    cv2.setNumThreads(1)
+
+
 def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) -> dict:
     probe = VideoReader(video)
     probe.close()
@@ -84,9 +94,7 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) ->
 def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
     jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
-    # Workers ignore SIGINT: Ctrl-C reaches the main process, which stops them at once (terminate), so an
-    # interrupted stage leaves nothing behind and no worker prints a traceback.
-    pool = multiprocessing.Pool(min(2, len(jobs)), initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
+    pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init)
     try:
         pending = pool.starmap_async(_track_one, jobs)
         while not pending.ready():  # the workers decode and track; meanwhile the later stages' libraries load
