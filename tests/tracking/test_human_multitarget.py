@@ -54,6 +54,17 @@ def test_oscillating_blob_is_rejected_and_suppressed():
     assert mt.reject_zones
 
 
+def test_large_blob_drifting_slowly_one_way_is_not_a_walker():
+    """A bush 200 px tall drifting 12 px/s for 2 s (half a slow sway): coherent, but by far less than a walker."""
+    mt = MultiTargetTracker()
+    for k in range(20):
+        det = _det([(300 + 1.2 * k, 200.0)])
+        det = Detections(np.array([[270 + 1.2 * k, 100.0, 60.0, 200.0]]), det.centroid_px, det.moments_px2,
+                         det.area_px, det.score, det.cov_px2, det.clipped)
+        tracks = mt.step(k * 0.1, det, [_flow((1.2, 0))])
+        assert all(t.state != CONFIRMED for t in tracks)
+
+
 def test_flickering_oscillating_blob_that_fades_leaves_a_reject_zone():
     mt = MultiTargetTracker()
     for k in range(8):  # back and forth for 0.8 s, then gone (a flag fluttering in and out of the foreground)

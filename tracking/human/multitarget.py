@@ -38,7 +38,9 @@ class MultiTargetSettings:
         the bob of each step): the larger of gait_sigma_px and gait_sigma_fraction × the track's unclipped box height.
     gate_chi2: association gate on the squared Mahalanobis distance (2 dof).
     min_hits: detections needed before confirmation.
-    confirm_min_net_px: net displacement needed for confirmation.
+    confirm_min_net_px, confirm_min_net_heights: net displacement needed for confirmation: the larger of the px and
+        this many box heights (a walker covers a third of their height or more in a second; a slowly swaying bush
+        drifts one way for half its period, but by a small fraction of its size).
     confirm_min_straightness: net displacement / path length needed for confirmation.
     confirm_min_age_s: a candidate is judged over at least this long (a slowly swaying bush moves one way for
         half its period); its earlier frames are released as confirmed rows when it is confirmed.
@@ -65,6 +67,7 @@ class MultiTargetSettings:
     gate_chi2: float = 25.0
     min_hits: int = 3
     confirm_min_net_px: float = 8.0
+    confirm_min_net_heights: float = 0.15
     confirm_min_age_s: float = 1.0
     confirm_min_straightness: float = 0.6
     confirm_window_s: float = 2.5
@@ -318,8 +321,9 @@ class MultiTargetTracker:
         for tr in self.tracks:
             if tr.state == TENTATIVE:
                 net = float(np.hypot(*tr.net_px))
+                need = max(s.confirm_min_net_px, s.confirm_min_net_heights * float(tr.bbox_xywh_px[3]))
                 if (tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
-                        and net >= s.confirm_min_net_px
+                        and net >= need
                         and net >= s.confirm_min_straightness * tr.path_px):
                     tr.state = CONFIRMED
                     old = self._lost_nearby(tr)

@@ -101,7 +101,7 @@ class HumanTrackerSettings:
 def robot_settings() -> HumanTrackerSettings:
     """Settings for small, wide objects (the thesis's robot clips): no upright-shape constraint."""
     return HumanTrackerSettings(min_aspect=0.0, max_aspect=100.0, min_area_px=150.0,
-                                tracks=MultiTargetSettings(confirm_min_net_px=4.0))
+                                tracks=MultiTargetSettings(confirm_min_net_px=4.0, confirm_min_net_heights=0.0))
 
 
 @dataclass(frozen=True)
