@@ -65,11 +65,8 @@ class _TieFrames:
 
 def _worker_init() -> None:
     """Workers ignore SIGINT: Ctrl-C reaches the main process, which stops them at once (terminate), so an
-    interrupted stage leaves nothing behind and no worker prints a traceback. Each worker runs OpenCV on one
-    thread: the cameras already fill the cores, and OpenCV's own threads only added ~12 % CPU (measured on
-    the 60 s demo, tracks identical)."""
+    interrupted stage leaves nothing behind and no worker prints a traceback."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    cv2.setNumThreads(1)
 
 
 def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) -> dict:
@@ -94,7 +91,15 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) ->
 def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
     jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
-    pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init)
+    # The workers run OpenCV on one thread: the cameras already fill the cores, and OpenCV's own threads only
+    # added ~12 % CPU (measured on the 60 s demo, tracks identical). Set here, before the fork: setting it in
+    # a forked worker can deadlock on the thread pool copied from a parent that had used it.
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init)
+    finally:
+        cv2.setNumThreads(threads)
     try:
         pending = pool.starmap_async(_track_one, jobs)
         while not pending.ready():  # the workers decode and track; meanwhile the later stages' libraries load
