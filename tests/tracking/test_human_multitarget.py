@@ -162,6 +162,30 @@ def test_two_crossing_targets_keep_identities():
     assert len(ids) == 2 and all(len(v) == 1 for v in ids.values())
 
 
+def test_blob_over_two_predicted_people_is_a_merge_even_when_barely_larger():
+    """A camouflaged far walker adds little area when the near one passes in front: the merged blob must still not
+    pull the near walker's track (and velocity) towards the pair's common centroid."""
+    mt = MultiTargetTracker()
+    for k in range(40):
+        a, b = (100 + 10 * k, 200.0), (500 - 10 * k, 150.0)
+        close = abs(a[0] - b[0]) < 40
+        if close:
+            pts, areas = [((a[0] + b[0]) / 2, 185.0)], [1050.0]  # barely larger than the near walker alone
+        else:
+            pts, areas = [a, b], [1000.0, 300.0]
+        c = np.asarray(pts, float)
+        n = len(pts)
+        h = np.where(np.asarray(areas) > 1000.0, 120.0, 60.0)
+        det = Detections(np.column_stack([c[:, 0] - 30, c[:, 1] - h / 2, np.full(n, 60.0), h]), c,
+                         np.tile([30.0, 0.0, 300.0], (n, 1)), np.asarray(areas), np.ones(n),
+                         np.tile(np.eye(2) * 0.09, (n, 1, 1)), np.zeros(n, bool))
+        tracks = mt.step(k * 0.1, det, [NO_MOTION if close else _flow((10 * (1 - 2 * i), 0)) for i in range(n)])
+        if close and all(t.established for t in tracks):
+            assert all(t.detection_index < 0 for t in tracks)  # both coast through the merge
+    near = [t for t in mt.tracks if t.track_id == 1][0]
+    assert near.x[2] == pytest.approx(100.0, abs=15.0) and abs(near.x[3]) < 20.0
+
+
 def test_bad_steps_raise():
     mt = MultiTargetTracker()
     mt.step(1.0, _det([(1.0, 1.0)]), [NO_MOTION])

@@ -218,11 +218,16 @@ class MultiTargetTracker:
                     continue
                 cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
         # merged blobs: a detection in the gate of an established track and much larger than it (two people,
-        # a person and a distractor) updates no track; its tracks coast and it gives birth to nothing
+        # a person and a distractor), or whose box holds the predicted positions of several established tracks (a
+        # camouflaged person adds little area), updates no track; its tracks coast and it gives birth to nothing
         for j in range(nd):
             owners = [i for i in range(nt) if cost[i, j] < _BIG and self.tracks[i].established]
-            if owners and not det.clipped[j] and all(self.tracks[i].full_hits >= 5 for i in owners) and all(
-                    det.area_px[j] > s.merge_area_ratio * self.tracks[i].full_area_px for i in owners):
+            bx, by, bw, bh = det.bbox_xywh_px[j]
+            covers_all = len(owners) > 1 and all(bx <= self.tracks[i].x[0] <= bx + bw and by <= self.tracks[i].x[1]
+                                                  <= by + bh for i in owners)  # one blob over two predicted people
+            larger = all(det.area_px[j] > s.merge_area_ratio * self.tracks[i].full_area_px for i in owners)
+            if owners and not det.clipped[j] and all(self.tracks[i].full_hits >= 5 for i in owners) and (
+                    covers_all or larger):
                 cost[:, j] = _BIG
                 self._merge_claims.add(j)
                 for i in owners:
