@@ -9,6 +9,7 @@ import pytest
 from tracking.errors import InputError
 from tracking.human.background import BackgroundSettings, SaliencyGMMBackground
 from tracking.human.coverage import rim_coverage
+from tracking.human.shadows import ShadowModel
 
 SS = 8
 
@@ -147,8 +148,8 @@ def test_shadow_coloured_hair_above_the_body_is_kept():
 
 def test_umbra_is_the_darkest_substantial_mode():
     rng = np.random.default_rng(7)
-    bgm = SaliencyGMMBackground(64, 64, BackgroundSettings(scale=4))
+    shadows = ShadowModel(BackgroundSettings(scale=4))
     for _ in range(5):  # a person's cast shadows (0.6) and more pixels of a passing cloud's soft shadow (0.9)
-        bgm._learn_shadow_ratio(np.concatenate([rng.normal(0.6, 0.01, 300), rng.normal(0.9, 0.01, 500),
+        shadows.learn(np.concatenate([rng.normal(0.6, 0.01, 300), rng.normal(0.9, 0.01, 500),
                                                 rng.uniform(0.3, 0.5, 20)]))  # and a few dark objects
-    assert bgm.shadow_ratio == pytest.approx(0.6, abs=0.01)
+    assert shadows.ratio == pytest.approx(0.6, abs=0.01)

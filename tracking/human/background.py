@@ -13,7 +13,8 @@ Two levels of one model:
   confirmation rejects it and is then absorbed as extra mixture modes.
 * **fine** (full resolution, only inside regions of interest): a running-mean background image updated with
   the same selection mask, compared with the frame after a local gain correction; a chromaticity test removes
-  cast shadows; the result is a soft foreground weight in [0, 1] for sub-pixel silhouette centroids.
+  cast shadows (``tracking.human.shadows``); the result is a soft foreground weight in [0, 1] for sub-pixel
+  silhouette centroids.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ import numpy as np
 
 from tracking.errors import InputError
 from tracking.human.dynamic import DynamicSettings, SampleHistory
+from tracking.human.imaging import components8, downscale
+from tracking.human.shadows import ShadowModel
 
 DYNAMIC = 64  # coarse mask value of foreground explained by the recent samples (swaying vegetation, a flag)
 
@@ -152,18 +155,6 @@ class FineForeground:
     tau: float
 
 
-def _local_ncc(a: np.ndarray, b: np.ndarray, window_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local normalised cross-correlation of two float32 images over a square window, and where ``b`` has
-    texture (local σ of b above 15 grey levels of a channel sum, well above sensor noise)."""
-    k = (window_px, window_px)
-    ma, mb = cv2.blur(a, k), cv2.blur(b, k)
-    va = cv2.blur(a * a, k) - ma * ma
-    vb = cv2.blur(b * b, k) - mb * mb
-    cab = cv2.blur(a * b, k) - ma * mb
-    ncc = cab / np.sqrt(np.maximum(va, 1e-3) * np.maximum(vb, 1e-3))
-    return ncc, vb > 225.0
-
-
 def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray | None:
     """Brightness ratio of frame to background across a region as a robustly fitted plane, (h, w) float32 at full
     resolution, or None when it varies by less than 2 % over the region (a single gain does).
@@ -193,23 +184,6 @@ def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int])
 def _overlaps(a, b) -> bool:
     """Whether boxes a and b (x, y, w, h) overlap."""
     return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
-
-
-def components8(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    """8-connected components of a uint8 mask: count (with the background label 0), (h, w) int32 labels and
-    (n, 5) stats, as ``cv2.connectedComponentsWithStats``. Grana's algorithm gives the same labels and stats as
-    OpenCV's default here and is about 3 times faster on these small images."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
-    return n, labels, stats
-
-
-def downscale(image: np.ndarray, scale: int) -> np.ndarray:
-    """Area-averaged downscale by a power of two (repeated halving, exact pixel area)."""
-    out = image
-    while scale > 1:
-        out = cv2.resize(out, (out.shape[1] // 2, out.shape[0] // 2), interpolation=cv2.INTER_AREA)
-        scale //= 2
-    return out
 
 
 def median_background(images: list[np.ndarray]) -> np.ndarray:
@@ -259,12 +233,7 @@ class SaliencyGMMBackground:
         self._gain = 1.0
         self._field_seen = False  # the last frame's brightness varied across the image (local gain field)
         self._field_rel: np.ndarray | None = None  # the last estimated gain field / its global gain (empty: uniform)
-        self._shadow_ratio: float | None = None
-        self._shadow_hist = np.zeros(200)  # confident shadow ratios in bins of 0.005
-        self._shadow_floor: float | None = None  # darkest ratio of a shadow once r is learned
-        self._shadow_ceil = 1.0  # lightest ratio of an umbra (lighter: penumbra)
-        self._shadow_samples = 0
-        self._fine_calls = 0
+        self._shadows = ShadowModel(s)
         self._history = SampleHistory((self.coarse_size[1], self.coarse_size[0]), s.dynamic)
         g = 2 * max(1, 16 // s.scale) + 1  # held regions grown by 16 full-resolution px for the samples
         self._sample_guard = np.ones((g, g), np.uint8)
@@ -426,7 +395,6 @@ class SaliencyGMMBackground:
         (its background pixels in the region supply the local gain and noise estimates).
         """
         s = self.settings
-        self._fine_calls += 1
         x, y, w, h = roi_xywh
         img = frame_bgr[y:y + h, x:x + w].astype(np.float32)
         ref = self._bg_fine[y:y + h, x:x + w]
@@ -461,88 +429,13 @@ class SaliencyGMMBackground:
         weight = (diff - lo) * (1.0 / (hi - lo))
         np.clip(weight, 0.0, 1.0, out=weight)
         rel = ratio / gain if gmap is not None else ratio * (1.0 / gain)
-        # shadow candidates: foreground, darker than the background by a ratio in the shadow range (uint8 masks and
-        # whole-region OpenCV operations: cheaper than gathering the candidate pixels)
-        cand = cv2.inRange(rel, s.shadow_ratio_min, s.shadow_ratio_max)
-        cand &= cv2.compare(weight, 0.0, cv2.CMP_GT)
-        if cv2.countNonZero(cand):
-            with np.errstate(divide="ignore", invalid="ignore"):  # black pixels (isum 0) are no candidates
-                chroma = cv2.transform(cv2.absdiff(img * (1.0 / isum)[..., None], ref * (1.0 / rsum)[..., None]),
-                                       np.ones((1, 3), np.float32))
-            shadow = cand & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
-            # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
-            if s.shadow_texture_min_ncc > 0 and (self._shadow_ratio is None or self._fine_calls % 8 == 0):
-                # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it.
-                # The local correlation is only computed in the candidates' box grown by the window's half-size
-                # (the same values at the candidates, inside the region's border handling).
-                r = s.shadow_texture_window_px // 2 + 1
-                bx, by, bw, bh = cv2.boundingRect(cand)
-                box = np.s_[max(0, by - r):by + bh + r, max(0, bx - r):bx + bw + r]
-                ncc, textured = _local_ncc(isum[box], rsum[box], s.shadow_texture_window_px)
-                tex = textured.view(np.uint8) * np.uint8(255)
-                sh = shadow[box]
-                sure = sh & tex & cv2.compare(ncc, max(0.7, s.shadow_texture_min_ncc), cv2.CMP_GE)
-                self._learn_shadow_ratio(rel[box][sure > 0])
-                if self._shadow_ratio is None:
-                    sh &= ~tex | cv2.compare(ncc, s.shadow_texture_min_ncc, cv2.CMP_GE)
-            if self._shadow_floor is not None:
-                # the umbra of cast shadows has one darkening ratio (sun vs sky light): darker is an object; once
-                # it is known it replaces the texture test (which fails in windows straddling the feet). Lighter
-                # shadow pixels are penumbra, a thin band along an umbra's border: a connected shadow-like region
-                # that is mostly lighter than the umbra is an object of the background's colour (a shaded face in
-                # front of a wooden crate, whose brightness varies over a wide range of ratios).
-                shadow &= cv2.compare(rel, self._shadow_floor, cv2.CMP_GE)
-                n, lab, stats = components8(shadow)
-                if n > 1:
-                    umbra = shadow & cv2.compare(rel, self._shadow_ceil, cv2.CMP_LE)
-                    umb = np.bincount(lab[umbra > 0], minlength=n)
-                    keep = umb >= s.shadow_umbra_min_fraction * stats[:, cv2.CC_STAT_AREA]
-                    # a person's cast shadow lies on the ground at their feet: shadow-like regions whose lowest
-                    # row is in the upper part of the foreground (hair, a shaded face) are the person
-                    solid = cv2.compare(weight, 0.5, cv2.CMP_GE)
-                    rows_obj = np.flatnonzero(cv2.reduce(solid & ~shadow, 1, cv2.REDUCE_MAX).ravel())
-                    rows_all = np.flatnonzero(cv2.reduce(solid, 1, cv2.REDUCE_MAX).ravel())
-                    if len(rows_obj):
-                        top = rows_obj[0]
-                        low = top + s.shadow_min_depth * (rows_all[-1] - top)
-                        keep &= stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT] - 1 >= low
-                    keep[0] = False
-                    shadow = keep.view(np.uint8)[lab]
-            weight[shadow > 0] = 0.0
+        self._shadows.remove(weight, img, ref, isum, rsum, rel)
         return FineForeground(weight, img, ref_g, tau)
-
-    def _learn_shadow_ratio(self, ratios: np.ndarray) -> None:
-        """Running estimate of the umbra's darkening ratio and spread from confidently detected shadow pixels.
-
-        The umbra is one narrow mode of their ratios; penumbra pixels and the odd dark object that passed the texture
-        test are broad tails. The samples go into a slowly forgetting histogram: r is its darkest mode at least half
-        as high as the highest, σ_r its half width at half maximum on the dark side (/ 1.1774, the Gaussian
-        σ), so neither tail nor the lighter shadow of a passing cloud moves the estimate."""
-        if len(ratios) < 30:
-            return
-        hist = self._shadow_hist
-        hist *= 0.95
-        hist += np.bincount(np.clip((ratios * len(hist)).astype(np.int64), 0, len(hist) - 1), minlength=len(hist))
-        self._shadow_samples += len(ratios)
-        if self._shadow_samples < 300:
-            return
-        smooth = np.convolve(hist, np.array([1.0, 2.0, 1.0]) / 4.0, mode="same")
-        # the darkest substantial mode: sunlight blocked by a person gives the darkest shadows of the scene, the soft
-        # edge of a passing cloud or a fading penumbra lighter ones
-        peak = (smooth >= np.roll(smooth, 1)) & (smooth >= np.roll(smooth, -1)) & (smooth >= 0.5 * smooth.max())
-        mode = int(np.flatnonzero(peak)[0])
-        below = np.nonzero(smooth[:mode + 1] < 0.5 * smooth[mode])[0]
-        half = (mode - below[-1]) if len(below) else mode + 1
-        step = 1.0 / len(hist)
-        s = self.settings
-        self._shadow_ratio = (mode + 0.5) * step
-        tol = max(s.shadow_ratio_k_sigma * half * step / 1.1774, s.shadow_ratio_tol)
-        self._shadow_floor, self._shadow_ceil = self._shadow_ratio - tol, self._shadow_ratio + tol
 
     @property
     def shadow_ratio(self) -> float | None:
-        """Learned brightness ratio (median) of cast-shadow umbrae (None until enough shadow pixels were seen)."""
-        return self._shadow_ratio
+        """Learned brightness ratio of cast-shadow umbrae (None until enough shadow pixels were seen)."""
+        return self._shadows.ratio
 
     def update(self, frame_bgr: np.ndarray, hold_coarse: np.ndarray | None) -> None:
         """Learn from the frame of the last :meth:`apply` except where ``hold_coarse`` (coarse bool mask) is set."""

@@ -30,12 +30,11 @@ from tracking.human.background import (
     BackgroundSettings,
     CoarseForeground,
     SaliencyGMMBackground,
-    components8,
-    downscale,
     median_background,
 )
 from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
+from tracking.human.imaging import components8, downscale
 from tracking.human.motion import NO_MOTION, BlobMotion, MotionSettings, blob_motion
 from tracking.human.multitarget import (
     COASTING,
