@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from photogrammetry._validate import as_float_array
 from photogrammetry.errors import InputError
@@ -115,7 +115,7 @@ def accuracy_stats(res: PointResiduals) -> AccuracyStats:
     if np.all(np.isfinite(res.cov_m2)):
         nees = nees_values(d, res.cov_m2)
         nees_mean = float(np.mean(nees))
-        lo, hi = float(chi2.ppf(0.025, 3 * n) / n), float(chi2.ppf(0.975, 3 * n) / n)
+        lo, hi = float(_chi2_quantile(0.025, 3 * n) / n), float(_chi2_quantile(0.975, 3 * n) / n)
         verdict = "consistent" if lo <= nees_mean <= hi else ("optimistic" if nees_mean > hi else "pessimistic")
     return AccuracyStats(
         n=n, mean_enu_m=tuple(float(v) for v in d.mean(axis=0)), std_enu_m=tuple(float(v) for v in std),
@@ -161,7 +161,7 @@ def error_ellipses(cov_m2: np.ndarray, probability: float | None = None) -> np.n
     c = np.asarray(cov_m2, dtype=np.float64)[:, :2, :2]
     vals, vecs = np.linalg.eigh(c)
     vals = np.clip(vals, 0.0, None)
-    k = 1.0 if probability is None else float(np.sqrt(chi2.ppf(probability, 2)))
+    k = 1.0 if probability is None else float(np.sqrt(_chi2_quantile(probability, 2)))
     major = vecs[:, :, 1]
     azimuth = np.degrees(np.arctan2(major[:, 0], major[:, 1])) % 180.0
     return np.column_stack([k * np.sqrt(vals[:, 1]), k * np.sqrt(vals[:, 0]), azimuth])
@@ -201,3 +201,8 @@ def accuracy_report(res: PointResiduals) -> dict:
         if sub.d_enu_m.shape[0]:
             out[role] = accuracy_stats(sub).__dict__
     return out
+
+
+def _chi2_quantile(p: float, dof: int) -> float:
+    """χ² quantile (scipy.stats.chi2.ppf, bit-identical) without importing scipy.stats (≈ 0.35 s per run)."""
+    return float(2.0 * gammaincinv(dof / 2.0, p))

@@ -16,9 +16,11 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -160,7 +162,8 @@ class _SideBuild:
         self._conn, child_conn = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_side_main, args=(build, child_conn), name=f"stage-{stage.name}",
                                  daemon=True)
-        self._proc.start()
+        with opencv_one_thread_for_fork():
+            self._proc.start()
         child_conn.close()
         self._result: tuple[str, object] | None = None
 
@@ -259,3 +262,24 @@ def _attach_log_file(path: Path) -> logging.Handler:
     if root.level > logging.INFO or root.level == logging.NOTSET:
         root.setLevel(logging.INFO)
     return handler
+
+
+@contextmanager
+def opencv_one_thread_for_fork() -> Iterator[None]:
+    """OpenCV (when imported) on one thread within the block; processes forked there inherit that.
+
+    A forked child gets OpenCV's thread pool without its threads: using or resizing it there can wait forever
+    on a condition variable a parent thread held at the fork (a track worker hung in ``cv2.setNumThreads``).
+    With one thread in the parent the pool's workers are joined before the fork, and the children keep one
+    OpenCV thread, which is what they want (the processes already fill the cores).
+    """
+    cv2 = sys.modules.get("cv2")
+    if cv2 is None:  # never imported: there is no pool
+        yield
+        return
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(threads)

@@ -18,12 +18,11 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
-from photogrammetry.pipeline.runner import StageContext
+from photogrammetry.pipeline.runner import StageContext, opencv_one_thread_for_fork
 from photogrammetry.tiepoints import Features, detect_features
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
@@ -92,14 +91,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
     jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
     # The workers run OpenCV on one thread: the cameras already fill the cores, and OpenCV's own threads only
-    # added ~12 % CPU (measured on the 60 s demo, tracks identical). Set here, before the fork: setting it in
-    # a forked worker can deadlock on the thread pool copied from a parent that had used it.
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
+    # added ~12 % CPU (measured on the 60 s demo, tracks identical).
+    with opencv_one_thread_for_fork():
         pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init)
-    finally:
-        cv2.setNumThreads(threads)
     try:
         pending = pool.starmap_async(_track_one, jobs)
         while not pending.ready():  # the workers decode and track; meanwhile the later stages' libraries load
