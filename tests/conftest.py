@@ -1,4 +1,4 @@
-"""Shared fixtures: where the real data lives, and a skip when it is absent."""
+"""Shared fixtures: where the real data lives (a skip when it is absent), headless Chromium, a toy project."""
 
 from __future__ import annotations
 
@@ -49,3 +49,15 @@ def chromium(tmp_path_factory):
         return result.stdout, console
 
     return load
+
+
+@pytest.fixture
+def toy_config(tmp_path: Path):
+    """A minimal valid ProjectConfig in ``tmp_path`` (a placeholder video and calibration path) for runner tests."""
+    from photogrammetry.config import BoardSection, CameraSection, ProjectConfig, ProjectSection
+
+    video = tmp_path / "v.avi"
+    video.write_bytes(b"x")
+    cam = CameraSection(video=video, calibration=str(tmp_path / "c.json"))
+    board = BoardSection("chessboard:9x6:25mm")
+    return ProjectConfig(tmp_path / "p.toml", ProjectSection("t", tmp_path / "out"), board, {"left": cam, "right": cam})

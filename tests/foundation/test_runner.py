@@ -6,17 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from photogrammetry.config import BoardSection, CameraSection, ProjectConfig, ProjectSection
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.runner import Stage, run_stages
-
-
-def make_config(tmp_path: Path) -> ProjectConfig:
-    video = tmp_path / "v.avi"
-    video.write_bytes(b"x")
-    cam = CameraSection(video=video, calibration=str(tmp_path / "c.json"))
-    board = BoardSection("chessboard:9x6:25mm")
-    return ProjectConfig(tmp_path / "p.toml", ProjectSection("t", tmp_path / "out"), board, {"left": cam, "right": cam})
 
 
 def toy_stages(calls: list[str], fail_at: str | None = None) -> list[Stage]:
@@ -34,8 +25,8 @@ def toy_stages(calls: list[str], fail_at: str | None = None) -> list[Stage]:
             Stage("b", builder("b"), upstream=("a",)), Stage("c", builder("c"), upstream=("b",))]
 
 
-def test_second_run_skips_everything_and_input_change_reruns_downstream(tmp_path):
-    config, calls = make_config(tmp_path), []
+def test_second_run_skips_everything_and_input_change_reruns_downstream(tmp_path, toy_config):
+    config, calls = toy_config, []
     first = run_stages(config, toy_stages(calls))
     assert first.actions == {"a": "ran", "b": "ran", "c": "ran"}
     assert run_stages(config, toy_stages(calls)).actions == {"a": "skipped", "b": "skipped", "c": "skipped"}
@@ -44,8 +35,8 @@ def test_second_run_skips_everything_and_input_change_reruns_downstream(tmp_path
     assert (tmp_path / "out" / "stereotrack.log").read_text().count("stage a: running") == 2
 
 
-def test_from_stage_redoes_it_and_later_ones(tmp_path):
-    config, calls = make_config(tmp_path), []
+def test_from_stage_redoes_it_and_later_ones(tmp_path, toy_config):
+    config, calls = toy_config, []
     run_stages(config, toy_stages(calls))
     calls.clear()
     assert run_stages(config, toy_stages(calls), from_stage="b").actions == {"a": "skipped", "b": "ran", "c": "ran"}
@@ -54,8 +45,8 @@ def test_from_stage_redoes_it_and_later_ones(tmp_path):
         run_stages(config, toy_stages(calls), from_stage="zzz")
 
 
-def test_failure_keeps_finished_stages_and_resume_continues(tmp_path):
-    config, calls = make_config(tmp_path), []
+def test_failure_keeps_finished_stages_and_resume_continues(tmp_path, toy_config):
+    config, calls = toy_config, []
     with pytest.raises(RuntimeError):
         run_stages(config, toy_stages(calls, fail_at="b"))
     out = tmp_path / "out"
@@ -65,6 +56,6 @@ def test_failure_keeps_finished_stages_and_resume_continues(tmp_path):
     assert run_stages(config, toy_stages(calls)).actions == {"a": "skipped", "b": "ran", "c": "ran"}
 
 
-def test_from_stage_needs_earlier_stages_done(tmp_path):
+def test_from_stage_needs_earlier_stages_done(tmp_path, toy_config):
     with pytest.raises(InputError, match="not current"):
-        run_stages(make_config(tmp_path), toy_stages([]), from_stage="b")
+        run_stages(toy_config, toy_stages([]), from_stage="b")

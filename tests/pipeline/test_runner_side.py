@@ -9,17 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from photogrammetry.config import BoardSection, CameraSection, ProjectConfig, ProjectSection
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.runner import Stage, run_stages
-
-
-def make_config(tmp_path: Path) -> ProjectConfig:
-    video = tmp_path / "v.avi"
-    video.write_bytes(b"x")
-    cam = CameraSection(video=video, calibration=str(tmp_path / "c.json"))
-    board = BoardSection("chessboard:9x6:25mm")
-    return ProjectConfig(tmp_path / "p.toml", ProjectSection("t", tmp_path / "out"), board, {"left": cam, "right": cam})
 
 
 def writes_pid(name: str, delay_s: float = 0.0, error: str | None = None):
@@ -47,8 +38,8 @@ def reads_a(ctx, out: Path):
     (out / "pid.txt").write_text(ctx.artifact("a", "pid.txt").read_text())
 
 
-def test_side_stage_builds_in_another_process_and_later_stages_get_its_artifact(tmp_path):
-    config = make_config(tmp_path)
+def test_side_stage_builds_in_another_process_and_later_stages_get_its_artifact(tmp_path, toy_config):
+    config = toy_config
     warmed = []
     stages = [Stage("a", writes_pid("a", 0.2), side=True), Stage("b", waits_idle(0.1)),
               Stage("c", reads_a, upstream=("a",))]
@@ -63,26 +54,26 @@ def test_side_stage_builds_in_another_process_and_later_stages_get_its_artifact(
     assert run_stages(config, stages).actions == {"a": "skipped", "b": "skipped", "c": "skipped"}
 
 
-def test_a_failed_side_stage_stops_a_stage_waiting_on_its_workers(tmp_path):
+def test_a_failed_side_stage_stops_a_stage_waiting_on_its_workers(tmp_path, toy_config):
     stages = [Stage("a", writes_pid("a", error="calib/x.png: bad image"), side=True), Stage("b", waits_idle(30.0))]
     started = time.monotonic()
     with pytest.raises(InputError, match="bad image"):
-        run_stages(make_config(tmp_path), stages)
+        run_stages(toy_config, stages)
     assert time.monotonic() - started < 10.0
     out = tmp_path / "out"
     assert not (out / "a").exists() and not (out / "b").exists()
     assert not [p for p in out.iterdir() if p.name.startswith(".tmp")]
 
 
-def test_the_side_stage_error_wins_over_a_later_stage_error(tmp_path):
+def test_the_side_stage_error_wins_over_a_later_stage_error(tmp_path, toy_config):
     stages = [Stage("a", writes_pid("a", 0.3, error="first stage's error"), side=True),
               Stage("b", writes_pid("b", error="second stage's error"))]
     with pytest.raises(InputError, match="first stage's error"):
-        run_stages(make_config(tmp_path), stages)
+        run_stages(toy_config, stages)
 
 
-def test_a_later_stage_error_is_raised_when_the_side_stage_succeeds(tmp_path):
+def test_a_later_stage_error_is_raised_when_the_side_stage_succeeds(tmp_path, toy_config):
     stages = [Stage("a", writes_pid("a", 0.2), side=True), Stage("b", writes_pid("b", error="second stage's error"))]
     with pytest.raises(InputError, match="second stage's error"):
-        run_stages(make_config(tmp_path), stages)
+        run_stages(toy_config, stages)
     assert (tmp_path / "out" / "a" / "pid.txt").is_file(), "the side stage finished and was published"
