@@ -55,6 +55,27 @@ def test_held_regions_never_enter_the_samples():
     assert not hist.matched(frame, (0, 0, w, h))[12:28, 12:28].any()
 
 
+
+def test_inside_a_target_only_samples_of_dynamic_background_count():
+    """A person's colour close to the static background matches its samples loosely; inside a tracked person's box
+    only samples where the pixel was dynamic background when taken count (the bush the person walks past)."""
+    h, w = 40, 60
+    rng = np.random.default_rng(3)
+    bg = np.full((h, w, 3), 100, np.uint8)
+    hist = SampleHistory((h, w), DynamicSettings(n_samples=6, every=1))
+    dynamic = np.zeros((h, w), bool)
+    dynamic[:, 30:] = True  # the right half was recognised as swaying background, the left half was static
+    held = np.zeros((h, w), bool)
+    held[:, 50:] = True  # a held person there: never dynamic in the samples
+    for _ in range(6):
+        frame = np.clip(bg + rng.normal(0, 6, bg.shape), 0, 255).astype(np.uint8)  # the samples vary a little
+        hist.offer(frame, bg, held, dynamic)
+    frame = np.full((h, w, 3), 115, np.uint8)  # within the loose tolerance of every sample
+    loose = hist.matched(frame, (0, 0, w, h))
+    strict = hist.matched(frame, (0, 0, w, h), dynamic_only=True)
+    assert loose[:, 5:25].all() and loose[:, 35:45].all()
+    assert not strict[:, :30].any() and strict[:, 32:48].all() and not strict[:, 50:].any()
+
 def test_background_marks_a_swaying_bush_as_dynamic_at_once():
     rng = np.random.default_rng(2)
     W, H = 320, 240

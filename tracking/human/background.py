@@ -26,11 +26,9 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
-from tracking.human.dynamic import DynamicSettings, SampleHistory
+from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
 from tracking.human.imaging import components8, downscale
 from tracking.human.shadows import ShadowModel
-
-DYNAMIC = 64  # coarse mask value of foreground explained by the recent samples (swaying vegetation, a flag)
 
 
 @dataclass(frozen=True)
@@ -314,15 +312,18 @@ class SaliencyGMMBackground:
 
     def _mark_dynamic(self, mask: np.ndarray, coarse_in: np.ndarray, known_xywh_px: Sequence[Sequence[float]]) -> None:
         """Set foreground pixels (255) that match the recent samples to ``DYNAMIC``, blob by blob (only the blobs'
-        boxes are tested; a blob inside a known target's box is that target)."""
+        boxes are tested). In a blob inside a known target's box only the samples where the pixel was dynamic
+        background count (``tracking.human.dynamic``): the blob is the target, except where it covers the swaying
+        bush the target walks past."""
         sc = self.settings.scale
         n, _, stats = components8(cv2.compare(mask, 255, cv2.CMP_EQ))
         for x, y, w, h, area in stats[1:]:
-            if area < 4 or any(x * sc >= b[0] and y * sc >= b[1] and (x + w) * sc <= b[0] + b[2]
-                               and (y + h) * sc <= b[1] + b[3] for b in known_xywh_px):
+            if area < 4:
                 continue
+            inside = any(x * sc >= b[0] and y * sc >= b[1] and (x + w) * sc <= b[0] + b[2]
+                         and (y + h) * sc <= b[1] + b[3] for b in known_xywh_px)
             sub = mask[y:y + h, x:x + w]
-            sub[self._history.matched(coarse_in, (x, y, w, h)) & (sub == 255)] = DYNAMIC
+            sub[self._history.matched(coarse_in, (x, y, w, h), dynamic_only=inside) & (sub == 255)] = DYNAMIC
 
     def _set_bg_coarse(self, bg_coarse: np.ndarray) -> None:
         """Store the coarse background image and what the gain estimate needs of it (once per update)."""
@@ -450,7 +451,7 @@ class SaliencyGMMBackground:
         keep_out = self._last_mask == 127
         if hold_coarse is not None and hold_coarse.any():
             keep_out |= cv2.dilate(hold_coarse.view(np.uint8), self._sample_guard) > 0
-        self._history.offer(coarse_in, self._bg_coarse, keep_out)
+        self._history.offer(coarse_in, self._bg_coarse, keep_out, self._last_mask == DYNAMIC)
         k = s.update_every
         if self.frames_seen % k:
             return  # learn on every k-th frame only, at k times the rate (the model changes slowly)

@@ -13,7 +13,14 @@ object, which the mixture model has already judged). A walker
 crossing the region does not match (the samples there show the background or the bush, not the walker); a person
 who stops is held and so never enters the samples.
 
-Memory: 2 x n_samples coarse frames (uint8), flat in the video length.
+Inside a tracked person's box the test is stricter: only samples where the pixel was itself recognised as dynamic
+background when taken count (each sample remembers where). A person's colours often lie within the tolerance of the
+static background's samples (the mixture judged them foreground with a finer test), and the frames before a person
+was first detected (entering the image, emerging from behind something) are not held, so a sample may even show
+the person at the very place they still cover; the swaying bush the person walks past was dynamic background when
+sampled.
+
+Memory: 2 x n_samples coarse frames (uint8) and n_samples coarse masks, flat in the video length.
 """
 
 from __future__ import annotations
@@ -24,6 +31,8 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
+
+DYNAMIC = 64  # coarse mask value of foreground explained by the recent samples (swaying vegetation, a flag)
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,7 @@ class SampleHistory:
         h, w = shape_hw
         self._lo = np.zeros((s.n_samples, h, w, 3), np.uint8)
         self._hi = np.zeros((s.n_samples, h, w, 3), np.uint8)
+        self._dynamic = np.zeros((s.n_samples, h, w), bool)  # where each sample was dynamic background
         self._count = 0
         self._calls = 0
         self._kernel = np.ones((3, 3), np.uint8)
@@ -60,8 +70,12 @@ class SampleHistory:
         """Number of samples held (at most ``n_samples``)."""
         return min(self._count, self.settings.n_samples)
 
-    def offer(self, coarse_bgr: np.ndarray, background_bgr: np.ndarray, held: np.ndarray | None) -> None:
-        """Called once per frame: every ``every``-th call stores the frame (``background_bgr`` where ``held``)."""
+    def offer(self, coarse_bgr: np.ndarray, background_bgr: np.ndarray, held: np.ndarray | None,
+              dynamic: np.ndarray | None = None) -> None:
+        """Called once per frame: every ``every``-th call stores the frame (``background_bgr`` where ``held``).
+
+        dynamic: (h, w) bool, where the frame was recognised as dynamic background (held pixels never count);
+        None: nowhere."""
         s = self.settings
         self._calls += 1
         if s.n_samples == 0 or (self._calls - 1) % s.every:
@@ -73,6 +87,12 @@ class SampleHistory:
             sample = coarse_bgr.copy()
             np.copyto(sample, background_bgr, where=held[..., None])
         k = self._count % s.n_samples
+        if dynamic is None:
+            self._dynamic[k] = False
+        else:
+            np.copyto(self._dynamic[k], dynamic)
+            if held is not None:
+                self._dynamic[k] &= ~held
         t = int(round(s.match_diff))
         c = 2 * t  # the neighbourhood's range is capped: at a sharp static edge it would accept any colour
         cv2.max(cv2.subtract(cv2.erode(sample, self._kernel), (t, t, t, 0)), cv2.subtract(sample, (c, c, c, 0)),
@@ -81,8 +101,10 @@ class SampleHistory:
                 dst=self._hi[k])
         self._count += 1
 
-    def matched(self, coarse_bgr: np.ndarray, box_xywh: tuple[int, int, int, int]) -> np.ndarray:
-        """(h, w) bool of the box's pixels whose colour matches at least ``min_matches`` samples."""
+    def matched(self, coarse_bgr: np.ndarray, box_xywh: tuple[int, int, int, int],
+                dynamic_only: bool = False) -> np.ndarray:
+        """(h, w) bool of the box's pixels whose colour matches at least ``min_matches`` samples (with
+        ``dynamic_only``: samples where the pixel was dynamic background when taken, see the module docstring)."""
         x, y, w, h = box_xywh
         n = self.size
         if n < self.settings.min_matches:
@@ -90,6 +112,9 @@ class SampleHistory:
         cur = coarse_bgr[y:y + h, x:x + w][None]
         lo = self._lo[:n, y:y + h, x:x + w]
         ok = ((cur >= lo) & (cur <= self._hi[:n, y:y + h, x:x + w])).all(axis=3)
+        if dynamic_only:  # samples of dynamic background vary by definition
+            ok &= self._dynamic[:n, y:y + h, x:x + w]
+            return ok.sum(axis=0) >= self.settings.min_matches
         out = ok.sum(axis=0) >= self.settings.min_matches
         if out.any():  # only where the samples themselves vary: a static background that matches is camouflage
             spread = (lo.max(axis=0).astype(np.int16) - lo.min(axis=0)).max(axis=2)

@@ -27,6 +27,7 @@ import numpy as np
 
 from tracking.errors import InputError
 from tracking.human.background import (
+    DYNAMIC,
     BackgroundSettings,
     CoarseForeground,
     SaliencyGMMBackground,
@@ -190,6 +191,7 @@ class HumanTracker:
         fine = self.background.fine_foreground(image, roi, fg.mask)
         weight = fine.weight
         self._mask_reject_zones(weight, roi, boxes_pred)
+        self._mask_dynamic_in_tracks(weight, roi, fg.mask, boxes_pred)
         labels = {fg.blobs[k].label for k in blob_ids}
         lab = fg.labels[y0 // cs:(y1 + cs - 1) // cs, x0 // cs:(x1 + cs - 1) // cs]
         lut = np.zeros(int(fg.labels.max()) + 1, np.uint8)
@@ -253,6 +255,34 @@ class HumanTracker:
         for zx, zy, zw, zh in zones:
             sl = np.s_[max(0, int(zy) - y0):max(0, int(zy + zh) - y0), max(0, int(zx) - x0):max(0, int(zx + zw) - x0)]
             weight[sl] = np.where(keep[sl], weight[sl], 0.0)
+
+    def _mask_dynamic_in_tracks(self, weight: np.ndarray, roi: tuple[int, int, int, int], coarse_mask: np.ndarray,
+                                boxes_pred: list) -> None:
+        """Zero the weights of dynamic background inside tracked people's predicted boxes: the swaying bush a person
+        walks past (coarse ``DYNAMIC`` regions at least as large as the smallest blob), which would otherwise merge
+        with the person's silhouette. Only there: a candidate is judged on its whole silhouette (a flag's steady core
+        alone could look like a mover), and a few scattered pixels of a person that matched are the person."""
+        cs = self.settings.background.scale
+        min_area = self.settings.background.min_blob_area_px / cs**2
+        x0, y0, w, h = roi
+        for p in boxes_pred:
+            px, py, pw, ph = _grow(p, 0.2)  # the boxes the background model was given
+            xa, ya = max(x0, int(px) // cs * cs), max(y0, int(py) // cs * cs)
+            xb, yb = min(x0 + w, -(-int(px + pw) // cs) * cs), min(y0 + h, -(-int(py + ph) // cs) * cs)
+            if xb <= xa or yb <= ya:
+                continue
+            dyn = coarse_mask[ya // cs:-(-yb // cs), xa // cs:-(-xb // cs)] == DYNAMIC
+            if not dyn.any():
+                continue
+            n, lab, stats = components8(dyn.view(np.uint8))
+            big = stats[:, cv2.CC_STAT_AREA] >= min_area
+            big[0] = False
+            if not big[1:].any():
+                continue
+            full = np.repeat(np.repeat(big[lab], cs, axis=0), cs, axis=1)
+            ox, oy = xa - xa // cs * cs, ya - ya // cs * cs
+            sub = weight[ya - y0:yb - y0, xa - x0:xb - x0]
+            sub[full[oy:oy + sub.shape[0], ox:ox + sub.shape[1]]] = 0.0
 
     def _plausible(self, det: Detections, i: int) -> bool:
         s = self.settings
