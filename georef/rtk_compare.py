@@ -3,8 +3,9 @@
 Two uses: a video trajectory (local ENU, video clock) against a GNSS log (``compare_trajectory``), and
 one GNSS log against a reference log on the same clock (``compare_logs``). Differences are *tested minus
 reference*, in the local ENU frame. Clock convention: ``t_log = t_video + clock_offset_s``. Lever arm
-convention: the antenna is ``lever_arm_up_m`` above the tracked point (applied to the differences); a
-horizontal antenna offset along/left of the motion is fitted with the clock offset and reported only.
+convention: the antenna is ``lever_arm_up_m`` above the tracked point and, where given, a known horizontal
+offset along/left of the motion from it (both applied to the differences); the horizontal offset fitted with
+the clock offset is reported only.
 """
 
 from __future__ import annotations
@@ -232,7 +233,8 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
     bounds the search (e.g. the UTC time of video t = 0 and the ``[gnss] max_clock_offset_s`` setting).
     ``lever_forward_left_m`` ± ``lever_sigma_m``: what is known of the antenna's horizontal offset from the
     tracked point, along / left of the direction of motion (the clock estimate needs it where the speed is
-    constant). Raises InputError without overlap.
+    constant; the differences are taken to the tracked point, i.e. with it removed). Raises InputError without
+    overlap.
     """
     if traj.frame_label != "local-enu":
         raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
@@ -248,6 +250,8 @@ def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clo
         lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
         sigma = est.sigma_s
     ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
+    ref = ref - np.einsum("nij,j->ni", _lever_design(_headings(traj.t_s, traj.xyz_m))[:, :, 3:],
+                          as_float_array(lever_forward_left_m, "lever_forward_left_m", (2,)))
     out = _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
     return replace(out, lever_forward_left_estimate_m=lever_h, clock_offset_sigma_s=sigma)
 

@@ -224,3 +224,12 @@ def test_refinement_follows_a_cross_correlation_peak_off_by_more_than_its_window
     monkeypatch.setattr(rtk, "_coarse_offset", lambda *args: 12.345 + 1.6)
     est = rtk.estimate_clock_offset(traj.t_s, traj.xyz_m, t_log, log_enu)
     assert abs(est.offset_s - 12.345) < 0.01
+
+
+def test_a_known_horizontal_lever_arm_is_removed_from_the_differences(tmp_path):
+    """The antenna 0.3 m ahead of the tracked point: given, the horizontal differences shrink to the noise."""
+    traj, _ = synthetic_trajectory()
+    log = read_nmea(_synthetic_log(tmp_path, forward_m=0.3))
+    blind = compare_trajectory(traj, log, ATHENS, clock_offset_s=OFFSET_S)
+    known = compare_trajectory(traj, log, ATHENS, clock_offset_s=OFFSET_S, lever_forward_left_m=(0.3, 0.0))
+    assert blind.horizontal.median_m > 0.25 and known.horizontal.median_m < 0.03
