@@ -129,6 +129,19 @@ def test_a_sliver_at_the_border_does_not_recover_a_lost_track():
     assert [t.state for t in tracks if t.track_id == 1] == [LOST]  # the sliver starts a candidate instead
 
 
+def test_a_piece_of_a_person_entering_at_the_border_is_partial_until_they_are_in_view():
+    mt = MultiTargetTracker()
+    areas = [100.0, 400.0] + [1000.0] * 12
+    for k, a in enumerate(areas):
+        d = _det([(10 + 10 * k, 200.0)], area=a)
+        d = Detections(d.bbox_xywh_px, d.centroid_px, d.moments_px2, d.area_px, d.score, d.cov_px2,
+                       np.array([k < 3]))
+        tr = mt.step(k * 0.1, d, [_flow((10, 0))])[0]
+    assert tr.state == CONFIRMED and mt.reference_area_px(tr) == pytest.approx(1000.0)
+    assert mt.is_partial(tr, 100.0, True)  # the first sliver: its centroid is not the person's
+    assert not mt.is_partial(tr, 400.0, True) and not mt.is_partial(tr, 100.0, False)
+
+
 def test_partial_detection_is_weighted_by_the_tracks_full_size_and_gait_scales_with_height():
     mt = MultiTargetTracker()
     for k in range(12):

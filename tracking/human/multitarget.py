@@ -55,8 +55,10 @@ class MultiTargetSettings:
     max_speed_px_s: detections implying a faster motion are not associated.
     reacquire_radius: a newly confirmed track within this many box heights of a coasting or lost track takes its
         identity (the person was lost because the prediction drifted, e.g. after a merge with a distractor).
-    reacquire_min_area: a lost track is not recovered by a detection clipped by the image border that is smaller
-        than this fraction of the track's unoccluded area.
+    reacquire_min_area: a detection clipped by the image border that is smaller than this fraction of the track's
+        reference area (``reference_area_px``) is a sliver (a foot entering, a piece of a torso split off at the
+        edge): it does not recover a lost track, and its row is no measurement of the person's reference point
+        (see ``is_partial``).
     area_deadband: relative area change vs the track's unoccluded area that is normal (gait); beyond it the
         measurement covariance grows (see ``measurement_cov``).
     """
@@ -108,6 +110,7 @@ class Track:
     area_px: float = 0.0
     full_area_px: float = 0.0  # slowly decaying maximum of the unclipped area (the unoccluded silhouette)
     full_hits: int = 0  # detections not clipped by the image border
+    peak_area_px: float = 0.0  # largest detection area so far, clipped ones included
     full_wh_px: np.ndarray = field(default_factory=lambda: np.zeros(2))  # decaying maximum of the unclipped box size
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
@@ -257,6 +260,7 @@ class MultiTargetTracker:
         tr.last_seen_t_s = t_s
         tr.detection_index = di
         a = det.area_px[di]
+        tr.peak_area_px = max(tr.peak_area_px, float(a))
         tr.area_px = a if (tr.area_px <= 0 or det.clipped[di] or tr.hits < 5) else 0.8 * tr.area_px + 0.2 * a
         if not det.clipped[di]:
             tr.full_area_px = a if tr.full_hits == 0 else max(a, 0.97 * tr.full_area_px)
@@ -283,6 +287,17 @@ class MultiTargetTracker:
             cov += np.diag([(excess * w / 2) ** 2, (excess * h / 2) ** 2])
         return cov
 
+    @staticmethod
+    def reference_area_px(tr: Track) -> float:
+        """The area (px²) a full view of the track's person has: its unoccluded area once seen unclipped five
+        times, before that the largest area seen (a person entering at the border grows into view)."""
+        return tr.full_area_px if tr.full_hits >= 5 else tr.peak_area_px
+
+    def is_partial(self, tr: Track, area_px: float, clipped: bool) -> bool:
+        """Whether a detection of ``tr`` is a sliver at the image border (see ``reacquire_min_area``): its
+        centroid is that of a piece of the person, not of the person."""
+        return bool(clipped) and area_px < self.settings.reacquire_min_area * self.reference_area_px(tr)
+
     def _suppressed(self, det: Detections, di: int) -> bool:
         u, v = det.centroid_px[di]
         for bbox, _ in self.reject_zones:
@@ -302,6 +317,7 @@ class MultiTargetTracker:
         tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=np.zeros((4, 4)), t_s=t_s,
                    birth_t_s=t_s, last_seen_t_s=t_s, area_px=float(det.area_px[di]),
                    full_area_px=float(det.area_px[di]), full_hits=int(not clipped),
+                   peak_area_px=float(det.area_px[di]),
                    full_wh_px=np.zeros(2) if clipped else det.bbox_xywh_px[di, 2:].copy(),
                    bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di)
         tr.P = np.diag([*np.diag(det.cov_px2[di]) + self.gait_var_px2(tr), 300.0**2, 300.0**2])

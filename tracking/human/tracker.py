@@ -109,7 +109,9 @@ class FrameResult:
     """What the tracker saw in one frame (for overlays and diagnostics).
 
     rows: the tracks-table rows released by this frame (ordered as ``tracks_io.COLUMNS``): this frame's rows,
-        plus, when a candidate is confirmed, its earlier (tentative) frames as confirmed rows.
+        plus, when a candidate is confirmed, its earlier (tentative) frames as confirmed rows. A row of a sliver
+        clipped by the image border (``MultiTargetTracker.is_partial``) is written as tentative: it carries the
+        track's identity but is no measurement of the person's reference point.
     detections: this frame's silhouettes. coarse: the coarse foreground.
     """
 
@@ -357,13 +359,15 @@ class HumanTracker:
             row = self._row(frame, det, tr)
             if tr.state == TENTATIVE:
                 if tr.detection_index >= 0:
-                    self._pending.setdefault(tr.key, []).append(row)
+                    i = tr.detection_index
+                    self._pending.setdefault(tr.key, []).append((row, float(det.area_px[i]), bool(det.clipped[i])))
                 if s.emit_tentative and tr.detection_index >= 0:  # a tentative track's prediction is no row
                     rows.append(row)
                 continue
             if tr.key in self._pending:
-                rows.extend((*r[:2], tr.track_id, *r[3:12], CONFIRMED) for r in self._pending.pop(tr.key)
-                            if not s.emit_tentative)
+                # a sliver at the border from before the person came into view stays tentative (see is_partial)
+                rows.extend((*r[:2], tr.track_id, *r[3:12], TENTATIVE if self.targets.is_partial(tr, a, c)
+                             else CONFIRMED) for r, a, c in self._pending.pop(tr.key) if not s.emit_tentative)
             rows.append(row)
         return rows
 
@@ -374,6 +378,8 @@ class HumanTracker:
             cov = self.targets.measurement_cov(tr, det, i)
             bbox = det.bbox_xywh_px[i]
             state = tr.state if tr.state != COASTING else CONFIRMED
+            if state == CONFIRMED and self.targets.is_partial(tr, det.area_px[i], det.clipped[i]):
+                state = TENTATIVE  # a sliver at the border: its centroid is no measurement of the person's
         else:
             uv = tr.x[:2]
             cov = tr.P[:2, :2] + np.eye(2) * self.targets.gait_var_px2(tr)
