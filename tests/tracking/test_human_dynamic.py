@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from tracking.errors import InputError
-from tracking.human.background import DYNAMIC, BackgroundSettings, SaliencyGMMBackground, _gain_plane
+from tracking.human.background import (
+    DYNAMIC,
+    BackgroundSettings,
+    SaliencyGMMBackground,
+    _gain_plane,
+    _residual_gain,
+)
 from tracking.human.dynamic import DynamicSettings, SampleHistory
 
 
@@ -113,6 +119,23 @@ def test_gain_plane_follows_a_brightness_gradient_and_ignores_a_cast_shadow():
     assert np.allclose(plane[::2, ::2], truth, atol=0.01)
     flat = 1.02 + rng.normal(0, 0.005, truth.shape)
     assert _gain_plane(flat.astype(np.float32), quiet, (h, w)) is None  # uniform: one gain does
+
+
+def test_residual_gain_follows_a_brightness_step_a_plane_misses_and_fills_the_person():
+    rng = np.random.default_rng(5)
+    h, w = 128, 96
+    rel = 1.0 + rng.normal(0, 0.005, (h // 2, w // 2))
+    rel[:24] *= 0.75  # a wall in a cloud's shadow above sunlit ground: a step, not a plane
+    quiet = np.ones(rel.shape, bool)
+    quiet[30:60, 16:32] = False  # the person (not quiet): their tiles take their neighbours' gain
+    corr = _residual_gain(rel.astype(np.float32), quiet, (h, w))
+    assert corr.shape == (h, w)
+    assert np.allclose(corr[:32], 0.75, atol=0.02) and np.allclose(corr[72:], 1.0, atol=0.02)
+    assert np.allclose(corr[80:110, 40:56], 1.0, atol=0.02)
+    small = 1.0 + rng.normal(0, 0.005, rel.shape)
+    small[:24] *= 0.95  # within min_dev: the fitted gain stands
+    assert _residual_gain(small.astype(np.float32), quiet, (h, w)) is None
+    assert _residual_gain(rel.astype(np.float32), np.zeros(rel.shape, bool), (h, w)) is None
 
 
 def test_dynamic_settings_validate():

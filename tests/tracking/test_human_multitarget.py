@@ -142,6 +142,24 @@ def test_a_piece_of_a_person_entering_at_the_border_is_partial_until_they_are_in
     assert not mt.is_partial(tr, 400.0, True) and not mt.is_partial(tr, 100.0, False)
 
 
+def test_a_small_blob_outside_a_coasting_persons_box_is_not_a_part_of_them():
+    def tall(point, area):
+        d = _det([point], area=area)
+        bbox = np.array([[point[0] - 30, point[1] - 100, 60.0, 200.0]])
+        return Detections(bbox, d.centroid_px, d.moments_px2, d.area_px, d.score, d.cov_px2, d.clipped)
+
+    mt = MultiTargetTracker()
+    for k in range(12):
+        mt.step(k * 0.1, tall((100 + 8 * k, 300.0), 10000.0), [_flow((8, 0))])
+    mt.step(1.2, _det([]), [])
+    assert mt.tracks[0].state == COASTING
+    # a flag 150 px above the centre: a partial view's large σ would let it in, but no part of the person is there
+    tracks = mt.step(1.3, tall((204.0, 150.0), 4000.0), [NO_MOTION])
+    assert [t.state for t in tracks if t.track_id == 1] == [COASTING]
+    tracks = mt.step(1.4, tall((212.0, 250.0), 4000.0), [NO_MOTION])  # the upper half of the body
+    assert [t.state for t in tracks if t.track_id == 1] == [CONFIRMED]
+
+
 def test_partial_detection_is_weighted_by_the_tracks_full_size_and_gait_scales_with_height():
     mt = MultiTargetTracker()
     for k in range(12):

@@ -179,6 +179,40 @@ def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int])
             + coef[2] * np.arange(h, dtype=np.float32)[:, None]).astype(np.float32)
 
 
+def _residual_gain(rel: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int], tile: int = 8,
+                   min_dev: float = 0.1) -> np.ndarray | None:
+    """Smooth correction factor (h, w) float32 of a region's fitted gain, or None where the brightness ratio of
+    every patch agrees with the fit within ``min_dev``.
+
+    rel: (h', w') frame / (background × fitted gain) on every 2nd pixel; quiet: (h', w') bool, where the coarse
+    model sees background. The median of ``rel`` over the quiet pixels of each tile (``tile`` samples a side, at
+    least a quarter of them quiet: people and their shadows are not quiet) is spread into tiles without enough
+    quiet pixels from their neighbours, then interpolated bilinearly between tile centres."""
+    hq, wq = rel.shape
+    ny, nx = -(-hq // tile), -(-wq // tile)
+    r = np.full((ny * tile, nx * tile), np.nan, np.float32)
+    r[:hq, :wq] = np.where(quiet, rel, np.nan)
+    tiles = r.reshape(ny, tile, nx, tile).transpose(0, 2, 1, 3).reshape(ny, nx, tile * tile)
+    ok = np.isfinite(tiles).sum(axis=2) >= tile * tile // 4
+    if not ok.any():
+        return None
+    dev = np.zeros((ny, nx), np.float32)
+    dev[ok] = np.nanmedian(tiles[ok], axis=1) - 1.0
+    if float(np.max(np.abs(dev))) < min_dev:
+        return None
+    have = ok.astype(np.float32)
+    for _ in range(ny + nx):  # fill the tiles without quiet pixels from their filled neighbours
+        if have.all():
+            break
+        num, den = cv2.blur(dev * have, (3, 3)), cv2.blur(have, (3, 3))
+        fill = (have == 0) & (den > 0)
+        dev[fill] = num[fill] / den[fill]
+        have[fill] = 1.0
+    h, w = shape_hw
+    up = cv2.resize(dev, (nx * tile * 2, ny * tile * 2), interpolation=cv2.INTER_LINEAR)[:h, :w]
+    return 1.0 + up
+
+
 def _overlaps(a, b) -> bool:
     """Whether boxes a and b (x, y, w, h) overlap."""
     return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
@@ -417,14 +451,21 @@ class SaliencyGMMBackground:
                 if enough and self._field_seen else None)
         if gmap is None:
             gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
-            ref_g = ref * gain
         else:  # brightness changes across the region (the soft edge of a cloud shadow)
             gain = gmap
-            ref_g = ref * gain[..., None]
-        d3 = cv2.absdiff(img, ref_g)
-        b, g, r = cv2.split(d3)
-        diff = cv2.max(cv2.max(b, g), r)
+        diff, ref_g = self._difference(img, ref, gain)
         noise = 1.4826 * float(np.median(diff[::2, ::2][quiet])) if enough else 2.0
+        # what a plane misses (a cloud shadow's edge across a wall and the ground) inflates the noise estimate and so
+        # the threshold, losing the person: patches of the region follow their own gain when that at least halves
+        # the noise estimate (the miss, not the pixels' noise or the texture of swaying vegetation, sets it then)
+        corr = (_residual_gain(ratio[::2, ::2] / (gain if gmap is None else gain[::2, ::2]), quiet, (h, w))
+                if enough and self._field_seen else None)
+        if corr is not None:
+            gain_c = corr * gain
+            diff_c, ref_c = self._difference(img, ref, gain_c)
+            noise_c = 1.4826 * float(np.median(diff_c[::2, ::2][quiet]))
+            if noise_c < 0.5 * noise:
+                gain, gmap, diff, ref_g, noise = gain_c, gain_c, diff_c, ref_c, noise_c
         tau = max(s.fine_k_sigma * noise, s.fine_min_diff)
         lo, hi = (1 - s.fine_soft_band) * tau, (1 + s.fine_soft_band) * tau
         weight = (diff - lo) * (1.0 / (hi - lo))
@@ -432,6 +473,14 @@ class SaliencyGMMBackground:
         rel = ratio / gain if gmap is not None else ratio * (1.0 / gain)
         self._shadows.remove(weight, img, ref, isum, rsum, rel)
         return FineForeground(weight, img, ref_g, tau)
+
+    @staticmethod
+    def _difference(img: np.ndarray, ref: np.ndarray, gain: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Largest absolute channel difference (h, w) float32 of a region's frame (h, w, 3) and its background
+        (h, w, 3) times ``gain`` (a number or (h, w)), and that gain-corrected background (h, w, 3) float32."""
+        ref_g = ref * gain if np.ndim(gain) == 0 else ref * gain[..., None]
+        b, g, r = cv2.split(cv2.absdiff(img, ref_g))
+        return cv2.max(cv2.max(b, g), r), ref_g
 
     @property
     def shadow_ratio(self) -> float | None:

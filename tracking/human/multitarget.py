@@ -10,8 +10,10 @@ so rejected candidates do not consume numbers.
 
 Association cost: squared Mahalanobis distance of the detection centroid to the predicted position under the
 innovation covariance (filter covariance + detection covariance + a gait term), plus log det of it, gated by
-``gate_chi2``. A detection gated by established tracks and larger than ``merge_area_ratio`` times each of
-their areas is a merged blob (people crossing): it updates none of them (they coast).
+``gate_chi2``; a detection smaller than the person must also lie within half their unoccluded box (plus 3σ of the
+prediction) of the predicted position: a partial view's large covariance would otherwise admit a flag nearby.
+A detection gated by established tracks and larger than ``merge_area_ratio`` times each of their areas is a
+merged blob (people crossing): it updates none of them (they coast).
 """
 
 from __future__ import annotations
@@ -216,6 +218,9 @@ class MultiTargetTracker:
                     continue  # a sliver at the border (a foot entering) is no evidence that the lost person is back
                 S = self._innovation_cov(tr, self.measurement_cov(tr, det, j))
                 r = det.centroid_px[j] - tr.x[:2]
+                if (tr.full_hits >= 5 and det.area_px[j] < tr.full_area_px
+                        and np.any(np.abs(r) > 0.5 * tr.full_wh_px + 3 * np.sqrt(np.diag(tr.P[:2, :2])))):
+                    continue  # a part of a person lies inside their box (the large σ of a partial view allows more)
                 d2 = float(r @ np.linalg.solve(S, r))
                 if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
                     continue
