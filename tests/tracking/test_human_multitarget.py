@@ -160,6 +160,24 @@ def test_a_small_blob_outside_a_coasting_persons_box_is_not_a_part_of_them():
     assert [t.state for t in tracks if t.track_id == 1] == [CONFIRMED]
 
 
+def test_a_blob_much_wider_than_the_persons_stride_is_a_merge_but_a_stride_after_a_stop_is_not():
+    def box(u, w, area=6000.0):
+        d = _det([(u, 300.0)], area=area)
+        bbox = np.array([[u - w / 2, 200.0, w, 200.0]])
+        return Detections(bbox, d.centroid_px, d.moments_px2, d.area_px, d.score, d.cov_px2, d.clipped)
+
+    mt = MultiTargetTracker()
+    k = 0
+    for k in range(12):  # walking: the box width swings with the stride
+        mt.step(k * 0.1, box(100 + 10 * k, 60 + 50 * (k % 2)), [_flow((10, 0))])
+    for k in range(12, 40):  # standing: a narrow box for a long time
+        mt.step(k * 0.1, box(210.0, 40.0), [NO_MOTION])
+    tr = mt.step(4.0, box(212.0, 110.0), [_flow((2, 0))])[0]  # the first stride: no merge
+    assert tr.state == CONFIRMED and tr.detection_index == 0
+    tr = mt.step(4.1, box(215.0, 200.0, area=6500.0), [NO_MOTION])[0]  # beside a sparse bush: wide, little area
+    assert tr.state == COASTING and tr.merged
+
+
 def test_partial_detection_is_weighted_by_the_tracks_full_size_and_gait_scales_with_height():
     mt = MultiTargetTracker()
     for k in range(12):

@@ -52,6 +52,9 @@ class MultiTargetSettings:
     max_coast_s: time without detection before a confirmed track is lost.
     lost_keep_s: time a lost track can be recovered before deletion.
     merge_area_ratio: detection area / track area above which a shared detection is a merge.
+    merge_width_ratio: detection box width / height over the track's widest stride (``Track.stride_aspect``)
+        above which a detection is a merge too (a person beside a sparse bush adds width more than area; a fuller view
+        of a camouflaged person is taller as well as wider).
     stop_speed_px_s: below this speed a confirmed track counts as standing.
     hold_stopped_s: a person standing longer than this is released to the background model.
     max_speed_px_s: detections implying a faster motion are not associated.
@@ -80,6 +83,7 @@ class MultiTargetSettings:
     max_coast_s: float = 1.5
     lost_keep_s: float = 4.0
     merge_area_ratio: float = 1.2
+    merge_width_ratio: float = 1.5
     stop_speed_px_s: float = 6.0
     hold_stopped_s: float = 60.0
     max_speed_px_s: float = 2000.0
@@ -114,6 +118,7 @@ class Track:
     full_hits: int = 0  # detections not clipped by the image border
     peak_area_px: float = 0.0  # largest detection area so far, clipped ones included
     full_wh_px: np.ndarray = field(default_factory=lambda: np.zeros(2))  # decaying maximum of the unclipped box size
+    stride_aspect: float = 0.0  # maximum of the unclipped box width / height, decaying only while walking
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path_px: float = 0.0
@@ -233,7 +238,9 @@ class MultiTargetTracker:
             bx, by, bw, bh = det.bbox_xywh_px[j]
             covers_all = len(owners) > 1 and all(bx <= self.tracks[i].x[0] <= bx + bw and by <= self.tracks[i].x[1]
                                                   <= by + bh for i in owners)  # one blob over two predicted people
-            larger = all(det.area_px[j] > s.merge_area_ratio * self.tracks[i].full_area_px for i in owners)
+            larger = all(det.area_px[j] > s.merge_area_ratio * self.tracks[i].full_area_px
+                         or _aspect(det.bbox_xywh_px[j]) > s.merge_width_ratio * self.tracks[i].stride_aspect
+                         for i in owners)
             if owners and not det.clipped[j] and all(self.tracks[i].full_hits >= 5 for i in owners) and (
                     covers_all or larger):
                 cost[:, j] = _BIG
@@ -272,10 +279,12 @@ class MultiTargetTracker:
             wh = det.bbox_xywh_px[di, 2:]
             tr.full_wh_px = wh.copy() if tr.full_hits == 0 else np.maximum(wh, 0.97 * tr.full_wh_px)
             tr.full_hits += 1
+        moving = tr.speed_px_s() > s.stop_speed_px_s or (motion.measured and np.hypot(*motion.flow_px) > 1.0)
+        if not det.clipped[di]:  # a standing person's narrow box does not make their next stride look like a merge
+            tr.stride_aspect = max(_aspect(det.bbox_xywh_px[di]), (0.97 if moving else 1.0) * tr.stride_aspect)
         tr.bbox_xywh_px = det.bbox_xywh_px[di].copy()
         if tr.state in (COASTING, LOST):
             tr.state = CONFIRMED
-        moving = tr.speed_px_s() > s.stop_speed_px_s or (motion.measured and np.hypot(*motion.flow_px) > 1.0)
         if moving:
             tr.last_moving_t_s = t_s
 
@@ -322,7 +331,7 @@ class MultiTargetTracker:
         tr = Track(key=self._next_key, x=np.array([*det.centroid_px[di], 0.0, 0.0]), P=np.zeros((4, 4)), t_s=t_s,
                    birth_t_s=t_s, last_seen_t_s=t_s, area_px=float(det.area_px[di]),
                    full_area_px=float(det.area_px[di]), full_hits=int(not clipped),
-                   peak_area_px=float(det.area_px[di]),
+                   peak_area_px=float(det.area_px[di]), stride_aspect=0.0 if clipped else _aspect(det.bbox_xywh_px[di]),
                    full_wh_px=np.zeros(2) if clipped else det.bbox_xywh_px[di, 2:].copy(),
                    bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di)
         tr.P = np.diag([*np.diag(det.cov_px2[di]) + self.gait_var_px2(tr), 300.0**2, 300.0**2])
@@ -390,3 +399,8 @@ class MultiTargetTracker:
         if tr.state == LOST:
             return False
         return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.hold_stopped_s
+
+
+def _aspect(bbox_xywh_px: np.ndarray) -> float:
+    """Width / height of a box (x, y, w, h)."""
+    return float(bbox_xywh_px[2]) / max(float(bbox_xywh_px[3]), 1.0)
