@@ -149,3 +149,15 @@ def test_bootstrap_background_samples_like_the_decoder(tmp_path, plain, fourcc):
     luma = cv2.cvtColor(bg, cv2.COLOR_BGR2GRAY).astype(float) - cv2.cvtColor(ref.astype(np.uint8), cv2.COLOR_BGR2GRAY)
     assert np.mean(np.abs(luma)) < (1.5 if fourcc == "MJPG" else 1e-9)
     assert np.mean(np.abs(bg.astype(float) - ref)) < (5.0 if fourcc == "MJPG" else 1e-9)
+
+
+def test_a_partial_view_holds_the_persons_unoccluded_size():
+    from tracking.human.multitarget import CONFIRMED, Track
+
+    tracker = HumanTracker(320, 240)
+    t = Track(key=0, x=np.array([160.0, 100.0, 0.0, 0.0]), P=np.eye(4), t_s=0.0, birth_t_s=0.0, state=CONFIRMED,
+              full_wh_px=np.array([40.0, 120.0]), bbox_xywh_px=np.array([150.0, 70.0, 20.0, 60.0]))
+    hold = tracker._hold_mask([t])  # upper body seen; the legs matched the background and must not be learned
+    ys, xs = np.nonzero(hold)
+    cs = tracker.settings.background.scale
+    assert ys.max() * cs >= 70 + 60 + 30 and xs.min() * cs <= 150 - 20

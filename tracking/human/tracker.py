@@ -398,6 +398,10 @@ class HumanTracker:
         m = self.settings.hold_margin_px
         for t in held:
             x, y, w, h = t.bbox_xywh_px
+            # a partial view (the legs matched the background) holds the person's unoccluded size: the unseen part
+            # must not be learned
+            gw, gh = max(0.0, t.full_wh_px[0] - w), max(0.0, t.full_wh_px[1] - h)
+            x, y, w, h = x - gw / 2, y - gh / 2, w + gw, h + gh
             xa, ya = int(max(0, (x - m) // cs)), int(max(0, (y - m) // cs))
             xb, yb = int(min(cw, -(-(x + w + m) // cs))), int(min(ch, -(-(y + h + m) // cs)))
             if xb > xa and yb > ya:
