@@ -307,16 +307,15 @@ def _headings(t: np.ndarray, enu: np.ndarray) -> np.ndarray:
     MIN_HEADING_SPEED_MPS (no direction while standing) or where no neighbour is in reach."""
     half = VELOCITY_BASELINE_S / 2
     gap = 3.0 * float(np.median(np.diff(t)))
-    xy = np.column_stack([enu[:, :2], np.zeros(t.size)])
-    ahead, _ = interpolate_enu(t, xy, t + half, gap)
-    behind, _ = interpolate_enu(t, xy, t - half, gap)
+    xy = enu[:, :2]
+    ahead, behind = (interpolate_enu(t, enu, t + dt, gap)[0][:, :2] for dt in (half, -half))
     has_a, has_b = np.isfinite(ahead[:, 0]), np.isfinite(behind[:, 0])
     v = np.zeros((t.size, 2))
     both = has_a & has_b
-    v[both] = (ahead[both, :2] - behind[both, :2]) / (2 * half)
+    v[both] = (ahead[both] - behind[both]) / (2 * half)
     only_a, only_b = has_a & ~has_b, has_b & ~has_a
-    v[only_a] = (ahead[only_a, :2] - xy[only_a, :2]) / half
-    v[only_b] = (xy[only_b, :2] - behind[only_b, :2]) / half
+    v[only_a] = (ahead[only_a] - xy[only_a]) / half
+    v[only_b] = (xy[only_b] - behind[only_b]) / half
     speed = np.linalg.norm(v, axis=1)
     moving = speed >= MIN_HEADING_SPEED_MPS
     out = np.zeros_like(v)

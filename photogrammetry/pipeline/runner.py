@@ -42,7 +42,6 @@ class StageContext:
     show_progress: bool = True
     idle: Callable[[], None] = lambda: None  # a stage waiting on worker processes calls it now and then
 
-
     def artifact(self, stage: str, name: str) -> Path:
         """Path of file ``name`` in the finished ``stage``'s folder (raises InputError when missing)."""
         path = self.workspace.stage_dir(stage) / name

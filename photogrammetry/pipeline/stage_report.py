@@ -171,10 +171,10 @@ def _rtk(rdir: Path, summary: dict) -> Section:
         Table("Trajectory minus GPS RTK — georef/rtk/rtk_comparison.json",
               ["component", "n", "RMSE (m)", "median (m)", "95th pct (m)", "max (m)"], rows),
         Text(f"Clock offset log − video: {summary['clock_offset_s']:.3f} ± "
-             f"{summary.get('clock_offset_sigma_s', float('nan')):.3f} s (coarse "
+             f"{summary['clock_offset_sigma_s']:.3f} s (coarse "
              f"{summary['clock_offset_coarse_s']:.3f} s); vertical lever arm {summary['lever_arm_up_m']:.3f} m; "
              "horizontal antenna offset fitted (forward, left) "
-             f"{_pair(summary.get('lever_forward_left_estimate_m'))} m."),
+             f"{_pair(summary['lever_forward_left_estimate_m'])} m."),
     ]
     if (rdir / "rtk_errors.png").exists():
         blocks.append(Figure("Errors against RTK over time — georef/rtk/rtk_errors.png",

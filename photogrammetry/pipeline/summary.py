@@ -29,7 +29,7 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
             h = rtk["horizontal"]
             lines.append(f"vs RTK: horizontal RMSE {1e3 * h['rmse_m']:.1f} mm, median {1e3 * h['median_m']:.1f} mm "
                          f"(n={h['n']}); clock offset {rtk['clock_offset_s']:.3f} "
-                         f"± {rtk.get('clock_offset_sigma_s', float('nan')):.3f} s")
+                         f"± {rtk['clock_offset_sigma_s']:.3f} s")
         if not geo.get("georeferenced"):
             lines.append("NOT georeferenced: " + geo.get("reason", ""))
     report = output / "report" / "report.html"

@@ -8,13 +8,12 @@ import pytest
 
 from tracking.errors import InputError
 from tracking.human.background import (
-    DYNAMIC,
     BackgroundSettings,
     SaliencyGMMBackground,
     _gain_plane,
     _residual_gain,
 )
-from tracking.human.dynamic import DynamicSettings, SampleHistory
+from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
 
 
 def _textured(rng: np.random.Generator, h: int, w: int) -> np.ndarray:

@@ -27,7 +27,6 @@ import numpy as np
 
 from tracking.errors import InputError
 from tracking.human.background import (
-    DYNAMIC,
     BackgroundSettings,
     CoarseForeground,
     SaliencyGMMBackground,
@@ -35,6 +34,7 @@ from tracking.human.background import (
 )
 from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
+from tracking.human.dynamic import DYNAMIC
 from tracking.human.imaging import components8, downscale
 from tracking.human.motion import NO_MOTION, BlobMotion, MotionSettings, blob_motion
 from tracking.human.multitarget import (
