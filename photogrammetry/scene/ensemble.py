@@ -1,0 +1,556 @@
+"""The scene ensemble: randomised members with a held-back test split.
+
+Each member is a ``SceneSpec`` drawn from wide distributions of every factor that matters to the chain —
+the rig (camera height 3–15 m, base 1–8 m, convergence 0–45°, mounting roll/pitch/yaw errors, image size
+640×480 … 1920×1080, field of view, principal point, radial and tangential distortion, sensor noise,
+MJPG/H.264 at several qualities, 5–30 fps, dropped frames, clock offsets), the people (1–6, or a crowd of
+30–50; height 1.5–2.0 m, build, clothing, colours close to the ground, bags, 0.5–2 m/s, straight, curved,
+radial and stop-and-go paths, entering and leaving through the image borders, walking behind occluders),
+the world (ground and wall textures, real MEVA photographs when available, posts, parked cars, crates) and
+moving distractors (flags, bushes, vehicles, birds), and the light (sun azimuth/elevation, overcast, cloud
+shadows, drift, dusk, night with street lamps and flood lights).
+
+Splits: a member's seed is derived from (split, kind, index) only, so ``test`` members are a fixed set
+that no tuning reads (develop on ``train``, report ``test``). The draw is recorded in the spec
+(``scene.json`` key ``spec``; the flat factor table under ``spec.extra.draw``).
+
+Members are drawn as a mixture: with probability ``PAPER_CLASS_P`` from the paper's class (base ≥ 2 m,
+image ≥ 1024×768, people within 10 m of the cameras: the geometry the accuracy targets are stated for),
+otherwise from the full ranges. The class is part of the draw, so the pooled paper-class numbers are over
+the members that drew it.
+
+Frames: site frame as ``photogrammetry.scene.spec`` (x along the base, y forward, z up, metres).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from photogrammetry.errors import InputError
+from photogrammetry.scene.spec import (
+    BoxSpec,
+    CameraSpec,
+    CloudShadowSpec,
+    DistractorSpec,
+    GnssSpec,
+    LampSpec,
+    LightSpec,
+    Look,
+    PersonSpec,
+    PoleSpec,
+    SceneSpec,
+    TargetSpec,
+    VideoSpec,
+    WorldSpec,
+)
+
+SPLITS = {"train": 0, "test": 1}
+KINDS = {"standard": 0, "crowd": 1}
+PAPER_CLASS_P = 0.5
+SIZES = ((640, 480), (800, 600), (1024, 768), (1280, 720), (1280, 960), (1920, 1080))
+FPS_CHOICES = (5.0, 7.5, 10.0, 12.5, 15.0, 25.0, 30.0)
+MAX_FRAMES = 150
+"""Frames per camera at most: the clip is ``min(12 s, MAX_FRAMES / fps)`` long, at least 5 s, so that a
+member renders and runs in about a minute on 2 cores whatever its frame rate."""
+PERSON_H_M = 1.8
+"""Height used to test whether a walker is wholly in a view (the tallest members are 2.0 m; the margin
+``VIEW_MARGIN`` covers the rest)."""
+VIEW_MARGIN = 0.04
+"""Fraction of the image size kept clear at the border when testing visibility (pinhole, no distortion:
+barrel distortion only widens the real view, so the test is conservative)."""
+MIN_COMMON_M2 = 12.0
+MEVA_FRAMES = ("G328.png", "G341.png", "G424.png", "G436.png", "G505.png", "G506.png")
+
+
+def shared_data_dir() -> Path:
+    """``$STEREOTRACK_SHARED_DATA`` if set, else ``../shared/data`` beside the repository."""
+    import os
+
+    env = os.environ.get("STEREOTRACK_SHARED_DATA")
+    return Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def member_seed(split: str, index: int, kind: str = "standard") -> int:
+    """The seed of member ``index`` of ``split`` ("train"/"test") and ``kind`` ("standard"/"crowd")."""
+    if split not in SPLITS:
+        raise InputError(f"unknown split {split!r}; choose train or test")
+    if kind not in KINDS:
+        raise InputError(f"unknown ensemble kind {kind!r}; choose {' or '.join(KINDS)}")
+    if int(index) != index or index < 0:
+        raise InputError(f"member index must be a non-negative integer, got {index!r}")
+    return int(np.random.SeedSequence([20261217, SPLITS[split], KINDS[kind], int(index)]).generate_state(1)[0])
+
+
+def member_name(split: str, index: int, kind: str = "standard") -> str:
+    return f"{split}-{'crowd-' if kind == 'crowd' else ''}{index:03d}"
+
+
+def member_spec(split: str, index: int, kind: str = "standard") -> SceneSpec:
+    """The ``SceneSpec`` of one ensemble member (deterministic for its split, kind and index)."""
+    seed = member_seed(split, index, kind)
+    rng = np.random.default_rng(seed)
+    return draw_scene(rng, seed, member_name(split, index, kind), kind)
+
+
+# ---------------------------------------------------------------------------------------------- geometry
+
+
+@dataclass(frozen=True)
+class _View:
+    """Pinhole view of a camera for the visibility tests (site frame)."""
+
+    R_cam_site: np.ndarray
+    centre: np.ndarray
+    f_px: float
+    c_px: tuple[float, float]
+    size: tuple[int, int]
+
+    def inside(self, pts: np.ndarray) -> np.ndarray:
+        """(N,) True where site points (N, 3) project inside the image (with ``VIEW_MARGIN``)."""
+        pc = (pts - self.centre) @ self.R_cam_site.T
+        z = pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.f_px * pc[:, 0] / z + self.c_px[0]
+            v = self.f_px * pc[:, 1] / z + self.c_px[1]
+        w, h = self.size
+        mu, mv = VIEW_MARGIN * w, VIEW_MARGIN * h
+        return (z > 0.5) & (u > mu) & (u < w - 1 - mu) & (v > mv) & (v < h - 1 - mv)
+
+
+def _rotation_cam_site(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
+    """R mapping site directions into the camera frame (OpenCV axes) of a camera with the given aim."""
+    yaw, pitch, roll = np.radians([yaw_deg, pitch_deg, roll_deg])
+    forward = np.array([np.sin(yaw) * np.cos(pitch), np.cos(yaw) * np.cos(pitch), -np.sin(pitch)])
+    right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
+    down = np.cross(forward, right)
+    c, s = np.cos(roll), np.sin(roll)
+    right, down = c * right + s * down, -s * right + c * down
+    return np.stack([right, down, forward])
+
+
+def _view(c: CameraSpec) -> _View:
+    return _View(_rotation_cam_site(c.yaw_deg, c.pitch_deg, c.roll_deg), np.asarray(c.centre_site_m, float),
+                 c.f_px, c.principal_px, c.size_px)
+
+
+def person_visible(views: list[_View], xy: np.ndarray, height_m: float = PERSON_H_M) -> np.ndarray:
+    """(N, len(views)) True where a person standing at site ``xy`` (N, 2) is wholly inside each view
+    (feet and head, both sides of a 0.3 m wide body)."""
+    out = np.ones((xy.shape[0], len(views)), dtype=bool)
+    for dx in (-0.3, 0.3):
+        for z in (0.0, height_m):
+            p = np.column_stack([xy[:, 0] + dx, xy[:, 1], np.full(xy.shape[0], z)])
+            out &= np.stack([v.inside(p) for v in views], axis=1)
+    return out
+
+
+def _ground_grid(reach_m: float, step_m: float = 0.25) -> np.ndarray:
+    xs = np.arange(-reach_m, reach_m + 1e-9, step_m)
+    ys = np.arange(1.0, reach_m + 1e-9, step_m)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.column_stack([gx.ravel(), gy.ravel()])
+
+
+# ---------------------------------------------------------------------------------------------- the draw
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
+def _distortion(rng: np.random.Generator, corner_r: float) -> tuple[float, float, float, float]:
+    """OpenCV (k1, k2, p1, p2) of a realistic surveillance lens: barrel or mild pincushion radial terms and
+    decentring below 1e-3, halved until the radial mapping r -> r (1 + k1 r² + k2 r⁴) stays monotonic with
+    slope ≥ 0.3 out to the image corner (``corner_r``, normalised): a real lens never folds the image."""
+    k1, k2 = rng.uniform(-0.35, 0.08), rng.uniform(-0.05, 0.15)
+    p1, p2 = rng.normal(0.0, 4e-4, 2)
+    r = np.linspace(0.0, corner_r, 200)
+    for _ in range(8):
+        if np.all(1 + 3 * k1 * r**2 + 5 * k2 * r**4 >= 0.3):
+            break
+        k1, k2 = k1 / 2, k2 / 2
+    return float(k1), float(k2), float(p1), float(p2)
+
+
+def _cameras(rng: np.random.Generator, paper: bool, crowd: bool, draw: dict) -> tuple[CameraSpec, ...]:
+    """Both cameras of the rig (see the module docstring for the ranges)."""
+    if crowd:
+        size = SIZES[3]
+        height = rng.uniform(6.0, 15.0)
+        base = _log_uniform(rng, 2.0, 8.0)
+    else:
+        sizes = SIZES[2:] if paper else SIZES
+        size = sizes[int(rng.integers(len(sizes)))]
+        height = rng.uniform(3.0, 15.0) if not paper else rng.uniform(3.0, 9.0)
+        base = _log_uniform(rng, 2.0, 8.0) if paper else _log_uniform(rng, 1.0, 8.0)
+    conv = rng.uniform(0.0, 45.0)
+    hfov = rng.uniform(40.0, 85.0)
+    w, h = size
+    f_px = (w / 2) / math.tan(math.radians(hfov / 2))
+    r_aim = rng.uniform(5.0, 9.5) if paper else rng.uniform(max(4.0, 0.5 * height), max(12.0, 2.2 * height))
+    pitch = math.degrees(math.atan2(height - 1.0, r_aim))
+    corner_r = math.hypot(w / 2, h / 2) / f_px
+    cams = []
+    for name, side in (("left", -1.0), ("right", +1.0)):
+        dist = _distortion(rng, corner_r)
+        pp = (w / 2 - 0.5 + rng.normal(0, 0.01 * w), h / 2 - 0.5 + rng.normal(0, 0.01 * h))
+        roll, dpitch, dyaw = rng.normal(0.0, 1.5), rng.normal(0.0, 1.0), rng.normal(0.0, 1.0)
+        drops = ()
+        if rng.random() < 0.3:
+            rate = rng.uniform(0.005, 0.03)
+            drops = tuple(int(k) for k in np.flatnonzero(rng.random(MAX_FRAMES * 2) < rate) if k > 0)
+        cams.append(CameraSpec(
+            name=name, size_px=size, f_px=float(f_px), principal_px=(float(pp[0]), float(pp[1])), dist=dist,
+            centre_site_m=(side * base / 2, 0.0, float(height)), yaw_deg=float(-side * conv / 2 + dyaw),
+            pitch_deg=float(pitch + dpitch), roll_deg=float(roll), noise_dn=float(rng.uniform(0.8, 4.0)),
+            clock_offset_s=0.0 if name == "left" else float(rng.uniform(-0.05, 0.05)), dropped_slots=drops,
+            pixel_pitch_mm=float(rng.uniform(0.0014, 0.006))))
+        draw[f"{name}_roll_deg"], draw[f"{name}_pitch_error_deg"], draw[f"{name}_yaw_error_deg"] = roll, dpitch, dyaw
+        draw[f"{name}_k1"], draw[f"{name}_k2"], draw[f"{name}_p1"], draw[f"{name}_p2"] = dist
+        draw[f"{name}_dropped"] = len(drops)
+    draw.update(width_px=w, height_px=h, camera_height_m=height, base_m=base, convergence_deg=conv, hfov_deg=hfov,
+                f_px=f_px, aim_range_m=r_aim, noise_dn=cams[0].noise_dn)
+    return tuple(cams)
+
+
+def _common_region(cams: tuple[CameraSpec, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(points wholly seen by every camera (N, 2), points wholly seen by at least one (M, 2)), site xy."""
+    views = [_view(c) for c in cams]
+    reach = 8.0 + 3.0 * max(c.centre_site_m[2] for c in cams)
+    grid = _ground_grid(min(reach, 60.0))
+    vis = person_visible(views, grid)
+    return grid[vis.all(axis=1)], grid[vis.any(axis=1)]
+
+
+def _colour(rng: np.random.Generator, near: tuple[float, float, float] | None = None) -> tuple[float, float, float]:
+    """A clothing albedo: a random hue and value, or (camouflage) within ±15 % of ``near``."""
+    if near is not None:
+        c = np.asarray(near) * rng.uniform(0.85, 1.15, 3)
+    else:
+        hue = rng.uniform(0, 1)
+        val = rng.uniform(0.03, 0.75)
+        sat = rng.uniform(0.0, 0.8)
+        base = np.array([abs(((hue * 6 + k) % 6) - 3) - 1 for k in (0, 4, 2)]).clip(0, 1)
+        c = val * ((1 - sat) + sat * base)
+    return tuple(float(v) for v in np.clip(c, 0.01, 0.95))
+
+
+GROUND_ALBEDO = {"paving": (0.34, 0.32, 0.29), "asphalt": (0.12, 0.12, 0.12), "gravel": (0.35, 0.33, 0.30),
+                 "grass": (0.10, 0.18, 0.06), "photo": (0.25, 0.25, 0.25)}
+"""Mean ground albedo of each ground kind, for clothing drawn close to the background."""
+
+
+def _path(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, draw_kind: str
+          ) -> tuple[tuple[tuple[float, float], ...], bool]:
+    """Waypoints (site xy) of one walker's path of kind ``draw_kind`` and whether it enters/leaves through
+    the image borders (its ends lie outside every view)."""
+    lo, hi = common.min(axis=0), common.max(axis=0)
+    a = common[int(rng.integers(len(common)))]
+    if draw_kind == "radial":
+        direction = np.array([rng.normal(0, 0.2), 1.0])
+    elif draw_kind == "diagonal":
+        ang = rng.uniform(25, 65) * rng.choice([-1, 1])
+        direction = np.array([math.sin(math.radians(ang)), math.cos(math.radians(ang))])
+    else:
+        direction = np.array([1.0, rng.normal(0, 0.1)])
+    direction /= np.linalg.norm(direction)
+    span = max(float(np.linalg.norm(hi - lo)), 4.0)
+    through_border = rng.random() < 0.4
+    half = span * (0.9 if through_border else rng.uniform(0.25, 0.45))
+    p, q = a - half * direction, a + half * direction
+    if through_border:
+        # extend until both ends are outside every view (a person enters and leaves through the borders)
+        for _ in range(30):
+            ends_seen = [np.any(np.linalg.norm(seen - e, axis=1) < 0.3) for e in (p, q)]
+            if not any(ends_seen):
+                break
+            p, q = p - 0.5 * direction, q + 0.5 * direction
+    p[1], q[1] = max(p[1], 1.0), max(q[1], 1.0)
+    if draw_kind == "curve":
+        bulge = rng.uniform(0.15, 0.4) * np.linalg.norm(q - p) * rng.choice([-1, 1])
+        normal = np.array([-direction[1], direction[0]])
+        s = np.linspace(0, 1, 40)
+        # the bulge is measured from the chord, shifted so that the curve's middle is the drawn point ``a``
+        pts = p[None] + s[:, None] * (q - p)[None] + ((4 * s * (1 - s) - 1) * bulge)[:, None] * normal[None]
+        pts[:, 1] = np.maximum(pts[:, 1], 1.0)
+        return tuple((float(x), float(y)) for x, y in pts), through_border
+    return ((float(p[0]), float(p[1])), (float(q[0]), float(q[1]))), through_border
+
+
+def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, ground: str, seconds: float,
+            crowd: bool, gnss: bool, draw: dict) -> tuple[PersonSpec, ...]:
+    n = int(rng.integers(30, 51)) if crowd else int(rng.choice([1, 1, 2, 2, 3, 4, 5, 6]))
+    kinds = ("across", "radial", "diagonal", "curve", "stop-and-go")
+    people = []
+    stats = {k: 0 for k in kinds} | {"border": 0, "camouflage": 0}
+    for i in range(n):
+        kind = kinds[int(rng.integers(len(kinds)))]
+        waypoints, border = _path(rng, common, seen, "across" if kind == "stop-and-go" else kind)
+        length = float(sum(np.linalg.norm(np.subtract(waypoints[j + 1], waypoints[j]))
+                           for j in range(len(waypoints) - 1)))
+        speed = float(rng.uniform(0.5, 2.0))
+        stops = ((float(rng.uniform(0.2, 0.8) * length), float(rng.uniform(1.5, 0.5 * seconds))),) \
+            if kind == "stop-and-go" else ()
+        camo = rng.random() < 0.25
+        near = GROUND_ALBEDO[ground] if camo else None
+        bag = ("none", "none", "backpack", "shoulder", "hand")[int(rng.integers(5))]
+        look = Look(height_m=float(rng.uniform(1.5, 2.0)), build=float(rng.uniform(0.85, 1.25)),
+                    shirt=_colour(rng, near), trousers=_colour(rng, near), skin=_colour(rng), hair=_colour(rng),
+                    shoes=_colour(rng), bag=bag, bag_colour=_colour(rng))
+        start = float(rng.uniform(0.0, 0.4 * seconds)) if (border or crowd) else 0.0
+        people.append(PersonSpec(waypoints_m=waypoints, speed_mps=speed, mode="once" if border else "shuttle",
+                                 start_s=start, stops=stops, turn_s=float(rng.uniform(0.6, 1.5)), look=look,
+                                 phase0=float(rng.uniform(0, 2 * np.pi)), antenna=gnss and i == 0))
+        stats[kind] += 1
+        stats["border"] += int(border)
+        stats["camouflage"] += int(camo)
+        draw.setdefault("person_height_m", []).append(look.height_m)
+        draw.setdefault("person_build", []).append(look.build)
+        draw.setdefault("person_speed_mps", []).append(speed)
+        draw.setdefault("person_bag", []).append(bag)
+        draw.setdefault("person_path", []).append(kind)
+    draw["n_people"] = n
+    draw.update({f"paths_{k}": v for k, v in stats.items()})
+    return tuple(people)
+
+
+def _targets(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec, ...]) -> tuple[TargetSpec, ...]:
+    """8–16 ground plates spread over the common view (≥ 4 control, ≥ 3 check) sized to stay ≥ ~14 px in
+    the image at their range: side ≈ 14 px · range / f / sin(depression) (a plate seen at a grazing angle is
+    foreshortened by the sine of the depression angle)."""
+    n = int(rng.integers(8, 17))
+    # farthest-point sampling over the common region spreads the plates (a well-conditioned resection)
+    idx = [int(rng.integers(len(common)))]
+    d = np.linalg.norm(common - common[idx[0]], axis=1)
+    for _ in range(n - 1):
+        idx.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(common - common[idx[-1]], axis=1))
+    mid = np.mean([c.centre_site_m for c in cams], axis=0)
+    f = min(c.f_px for c in cams)
+    roles = ["control"] * n
+    for j in rng.permutation(n)[: max(3, n // 3)]:
+        roles[int(j)] = "check"
+    out = []
+    for k, j in enumerate(idx):
+        x, y = (float(v) + rng.normal(0, 0.15) for v in common[j])
+        rng_m = math.hypot(math.hypot(x - mid[0], y - mid[1]), mid[2])
+        dep = max(math.sin(math.atan2(mid[2], math.hypot(x - mid[0], y - mid[1]))), 0.2)
+        half = float(np.clip(0.5 * 14.0 * rng_m / f / dep, 0.12, 0.8))
+        a = math.radians(rng.uniform(-30, 30))
+        out.append(TargetSpec(f"T{k + 1:02d}", (x, y, 0.0), (math.cos(a), math.sin(a), 0.0),
+                              (-math.sin(a), math.cos(a), 0.0), half, roles[k]))
+    return tuple(out)
+
+
+def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec, ...], night: bool, draw: dict
+           ) -> tuple[WorldSpec, list[tuple[float, float]]]:
+    """Ground, walls, crates, posts and parked cars; returns the world and the post positions."""
+    grounds = ("paving", "asphalt", "gravel", "grass", "photo")
+    ground = grounds[int(rng.integers(len(grounds)))]
+    walls = ("brick", "plaster", "concrete", "wood", "metal", "photo")
+    wall = walls[int(rng.integers(len(walls)))]
+    photo = None
+    if "photo" in (ground, wall):
+        photo = str(shared_data_dir() / "meva_2018-03_scene" / "frames" / MEVA_FRAMES[int(rng.integers(6))])
+    lo, hi = common.min(axis=0), common.max(axis=0)
+    far = float(hi[1] + rng.uniform(3.0, 10.0))
+    width = float(max(abs(lo[0]), abs(hi[0])) + rng.uniform(4.0, 12.0))
+    wall_h = float(rng.uniform(2.5, 8.0))
+    colour = _colour(rng)
+    boxes = [BoxSpec((-width, far, 0.0), (width, far + 0.4, wall_h), wall, colour)]
+    if rng.random() < 0.5:
+        side = float(rng.choice([-1, 1]))
+        x = side * width
+        boxes.append(BoxSpec((min(x, x + side * 0.4), 2.0, 0.0), (max(x, x + side * 0.4), far + 0.4, wall_h),
+                             wall, colour))
+    posts: list[tuple[float, float]] = []
+    poles = []
+    n_posts = int(rng.integers(0, 5))
+    for _ in range(n_posts):
+        x, y = common[int(rng.integers(len(common)))] + rng.normal(0, 1.0, 2)
+        poles.append(PoleSpec((float(x), float(max(y, 1.5))), float(rng.uniform(0.04, 0.15)),
+                              float(rng.uniform(1.0, 5.0))))
+        posts.append((float(x), float(y)))
+    n_cars = int(rng.integers(0, 3))
+    for _ in range(n_cars):
+        x, y = common[int(rng.integers(len(common)))] + rng.normal(0, 2.0, 2)
+        y = max(float(y), 3.0)
+        along_x = rng.random() < 0.6
+        L, W = rng.uniform(3.8, 4.8), rng.uniform(1.7, 1.9)
+        dx, dy = (L / 2, W / 2) if along_x else (W / 2, L / 2)
+        paint = _colour(rng)
+        boxes.append(BoxSpec((x - dx, y - dy, 0.15), (x + dx, y + dy, 0.95), "metal", paint))
+        boxes.append(BoxSpec((x - 0.7 * dx, y - 0.9 * dy, 0.95), (x + 0.7 * dx, y + 0.9 * dy, 1.45), "glass", paint))
+    n_crates = int(rng.integers(0, 4))
+    for _ in range(n_crates):
+        x, y = common[int(rng.integers(len(common)))] + rng.normal(0, 2.5, 2)
+        s = rng.uniform(0.4, 1.0)
+        boxes.append(BoxSpec((float(x), float(max(y, 2.0)), 0.0), (float(x + s), float(max(y, 2.0) + s),
+                                                                   float(rng.uniform(0.4, 1.1))),
+                             ("wood", "concrete")[int(rng.integers(2))]))
+    targets = _targets(rng, common, cams)
+    draw.update(ground=ground, wall=wall, n_posts=n_posts, n_cars=n_cars, n_crates=n_crates, n_targets=len(targets),
+                photo=photo is not None)
+    world = WorldSpec(ground=ground, photo=photo, photo_m_per_px=float(rng.uniform(0.005, 0.02)),
+                      ground_tint=float(rng.uniform(0.7, 1.3)) if not night else 1.0, boxes=tuple(boxes),
+                      poles=tuple(poles), targets=targets)
+    return world, posts
+
+
+def _light(rng: np.random.Generator, common: np.ndarray, draw: dict) -> LightSpec:
+    """Daylight (sun anywhere above 15°), overcast, dusk (sun 0–10° up, warm and dim) or night (street lamps
+    on posts and flood lights on the wall, 1–3 lamps, a faint sky)."""
+    kind = ("day", "day", "day", "overcast", "dusk", "night")[int(rng.integers(6))]
+    az = float(rng.uniform(0, 360))
+    clouds: tuple[CloudShadowSpec, ...] = ()
+    lamps: tuple[LampSpec, ...] = ()
+    drift = float(rng.uniform(0.02, 0.08)) if rng.random() < 0.3 else 0.0
+    if kind == "day":
+        el, sun, amb, tint = rng.uniform(15, 70), rng.uniform(0.6, 0.9), rng.uniform(0.25, 0.4), (1.0, 1.0, 1.0)
+        if rng.random() < 0.35:
+            y = float(np.median(common[:, 1]))
+            clouds = tuple(CloudShadowSpec(y_m=y + rng.normal(0, 3), x0_m=float(rng.uniform(-25, -10)),
+                                           speed_mps=float(rng.uniform(0.8, 3.0)), radius_m=float(rng.uniform(2, 6)),
+                                           strength=float(rng.uniform(0.4, 0.85)))
+                           for _ in range(int(rng.integers(1, 3))))
+    elif kind == "overcast":
+        el, sun, amb, tint = rng.uniform(20, 60), rng.uniform(0.0, 0.1), rng.uniform(0.5, 0.7), (0.95, 0.97, 1.0)
+    elif kind == "dusk":
+        el, sun, amb, tint = rng.uniform(1, 10), rng.uniform(0.2, 0.45), rng.uniform(0.08, 0.16), (1.0, 0.8, 0.6)
+    else:
+        el, sun, amb, tint = -10.0, 0.0, float(rng.uniform(0.01, 0.04)), (0.7, 0.8, 1.0)
+        n = int(rng.integers(1, 4))
+        picks = []
+        for _ in range(n):
+            x, y = common[int(rng.integers(len(common)))] + rng.normal(0, 2.0, 2)
+            flood = rng.random() < 0.35
+            hgt = rng.uniform(6, 10) if flood else rng.uniform(4, 6.5)
+            picks.append(LampSpec((float(x), float(y), float(hgt)), float(rng.uniform(8.0, 30.0) * hgt**2 / 25),
+                                  (1.0, float(rng.uniform(0.7, 0.95)), float(rng.uniform(0.45, 0.8))),
+                                  float(rng.uniform(35, 60)) if flood else 90.0))
+        lamps = tuple(picks)
+        drift = 0.0
+    draw.update(light=kind, sun_azimuth_deg=az, sun_elevation_deg=float(el), n_lamps=len(lamps), n_clouds=len(clouds),
+                drift=drift)
+    return LightSpec(sun_azimuth_deg=az, sun_elevation_deg=float(el), sun=float(sun), ambient=float(amb),
+                     tint=tuple(float(v) for v in tint), lamps=lamps, clouds=clouds, drift=drift)
+
+
+def _distractors(rng: np.random.Generator, common: np.ndarray, seconds: float, draw: dict
+                 ) -> tuple[DistractorSpec, ...]:
+    out = []
+    kinds = ("flag", "bush", "vehicle", "bird")
+    n = int(rng.integers(0, 4))
+    for _ in range(n):
+        k = kinds[int(rng.integers(4))]
+        x, y = (float(v) for v in common[int(rng.integers(len(common)))] + rng.normal(0, 2.0, 2))
+        y = max(y, 2.0)
+        if k in ("flag", "bush"):
+            out.append(DistractorSpec(k, xy_m=(x, y), size=float(rng.uniform(0.7, 1.3)), colour=_colour(rng)))
+        elif k == "vehicle":
+            lo, hi = common.min(axis=0), common.max(axis=0)
+            yy = float(rng.uniform(lo[1], hi[1]) + 3.0)
+            ends = ((float(lo[0] - 15), yy), (float(hi[0] + 15), yy))
+            out.append(DistractorSpec(k, path_m=ends if rng.random() < 0.5 else ends[::-1],
+                                      speed_mps=float(rng.uniform(2.0, 8.0)), start_s=float(rng.uniform(0, seconds / 2)),
+                                      colour=_colour(rng)))
+        else:
+            a = (x - 15.0, y + rng.normal(0, 3)), (x + 15.0, y + rng.normal(0, 3))
+            path = tuple((float(p), float(q)) for p, q in (a if rng.random() < 0.5 else a[::-1]))
+            out.append(DistractorSpec(k, path_m=path, speed_mps=float(rng.uniform(5.0, 12.0)),
+                                      height_m=float(rng.uniform(2.5, 8.0)), start_s=float(rng.uniform(0, seconds / 2)),
+                                      colour=_colour(rng)))
+        draw[f"n_{k}"] = draw.get(f"n_{k}", 0) + 1
+    return tuple(out)
+
+
+def _occlude(rng: np.random.Generator, people: tuple[PersonSpec, ...], cams: tuple[CameraSpec, ...],
+             world: WorldSpec, draw: dict) -> WorldSpec:
+    """With probability 0.4 put a post between a camera and a point of the first walker's path (40–75 % of
+    the way), so that someone walks behind an occluder in that view."""
+    if rng.random() >= 0.4 or not people:
+        draw["occluder_in_front"] = False
+        return world
+    wp = np.asarray(people[0].waypoints_m)
+    p = wp[int(rng.integers(len(wp)))] if len(wp) > 2 else wp[0] + rng.uniform(0.3, 0.7) * (wp[1] - wp[0])
+    cam = cams[int(rng.integers(len(cams)))]
+    c = np.asarray(cam.centre_site_m[:2])
+    s = rng.uniform(0.4, 0.75)
+    xy = c + s * (p - c)
+    pole = PoleSpec((float(xy[0]), float(max(xy[1], 1.0))), float(rng.uniform(0.05, 0.2)), float(rng.uniform(2.5, 6)))
+    draw["occluder_in_front"] = True
+    return replace(world, poles=world.poles + (pole,))
+
+
+def _video(rng: np.random.Generator, draw: dict) -> VideoSpec:
+    fps = FPS_CHOICES[int(rng.integers(len(FPS_CHOICES)))]
+    seconds = float(np.clip(MAX_FRAMES / fps, 5.0, 12.0))
+    codec = ("mjpg", "h264")[int(rng.integers(2))]
+    quality = int(rng.integers(55, 96)) if codec == "mjpg" else int(rng.integers(16, 31))
+    draw.update(fps=fps, seconds=seconds, codec=codec, quality=quality)
+    return VideoSpec(fps=fps, seconds=seconds, codec=codec, quality=quality)
+
+
+def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "standard") -> SceneSpec:
+    """One member: every factor drawn from ``rng`` (see the module docstring). Rigs whose cameras share
+    less than ``MIN_COMMON_M2`` of ground where a whole person is seen by both are redrawn (a stereo rig
+    is installed to overlap); the number of redraws is recorded."""
+    crowd = kind == "crowd"
+    paper = (not crowd) and bool(rng.random() < PAPER_CLASS_P)
+    for attempt in range(200):
+        draw: dict = {"kind": kind, "paper_class": paper}
+        cams = _cameras(rng, paper, crowd, draw)
+        common, seen = _common_region(cams)
+        if paper:
+            mid = np.array([0.0, 0.0])
+            common = common[np.linalg.norm(common - mid, axis=1) <= 10.0]
+        if len(common) * 0.0625 >= MIN_COMMON_M2:
+            break
+    else:
+        raise InputError(f"ensemble member {name}: no rig with a common view in 200 draws (seed {seed})")
+    draw["rig_redraws"] = attempt
+    video = _video(rng, draw)
+    light = _light(rng, common, draw)
+    world, _ = _world(rng, common, cams, light.lamps != (), draw)
+    gnss_on = bool(rng.random() < 0.8)
+    people = _people(rng, common, seen, world.ground, video.seconds, crowd, gnss_on, draw)
+    world = _occlude(rng, people, cams, world, draw)
+    if light.lamps:
+        world = replace(world, poles=world.poles + tuple(PoleSpec((lp.position_m[0], lp.position_m[1] + 0.3), 0.08,
+                                                                  lp.position_m[2]) for lp in light.lamps))
+    distractors = _distractors(rng, common, video.seconds, draw)
+    gnss = GnssSpec(enabled=gnss_on, offset_s=float(rng.uniform(-2.0, 2.0)), rate_hz=float(rng.choice([1.0, 5.0, 10.0])),
+                    sigma_h_m=float(rng.uniform(0.008, 0.02)), sigma_v_m=float(rng.uniform(0.012, 0.03)))
+    draw.update(gnss=gnss_on, gnss_rate_hz=gnss.rate_hz, common_area_m2=len(common) * 0.0625)
+    origin = (float(rng.uniform(36.5, 40.5)), float(rng.uniform(21.0, 25.5)), float(rng.uniform(30.0, 900.0)))
+    heading = float(rng.uniform(0.0, 360.0))
+    description = (f"ensemble member {name}: {draw['n_people']} people, {light_kind(draw)}, "
+                   f"{draw['width_px']}x{draw['height_px']} at {video.fps:g} fps, base {draw['base_m']:.1f} m, "
+                   f"height {draw['camera_height_m']:.1f} m")
+    return SceneSpec(name=name, description=description, seed=int(seed), cameras=cams, people=people, world=world,
+                     heading_deg=heading, origin_deg_m=origin, distractors=distractors, light=light, video=video,
+                     gnss=gnss, supersample=2, extra={"draw": _plain(draw)})
+
+
+def light_kind(draw: dict) -> str:
+    return str(draw["light"])
+
+
+def _plain(draw: dict) -> dict:
+    """The draw with numpy scalars turned into Python numbers (JSON-ready)."""
+    def conv(v):
+        if isinstance(v, list):
+            return [conv(x) for x in v]
+        if isinstance(v, np.generic):
+            return v.item()
+        return v
+    return {k: conv(v) for k, v in draw.items()}
+
+
+def paper_class(spec: SceneSpec) -> bool:
+    """Whether the member drew the paper's class (base ≥ 2 m, ≥ 1024×768, people within 10 m)."""
+    return bool(spec.extra.get("draw", {}).get("paper_class", False))
