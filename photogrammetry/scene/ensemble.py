@@ -456,8 +456,8 @@ def _distractors(rng: np.random.Generator, common: np.ndarray, seconds: float, d
             yy = float(rng.uniform(lo[1], hi[1]) + 3.0)
             ends = ((float(lo[0] - 15), yy), (float(hi[0] + 15), yy))
             out.append(DistractorSpec(k, path_m=ends if rng.random() < 0.5 else ends[::-1],
-                                      speed_mps=float(rng.uniform(2.0, 8.0)), start_s=float(rng.uniform(0, seconds / 2)),
-                                      colour=_colour(rng)))
+                                      speed_mps=float(rng.uniform(2.0, 8.0)),
+                                      start_s=float(rng.uniform(0, seconds / 2)), colour=_colour(rng)))
         else:
             a = (x - 15.0, y + rng.normal(0, 3)), (x + 15.0, y + rng.normal(0, 3))
             path = tuple((float(p), float(q)) for p, q in (a if rng.random() < 0.5 else a[::-1]))
@@ -501,7 +501,8 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     is installed to overlap); the number of redraws is recorded."""
     crowd = kind == "crowd"
     paper = (not crowd) and bool(rng.random() < PAPER_CLASS_P)
-    for attempt in range(200):
+    redraws = 0
+    for redraws in range(200):  # noqa: B007 (the count is recorded)
         draw: dict = {"kind": kind, "paper_class": paper}
         cams = _cameras(rng, paper, crowd, draw)
         common, seen = _common_region(cams)
@@ -512,7 +513,7 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
             break
     else:
         raise InputError(f"ensemble member {name}: no rig with a common view in 200 draws (seed {seed})")
-    draw["rig_redraws"] = attempt
+    draw["rig_redraws"] = redraws
     video = _video(rng, draw)
     light = _light(rng, common, draw)
     world, _ = _world(rng, common, cams, light.lamps != (), draw)
@@ -523,7 +524,8 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
         world = replace(world, poles=world.poles + tuple(PoleSpec((lp.position_m[0], lp.position_m[1] + 0.3), 0.08,
                                                                   lp.position_m[2]) for lp in light.lamps))
     distractors = _distractors(rng, common, video.seconds, draw)
-    gnss = GnssSpec(enabled=gnss_on, offset_s=float(rng.uniform(-2.0, 2.0)), rate_hz=float(rng.choice([1.0, 5.0, 10.0])),
+    gnss = GnssSpec(enabled=gnss_on, offset_s=float(rng.uniform(-2.0, 2.0)),
+                    rate_hz=float(rng.choice([1.0, 5.0, 10.0])),
                     sigma_h_m=float(rng.uniform(0.008, 0.02)), sigma_v_m=float(rng.uniform(0.012, 0.03)))
     draw.update(gnss=gnss_on, gnss_rate_hz=gnss.rate_hz, common_area_m2=len(common) * 0.0625)
     origin = (float(rng.uniform(36.5, 40.5)), float(rng.uniform(21.0, 25.5)), float(rng.uniform(30.0, 900.0)))
