@@ -556,3 +556,18 @@ def _plain(draw: dict) -> dict:
 def paper_class(spec: SceneSpec) -> bool:
     """Whether the member drew the paper's class (base ≥ 2 m, ≥ 1024×768, people within 10 m)."""
     return bool(spec.extra.get("draw", {}).get("paper_class", False))
+
+
+def reduced(spec: SceneSpec, max_width_px: int, max_seconds: float, supersample: int = 1) -> SceneSpec:
+    """A cheaper twin of a member for smoke runs: the same rig, people, world and light, the image scaled
+    to at most ``max_width_px`` wide (focal length and principal point scale with it, so every ray is the
+    same), the clip cut to ``max_seconds`` and ``supersample`` rays per pixel side. Its name says so."""
+    w = spec.cameras[0].size_px[0]
+    s = min(1.0, max_width_px / w)
+    cams = []
+    for c in spec.cameras:
+        W, H = (int(round(v * s)) for v in c.size_px)
+        cx, cy = ((p + 0.5) * s - 0.5 for p in c.principal_px)
+        cams.append(replace(c, size_px=(W, H), f_px=c.f_px * s, principal_px=(cx, cy)))
+    video = replace(spec.video, seconds=min(spec.video.seconds, float(max_seconds)))
+    return replace(spec, name=f"{spec.name}-reduced", cameras=tuple(cams), video=video, supersample=int(supersample))
