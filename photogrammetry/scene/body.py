@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from photogrammetry.errors import InputError
+from photogrammetry.scene.spec import Look, PersonSpec
+
 STRIDE_M = 1.35
 """Distance walked per full gait cycle (two steps)."""
 
@@ -79,16 +82,8 @@ def shuttle(start_xy, end_xy, speed_mps: float, turn_s: float, seconds: float, s
     return tuple(legs)
 
 
-@dataclass(frozen=True)
-class Appearance:
-    """Body size and clothing (linear RGB 0..1)."""
-
-    height_m: float = 1.75
-    shirt: tuple[float, float, float] = (0.55, 0.12, 0.10)
-    trousers: tuple[float, float, float] = (0.10, 0.12, 0.20)
-    skin: tuple[float, float, float] = (0.62, 0.42, 0.32)
-    hair: tuple[float, float, float] = (0.08, 0.06, 0.05)
-    shoes: tuple[float, float, float] = (0.05, 0.05, 0.05)
+Appearance = Look
+"""Body size and clothing: the scene spec's ``Look`` (kept under its old name for the presets)."""
 
 
 @dataclass(frozen=True)
@@ -214,42 +209,34 @@ class Walker:
         return caps, refs
 
 
-@dataclass(frozen=True)
-class Bush:
-    """A cluster of spheres swaying in the wind around ``base_xy`` (site, m)."""
-
-    base_xy: tuple[float, float]
-    seed: int
-
-    def pose(self, t: float) -> Capsules:
-        rng = np.random.default_rng(self.seed)
-        n = 14
-        offs = rng.uniform([-0.45, -0.3, 0.25], [0.45, 0.3, 1.1], size=(n, 3))
-        r = rng.uniform(0.18, 0.32, size=n)
-        phase = rng.uniform(0, 2 * np.pi, size=n)
-        green = np.stack([rng.uniform(0.05, 0.12, n), rng.uniform(0.18, 0.32, n), rng.uniform(0.03, 0.08, n)], 1)
-        sway = 0.09 * offs[:, 2] * (np.sin(2 * np.pi * 0.45 * t + phase) + 0.5 * np.sin(2 * np.pi * 1.3 * t))
-        c = np.array([self.base_xy[0], self.base_xy[1], 0.0]) + offs
-        c[:, 0] += sway
-        c[:, 1] += 0.4 * sway
-        return Capsules(c, c.copy(), r, green, np.zeros(n))
+def walker_from_spec(p: PersonSpec, track_id: int, seconds: float) -> Walker:
+    """The walker of a scene spec's person, its itinerary covering at least ``seconds`` (s) of video."""
+    if p.mode not in ("once", "shuttle") or len(p.waypoints_m) < 2 or p.speed_mps <= 0:
+        raise InputError(f"person {track_id}: need >= 2 waypoints, speed > 0 and mode once|shuttle")
+    pts = [np.asarray(w, float) for w in p.waypoints_m]
+    legs = [PathLeg(p.waypoints_m[0], p.waypoints_m[0], 0.0, p.start_s)] if p.start_s > 0 else []
+    legs += _pass_legs(pts, sorted(p.stops), p.speed_mps)
+    if p.mode == "shuttle":
+        turn_end = PathLeg(tuple(pts[-1]), tuple(pts[-1]), 0.0, p.turn_s)
+        turn_start = PathLeg(tuple(pts[0]), tuple(pts[0]), 0.0, p.turn_s)
+        legs.append(turn_end)
+        while sum(leg.duration_s for leg in legs) <= seconds + 1.0:
+            legs += [*_pass_legs(pts[::-1], [], p.speed_mps), turn_start, *_pass_legs(pts, [], p.speed_mps), turn_end]
+    return Walker(track_id, tuple(legs), p.look, p.phase0)
 
 
-@dataclass(frozen=True)
-class Flag:
-    """A flag on a pole at ``pole_xy`` (site, m): stacked horizontal tubes waving with a phase lag."""
-
-    pole_xy: tuple[float, float]
-    top_m: float = 2.2
-
-    def pose(self, t: float) -> Capsules:
-        rows = 6
-        a, b, col = [], [], []
-        for i in range(rows):
-            z = self.top_m - 0.09 * i
-            ang = np.radians(200.0 + 28.0 * np.sin(2 * np.pi * 0.7 * t + 0.5 * i) + 8 * np.sin(2 * np.pi * 1.9 * t))
-            p = np.array([self.pole_xy[0], self.pole_xy[1], z])
-            a.append(p)
-            b.append(p + 0.85 * np.array([np.cos(ang), np.sin(ang), 0.0]) + np.array([0, 0, -0.05 * np.sin(t + i)]))
-            col.append((0.05, 0.15, 0.55) if i % 2 == 0 else (0.85, 0.85, 0.85))
-        return Capsules(np.array(a), np.array(b), np.full(rows, 0.05), np.array(col), np.zeros(rows))
+def _pass_legs(pts: list[np.ndarray], stops: list[tuple[float, float]], speed: float) -> list[PathLeg]:
+    """Legs walking the polyline ``pts`` once, standing ``dur`` s at each (distance m, dur) stop."""
+    legs: list[PathLeg] = []
+    walked = 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        seg = float(np.linalg.norm(b - a))
+        cur = a
+        for d, dur in [s for s in stops if walked <= s[0] < walked + seg]:
+            mid = a + (d - walked) / seg * (b - a)
+            legs += [PathLeg(tuple(cur), tuple(mid), speed, float(np.linalg.norm(mid - cur)) / speed),
+                     PathLeg(tuple(mid), tuple(mid), 0.0, dur)]
+            cur = mid
+        legs.append(PathLeg(tuple(cur), tuple(b), speed, float(np.linalg.norm(b - cur)) / speed))
+        walked += seg
+    return legs
