@@ -10,32 +10,48 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from photogrammetry.scene.spec import LampSpec
+
 INF = np.inf
 
 
 @dataclass(frozen=True)
 class Lighting:
-    """Sun and sky (site frame).
+    """Sun, sky and lamps (site frame); irradiance factors are dimensionless (radiance = albedo x irradiance).
 
     Attributes:
-        sun_dir: (3,) unit vector towards the sun; sun: direct irradiance factor; ambient: sky factor.
+        sun_dir: (3,) vector towards the sun (normalised by ``s``); sun: direct irradiance factor (0 = no
+            direct sun, e.g. below the horizon); ambient: sky factor; tint: (3,) colour of sun and sky light;
+        lamps: point lights (``photogrammetry.scene.lighting.lamp_irradiance`` gives their falloff).
     """
 
     sun_dir: tuple[float, float, float] = (0.42, -0.50, 0.76)
     sun: float = 0.80
     ambient: float = 0.32
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    lamps: tuple[LampSpec, ...] = ()
 
     @property
     def s(self) -> np.ndarray:
         v = np.asarray(self.sun_dir, dtype=float)
         return v / np.linalg.norm(v)
 
+    @property
+    def sun_up(self) -> bool:
+        """Direct sunlight exists: a positive factor and the sun above the horizon."""
+        return self.sun > 0.0 and float(self.s[2]) > 0.0
+
     def shade(self, normals: np.ndarray, lit: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-        """(irradiance (N,), shadowed irradiance (N,)) for (N, 3) unit normals; ``lit`` in 0..1 scales the
-        direct term (0 = in a static shadow)."""
+        """(sun and sky irradiance (N, 3), sky irradiance alone (N, 3)) for (N, 3) unit normals, tinted;
+        ``lit`` in 0..1 scales the direct term (0 = in a static shadow). Lamps are not included.
+
+        The sky term is a hemisphere approximation: full on upward faces, 3/4 on walls, 1/2 facing down."""
         sky = self.ambient * (0.75 + 0.25 * normals[:, 2])
+        tint = np.asarray(self.tint, dtype=float)
+        if not self.sun_up:
+            return sky[:, None] * tint, sky[:, None] * tint
         direct = self.sun * np.clip(normals @ self.s, 0.0, None)
-        return sky + direct * lit, sky
+        return (sky + direct * lit)[:, None] * tint, sky[:, None] * tint
 
 
 def plane_z(origin: np.ndarray, dirs: np.ndarray, z0: float = 0.0) -> np.ndarray:

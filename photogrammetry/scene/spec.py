@@ -240,15 +240,16 @@ class LightSpec:
     """Sun, sky and lamps.
 
     Attributes:
-        sun_azimuth_deg: the sun's azimuth in the site frame (from +y towards +x).
+        sun_azimuth_deg: the sun's azimuth in the site frame (from +y towards +x); the defaults give the
+            demo courtyard's sun, direction (0.42, -0.50, 0.76) normalised.
         sun_elevation_deg: the sun's elevation above the horizon (≤ 0: below it, no direct light).
         sun: direct irradiance factor; ambient: sky factor; tint: colour of sun and sky light.
         lamps: point lights (night, dusk). clouds: drifting cloud shadows.
         drift: amplitude of a slow global illumination change (0 = none; auto exposure, passing haze).
     """
 
-    sun_azimuth_deg: float = 140.0
-    sun_elevation_deg: float = 49.5
+    sun_azimuth_deg: float = 139.97
+    sun_elevation_deg: float = 49.33
     sun: float = 0.80
     ambient: float = 0.32
     tint: Colour = (1.0, 1.0, 1.0)

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from photogrammetry.camera import CameraModel
-from photogrammetry.scene import raycast, world
+from photogrammetry.scene import lighting, raycast, world
 from photogrammetry.scene.body import Capsules
 from photogrammetry.scene.raycast import Lighting
 from photogrammetry.scene.rig import ray_grid
+from photogrammetry.scene.spec import LampSpec
 
 GAMMA = 2.2
 _LUT_BITS = 12
@@ -67,7 +68,15 @@ class Coverage:
 
 
 class CameraRenderer:
-    """Renders frames of one camera (site frame ``T_cam_site``) with ``supersample`` K."""
+    """Renders frames of one camera (site frame ``T_cam_site``) with ``supersample`` K.
+
+    Per frame, each moving object is cast only over its own screen rect (and each of its capsules over the
+    capsule's rect), keeping a running nearest hit per merged region, so time and memory grow with the sum
+    of the objects' screen areas, not with their number times the merged area. Objects are shaded by the
+    same light as the static world (sun, sky, lamps, static hard shadows) and cast hard shadows on the
+    ground: from the sun (a parallel projection test) and from every lamp (a shadow ray from each ground
+    sample to the lamp against the object's capsules). Objects cast no shadows on each other or on walls.
+    """
 
     def __init__(self, camera: CameraModel, T_cam_site: np.ndarray, supersample: int, scene: world.StaticWorld,
                  lighting: Lighting):
@@ -83,12 +92,16 @@ class CameraRenderer:
         hits = world.render_static(scene, lighting, self.origin, dirs.reshape(-1, 3))
         self.t_static = hits.t.reshape(hk, wk).astype(np.float32)
         self.rgb_static = hits.rgb.reshape(hk, wk, 3)
-        self.fac_static = hits.shadow_factor.reshape(hk, wk)
+        self.albedo_static = hits.albedo.reshape(hk, wk, 3)
+        self.lit_static = hits.lit.reshape(hk, wk)
+        self.ground_static = hits.kind.reshape(hk, wk) == world.KIND_GROUND
         self.static_linear = self._down(self.rgb_static)
-        self.static_encoded = encode_float(self.static_linear)
         pts = self.origin + np.where(np.isfinite(self.t_static), self.t_static, 0.0)[..., None] * dirs
         self.ground_xy = self._down(pts[..., :2])
-        self.static_fac = self._down(self.fac_static[..., None])[..., 0]
+        sun = self._down(hits.sun_rgb.reshape(hk, wk, 3)).sum(axis=2)
+        total = self.static_linear.sum(axis=2)
+        # fraction of each pixel's static radiance that is not direct sunlight (summed over the channels)
+        self.static_fac = np.where(total > 0, 1.0 - sun / np.maximum(total, 1e-12), 1.0).astype(np.float32)
 
     def _down(self, a: np.ndarray) -> np.ndarray:
         """Mean over each pixel's K x K supersamples: (H*K, W*K, ...) -> (H, W, ...) float32."""
@@ -121,19 +134,30 @@ class CameraRenderer:
 
     def _capsule_rects(self, caps: Capsules) -> np.ndarray:
         """(M, 4) pixel rects [u0, v0, u1, v1] (unclamped, 2 px margin) of each capsule's bounding box."""
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-        lo = np.minimum(caps.a, caps.b) - caps.r[:, None]
-        hi = np.maximum(caps.a, caps.b) + caps.r[:, None]
-        corners = ((lo + hi) / 2)[:, None, :] + signs[None] * ((hi - lo) / 2)[:, None, :]
-        return self._project_rects(corners) + np.array([-2.0, -2.0, 2.0, 2.0])
+        return self._project_rects(_bbox_corners(caps)) + _MARGIN
 
     def _shadow_rects(self, caps: Capsules) -> np.ndarray:
-        """(M, 4) pixel rects of each capsule's shadow footprint on the ground (2 px margin)."""
+        """(M, 4) pixel rects of each capsule's sun shadow footprint on the ground (2 px margin); empty
+        (0, 4) without direct sun."""
+        if not self.lighting.sun_up:
+            return np.zeros((0, 4))
         lo, hi = _shadow_boxes(caps, self.lighting.s)
         corners = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
                             np.stack([lo[:, 0], hi[:, 1]], 1), np.stack([hi[:, 0], hi[:, 1]], 1)], axis=1)
         corners = np.concatenate([corners, np.zeros(corners.shape[:2] + (1,))], axis=2)
-        return self._project_rects(corners) + np.array([-2.0, -2.0, 2.0, 2.0])
+        return self._project_rects(corners) + _MARGIN
+
+    def _lamp_rects(self, caps: Capsules, lamp: LampSpec) -> np.ndarray:
+        """(M, 4) pixel rects of each capsule's shadow footprint on the ground under ``lamp`` (2 px margin):
+        the capsule's bounding box projected from the lamp onto z = 0. Parts of a capsule at or above the
+        lamp would cast an unbounded shadow; their footprint is cut at ``LAMP_SHADOW_REACH`` times the
+        lamp's height (shadow beyond that is not drawn)."""
+        L = np.asarray(lamp.position_m, dtype=float)
+        c = _bbox_corners(caps)
+        scale = L[2] / np.maximum(L[2] - c[..., 2:3], L[2] / LAMP_SHADOW_REACH)
+        g = L + (c - L) * scale
+        g[..., 2] = 0.0
+        return self._project_rects(g) + _MARGIN
 
     def render(self, objects: list[Capsules]) -> tuple[np.ndarray, list[Coverage], list[tuple[int, int, int, int]]]:
         """Linear radiance (H, W, 3) float32 of one frame, per-object coverage truth, re-cast regions
@@ -143,125 +167,220 @@ class CameraRenderer:
         out = self.static_linear.copy()
         if not objects:
             return out, [], []
+        lamps = [lamp for lamp in self.lighting.lamps if lamp.intensity > 0]
         rects = [self._capsule_rects(c) for c in objects]
         shadow_rects = [self._shadow_rects(c) for c in objects]
+        lamp_rects = [[self._lamp_rects(c, lamp) for lamp in lamps] for c in objects]
         extents = [np.array([r[:, 0].min(), r[:, 1].min(), r[:, 2].max(), r[:, 3].max()]) for r in rects]
         clipped = [bool(e[0] < 0 or e[1] < 0 or e[2] > W - 1 or e[3] > H - 1) for e in extents]
         boxes = []
-        for r, sr in zip(rects, shadow_rects):
-            allr = np.concatenate([r, sr])
-            boxes.append([allr[:, 0].min(), allr[:, 1].min(), allr[:, 2].max(), allr[:, 3].max()])
-        regions = _merge_rects([_clamp_rect(b, W, H) for b in boxes])
-        caps_all = Capsules.concat(objects)
-        owner = np.concatenate([np.full(c.a.shape[0], j) for j, c in enumerate(objects)])
+        for r, sr, lr in zip(rects, shadow_rects, lamp_rects):
+            allr = np.concatenate([r, sr, *lr])
+            boxes.append(_clamp_rect([allr[:, 0].min(), allr[:, 1].min(), allr[:, 2].max(), allr[:, 3].max()], W, H))
+        regions = _merge_rects(boxes)
         clamped = [_clamp_rect(e, W, H) for e in extents]
-        acc = [(e, np.zeros((e[3] - e[1], e[2] - e[0]), np.float32), np.zeros((e[3] - e[1], e[2] - e[0]), np.float32))
-               if e is not None else None for e in clamped]
+        coverages = [Coverage(0, 0, np.zeros((0, 0), np.float32), 0.0, 0.0, c) for c in clipped]
         for region in regions:
-            self._render_region(out, caps_all, owner, np.concatenate(rects), np.concatenate(shadow_rects), region, acc)
-        coverages = []
-        for j in range(len(objects)):
-            if acc[j] is None:
-                coverages.append(Coverage(0, 0, np.zeros((0, 0), np.float32), 0.0, 0.0, clipped[j]))
-                continue
-            (u0, v0, _, _), full, vis = acc[j]
-            coverages.append(Coverage(u0, v0, vis, float(vis.sum()), float(full.sum()), clipped[j]))
+            members = [j for j, b in enumerate(boxes) if b is not None and _inside(b, region)]
+            job = _RegionJob(region, [objects[j] for j in members], [rects[j] for j in members],
+                             [shadow_rects[j] for j in members], [lamp_rects[j] for j in members],
+                             [clamped[j] for j in members])
+            for j, cov in zip(members, self._render_region(out, job, lamps)):
+                if cov is not None:
+                    x0, y0, full, vis = cov
+                    coverages[j] = Coverage(x0, y0, vis, float(vis.sum()), float(full.sum()), clipped[j])
         return out, coverages, regions
 
-    def _render_region(self, out, caps: Capsules, owner, rects, shadow_rects, region, acc) -> None:
+    def _sample_rect(self, rect, region) -> tuple[int, int, int, int]:
+        """Supersample index bounds (row0, row1, col0, col1), relative to ``region``'s first sample, of the
+        samples whose centres can fall in pixel rect ``rect`` (continuous px, OpenCV centres), clipped to
+        the region."""
         k = self.k
         u0, v0, u1, v1 = region
+        a0 = int(np.clip(np.floor((rect[0] - u0 + 0.5) * k), 0, (u1 - u0) * k))
+        a1 = int(np.clip(np.ceil((rect[2] - u0 + 0.5) * k), 0, (u1 - u0) * k))
+        b0 = int(np.clip(np.floor((rect[1] - v0 + 0.5) * k), 0, (v1 - v0) * k))
+        b1 = int(np.clip(np.ceil((rect[3] - v0 + 0.5) * k), 0, (v1 - v0) * k))
+        return b0, max(b0, b1), a0, max(a0, a1)
+
+    def _render_region(self, out: np.ndarray, job: _RegionJob, lamps: list[LampSpec]) -> list:
+        """Cast, shade and shadow the region's objects into ``out``; returns per member (x0, y0, full coverage,
+        visible coverage) or None for an object outside the image."""
+        k = self.k
+        u0, v0, u1, v1 = job.region
         hk, wk = (v1 - v0) * k, (u1 - u0) * k
-        d = self.dirs[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
-        t_static = self.t_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1).astype(np.float64)
-        rgb = self.rgb_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1, 3).astype(np.float64)
-        fac = self.fac_static[v0 * k:v1 * k, u0 * k:u1 * k].reshape(-1)
-        cols = np.arange(wk)
-        rows = np.arange(hk)
-
-        def subset(rect) -> np.ndarray:
-            a0 = int(np.clip(np.floor((rect[0] - u0 + 0.5) * k), 0, wk))
-            a1 = int(np.clip(np.ceil((rect[2] - u0 + 0.5) * k), 0, wk))
-            b0 = int(np.clip(np.floor((rect[1] - v0 + 0.5) * k), 0, hk))
-            b1 = int(np.clip(np.ceil((rect[3] - v0 + 0.5) * k), 0, hk))
-            if a1 <= a0 or b1 <= b0:
-                return np.zeros(0, dtype=np.int64)
-            return (rows[b0:b1, None] * wk + cols[None, a0:a1]).ravel()
-
-        n_obj = len(acc)
-        t_obj = np.full((n_obj, d.shape[0]), np.inf)
-        i_obj = np.full((n_obj, d.shape[0]), -1, dtype=np.int64)
-        for j in range(n_obj):
-            members = np.nonzero(owner == j)[0]
-            subsets = [subset(rects[m]) for m in members]
-            t, i = raycast.capsules(self.origin, d, caps.a[members], caps.b[members], caps.r[members], subsets)
-            t_obj[j], i_obj[j] = t, np.where(i >= 0, members[np.maximum(i, 0)], -1)
-        first = np.argmin(t_obj, axis=0)
-        t_dyn = t_obj[first, np.arange(d.shape[0])]
-        person = t_dyn < t_static
-        self._cast_shadows(caps, shadow_rects, subset, d, t_static, person, rgb, fac)
-        pi = np.nonzero(person)[0]
-        if pi.size:
-            m = i_obj[first[pi], pi]
-            p = self.origin + t_dyn[pi, None] * d[pi]
+        rs, cs = slice(v0 * k, v1 * k), slice(u0 * k, u1 * k)
+        t_static = self.t_static[rs, cs]
+        t_best = np.full((hk, wk), np.inf)
+        cap_best = np.full((hk, wk), -1, dtype=np.int64)
+        caps = Capsules.concat(job.objects)
+        offsets = np.cumsum([0] + [c.a.shape[0] for c in job.objects])
+        full_cov = []
+        for jj, (obj, rects, ext) in enumerate(zip(job.objects, job.rects, job.extents)):
+            if ext is None:
+                full_cov.append(None)
+                continue
+            ex0, ey0, ex1, ey1 = ext
+            sub = (ext[0], ext[1], ext[2], ext[3])
+            h, w = (ey1 - ey0) * k, (ex1 - ex0) * k
+            d = self.dirs[ey0 * k:ey1 * k, ex0 * k:ex1 * k].reshape(-1, 3).astype(np.float64)
+            subsets = [_flat_indices(*self._sample_rect(r, sub), w) for r in rects]
+            t, i = raycast.capsules(self.origin, d, obj.a, obj.b, obj.r, subsets)
+            t, i = t.reshape(h, w), i.reshape(h, w)
+            full_cov.append(self._down(np.isfinite(t)[..., None].astype(np.float32))[..., 0])
+            win = (slice((ey0 - v0) * k, (ey1 - v0) * k), slice((ex0 - u0) * k, (ex1 - u0) * k))
+            tb, cb = t_best[win], cap_best[win]
+            better = t < tb
+            tb[better] = t[better]
+            cb[better] = offsets[jj] + i[better]
+        person = t_best < t_static
+        owner = np.searchsorted(offsets, cap_best, side="right") - 1
+        rgb = self.rgb_static[rs, cs].copy()
+        self._cast_shadows(job, caps, offsets, person, rgb, lamps)
+        pr, pc = np.nonzero(person)
+        if pr.size:
+            m = cap_best[pr, pc]
+            d = self.dirs[v0 * k + pr, u0 * k + pc].astype(np.float64)
+            p = self.origin + t_best[pr, pc, None] * d
             normals = raycast.capsule_normals(p, caps.a[m], caps.b[m])
-            lit = (~world.in_static_shadow(self.world, p, self.lighting.s)).astype(np.float64)
-            irr, _ = self.lighting.shade(normals, lit)
+            irr, _, _ = world.irradiance(self.world, self.lighting, p, normals)
             stripe = 1.0 + caps.stripes[m] * np.sign(np.sin(2 * np.pi * p[:, 2] / 0.07))
-            rgb[pi] = caps.color[m] * (irr * stripe)[:, None]
-        out[v0:v1, u0:u1] = self._down(rgb.reshape(hk, wk, 3))
-        for j in range(n_obj):
-            if acc[j] is None:
+            rgb[pr, pc] = caps.color[m] * (irr * stripe[:, None])
+        out[v0:v1, u0:u1] = self._down(rgb)
+        result = []
+        for jj, ext in enumerate(job.extents):
+            if ext is None:
+                result.append(None)
                 continue
-            (e0, f0, e1, f1), full, vis = acc[j]
-            a0, b0, a1, b1 = max(u0, e0), max(v0, f0), min(u1, e1), min(v1, f1)
-            if a1 <= a0 or b1 <= b0:
-                continue
-            sl = (slice(b0 - v0, b1 - v0), slice(a0 - u0, a1 - u0))
-            dst = (slice(b0 - f0, b1 - f0), slice(a0 - e0, a1 - e0))
-            full[dst] = self._down(np.isfinite(t_obj[j]).reshape(hk, wk, 1).astype(np.float32))[..., 0][sl]
-            vis[dst] = self._down((person & (first == j)).reshape(hk, wk, 1).astype(np.float32))[..., 0][sl]
+            ex0, ey0, ex1, ey1 = ext
+            win = (slice((ey0 - v0) * k, (ey1 - v0) * k), slice((ex0 - u0) * k, (ex1 - u0) * k))
+            seen = (person[win] & (owner[win] == jj))[..., None].astype(np.float32)
+            result.append((ex0, ey0, full_cov[jj], self._down(seen)[..., 0]))
+        return result
 
-    def _cast_shadows(self, caps: Capsules, shadow_rects, subset, d, t_static, person, rgb, fac) -> None:
-        """Darken ground samples whose sunlight a capsule blocks (rgb scaled by the shadow factor in place).
+    def _cast_shadows(self, job: _RegionJob, caps: Capsules, offsets: np.ndarray, person: np.ndarray,
+                      rgb: np.ndarray, lamps: list[LampSpec]) -> None:
+        """Remove from ``rgb`` (region samples, in place) the light that the objects block on the ground.
 
-        A ground point g is in a capsule's shadow iff the sun line through g meets the capsule, i.e. g lies in
-        the capsule's parallel projection along the sun onto z = 0: the projected segment swept by the
-        projected sphere, an ellipse (semi-axes r and r / s_z). Shrinking the sun-azimuth axis by s_z turns
-        the ellipse into a circle, so the test is a 2-D point-to-segment distance <= r.
+        Sun: a ground point g is in a capsule's shadow iff the sun line through g meets the capsule, i.e. g
+        lies in the capsule's parallel projection along the sun onto z = 0: the projected segment swept by
+        the projected sphere, an ellipse (semi-axes r and r / s_z). Shrinking the sun-azimuth axis by s_z
+        turns the ellipse into a circle, so the test is a 2-D point-to-segment distance <= r.
+        Lamps: g is in a capsule's shadow iff the segment from g to the lamp meets the capsule (a ray cast).
+        A shadowed sample loses exactly the blocked source's share (albedo x that source's irradiance),
+        once per source however many capsules block it; only samples that source reached are touched.
         """
+        k = self.k
+        u0, v0 = job.region[0], job.region[1]
+        rs = slice(v0 * k, v0 * k + rgb.shape[0])
+        cs = slice(u0 * k, u0 * k + rgb.shape[1])
+        ground = self.ground_static[rs, cs] & ~person
+        lit = self.lit_static[rs, cs]
+        albedo = self.albedo_static[rs, cs]
+        up = np.array([0.0, 0.0, 1.0])
+        light = self.lighting
+        sources = []
+        if light.sun_up:
+            sources.append((0, job.shadow_rects, self._sun_shadow_test))
+        for li, lamp in enumerate(lamps):
+            sources.append((1 + li, [lr[li] for lr in job.lamp_rects], _lamp_shadow_test(lamp)))
+        for bit, rects_per_obj, test in sources:
+            shadow = np.zeros(rgb.shape[:2], dtype=bool)
+            cand = ground & ((lit & np.uint16(1 << bit)) > 0)
+            for jj, rects in enumerate(rects_per_obj):
+                for mi, rect in enumerate(rects):
+                    b0, b1, a0, a1 = self._sample_rect(rect, job.region)
+                    sel = cand[b0:b1, a0:a1]
+                    if not sel.any():
+                        continue
+                    rr, cc = np.nonzero(sel)
+                    rr, cc = rr + b0, cc + a0
+                    p = self.origin + self.t_static[v0 * k + rr, u0 * k + cc, None].astype(np.float64) * \
+                        self.dirs[v0 * k + rr, u0 * k + cc].astype(np.float64)
+                    m = offsets[jj] + mi
+                    hit = test(p, caps.a[m], caps.b[m], float(caps.r[m]))
+                    shadow[rr[hit], cc[hit]] = True
+            rr, cc = np.nonzero(shadow)
+            if rr.size == 0:
+                continue
+            if bit == 0:
+                share = np.asarray(light.tint, dtype=float) * (light.sun * max(float(light.s[2]), 0.0))
+                loss = albedo[rr, cc] * share
+            else:
+                lamp = lamps[bit - 1]
+                p = self.origin + self.t_static[v0 * k + rr, u0 * k + cc, None].astype(np.float64) * \
+                    self.dirs[v0 * k + rr, u0 * k + cc].astype(np.float64)
+                e = lighting.lamp_irradiance(lamp, p, np.broadcast_to(up, p.shape))
+                loss = albedo[rr, cc] * (e[:, None] * np.asarray(lamp.colour, dtype=float))
+            rgb[rr, cc] = np.maximum(rgb[rr, cc] - loss, 0.0)
+
+    def _sun_shadow_test(self, p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+        """(N,) ground points ``p`` (N, 3) in the sun shadow of the capsule a-b, radius r (see ``_cast_shadows``)."""
         s = self.lighting.s
-        union = np.array([shadow_rects[:, 0].min(), shadow_rects[:, 1].min(), shadow_rects[:, 2].max(),
-                          shadow_rects[:, 3].max()])
-        cand = subset(union)
-        if cand.size == 0:
-            return
-        cand = cand[~person[cand] & np.isfinite(t_static[cand])]
-        p = self.origin + t_static[cand, None] * d[cand]
-        ground = np.abs(p[:, 2]) < 1e-3
-        cand, p = cand[ground], p[ground]
-        if cand.size == 0:
-            return
         az = s[:2] / np.linalg.norm(s[:2])
         M = np.stack([az * s[2], np.array([-az[1], az[0]])])  # rows: shrunk sun-azimuth axis, perpendicular
 
         def flat(points):
-            g = points[:, :2] - (points[:, 2:3] / s[2]) * s[None, :2]
+            g = points[..., :2] - (points[..., 2:3] / s[2]) * s[:2]
             return g @ M.T
 
-        q = flat(p)
-        qa, qb = flat(caps.a), flat(caps.b)
-        qx, qy = q[:, 0], q[:, 1]
-        shadowed = np.zeros(cand.size, dtype=bool)
-        for m in range(caps.a.shape[0]):
-            ex, ey = qb[m] - qa[m]
-            wx, wy = qx - qa[m, 0], qy - qa[m, 1]
-            ee = ex * ex + ey * ey
-            h = np.clip((wx * ex + wy * ey) / ee, 0.0, 1.0) if ee > 1e-12 else 0.0
-            dx, dy = wx - h * ex, wy - h * ey
-            shadowed |= dx * dx + dy * dy <= caps.r[m] ** 2
-        hit = cand[shadowed]
-        rgb[hit] *= fac[hit, None]
+        q, qa, qb = flat(p), flat(a), flat(b)
+        e = qb - qa
+        wv = q - qa
+        ee = float(e @ e)
+        h = np.clip((wv @ e) / ee, 0.0, 1.0) if ee > 1e-12 else 0.0
+        dv = wv - np.multiply.outer(h, e) if ee > 1e-12 else wv
+        return (dv * dv).sum(axis=1) <= r * r
+
+
+@dataclass(frozen=True)
+class _RegionJob:
+    """The objects of one merged region: their capsules, per-capsule pixel rects (primary, sun shadow, per
+    lamp shadow) and clamped integer extents (None: outside the image)."""
+
+    region: tuple[int, int, int, int]
+    objects: list[Capsules]
+    rects: list[np.ndarray]
+    shadow_rects: list[np.ndarray]
+    lamp_rects: list[list[np.ndarray]]
+    extents: list[tuple[int, int, int, int] | None]
+
+
+def _lamp_shadow_test(lamp: LampSpec):
+    """A test (p (N, 3), a, b, r) -> (N,) bool: the segment from ground point p to ``lamp`` meets the capsule."""
+    L = np.asarray(lamp.position_m, dtype=float)
+
+    def test(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+        to = L - p
+        dist = np.linalg.norm(to, axis=1)
+        d = to / dist[:, None]
+        t = raycast.capsule_distance([p[:, 0], p[:, 1], p[:, 2]], [d[:, 0], d[:, 1], d[:, 2]], a, b, r)
+        return t < dist
+
+    return test
+
+
+LAMP_SHADOW_REACH = 25.0
+"""A lamp shadow's footprint ends at this many lamp heights from the lamp (parts above the lamp)."""
+_MARGIN = np.array([-2.0, -2.0, 2.0, 2.0])
+
+
+def _bbox_corners(caps: Capsules) -> np.ndarray:
+    """(M, 8, 3) corners of each capsule's axis-aligned bounding box (site frame, m)."""
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    lo = np.minimum(caps.a, caps.b) - caps.r[:, None]
+    hi = np.maximum(caps.a, caps.b) + caps.r[:, None]
+    return ((lo + hi) / 2)[:, None, :] + signs[None] * ((hi - lo) / 2)[:, None, :]
+
+
+def _flat_indices(b0: int, b1: int, a0: int, a1: int, width: int) -> np.ndarray:
+    """Row-major flat indices of the sample block rows b0:b1, columns a0:a1 of an array ``width`` wide."""
+    return (np.arange(b0, b1)[:, None] * width + np.arange(a0, a1)[None, :]).ravel()
+
+
+def _inside(rect, region) -> bool:
+    """Integer rect (u0, v0, u1, v1) lies within ``region``."""
+    return rect[0] >= region[0] and rect[1] >= region[1] and rect[2] <= region[2] and rect[3] <= region[3]
 
 
 def _shadow_boxes(caps: Capsules, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,8 +1,12 @@
-"""The static courtyard: textured ground, walls, crates, poles and surveyed targets (site frame, metres).
+"""The static world: textured ground, walls, crates, poles and surveyed targets (site frame, metres).
 
 Targets are flat plates whose centre is the surveyed point: a white square of side ``2 * half_m`` holding a
 black disk of radius ``0.8 * half_m`` with two opposite white quadrants, so the centre is a saddle point
 (an X corner) that a marker or ``cv2.cornerSubPix`` finds to a fraction of a pixel.
+
+Shading is linear radiance = albedo x irradiance, the irradiance being the tinted sky, the direct sun
+unless a box or pole hides it, and every lamp (``photogrammetry.scene.lighting.lamp_irradiance``) unless a
+box or pole lies between the point and the lamp (hard shadows). The ground itself occludes nothing.
 """
 
 from __future__ import annotations
@@ -11,13 +15,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from photogrammetry.scene import raycast
+from photogrammetry.errors import InputError
+from photogrammetry.scene import raycast, textures
+from photogrammetry.scene.lighting import lamp_irradiance
 from photogrammetry.scene.raycast import Lighting
+from photogrammetry.scene.spec import GROUNDS, MATERIALS, BoxSpec, PoleSpec, TargetSpec, WorldSpec
 
-SKY = np.array([0.55, 0.66, 0.82])
 WHITE, BLACK = 0.85, 0.035
-BRICK, WOOD, CONCRETE = 0, 1, 2
 KIND_SKY, KIND_GROUND, KIND_BOX, KIND_POLE = 0, 1, 2, 3
+NOMINAL_AMBIENT = 0.32
+"""Ambient factor under which the sky has the radiance ``textures.SKY``; the sky scales with the ambient."""
+LIT_SUN = 1
+"""Bit of ``StaticHits.lit``: direct sun reaches the point; bit ``1 << (1 + l)``: lamp l reaches it."""
 
 
 @dataclass(frozen=True)
@@ -42,45 +51,87 @@ class StaticWorld:
     """Everything that does not move.
 
     Attributes:
-        box_lo, box_hi: (M, 3) corners of axis-aligned boxes; box_material: (M,) BRICK/WOOD/CONCRETE.
+        box_lo, box_hi: (M, 3) corners of axis-aligned boxes; box_material: (M,) index into
+            ``spec.MATERIALS``; box_colour: (M, 3) paint albedo (used by ``metal``).
         pole_xy: (P, 2), pole_r: (P,), pole_top: (P,) vertical poles standing on the ground.
         targets: the surveyed plates. seed: texture seed.
+        ground: ground texture (``spec.GROUNDS``); ground_tint: its albedo multiplier.
+        photo: (H, W, 3) float32 albedo map of the ``photo`` ground and boxes (None without one);
+        photo_m_per_px: its scale on a surface (m per image pixel).
     """
 
     box_lo: np.ndarray
     box_hi: np.ndarray
     box_material: np.ndarray
+    box_colour: np.ndarray
     pole_xy: np.ndarray
     pole_r: np.ndarray
     pole_top: np.ndarray
     targets: tuple[Target, ...]
     seed: int
+    ground: str = "paving"
+    ground_tint: float = 1.0
+    photo: np.ndarray | None = None
+    photo_m_per_px: float = 0.01
 
 
-def _ground_target(tid: str, x: float, y: float, angle_deg: float, role: str) -> Target:
+def build_world(spec: WorldSpec, seed: int) -> StaticWorld:
+    """The ``StaticWorld`` of ``spec`` with texture seed ``seed``; reads the photo texture if the ground or
+    a box uses it. Raises InputError on an unknown ground or material, or a photo that is missing or unset."""
+    if spec.ground not in GROUNDS:
+        raise InputError(f"ground {spec.ground!r}: choose one of {', '.join(GROUNDS)}")
+    for b in spec.boxes:
+        if b.material not in MATERIALS:
+            raise InputError(f"box material {b.material!r}: choose one of {', '.join(MATERIALS)}")
+    wants_photo = spec.ground == "photo" or any(b.material == "photo" for b in spec.boxes)
+    if wants_photo and not spec.photo:
+        raise InputError("the world uses a photo texture but WorldSpec.photo is not set")
+    photo = textures.load_photo(spec.photo) if spec.photo and wants_photo else None
+    boxes = spec.boxes
+    return StaticWorld(
+        box_lo=np.array([b.lo_m for b in boxes], dtype=float).reshape(-1, 3),
+        box_hi=np.array([b.hi_m for b in boxes], dtype=float).reshape(-1, 3),
+        box_material=np.array([MATERIALS.index(b.material) for b in boxes], dtype=np.int64),
+        box_colour=np.array([b.colour for b in boxes], dtype=float).reshape(-1, 3),
+        pole_xy=np.array([p.xy_m for p in spec.poles], dtype=float).reshape(-1, 2),
+        pole_r=np.array([p.radius_m for p in spec.poles], dtype=float),
+        pole_top=np.array([p.top_m for p in spec.poles], dtype=float),
+        targets=tuple(Target(t.id, t.centre_m, t.e1, t.e2, t.half_m, t.role) for t in spec.targets),
+        seed=int(seed),
+        ground=spec.ground,
+        ground_tint=float(spec.ground_tint),
+        photo=photo,
+        photo_m_per_px=float(spec.photo_m_per_px),
+    )
+
+
+def _ground_target(tid: str, x: float, y: float, angle_deg: float, role: str) -> TargetSpec:
     # plates grow with range so that their foreshortened image stays >= ~12 px tall at 1024 x 768
     a = np.radians(angle_deg)
     half = 0.25 if y < 10.0 else 0.35
-    return Target(tid, (x, y, 0.0), (np.cos(a), np.sin(a), 0.0), (-np.sin(a), np.cos(a), 0.0), half, role)
+    return TargetSpec(tid, (x, y, 0.0), (float(np.cos(a)), float(np.sin(a)), 0.0),
+                      (float(-np.sin(a)), float(np.cos(a)), 0.0), half, role)
 
 
-def _front_target(tid: str, x: float, y: float, z: float, half: float, role: str) -> Target:
+def _front_target(tid: str, x: float, y: float, z: float, half: float, role: str) -> TargetSpec:
     # on a face with outward normal -y (facing the cameras): e1 = +x, e2 = +z gives normal e1 x e2 = -y
-    return Target(tid, (x, y, z), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), half, role)
+    return TargetSpec(tid, (x, y, z), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), half, role)
 
 
-def courtyard(seed: int = 0) -> StaticWorld:
-    """The demo courtyard in front of the rig (cameras at y = 0 looking towards +y)."""
-    boxes = [
-        ((-14.0, 21.0, 0.0), (14.0, 21.5, 3.2), BRICK),  # back wall
-        ((-8.0, 4.0, 0.0), (-7.5, 21.5, 3.6), BRICK),  # left wall
-        ((7.0, 4.0, 0.0), (7.5, 21.5, 3.0), BRICK),  # right wall
-        ((-2.5, 14.0, 0.0), (-1.7, 14.8, 0.9), WOOD),  # crate A
-        ((2.6, 15.0, 0.0), (3.4, 15.6, 1.0), WOOD),  # crate B
-        ((-5.5, 10.5, 0.0), (-4.6, 11.3, 0.7), WOOD),  # crate C
-        ((-2.9, 7.9, 0.0), (-1.9, 8.5, 0.5), CONCRETE),  # planter in front of track 1
-        ((4.0, 8.5, 0.0), (5.6, 8.9, 0.45), CONCRETE),  # bench block
-    ]
+def courtyard_spec() -> WorldSpec:
+    """The demo courtyard in front of the rig (cameras at y = 0 looking towards +y): brick walls, crates,
+    a planter and a bench block, three poles, thirteen targets on the paving and on faces."""
+    boxes = (
+        BoxSpec((-14.0, 21.0, 0.0), (14.0, 21.5, 3.2), "brick"),  # back wall
+        BoxSpec((-8.0, 4.0, 0.0), (-7.5, 21.5, 3.6), "brick"),  # left wall
+        BoxSpec((7.0, 4.0, 0.0), (7.5, 21.5, 3.0), "brick"),  # right wall
+        BoxSpec((-2.5, 14.0, 0.0), (-1.7, 14.8, 0.9), "wood"),  # crate A
+        BoxSpec((2.6, 15.0, 0.0), (3.4, 15.6, 1.0), "wood"),  # crate B
+        BoxSpec((-5.5, 10.5, 0.0), (-4.6, 11.3, 0.7), "wood"),  # crate C
+        BoxSpec((-2.9, 7.9, 0.0), (-1.9, 8.5, 0.5), "concrete"),  # planter in front of track 1
+        BoxSpec((4.0, 8.5, 0.0), (5.6, 8.9, 0.45), "concrete"),  # bench block
+    )
+    poles = (PoleSpec((1.5, 8.2), 0.06, 4.0), PoleSpec((-4.0, 17.5), 0.08, 4.5), PoleSpec((5.2, 12.5), 0.05, 3.2))
     targets = (
         _ground_target("T01", -2.0, 7.2, 10.0, "control"),
         _ground_target("T02", 2.2, 7.6, -15.0, "control"),
@@ -96,16 +147,12 @@ def courtyard(seed: int = 0) -> StaticWorld:
         _front_target("T12", 0.8, 21.0, 0.95, 0.2, "check"),
         _front_target("T13", 3.6, 21.0, 0.6, 0.2, "control"),
     )
-    return StaticWorld(
-        box_lo=np.array([b[0] for b in boxes]),
-        box_hi=np.array([b[1] for b in boxes]),
-        box_material=np.array([b[2] for b in boxes]),
-        pole_xy=np.array([[1.5, 8.2], [-4.0, 17.5], [5.2, 12.5]]),
-        pole_r=np.array([0.06, 0.08, 0.05]),
-        pole_top=np.array([4.0, 4.5, 3.2]),
-        targets=targets,
-        seed=int(seed),
-    )
+    return WorldSpec(ground="paving", boxes=boxes, poles=poles, targets=targets)
+
+
+def courtyard(seed: int = 0) -> StaticWorld:
+    """The demo courtyard (``courtyard_spec``) with texture seed ``seed``."""
+    return build_world(courtyard_spec(), seed)
 
 
 @dataclass(frozen=True)
@@ -115,13 +162,17 @@ class StaticHits:
     Attributes:
         t: (N,) distance to the first static surface (inf = sky), m.
         rgb: (N, 3) linear radiance (albedo x irradiance), float32.
-        shadow_factor: (N,) factor that turns the radiance into its value in a shadow (sky light only).
+        albedo: (N, 3) albedo of the surface hit (0 for the sky), float32.
+        sun_rgb: (N, 3) the part of ``rgb`` due to direct sunlight, float32.
+        lit: (N,) uint16 bits: ``LIT_SUN`` and ``1 << (1 + l)`` for each light source reaching the point.
         kind: (N,) KIND_* of the surface hit.
     """
 
     t: np.ndarray
     rgb: np.ndarray
-    shadow_factor: np.ndarray
+    albedo: np.ndarray
+    sun_rgb: np.ndarray
+    lit: np.ndarray
     kind: np.ndarray
 
 
@@ -140,13 +191,47 @@ def intersect_static(world: StaticWorld, origin: np.ndarray, dirs: np.ndarray) -
     return t, kind, index
 
 
-def in_static_shadow(world: StaticWorld, points: np.ndarray, sun: np.ndarray) -> np.ndarray:
-    """(N,) True where the sun is hidden from ``points`` (N, 3) by a box or a pole."""
-    dirs = np.broadcast_to(sun, points.shape)
-    start = points + 1e-4 * sun
+def occluded(world: StaticWorld, points: np.ndarray, dirs: np.ndarray, max_t: np.ndarray | float = np.inf
+             ) -> np.ndarray:
+    """(N,) True where a box or pole lies along the shadow ray from ``points`` (N, 3) along unit ``dirs``
+    ((N, 3) or (3,)) closer than ``max_t`` (m; inf for the sun, the distance to a lamp)."""
+    dirs = np.broadcast_to(dirs, points.shape)
+    start = points + 1e-4 * dirs
     tb, _ = raycast.boxes(start, dirs, world.box_lo, world.box_hi)
     tp, _ = raycast.vertical_cylinders(start, dirs, world.pole_xy, world.pole_r, world.pole_top)
-    return np.isfinite(tb) | np.isfinite(tp)
+    return (tb < max_t) | (tp < max_t)
+
+
+def irradiance(world: StaticWorld, lighting: Lighting, points: np.ndarray, normals: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Light at surface ``points`` (N, 3) with unit ``normals`` (N, 3), the static world casting hard shadows:
+    (total irradiance (N, 3), its direct-sun part (N, 3), ``lit`` bits (N,) uint16, see ``LIT_SUN``)."""
+    n = points.shape[0]
+    lit = np.zeros(n, dtype=np.uint16)
+    if lighting.sun_up:
+        sun_vis = ~occluded(world, points, lighting.s)
+        lit[sun_vis] |= LIT_SUN
+        total, sky = lighting.shade(normals, sun_vis.astype(np.float64))
+    else:
+        total, sky = lighting.shade(normals)
+    sun = total - sky
+    for li, lamp in enumerate(lighting.lamps):
+        e = lamp_irradiance(lamp, points, normals)
+        cand = np.nonzero(e > 0)[0]
+        if cand.size == 0:
+            continue
+        to_lamp = np.asarray(lamp.position_m, dtype=float) - points[cand]
+        dist = np.linalg.norm(to_lamp, axis=1)
+        vis = ~occluded(world, points[cand], to_lamp / dist[:, None], dist)
+        hit = cand[vis]
+        total[hit] += e[hit, None] * np.asarray(lamp.colour, dtype=float)
+        lit[hit] |= np.uint16(1 << (1 + li))
+    return total, sun, lit
+
+
+def sky_radiance(lighting: Lighting) -> np.ndarray:
+    """(3,) linear radiance of the sky: ``textures.SKY`` scaled by the ambient factor and tinted."""
+    return textures.SKY * (lighting.ambient / NOMINAL_AMBIENT) * np.asarray(lighting.tint, dtype=float)
 
 
 def render_static(world: StaticWorld, lighting: Lighting, origin: np.ndarray, dirs: np.ndarray,
@@ -155,48 +240,71 @@ def render_static(world: StaticWorld, lighting: Lighting, origin: np.ndarray, di
     n = dirs.shape[0]
     t_all = np.empty(n)
     rgb_all = np.empty((n, 3), dtype=np.float32)
-    fac_all = np.empty(n, dtype=np.float32)
+    alb_all = np.zeros((n, 3), dtype=np.float32)
+    sun_all = np.zeros((n, 3), dtype=np.float32)
+    lit_all = np.zeros(n, dtype=np.uint16)
     kind_all = np.empty(n, dtype=np.int8)
+    sky = sky_radiance(lighting)
     for s in range(0, n, chunk):
-        d = dirs[s:s + chunk].astype(np.float64)
+        e = min(n, s + chunk)
+        d = dirs[s:e].astype(np.float64)
         t, kind, index = intersect_static(world, origin, d)
-        rgb = np.tile(SKY, (d.shape[0], 1))
-        fac = np.ones(d.shape[0])
+        rgb = np.tile(sky, (d.shape[0], 1))
         hit = np.isfinite(t)
         p = origin + t[hit, None] * d[hit]
         k, ix = kind[hit], index[hit]
-        normals = np.zeros_like(p)
-        normals[k == KIND_GROUND] = (0.0, 0.0, 1.0)
-        isbox = k == KIND_BOX
-        normals[isbox] = raycast.box_normals(p[isbox], world.box_lo[ix[isbox]], world.box_hi[ix[isbox]])
-        ispole = k == KIND_POLE
-        radial = p[ispole, :2] - world.pole_xy[ix[ispole]]
-        normals[ispole, :2] = radial / np.linalg.norm(radial, axis=1, keepdims=True)
+        normals = surface_normals(world, p, k, ix)
         albedo = _albedo(world, p, k, ix, normals)
-        lit = (~in_static_shadow(world, p, lighting.s)).astype(np.float64)
-        irr, sky = lighting.shade(normals, lit)
-        rgb[hit] = albedo * irr[:, None]
-        fac[hit] = sky / np.maximum(irr, 1e-9)
-        t_all[s:s + chunk], rgb_all[s:s + chunk], fac_all[s:s + chunk], kind_all[s:s + chunk] = t, rgb, fac, kind
-    return StaticHits(t_all, rgb_all, fac_all, kind_all)
+        total, sun, lit = irradiance(world, lighting, p, normals)
+        rgb[hit] = albedo * total
+        hs = np.nonzero(hit)[0] + s
+        alb_all[hs], sun_all[hs], lit_all[hs] = albedo, albedo * sun, lit
+        t_all[s:e], rgb_all[s:e], kind_all[s:e] = t, rgb, kind
+    return StaticHits(t_all, rgb_all, alb_all, sun_all, lit_all, kind_all)
+
+
+def surface_normals(world: StaticWorld, p: np.ndarray, kind: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """(N, 3) outward unit normals at static surface points ``p`` (N, 3) of KIND_* ``kind``, box/pole ``index``."""
+    normals = np.zeros_like(p)
+    normals[kind == KIND_GROUND] = (0.0, 0.0, 1.0)
+    isbox = kind == KIND_BOX
+    normals[isbox] = raycast.box_normals(p[isbox], world.box_lo[index[isbox]], world.box_hi[index[isbox]])
+    ispole = kind == KIND_POLE
+    radial = p[ispole, :2] - world.pole_xy[index[ispole]]
+    normals[ispole, :2] = radial / np.linalg.norm(radial, axis=1, keepdims=True)
+    return normals
 
 
 def _albedo(world: StaticWorld, p: np.ndarray, kind: np.ndarray, index: np.ndarray,
             normals: np.ndarray) -> np.ndarray:
-    """(N, 3) albedo of static surface points ``p`` (N, 3)."""
+    """(N, 3) albedo of static surface points ``p`` (N, 3): the ground texture, each box's material on
+    face coordinates, dark galvanised poles, then the targets painted over."""
     seed = world.seed
     out = np.zeros_like(p)
     g = kind == KIND_GROUND
-    out[g] = _paving(p[g, 0], p[g, 1], seed)
+    if g.any():
+        if world.ground == "photo":
+            out[g] = textures.photo(world.photo, p[g, 0], p[g, 1], world.photo_m_per_px)
+        else:
+            out[g] = textures.GROUND_TEXTURES[world.ground](p[g, 0], p[g, 1], seed)
+        out[g] *= world.ground_tint
     b = kind == KIND_BOX
     if b.any():
-        pb, nb, mat = p[b], normals[b], world.box_material[index[b]]
+        pb, nb, ib = p[b], normals[b], index[b]
+        mat = world.box_material[ib]
         s_coord = np.where(np.abs(nb[:, 0]) > 0.5, pb[:, 1], pb[:, 0])
         t_coord = np.where(np.abs(nb[:, 2]) > 0.5, pb[:, 1], pb[:, 2])
         col = np.empty_like(pb)
-        for m, fn in ((BRICK, _brick), (WOOD, _wood), (CONCRETE, _concrete)):
+        for m in np.unique(mat):
             sel = mat == m
-            col[sel] = fn(s_coord[sel], t_coord[sel], seed)
+            name = MATERIALS[m]
+            if name == "metal":
+                col[sel] = textures.metal(s_coord[sel], t_coord[sel], seed, world.box_colour[ib[sel]])
+            elif name == "photo":
+                col[sel] = textures.photo(world.photo, s_coord[sel] + 3.7 * ib[sel], t_coord[sel],
+                                          world.photo_m_per_px)
+            else:
+                col[sel] = textures.WALL_TEXTURES[name](s_coord[sel], t_coord[sel], seed)
         out[b] = col
     pl = kind == KIND_POLE
     if pl.any():
@@ -208,6 +316,7 @@ def _albedo(world: StaticWorld, p: np.ndarray, kind: np.ndarray, index: np.ndarr
 
 
 def _paint_target(target: Target, p: np.ndarray, out: np.ndarray) -> None:
+    """Paint ``target``'s pattern into ``out`` (N, 3) at the points ``p`` (N, 3) lying on its plate (2 mm)."""
     c = np.asarray(target.centre)
     reach = 1.5 * target.half_m
     near = np.ones(p.shape[0], dtype=bool)
@@ -220,46 +329,3 @@ def _paint_target(target: Target, p: np.ndarray, out: np.ndarray) -> None:
     disk = u * u + v * v <= (0.8 * target.half_m) ** 2
     value = np.where(disk & (u * v > 0), BLACK, WHITE)
     out[sel[inside]] = value[inside, None]
-
-
-def _paving(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
-    """Concrete paving slabs (0.6 m x 0.4 m, running bond) with grout, per-slab tint and fine grain."""
-    row = np.floor(y / 0.4)
-    xs = x + 0.3 * (row % 2)
-    col = np.floor(xs / 0.6)
-    fu, fv = xs / 0.6 - col, y / 0.4 - row
-    grout = (np.minimum(fu, 1 - fu) * 0.6 < 0.008) | (np.minimum(fv, 1 - fv) * 0.4 < 0.008)
-    tint = 0.8 + 0.35 * raycast.hash01(col, row, seed + 11)
-    grain = raycast.fractal_noise(x, y, 0.06, 3, seed + 13)
-    stains = raycast.fractal_noise(x, y, 2.5, 2, seed + 17)
-    lum = tint * (0.72 + 0.5 * grain) * (0.8 + 0.35 * stains)
-    lum = np.where(grout, 0.35 + 0.2 * grain, lum)
-    base = np.array([0.40, 0.38, 0.34])
-    warm = 0.03 * (raycast.hash01(col, row, seed + 19) - 0.5)
-    return lum[:, None] * (base + np.array([warm, 0 * warm, -warm]).T)
-
-
-def _brick(s: np.ndarray, z: np.ndarray, seed: int) -> np.ndarray:
-    row = np.floor(z / 0.075)
-    ss = s + 0.125 * (row % 2)
-    col = np.floor(ss / 0.25)
-    mortar = ((z / 0.075 - row) < 0.14) | ((ss / 0.25 - col) < 0.045)
-    tint = 0.75 + 0.5 * raycast.hash01(col, row, seed + 23)
-    grain = raycast.value_noise(s, z, 0.02, seed + 29)
-    brick = (tint * (0.85 + 0.3 * grain))[:, None] * np.array([0.42, 0.20, 0.13])
-    mortar_col = (0.45 + 0.1 * grain)[:, None] * np.array([0.85, 0.82, 0.76])
-    return np.where(mortar[:, None], mortar_col, brick)
-
-
-def _wood(s: np.ndarray, z: np.ndarray, seed: int) -> np.ndarray:
-    plank = np.floor(z / 0.15)
-    gap = (z / 0.15 - plank) < 0.06
-    grain = raycast.value_noise(s * 0.15, z * 6.0, 0.02, seed + 31)
-    tint = 0.8 + 0.4 * raycast.hash01(plank, np.floor(s), seed + 37)
-    lum = np.where(gap, 0.25, tint * (0.75 + 0.4 * grain))
-    return lum[:, None] * np.array([0.50, 0.35, 0.20])
-
-
-def _concrete(s: np.ndarray, z: np.ndarray, seed: int) -> np.ndarray:
-    lum = 0.45 + 0.3 * raycast.fractal_noise(s, z, 0.08, 3, seed + 41)
-    return lum[:, None] * np.array([0.60, 0.60, 0.58])
