@@ -234,7 +234,7 @@ class Walker:
 
     Reference points (``pose``; site frame, m): ``centroid`` = volume-weighted centroid of the *body*
     capsules — the person, not what they carry: the bag and the antenna ball are left out (the antenna
-    ball was included until the scene ensemble; leaving it out lowers the centroid by about 1–2 mm);
+    ball was included until the scene ensemble; leaving it out lowers the centroid by about 1 mm);
     ``feet`` = midpoint of the two ankle joints projected onto the ground (z = 0); ``head_top`` = top of
     the head sphere; ``antenna`` = the antenna phase centre, 3 cm above the head top (defined whether or
     not the ball is drawn). All are defined in every pose, standing or walking. The bag is part of the
