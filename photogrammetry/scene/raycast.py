@@ -153,9 +153,10 @@ def capsules(origin: np.ndarray, dirs: np.ndarray, a: np.ndarray, b: np.ndarray,
 
 
 def capsule_distance(o, d, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-    """(N,) distance along unit rays to one capsule (segment a-b, radius r), inf on a miss.
+    """Distance along unit rays to one capsule (segment a-b, radius r), inf on a miss; shaped as ``d[0]``.
 
-    ``o``: ray origins as three scalars or three (N,) arrays (x, y, z); ``d``: directions as three (N,) arrays.
+    ``o``: ray origins as three scalars or three arrays (x, y, z); ``d``: directions as three arrays, all of
+    one shape (any).
     """
     dx, dy, dz = d
     bax, bay, baz = (float(v) for v in (b - a))
@@ -165,7 +166,7 @@ def capsule_distance(o, d, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray
     baoa = oax * bax + oay * bay + oaz * baz
     rdoa = dx * oax + dy * oay + dz * oaz
     oaoa = oax * oax + oay * oay + oaz * oaz
-    n = dx.shape[0]
+    n = dx.shape
     t = np.full(n, INF)
     if baba > 1e-12:
         A = baba - bard * bard

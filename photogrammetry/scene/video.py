@@ -267,8 +267,9 @@ class CameraRenderer:
         the projected sphere, an ellipse (semi-axes r and r / s_z). Shrinking the sun-azimuth axis by s_z
         turns the ellipse into a circle, so the test is a 2-D point-to-segment distance <= r.
         Lamps: g is in a capsule's shadow iff the segment from g to the lamp meets the capsule (a ray cast).
-        A shadowed sample loses exactly the blocked source's share (albedo x that source's irradiance),
-        once per source however many capsules block it; only samples that source reached are touched.
+        Each capsule is tested over its own footprint rect only. A shadowed sample loses exactly the blocked
+        source's share (albedo x that source's irradiance), once per source however many capsules block
+        it; only ground samples that the source reached are touched.
         """
         k = self.k
         u0, v0 = job.region[0], job.region[1]
@@ -276,61 +277,74 @@ class CameraRenderer:
         cs = slice(u0 * k, u0 * k + rgb.shape[1])
         ground = self.ground_static[rs, cs] & ~person
         lit = self.lit_static[rs, cs]
-        albedo = self.albedo_static[rs, cs]
-        up = np.array([0.0, 0.0, 1.0])
         light = self.lighting
-        sources = []
+        sources: list[tuple[int, list[np.ndarray], LampSpec | None]] = []
         if light.sun_up:
-            sources.append((0, job.shadow_rects, self._sun_shadow_test))
+            sources.append((0, job.shadow_rects, None))
         for li, lamp in enumerate(lamps):
-            sources.append((1 + li, [lr[li] for lr in job.lamp_rects], _lamp_shadow_test(lamp)))
-        for bit, rects_per_obj, test in sources:
+            sources.append((1 + li, [lr[li] for lr in job.lamp_rects], lamp))
+        for bit, rects_per_obj, lamp in sources:
             shadow = np.zeros(rgb.shape[:2], dtype=bool)
             cand = ground & ((lit & np.uint16(1 << bit)) > 0)
             for jj, rects in enumerate(rects_per_obj):
-                for mi, rect in enumerate(rects):
-                    b0, b1, a0, a1 = self._sample_rect(rect, job.region)
-                    sel = cand[b0:b1, a0:a1]
-                    if not sel.any():
+                blocks = [self._sample_rect(rect, job.region) for rect in rects]
+                b0, a0 = min(b[0] for b in blocks), min(b[2] for b in blocks)
+                b1, a1 = max(b[1] for b in blocks), max(b[3] for b in blocks)
+                if b1 <= b0 or a1 <= a0 or not cand[b0:b1, a0:a1].any():
+                    continue
+                p = self._points(job.region, b0, b1, a0, a1, cand[b0:b1, a0:a1])
+                geometry = self._sun_frame(p) if lamp is None else _towards(p, lamp)
+                for mi, (c0, c1, d0, d1) in enumerate(blocks):
+                    if c1 <= c0 or d1 <= d0:
                         continue
-                    rr, cc = np.nonzero(sel)
-                    rr, cc = rr + b0, cc + a0
-                    p = self.origin + self.t_static[v0 * k + rr, u0 * k + cc, None].astype(np.float64) * \
-                        self.dirs[v0 * k + rr, u0 * k + cc].astype(np.float64)
                     m = offsets[jj] + mi
-                    hit = test(p, caps.a[m], caps.b[m], float(caps.r[m]))
-                    shadow[rr[hit], cc[hit]] = True
+                    view = [g[c0 - b0:c1 - b0, d0 - a0:d1 - a0] for g in geometry]
+                    if lamp is None:
+                        hit = self._sun_shadow_test(view, caps.a[m], caps.b[m], float(caps.r[m]))
+                    else:
+                        hit = _lamp_shadow_test(view, caps.a[m], caps.b[m], float(caps.r[m]))
+                    shadow[c0:c1, d0:d1] |= hit
             rr, cc = np.nonzero(shadow)
             if rr.size == 0:
                 continue
-            if bit == 0:
-                share = np.asarray(light.tint, dtype=float) * (light.sun * max(float(light.s[2]), 0.0))
-                loss = albedo[rr, cc] * share
+            albedo = self.albedo_static[rs, cs][rr, cc]
+            if lamp is None:
+                loss = albedo * (np.asarray(light.tint, dtype=float) * (light.sun * float(light.s[2])))
             else:
-                lamp = lamps[bit - 1]
-                p = self.origin + self.t_static[v0 * k + rr, u0 * k + cc, None].astype(np.float64) * \
-                    self.dirs[v0 * k + rr, u0 * k + cc].astype(np.float64)
-                e = lighting.lamp_irradiance(lamp, p, np.broadcast_to(up, p.shape))
-                loss = albedo[rr, cc] * (e[:, None] * np.asarray(lamp.colour, dtype=float))
+                p = self.origin + self.t_static[rs, cs][rr, cc, None].astype(np.float64) * \
+                    self.dirs[rs, cs][rr, cc].astype(np.float64)
+                e = lighting.lamp_irradiance(lamp, p, np.broadcast_to(np.array([0.0, 0.0, 1.0]), p.shape))
+                loss = albedo * (e[:, None] * np.asarray(lamp.colour, dtype=float))
             rgb[rr, cc] = np.maximum(rgb[rr, cc] - loss, 0.0)
 
-    def _sun_shadow_test(self, p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-        """(N,) ground points ``p`` (N, 3) in the sun shadow of the capsule a-b, radius r (see ``_cast_shadows``)."""
+    def _points(self, region, b0: int, b1: int, a0: int, a1: int, keep: np.ndarray) -> np.ndarray:
+        """(h, w, 3) static surface points of the region's sample block rows b0:b1, cols a0:a1 (float64, site
+        frame); NaN where ``keep`` (h, w) is False."""
+        k = self.k
+        rs = slice(region[1] * k + b0, region[1] * k + b1)
+        cs = slice(region[0] * k + a0, region[0] * k + a1)
+        t = np.where(keep, self.t_static[rs, cs], np.nan).astype(np.float64)
+        return self.origin + t[..., None] * self.dirs[rs, cs]
+
+    def _sun_frame(self, p: np.ndarray) -> list[np.ndarray]:
+        """Ground points ``p`` (..., 3) projected along the sun onto z = 0 and expressed in the shrunk
+        sun-azimuth frame of ``_cast_shadows``: [q_along, q_across] (...,) each."""
         s = self.lighting.s
         az = s[:2] / np.linalg.norm(s[:2])
-        M = np.stack([az * s[2], np.array([-az[1], az[0]])])  # rows: shrunk sun-azimuth axis, perpendicular
+        gx = p[..., 0] - p[..., 2] / s[2] * s[0]
+        gy = p[..., 1] - p[..., 2] / s[2] * s[1]
+        return [(gx * az[0] + gy * az[1]) * s[2], gy * az[0] - gx * az[1]]
 
-        def flat(points):
-            g = points[..., :2] - (points[..., 2:3] / s[2]) * s[:2]
-            return g @ M.T
-
-        q, qa, qb = flat(p), flat(a), flat(b)
-        e = qb - qa
-        wv = q - qa
-        ee = float(e @ e)
-        h = np.clip((wv @ e) / ee, 0.0, 1.0) if ee > 1e-12 else 0.0
-        dv = wv - np.multiply.outer(h, e) if ee > 1e-12 else wv
-        return (dv * dv).sum(axis=1) <= r * r
+    def _sun_shadow_test(self, q: list[np.ndarray], a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+        """(...,) the points of ``q`` (``_sun_frame`` coordinates) in the sun shadow of capsule a-b, radius r."""
+        qa = [float(v) for v in self._sun_frame(a)]
+        qb = [float(v) for v in self._sun_frame(b)]
+        ex, ey = qb[0] - qa[0], qb[1] - qa[1]
+        wx, wy = q[0] - qa[0], q[1] - qa[1]
+        ee = ex * ex + ey * ey
+        h = np.clip((wx * ex + wy * ey) / ee, 0.0, 1.0) if ee > 1e-12 else 0.0
+        dx, dy = wx - h * ex, wy - h * ey
+        return dx * dx + dy * dy <= r * r
 
 
 @dataclass(frozen=True)
@@ -346,18 +360,19 @@ class _RegionJob:
     extents: list[tuple[int, int, int, int] | None]
 
 
-def _lamp_shadow_test(lamp: LampSpec):
-    """A test (p (N, 3), a, b, r) -> (N,) bool: the segment from ground point p to ``lamp`` meets the capsule."""
-    L = np.asarray(lamp.position_m, dtype=float)
+def _towards(p: np.ndarray, lamp: LampSpec) -> list[np.ndarray]:
+    """Shadow rays from points ``p`` (..., 3) to ``lamp``: [ox, oy, oz, dx, dy, dz, distance] (...,) each."""
+    to = np.asarray(lamp.position_m, dtype=float) - p
+    dist = np.linalg.norm(to, axis=-1)
+    d = to / dist[..., None]
+    return [p[..., 0], p[..., 1], p[..., 2], d[..., 0], d[..., 1], d[..., 2], dist]
 
-    def test(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-        to = L - p
-        dist = np.linalg.norm(to, axis=1)
-        d = to / dist[:, None]
-        t = raycast.capsule_distance([p[:, 0], p[:, 1], p[:, 2]], [d[:, 0], d[:, 1], d[:, 2]], a, b, r)
-        return t < dist
 
-    return test
+def _lamp_shadow_test(rays: list[np.ndarray], a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+    """(...,) the shadow rays of ``_towards`` that meet capsule a-b (radius r) before reaching the lamp."""
+    with np.errstate(invalid="ignore"):
+        t = raycast.capsule_distance(rays[0:3], rays[3:6], a, b, r)
+        return t < rays[6]
 
 
 LAMP_SHADOW_REACH = 25.0
