@@ -39,12 +39,12 @@ def paving(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
 
 def asphalt(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
     """Worn asphalt: dark binder (albedo ~0.09) with 1 cm aggregate grain, sparse light chippings, metre-scale
-    wear patches and a few dark tar-sealed cracks."""
+    wear patches and a few dark tar-sealed cracks (a noise contour, kept only in sparse patches)."""
     grain = fractal_noise(x, y, 0.012, 2, seed + 43)
     chip = hash01(np.floor(x / 0.008), np.floor(y / 0.008), seed + 47) > 0.965
     wear = fractal_noise(x, y, 1.8, 3, seed + 53)
     crack_field = fractal_noise(x, y, 0.9, 2, seed + 59)
-    crack = np.abs(crack_field - 0.5) < 0.006
+    crack = (np.abs(crack_field - 0.5) < 0.004) & (value_noise(x, y, 2.5, seed + 61) > 0.72)
     lum = (0.075 + 0.05 * grain) * (0.8 + 0.45 * wear) + 0.10 * chip
     lum = np.where(crack, 0.035, lum)
     return lum[:, None] * np.array([1.0, 1.0, 1.04])
