@@ -23,8 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     render.add_argument("--seconds", type=float, default=20.0, help="clip length in seconds (default 20)")
     render.add_argument("--out", required=True, help="output folder (replaced if it holds an earlier render)")
     render.add_argument("--supersample", type=int, default=2, help="K: K x K rays per pixel (default 2)")
-    render.add_argument("--codec", default="mjpg", choices=("mjpg", "ffv1"), help="video codec (ffv1 = lossless)")
-    render.add_argument("--size", default=None, help="image size WxH with a 4:3 aspect (default 1024x768)")
+    render.add_argument("--codec", default="mjpg", choices=("mjpg", "ffv1", "h264"),
+                        help="video codec (ffv1 = lossless; h264 needs PyAV)")
+    render.add_argument("--size", default=None, help="image size WxH, any aspect (default 1024x768)")
     sub.add_parser("list", help="list the presets")
 
 

@@ -90,7 +90,8 @@ def _footprint(p: np.ndarray) -> np.ndarray:
     return np.maximum(dx, dy) + 1e-6
 
 
-def _R_from_euler(rx: float, ry: float, rz: float) -> np.ndarray:
+def R_from_euler(rx: float, ry: float, rz: float) -> np.ndarray:
+    """(3, 3) rotation ``Rx(rx) @ Ry(ry) @ Rz(rz)`` (radians)."""
     cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
     Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
     Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
@@ -98,7 +99,9 @@ def _R_from_euler(rx: float, ry: float, rz: float) -> np.ndarray:
     return Rx @ Ry @ Rz
 
 
-def _fits(camera: CameraModel, T_cam_board: np.ndarray, board: BoardSpec, margin_px: float) -> bool:
+def fits(camera: CameraModel, T_cam_board: np.ndarray, board: BoardSpec, margin_px: float) -> bool:
+    """True when the whole plate (with its margin) is >= 0.3 m in front of the camera and inside the image
+    by ``margin_px``."""
     pts = board.outline() @ T_cam_board[:3, :3].T + T_cam_board[:3, 3]
     if np.any(pts[:, 2] < 0.3):
         return False
@@ -109,9 +112,16 @@ def _fits(camera: CameraModel, T_cam_board: np.ndarray, board: BoardSpec, margin
 
 def single_camera_poses(camera: CameraModel, board: BoardSpec, n: int, rng: np.random.Generator) -> list[np.ndarray]:
     """``n`` board poses ``T_cam_board`` spread over the image: aims on a 3 x 3 grid (then random), each
-    tilted 35-60° about a direction that cycles through 8 azimuths, placed as close as the whole plate
-    fits inside the image (8 px margin)."""
+    tilted 15-60° about a direction that cycles through 8 azimuths, placed as close as the whole plate
+    fits inside the image (8 px margin).
+
+    Distances scale with the camera: they run over 1.2-5 times the distance at which the plate spans the
+    image width (``f * plate width / W``), so the board fills a like part of any image at any focal length.
+    """
     aims = [(fx, fy) for fy in (0.25, 0.5, 0.75) for fx in (0.22, 0.5, 0.78)]
+    outline = board.outline()
+    span_m = camera.fx * float(np.ptp(outline[:, 0])) / camera.width_px
+    distances = np.geomspace(1.2, 5.0, 40) * span_m
     poses = []
     k = 0
     while len(poses) < n:
@@ -121,43 +131,15 @@ def single_camera_poses(camera: CameraModel, board: BoardSpec, n: int, rng: np.r
         k += 1
         uv = np.array([[fx * (camera.width_px - 1), fy * (camera.height_px - 1)]])
         ray = np.append(camera.normalized_from_pixels(uv)[0], 1.0)
-        R = _R_from_euler(tilt * np.cos(azimuth), tilt * np.sin(azimuth), np.radians(rng.uniform(-20, 20)))
-        for dist in np.geomspace(1.2, 5.0, 40):
+        R = R_from_euler(tilt * np.cos(azimuth), tilt * np.sin(azimuth), np.radians(rng.uniform(-20, 20)))
+        for dist in distances:
             t = ray / np.linalg.norm(ray) * dist - R @ board.centre
             T = matrix_from_rotation_translation(R, t)
-            if _fits(camera, T, board, 8.0):
+            if fits(camera, T, board, 8.0):
                 poses.append(T)
                 break
         if k > 10 * n:
-            raise RuntimeError("could not place calibration boards inside the image")
-    return poses
-
-
-def stereo_poses(cameras: tuple[CameraModel, CameraModel], T_cam_site: tuple[np.ndarray, np.ndarray],
-                 board: BoardSpec, n: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``n`` board poses ``T_site_board`` held up in the courtyard so that both cameras see the whole plate."""
-    poses = []
-    tries = 0
-    centre_site = -np.mean([T[:3, :3].T @ T[:3, 3] for T in T_cam_site], axis=0)
-    while len(poses) < n:
-        tries += 1
-        if tries > 200 * n:
-            raise RuntimeError("could not place stereo calibration boards in the common field of view")
-        y = rng.uniform(4.6, 6.4)
-        x = rng.uniform(-0.12, 0.12) * y
-        z = rng.uniform(0.9, 1.9)
-        pos = np.array([x, y, z])
-        look = centre_site - pos
-        look /= np.linalg.norm(look)
-        # board z axis points away from the cameras; x roughly horizontal, y down
-        zb = -look
-        xb = np.cross([0.0, 0.0, 1.0], zb)
-        xb /= np.linalg.norm(xb)
-        yb = np.cross(zb, xb)
-        R = np.stack([xb, yb, zb], axis=1) @ _R_from_euler(*np.radians(rng.uniform(-18, 18, 3) * [1, 1, 0.5]))
-        T = matrix_from_rotation_translation(R, pos - R @ board.centre)
-        if all(_fits(c, Tc @ T, board, 8.0) for c, Tc in zip(cameras, T_cam_site)):
-            poses.append(T)
+            raise RuntimeError(f"could not place calibration boards inside the {camera.name} image")
     return poses
 
 

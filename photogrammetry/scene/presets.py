@@ -1,109 +1,94 @@
-"""Named demo scenes (frozen presets). Geometry is fixed per preset; the seed drives textures and noise."""
+"""Named demo scenes as ``SceneSpec`` builders: the paper's courtyard experiment and four variations.
+
+Geometry is fixed per preset (the paper's rig: base 2 m, height 4.5 m, convergence 20°, pitch 25°, heading
+32°; the courtyard in front of it); the seed drives textures and noise. Site frame as
+``photogrammetry.scene.spec`` (metres).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
+from photogrammetry.camera import CameraModel
 from photogrammetry.errors import InputError
-from photogrammetry.scene.body import Appearance, Bush, Flag, Walker, shuttle
-from photogrammetry.scene.rig import RigGeometry
+from photogrammetry.scene.cameras import T_cam_site, T_world_site, camera_model, paper_rig
+from photogrammetry.scene.encoding import DEFAULT_QUALITY
+from photogrammetry.scene.render import SceneFolder, render_spec
+from photogrammetry.scene.rig import NOMINAL_SIZE_PX, RigGeometry
+from photogrammetry.scene.spec import (
+    CODECS,
+    CloudShadowSpec,
+    DistractorSpec,
+    LightSpec,
+    Look,
+    PersonSpec,
+    SceneSpec,
+    VideoSpec,
+)
+from photogrammetry.scene.world import courtyard_spec
+
+_SECOND = Look(height_m=1.66, shirt=(0.10, 0.25, 0.50), trousers=(0.30, 0.28, 0.22), skin=(0.50, 0.33, 0.24),
+               hair=(0.20, 0.12, 0.05))
 
 
-@dataclass(frozen=True)
-class WalkerSpec:
-    """A person shuttling between ``start_xy`` and ``end_xy`` (site, m), optionally standing still once."""
-
-    start_xy: tuple[float, float]
-    end_xy: tuple[float, float]
-    speed_mps: float = 1.2
-    turn_s: float = 1.0
-    stop_at: float | None = None
-    stop_s: float = 0.0
-    look: Appearance = Appearance()
-    phase0: float = 0.0
-
-    def build(self, track_id: int, seconds: float) -> Walker:
-        legs = shuttle(self.start_xy, self.end_xy, self.speed_mps, self.turn_s, seconds + 1.0, self.stop_at,
-                       self.stop_s)
-        return Walker(track_id, legs, self.look, self.phase0)
-
-
-@dataclass(frozen=True)
-class CloudShadow:
-    """A soft shadow (radius ``radius_m``) drifting over the courtyard along site x at ``speed_mps``,
-    removing ``strength`` of the direct sunlight at its centre."""
-
-    y_m: float = 13.0
-    x0_m: float = -10.0
-    speed_mps: float = 1.6
-    radius_m: float = 3.5
-    strength: float = 0.75
-
-    def darkness(self, xy: np.ndarray, t: float) -> np.ndarray:
-        """(...,) fraction of direct light removed at ground points ``xy`` (..., 2) at time t."""
-        cx = self.x0_m + self.speed_mps * t
-        r2 = ((xy[..., 0] - cx) ** 2 + (xy[..., 1] - self.y_m) ** 2) / self.radius_m**2
-        return self.strength * np.exp(-(r2**2))
+def _track(y_m: float, **extra) -> PersonSpec:
+    """A person shuttling 9 m along site x at range ``y_m``."""
+    return PersonSpec(waypoints_m=((-4.5, y_m), (4.5, y_m)), **extra)
 
 
 @dataclass(frozen=True)
 class Preset:
-    """A demo scene.
-
-    Attributes:
-        name, description: identification. rig: camera placement. walkers: the people.
-        bush_xy / flag_xy: optional swaying bush and flag (site xy, m). drift: amplitude of the global
-        illumination drift (0 = none). cloud: optional passing cloud shadow. fps: frame rate.
-        right_offset_s: right camera's frame epochs minus the left's (s). gnss_offset_s: GNSS clock minus
-        video clock (s). noise_dn: sensor noise σ in 8-bit digital numbers.
-    """
+    """A demo scene: ``people``, optional ``distractors`` and ``light`` in the paper's courtyard, seen by
+    the paper's rig ``rig`` at ``fps``. ``spec`` turns it into the SceneSpec that is rendered."""
 
     name: str
     description: str
-    walkers: tuple[WalkerSpec, ...]
+    people: tuple[PersonSpec, ...]
+    distractors: tuple[DistractorSpec, ...] = ()
+    light: LightSpec = LightSpec()
     rig: RigGeometry = RigGeometry()
-    bush_xy: tuple[float, float] | None = None
-    flag_xy: tuple[float, float] | None = None
-    drift: float = 0.0
-    cloud: CloudShadow | None = None
     fps: float = 10.0
     right_offset_s: float = 0.002
-    gnss_offset_s: float = 0.35
-    noise_dn: float = 1.8
 
-    def gain(self, t: float) -> float:
-        """Global illumination factor at time t (1 without drift)."""
-        if not self.drift:
-            return 1.0
-        return float(1.0 + self.drift * (np.sin(2 * np.pi * t / 17.0) + 0.4 * np.sin(2 * np.pi * t / 5.3 + 1.0)))
+    def spec(self, seed: int, seconds: float, supersample: int = 2, codec: str = "mjpg",
+             size: tuple[int, int] | None = None) -> SceneSpec:
+        """The preset as a SceneSpec (``size`` (W, H), default 1024 x 768; any aspect). Raises InputError
+        on bad options."""
+        if not (0 < float(seconds) <= 600):
+            raise InputError(f"seconds must be in (0, 600], got {seconds!r}")
+        if codec not in CODECS:
+            raise InputError(f"codec {codec!r}: choose one of {', '.join(CODECS)}")
+        if int(supersample) != supersample or not 1 <= supersample <= 8:
+            raise InputError(f"supersample must be an integer in 1..8, got {supersample!r}")
+        cameras = paper_rig(self.rig, size or NOMINAL_SIZE_PX, self.right_offset_s)
+        return SceneSpec(name=self.name, description=self.description, seed=int(seed), cameras=cameras,
+                         people=self.people, world=courtyard_spec(), heading_deg=self.rig.heading_deg,
+                         distractors=self.distractors, light=self.light,
+                         video=VideoSpec(fps=self.fps, seconds=float(seconds), codec=codec,
+                                         quality=DEFAULT_QUALITY[codec]),
+                         supersample=int(supersample))
 
-    def bush(self, seed: int) -> Bush | None:
-        return Bush(self.bush_xy, seed) if self.bush_xy else None
-
-    def flag(self) -> Flag | None:
-        return Flag(self.flag_xy) if self.flag_xy else None
-
-
-_SECOND = Appearance(height_m=1.66, shirt=(0.10, 0.25, 0.50), trousers=(0.30, 0.28, 0.22),
-                     skin=(0.50, 0.33, 0.24), hair=(0.20, 0.12, 0.05))
 
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
         Preset("paper-track1", "the paper's track 1: a person walking 9 m back and forth at 10 m range",
-               (WalkerSpec((-4.5, 10.0), (4.5, 10.0)),)),
+               (_track(10.0, antenna=True),)),
         Preset("paper-track2", "the paper's track 2: a person walking 9 m back and forth at 6 m range",
-               (WalkerSpec((-4.5, 6.0), (4.5, 6.0)),)),
+               (_track(6.0, antenna=True),)),
         Preset("two-people", "two people crossing at 9 m and 11.5 m range (mutual occlusion)",
-               (WalkerSpec((-4.5, 9.0), (4.5, 9.0)),
-                WalkerSpec((4.5, 11.5), (-4.5, 11.5), speed_mps=1.05, look=_SECOND, phase0=1.3))),
+               (_track(9.0, antenna=True),
+                PersonSpec(((4.5, 11.5), (-4.5, 11.5)), speed_mps=1.05, look=_SECOND, phase0=1.3))),
         Preset("stop-and-go", "track 1 with a 5 s stop in the middle of the first pass",
-               (WalkerSpec((-4.5, 10.0), (4.5, 10.0), stop_at=0.5, stop_s=5.0),)),
+               (_track(10.0, antenna=True, stops=((4.5, 5.0),)),)),
         Preset("distractors", "track 1 with a swaying bush, a flag, illumination drift and a passing shadow",
-               (WalkerSpec((-4.5, 10.0), (4.5, 10.0)),), bush_xy=(-1.2, 11.6), flag_xy=(5.2, 12.5), drift=0.08,
-               cloud=CloudShadow()),
+               (_track(10.0, antenna=True),),
+               distractors=(DistractorSpec("bush", xy_m=(-1.2, 11.6)), DistractorSpec("flag", xy_m=(5.2, 12.5))),
+               light=replace(LightSpec(), drift=0.08, clouds=(CloudShadowSpec(),))),
     )
 }
 
@@ -114,3 +99,26 @@ def get_preset(name: str) -> Preset:
         return PRESETS[name]
     except KeyError:
         raise InputError(f"unknown scene preset {name!r}; choose one of {', '.join(PRESETS)}") from None
+
+
+def preset_spec(name: str, seed: int, seconds: float, supersample: int = 2, codec: str = "mjpg",
+                size: tuple[int, int] | None = None) -> SceneSpec:
+    """The SceneSpec of preset ``name`` (see ``Preset.spec``)."""
+    return get_preset(name).spec(seed, seconds, supersample, codec, size)
+
+
+def render_scene(preset: str, seed: int, seconds: float, out_dir: Path | str, supersample: int = 2,
+                 codec: str = "mjpg", size: tuple[int, int] | None = None,
+                 progress: Callable[[str], None] | None = None) -> SceneFolder:
+    """Render preset ``preset`` into ``out_dir`` (see ``preset_spec`` and ``render_spec``)."""
+    return render_spec(preset_spec(preset, seed, seconds, supersample, codec, size), out_dir, progress)
+
+
+def scene_cameras(preset: str, size: tuple[int, int] | None = None
+                  ) -> tuple[CameraModel, CameraModel, np.ndarray, np.ndarray]:
+    """True (left, right, T_cam_world_left, T_cam_world_right) of a preset's rig (world = local ENU)."""
+    spec = preset_spec(preset, 0, 1.0, size=size)
+    T_site_world = np.linalg.inv(T_world_site(spec))
+    left, right = spec.cameras
+    return (camera_model(left), camera_model(right), T_cam_site(left) @ T_site_world,
+            T_cam_site(right) @ T_site_world)

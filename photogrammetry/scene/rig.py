@@ -58,18 +58,30 @@ def opencv_radial_from_photomodeler(c_mm: float, K1: float, K2: float, r_max: fl
     return float(k1), float(k2)
 
 
-def camera_from_paper(name: str, p: PaperIntrinsics, size_px: tuple[int, int] = NOMINAL_SIZE_PX) -> CameraModel:
-    """The true CameraModel of one camera at ``size_px`` (intrinsics scale with the width)."""
-    width, height = size_px
+def intrinsics_from_paper(p: PaperIntrinsics, size_px: tuple[int, int] = NOMINAL_SIZE_PX
+                          ) -> tuple[float, tuple[float, float], tuple[float, float, float, float], float]:
+    """(f_px, (cx, cy) px, OpenCV (k1, k2, p1, p2), pixel pitch mm) of one paper camera at ``size_px``.
+
+    The sensor keeps the paper's width: pixels scale with ``width / 1024`` (pitch and focal length in px
+    scale with it); the principal point keeps its offset from the image centre in mm, so any aspect
+    (4:3, 16:9) crops or extends the sensor vertically. Raises InputError for a non-positive size.
+    """
+    width, height = (int(v) for v in size_px)
+    if width <= 0 or height <= 0:
+        raise InputError(f"image size {width}x{height}: width and height must be positive")
     s = width / NOMINAL_SIZE_PX[0]
-    if width <= 0 or height <= 0 or abs(height - s * NOMINAL_SIZE_PX[1]) > 1:
-        raise InputError(f"image size {width}x{height}: must keep the 4:3 aspect of {NOMINAL_SIZE_PX}")
-    f = p.c_mm / PIXEL_PITCH_MM
-    cx = (NOMINAL_SIZE_PX[0] - 1) / 2 + (p.x0_mm - _MEAN_X0_MM) / PIXEL_PITCH_MM
-    cy = (NOMINAL_SIZE_PX[1] - 1) / 2 + (p.y0_mm - _MEAN_Y0_MM) / PIXEL_PITCH_MM
-    K = np.array([[f * s, 0.0, (cx + 0.5) * s - 0.5], [0.0, f * s, (cy + 0.5) * s - 0.5], [0.0, 0.0, 1.0]])
+    pitch_mm = PIXEL_PITCH_MM / s
+    cx = (width - 1) / 2 + (p.x0_mm - _MEAN_X0_MM) / pitch_mm
+    cy = (height - 1) / 2 + (p.y0_mm - _MEAN_Y0_MM) / pitch_mm
     k1, k2 = opencv_radial_from_photomodeler(p.c_mm, p.K1, p.K2)
-    return CameraModel(name, width, height, K, np.array([k1, k2, p.p1, p.p2, 0.0]))
+    return p.c_mm / pitch_mm, (cx, cy), (k1, k2, p.p1, p.p2), pitch_mm
+
+
+def camera_from_paper(name: str, p: PaperIntrinsics, size_px: tuple[int, int] = NOMINAL_SIZE_PX) -> CameraModel:
+    """The true CameraModel of one paper camera at ``size_px`` (see ``intrinsics_from_paper``)."""
+    f, (cx, cy), dist, _ = intrinsics_from_paper(p, size_px)
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    return CameraModel(name, int(size_px[0]), int(size_px[1]), K, np.array([*dist, 0.0]))
 
 
 @dataclass(frozen=True)
@@ -91,12 +103,19 @@ class RigGeometry:
     heading_deg: float = 32.0
 
 
-def T_cam_site(centre_site_m: np.ndarray, yaw_deg: float, pitch_deg: float) -> np.ndarray:
+def T_cam_site(centre_site_m: np.ndarray, yaw_deg: float, pitch_deg: float, roll_deg: float = 0.0) -> np.ndarray:
     """(4, 4) pose of a camera at ``centre_site_m`` (3,) whose axis has azimuth ``yaw_deg`` from site +y
-    towards +x and depression ``pitch_deg``; maps site points into the camera frame."""
-    yaw, pitch = np.radians(yaw_deg), np.radians(pitch_deg)
+    towards +x and depression ``pitch_deg``, turned by ``roll_deg`` about its optical axis; maps site points
+    into the camera frame.
+
+    Roll turns the camera body clockwise as seen from behind it (its x axis towards its y axis, i.e. the
+    image's right edge down), so the scene appears turned counter-clockwise in the image.
+    """
+    yaw, pitch, roll = np.radians(yaw_deg), np.radians(pitch_deg), np.radians(roll_deg)
     forward = np.array([np.sin(yaw) * np.cos(pitch), np.cos(yaw) * np.cos(pitch), -np.sin(pitch)])
-    right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
+    level_right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
+    level_down = np.cross(forward, level_right)
+    right = np.cos(roll) * level_right + np.sin(roll) * level_down
     down = np.cross(forward, right)
     R_site_cam = np.stack([right, down, forward], axis=1)
     return invert(matrix_from_rotation_translation(R_site_cam, np.asarray(centre_site_m, dtype=float)))

@@ -2,11 +2,13 @@
 
 Files (all ENU coordinates in the local frame of ``cameras.json``'s ``geo_origin``):
 - ``cameras.json``: per camera ``width``, ``height``, ``K`` (3x3), ``dist`` (OpenCV k1 k2 p1 p2 k3),
-  ``T_cam_world`` (4x4, world = local ENU); ``geo_origin`` (lat_deg, lon_deg, h_ell_m); ``fps``;
-  ``clock``: ``right_offset_s`` (t_right - t_left of a frame), ``gnss_offset_s`` (true UTC of video time
-  t is ``video_start_utc + t + gnss_offset_s``), ``video_start_utc``; ``mask_definition``.
+  ``T_cam_world`` (4x4, world = local ENU); ``geo_origin`` (``georef.local_frame.LocalFrame.to_dict``);
+  ``fps``; ``clock``: ``offsets_s`` (per camera: capture slot k is at ``k / fps + offset``),
+  ``right_offset_s`` (right offset minus left offset), ``gnss_offset_s`` (true UTC of video time t is
+  ``video_start_utc + t + gnss_offset_s``), ``video_start_utc``; ``mask_definition``.
 - ``trajectory.csv``: ``frame,camera,t_s,track_id`` + ``{centroid,feet,head_top,antenna}_{e,n,u}`` (m) at
-  that camera's epoch of that frame (see ``photogrammetry.scene.body.Walker`` for the definitions).
+  that camera's capture time of that frame (``video/timestamps.csv``; dropped slots are skipped), one row
+  per person (track_id = index in the spec + 1; see ``photogrammetry.scene.body.Walker``).
 - ``masks.csv``: ``frame,camera,t_s,track_id,bbox_x,bbox_y,bbox_w,bbox_h,centroid_u,centroid_v,area_px,
   visible_fraction,clipped,occluded`` (px, distorted image; see ``photogrammetry.scene.video``).
 - ``masks.npz``: coverage crops ``{camera}_{frame}_{track_id}`` (uint8, 255 = full) with offsets
@@ -25,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from georef.local_frame import LocalFrame
 from photogrammetry.camera import CameraModel
 from photogrammetry.errors import InputError
-from photogrammetry.scene.geo import GeoOrigin
 
 REFERENCE_POINTS = ("centroid", "feet", "head_top", "antenna")
 TRAJECTORY_COLUMNS = ("frame", "camera", "t_s", "track_id") + tuple(
@@ -42,8 +44,8 @@ class SceneTruth:
 
     Attributes:
         cameras: name -> true CameraModel; T_cam_world: name -> (4, 4) pose (world = local ENU).
-        origin: the local frame's WGS84 origin. fps: frame rate. right_offset_s, gnss_offset_s,
-        video_start_utc: clock facts (see the module docstring).
+        origin: the local ENU frame (its WGS84 origin). fps: frame rate. clock_offsets_s, right_offset_s,
+        gnss_offset_s, video_start_utc: clock facts (see the module docstring).
         trajectory: column -> (N,) array (``camera`` as str), as in ``trajectory.csv``.
         masks: column -> (M,) array, as in ``masks.csv``. targets: column -> array, as in ``targets.csv``.
         root: the scene folder.
@@ -51,8 +53,9 @@ class SceneTruth:
 
     cameras: dict[str, CameraModel]
     T_cam_world: dict[str, np.ndarray]
-    origin: GeoOrigin
+    origin: LocalFrame
     fps: float
+    clock_offsets_s: dict[str, float]
     right_offset_s: float
     gnss_offset_s: float
     video_start_utc: str
@@ -77,27 +80,6 @@ class SceneTruth:
             return x0, y0, z[key].astype(np.float64) / 255.0
 
 
-def cameras_json(cameras: dict[str, CameraModel], T_cam_world: dict[str, np.ndarray], extra: dict) -> dict:
-    """JSON-ready truth of the cameras plus ``extra`` keys."""
-    out = {"cameras": {
-        name: {"width": c.width_px, "height": c.height_px, "K": c.K.tolist(), "dist": c.dist.tolist(),
-               "T_cam_world": np.asarray(T_cam_world[name]).tolist()}
-        for name, c in cameras.items()}}
-    out.update(extra)
-    return out
-
-
-def write_csv(path: Path, columns: tuple[str, ...], rows: list[tuple], comments: tuple[str, ...] = ()) -> None:
-    """A CSV with ``#`` comment lines, one header line and ``rows`` (floats to 6 decimals)."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        for c in comments:
-            f.write(f"# {c}\n")
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([f"{v:.6f}" if isinstance(v, float) else v for v in r])
-
-
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Column -> array for a CSV written by ``write_csv`` (numeric where every value parses)."""
     with open(path, encoding="utf-8") as f:
@@ -119,7 +101,7 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 
 def load_truth(folder) -> SceneTruth:
-    """Read the truth of a scene folder (a path or a ``SceneFolder``) written by ``render_scene``; raises
+    """Read the truth of a scene folder (a path or a ``SceneFolder``) written by ``render_spec``; raises
     InputError when it is not one."""
     root = Path(folder)
     path = root / "truth" / "cameras.json"
@@ -130,11 +112,11 @@ def load_truth(folder) -> SceneTruth:
     for name, c in data["cameras"].items():
         cams[name] = CameraModel(name, c["width"], c["height"], np.array(c["K"]), np.array(c["dist"]))
         poses[name] = np.array(c["T_cam_world"])
-    o = data["geo_origin"]
     clock = data["clock"]
     return SceneTruth(
-        cameras=cams, T_cam_world=poses, origin=GeoOrigin(o["lat_deg"], o["lon_deg"], o["h_ell_m"]),
-        fps=float(data["fps"]), right_offset_s=float(clock["right_offset_s"]),
+        cameras=cams, T_cam_world=poses, origin=LocalFrame.from_dict(data["geo_origin"]), fps=float(data["fps"]),
+        clock_offsets_s={k: float(v) for k, v in clock["offsets_s"].items()},
+        right_offset_s=float(clock["right_offset_s"]),
         gnss_offset_s=float(clock["gnss_offset_s"]), video_start_utc=str(clock["video_start_utc"]),
         trajectory=read_csv(root / "truth" / "trajectory.csv"), masks=read_csv(root / "truth" / "masks.csv"),
         targets=read_csv(root / "truth" / "targets.csv"), root=root,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 WIRING = ("photogrammetry/pipeline", "photogrammetry/commands", "photogrammetry/cli.py", "photogrammetry/stages")
+SCENE = "photogrammetry/scene"  # the test-data generator: may use georef for geodesy, never tracking
 OPTIONAL_GPU = {"torch", "kornia"}
 GPU_ADAPTER = "photogrammetry/gpu.py"
 
@@ -48,9 +49,29 @@ def test_photogrammetry_core_imports_neither_tracking_nor_georef():
         for p in modules("photogrammetry")
         if not rel(p).startswith(WIRING)
         for m, _ in imports_of(p)
-        if m in ("tracking", "georef")
+        if m == "tracking" or (m == "georef" and not rel(p).startswith(SCENE + "/"))
     ]
     assert bad == []
+
+
+def test_the_scene_renderer_uses_georef_and_nothing_imports_it_into_the_core():
+    """The scene may import georef (it is a test-data generator); the core may not import the scene."""
+    assert any(m == "georef" for p in modules(SCENE) for m, _ in imports_of(p))
+    core = [p for p in modules("photogrammetry") if not rel(p).startswith(WIRING + (SCENE + "/",))]
+    bad = [(rel(p), m) for p in core for m in _dotted_imports(p) if m.startswith("photogrammetry.scene")]
+    assert bad == []
+
+
+def _dotted_imports(path: Path) -> list[str]:
+    """Full dotted names of every absolute import in ``path``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append(node.module)
+    return out
 
 
 def test_torch_and_kornia_only_lazily_in_one_adapter():

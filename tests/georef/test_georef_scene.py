@@ -13,19 +13,17 @@ from georef.control_io import read_control_csv
 from georef.crs import make_transform
 from georef.exports import write_trajectory_csv
 from georef.gnss.nmea import read_nmea
-from georef.local_frame import LocalFrame, local_control_points
+from georef.local_frame import local_control_points
 from georef.rtk_compare import compare_trajectory
 from georef.sanity import check_control_points
 from photogrammetry.points import Trajectory
-
-writer = pytest.importorskip("photogrammetry.scene.writer")
-truth_mod = pytest.importorskip("photogrammetry.scene.truth")
+from photogrammetry.scene import cached_render, load_truth
 
 
 @pytest.fixture(scope="module")
 def scene():
-    folder = writer.cached_render("paper-track1", 1, 12.0, supersample=1, size=(320, 240))
-    return truth_mod.load_truth(folder.root), folder.root
+    folder = cached_render("paper-track1", 1, 12.0, supersample=1, size=(320, 240))
+    return load_truth(folder.root), folder.root
 
 
 @pytest.mark.parametrize("point", ["head_top", "centroid"])
@@ -39,7 +37,7 @@ def test_scene_rtk_clock_offset_within_20_ms(scene, point):
     n = t.size
     traj = Trajectory(1, t, frames, xyz + rng.normal(0, 0.01, (n, 3)), np.tile(np.eye(3) * 1e-4, (n, 1, 1)),
                       np.full(n, 2))
-    frame = LocalFrame(truth.origin.lat_deg, truth.origin.lon_deg, truth.origin.h_ell_m)
+    frame = truth.origin
     log = read_nmea(root / "rtk" / "rtk.nmea")
     cmp = compare_trajectory(traj, log, frame)
     start = dt.datetime.fromisoformat(truth.video_start_utc.replace("Z", "+00:00")).timestamp()
@@ -51,7 +49,7 @@ def test_scene_rtk_clock_offset_within_20_ms(scene, point):
 
 def test_scene_control_files_agree_and_export_round_trip(scene, tmp_path):
     truth, root = scene
-    frame = LocalFrame(truth.origin.lat_deg, truth.origin.lon_deg, truth.origin.h_ell_m)
+    frame = truth.origin
     sets = {crs: local_control_points(read_control_csv(root / "gcp" / f"gcp_{name}.csv", crs), frame)
             for name, crs in (("wgs84", "EPSG:4979"), ("egsa87", "EPSG:2100"), ("enu", "local-enu"))}
     enu = {k: np.array([p.coords for p in v]) for k, v in sets.items()}

@@ -15,7 +15,7 @@ import pytest
 
 from photogrammetry.calibration.sources import calibrate_sources
 
-writer = pytest.importorskip("photogrammetry.scene.writer")
+writer = pytest.importorskip("photogrammetry.scene")
 
 EXTRINSICS = ("rx", "ry", "rz", "tx", "ty", "tz")
 

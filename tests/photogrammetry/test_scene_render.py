@@ -9,10 +9,13 @@ import cv2
 import numpy as np
 import pytest
 
+from georef.crs import make_transform
 from photogrammetry.errors import InputError
-from photogrammetry.scene import geo, get_preset, load_truth, render_scene, scene_cameras
+from photogrammetry.scene import get_preset, load_truth, render_scene, scene_cameras
 from photogrammetry.scene.rig import T_site_world, rig_poses_site
 from photogrammetry.scene.truth import read_csv
+
+GRID = make_transform("EPSG:4979", "EPSG:2100")
 
 SIZE = (320, 240)
 
@@ -57,9 +60,9 @@ def test_geodesy_files_agree_to_a_millimetre(folder: Path) -> None:
     lonlath = np.stack([wgs["lon"], wgs["lat"], wgs["h"]], axis=1)
     enu_xyz = np.stack([enu["e"], enu["n"], enu["u"]], axis=1)
     grid_xyz = np.stack([grid["e"], grid["n"], grid["h"]], axis=1)
-    np.testing.assert_allclose(geo.enu_from_wgs84(truth.origin, lonlath), enu_xyz, atol=1e-3)
-    np.testing.assert_allclose(geo.grid_from_wgs84(lonlath), grid_xyz, atol=1e-3)
-    np.testing.assert_allclose(geo.enu_from_wgs84(truth.origin, geo.wgs84_from_grid(grid_xyz)), enu_xyz, atol=1e-3)
+    np.testing.assert_allclose(truth.origin.enu_from_geodetic(lonlath), enu_xyz, atol=1e-3)
+    np.testing.assert_allclose(GRID.forward(lonlath), grid_xyz, atol=1e-3)
+    np.testing.assert_allclose(truth.origin.enu_from_geodetic(GRID.inverse(grid_xyz)), enu_xyz, atol=1e-3)
     assert set(wgs["role"]) == {"control", "check"} and len(wgs["id"]) >= 8
     assert 37.9 < wgs["lat"].mean() < 38.1 and 23.7 < wgs["lon"].mean() < 23.9
 
@@ -122,7 +125,7 @@ def test_rtk_log_follows_the_antenna(folder: Path) -> None:
     gga = [pynmea2.parse(line) for line in lines if line.startswith("$GPGGA")]
     assert all(int(m.gps_qual) == 4 for m in gga)
     lonlath = np.array([[m.longitude, m.latitude, m.altitude + float(m.geo_sep)] for m in gga])
-    enu = geo.enu_from_wgs84(truth.origin, lonlath)
+    enu = truth.origin.enu_from_geodetic(lonlath)
     t_gnss = np.array([m.timestamp.second + m.timestamp.microsecond / 1e6 for m in gga])
     t_video = t_gnss - truth.gnss_offset_s
     frames, ant = truth.points("left", "antenna")
@@ -145,8 +148,8 @@ def test_bad_options_raise_input_error(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not a scene folder"):
         render_scene("paper-track1", 0, 1.0, foreign)
     assert (foreign / "keep.txt").is_file()
-    with pytest.raises(InputError, match="4:3"):
-        scene_cameras("paper-track1", (500, 300))
+    with pytest.raises(InputError, match="size"):
+        scene_cameras("paper-track1", (0, 300))
 
 
 def test_site_frame_is_a_rotation_of_enu() -> None:
@@ -177,20 +180,20 @@ def test_ray_grid_reprojects_to_the_sample_positions() -> None:
 def test_rendered_targets_sit_at_their_true_pixels() -> None:
     """cornerSubPix on the rendered background (sun off: no shadow edges) finds every visible target's X corner
     at its true projection, within the detector's own sub-pixel error on these small plates."""
+    from photogrammetry.scene.control import target_pixels
     from photogrammetry.scene.raycast import Lighting
     from photogrammetry.scene.video import CameraRenderer, encode
-    from photogrammetry.scene.world import courtyard
-    from photogrammetry.scene.writer import target_pixels
+    from photogrammetry.scene.world import build_world, courtyard_spec
 
     size = (800, 600)
     preset = get_preset("paper-track1")
-    scene = courtyard(1)
+    scene = build_world(courtyard_spec(), 1)
     crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
     for cam, T in zip(scene_cameras("paper-track1", size)[:2], rig_poses_site(preset.rig)):
         r = CameraRenderer(cam, T, 2, scene, Lighting(sun=0.0, ambient=1.0))
         grey = cv2.cvtColor(encode(r.static_linear, None), cv2.COLOR_RGB2GRAY)
         errors = []
-        for _tid, u, v, visible in target_pixels(scene, cam, T):
+        for _tid, u, v, visible in target_pixels(courtyard_spec().targets, scene, cam, T):
             if visible:
                 got = cv2.cornerSubPix(grey, np.array([[[u + 0.6, v - 0.5]]], np.float32), (3, 3), (-1, -1), crit)
                 errors.append(np.hypot(*(got.ravel() - [u, v])))
@@ -243,3 +246,26 @@ def test_board_poses_put_the_board_inside_each_view(folder: Path) -> None:
             T = truth.T_cam_world[cam] @ T_world_board
             uv = truth.cameras[cam].project(board.object_points() @ T[:3, :3].T + T[:3, 3])
             assert np.all(uv >= 0) and np.all(uv < SIZE)
+
+
+def test_mjpg_quality_is_honoured_and_h264_needs_pyav(tmp_path: Path, monkeypatch) -> None:
+    import sys
+
+    from photogrammetry.scene.encoding import open_video
+    from photogrammetry.scene.spec import VideoSpec
+
+    rng = np.random.default_rng(0)
+    frames = [cv2.GaussianBlur(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8), (5, 5), 0) for _ in range(4)]
+    sizes = {}
+    for quality in (40, 95):
+        path, sink = open_video(tmp_path / f"q{quality}", VideoSpec(codec="mjpg", quality=quality), (160, 120))
+        for f in frames:
+            sink.write(f)
+        sink.close()
+        sizes[quality] = path.stat().st_size
+    assert sizes[40] < 0.8 * sizes[95]
+    with pytest.raises(InputError, match="quality"):
+        open_video(tmp_path / "bad", VideoSpec(codec="h264", quality=95), (160, 120))
+    monkeypatch.setitem(sys.modules, "av", None)
+    with pytest.raises(InputError, match="pip install av"):
+        open_video(tmp_path / "noav", VideoSpec(codec="h264", quality=20), (160, 120))
