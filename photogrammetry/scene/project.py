@@ -2,13 +2,17 @@
 
 The file is ``photogrammetry.config.config_to_toml`` of the config (no second copy of the format), so it
 loads with ``load_config``; every path in it is relative to the folder, which can therefore be moved.
-Sections the scene has nothing to say about (tracking, adjustment, a GNSS log when nobody carries the
-antenna) are left out, so the job runs with the code's current defaults rather than frozen copies.
+The file states only what the scene knows: every other key and section (tracking, adjustment, GNSS
+settings, a GNSS log when nobody carries the antenna) is None in the written config, which
+``config_to_toml`` leaves out, so a job runs with the code's current defaults rather than frozen copies.
+The config built here is therefore for writing; ``load_config`` of the file gives the runnable one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+from typing import Any
 
 from photogrammetry.config import (
     BoardSection,
@@ -33,24 +37,29 @@ def scene_project(root: Path, spec: SceneSpec, board: BoardSpec, videos: dict[st
     pitch from its CameraSpec, mm), the stereo pairs of the first two cameras, the timestamps, the WGS84
     control points with their marks, the RTK log if any, output also in ``OUTPUT_CRS``."""
     first, second = (c.name for c in spec.cameras[:2])
-    cameras = {c.name: CameraSection(video=videos[c.name], calibration=str(root / "calib" / c.name / "*.png"),
-                                     pixel_pitch_mm=float(c.pixel_pitch_mm)) for c in spec.cameras}
-    stereo = StereoSection(pairs_left=str(root / "calib" / "stereo" / f"{first}_*.png"),
-                           pairs_right=str(root / "calib" / "stereo" / f"{second}_*.png"),
-                           timestamps=root / "video" / "timestamps.csv")
+    cameras = {c.name: _stated(CameraSection, video=videos[c.name], calibration=str(root / "calib" / c.name / "*.png"),
+                               pixel_pitch_mm=float(c.pixel_pitch_mm)) for c in spec.cameras}
+    stereo = _stated(StereoSection, pairs_left=str(root / "calib" / "stereo" / f"{first}_*.png"),
+                     pairs_right=str(root / "calib" / "stereo" / f"{second}_*.png"),
+                     timestamps=root / "video" / "timestamps.csv")
     return ProjectConfig(
         source=root / "project.toml",
-        project=ProjectSection(name=spec.name, output=root / "out"),
-        board=BoardSection(spec=board.spec),
+        project=_stated(ProjectSection, name=spec.name, output=root / "out"),
+        board=_stated(BoardSection, spec=board.spec),
         cameras=cameras,
-        control=ControlSection(points=root / "gcp" / "gcp_wgs84.csv", crs="EPSG:4979",
-                               marks=root / "gcp" / "gcp_pixels.csv"),
+        control=_stated(ControlSection, points=root / "gcp" / "gcp_wgs84.csv", crs="EPSG:4979",
+                        marks=root / "gcp" / "gcp_pixels.csv"),
         stereo=stereo,
-        gnss=GnssSection(log=rtk_log) if rtk_log is not None else None,  # type: ignore[arg-type]
-        output=OutputSection(crs=OUTPUT_CRS),
-        tracking=None,  # type: ignore[arg-type]
-        adjustment=None,  # type: ignore[arg-type]
+        gnss=_stated(GnssSection, log=rtk_log) if rtk_log is not None else None,
+        output=_stated(OutputSection, crs=OUTPUT_CRS),
+        tracking=None,
+        adjustment=None,
     )
+
+
+def _stated(section: type, **given: Any) -> Any:
+    """A config section holding ``given`` and None for every other field (left out of the file)."""
+    return section(**{f.name: given.get(f.name) for f in dataclasses.fields(section)})
 
 
 def write_project(config: ProjectConfig, description: str) -> None:

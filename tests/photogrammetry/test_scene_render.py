@@ -269,3 +269,18 @@ def test_mjpg_quality_is_honoured_and_h264_needs_pyav(tmp_path: Path, monkeypatc
     monkeypatch.setitem(sys.modules, "av", None)
     with pytest.raises(InputError, match="pip install av"):
         open_video(tmp_path / "noav", VideoSpec(codec="h264", quality=20), (160, 120))
+
+
+def test_without_an_antenna_there_is_no_rtk_log(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from photogrammetry.config import load_config
+    from photogrammetry.scene import preset_spec, render_spec
+
+    spec = preset_spec("two-people", 2, 0.3, supersample=1, size=(160, 120))
+    spec = replace(spec, people=tuple(replace(p, antenna=False) for p in spec.people))
+    folder = render_spec(spec, tmp_path / "no_antenna")
+    assert not (folder.root / "rtk").exists()
+    assert "gnss" not in tomllib.loads(folder.project_toml.read_text())
+    assert load_config(folder.project_toml).gnss.log is None
+    assert len(set(read_csv(folder.root / "truth/trajectory.csv")["track_id"])) == 2
