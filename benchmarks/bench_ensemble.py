@@ -66,13 +66,15 @@ def members_from_args(args) -> list[tuple[str, callable]]:
         return [(Path(s).name, (lambda s=s: Path(s).resolve())) for s in args.scenes]
     api = None if args.presets else _ensemble_api()
     if api is not None:
-        member_spec, cached_render_spec = api
-        out = []
-        for index in range(args.first, args.first + args.count):
-            def render(index=index):
-                return Path(cached_render_spec(member_spec(args.split, index), args.cache).root)
-            out.append((f"{args.split}-{index:03d}", render))
-        return out
+        from photogrammetry.scene.members import member_specs
+
+        _, cached_render_spec = api
+        reduce_to = None
+        if args.reduced:
+            w, sec = args.reduced.split(",")
+            reduce_to = (int(w), float(sec))
+        specs = member_specs(args.split, args.count, args.first, args.kind, reduce_to)
+        return [(spec.name, (lambda spec=spec: Path(cached_render_spec(spec, args.cache).root))) for spec in specs]
     if not args.presets:
         print("note: photogrammetry.scene.ensemble is not there yet: scoring presets "
               f"{DEFAULT_PRESETS} instead", flush=True)
@@ -104,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", default="test", choices=("train", "test"))
     ap.add_argument("--count", type=int, default=2)
     ap.add_argument("--first", type=int, default=0)
+    ap.add_argument("--kind", default="standard", choices=("standard", "crowd"), help="ensemble kind")
+    ap.add_argument("--reduced", default=None, metavar="WIDTH,SECONDS",
+                    help="score each member's reduced twin (smoke runs; see photogrammetry.scene.ensemble.reduced)")
     ap.add_argument("--cache", default=None, help="scene cache folder (default: stereotrack's cache)")
     ap.add_argument("--scenes", nargs="+", default=None, help="score these rendered scene folders instead")
     ap.add_argument("--presets", default=None, help=f"comma-separated presets instead (e.g. {DEFAULT_PRESETS})")

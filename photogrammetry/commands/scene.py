@@ -1,4 +1,5 @@
-"""``stereotrack scene render``: render a demo scene folder (videos, calibration, control, RTK, truth)."""
+"""``stereotrack scene render|ensemble|list``: render a demo scene or ensemble members (videos, calibration,
+control, RTK, truth)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from photogrammetry.errors import InputError
 NAME = "scene"
 HELP = "render the embedded demo scene (the paper's courtyard experiment) with exact ground truth"
 EXAMPLE = "stereotrack scene render --preset paper-track1 --seed 0 --seconds 20 --out demo_scene"
+ENSEMBLE_EXAMPLE = "stereotrack scene ensemble --split train --count 4 --out ensemble"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,6 +28,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     render.add_argument("--codec", default="mjpg", choices=("mjpg", "ffv1", "h264"),
                         help="video codec (ffv1 = lossless; h264 needs PyAV)")
     render.add_argument("--size", default=None, help="image size WxH, any aspect (default 1024x768)")
+    ens = sub.add_parser("ensemble", help="render randomised ensemble members (train or held-back test split)",
+                         description="render members of the scene ensemble: every factor (rig, people, world, "
+                         "light, video) drawn at random from the member's split and index; the draw is recorded in "
+                         "each member's scene.json. Tune on train, report test.",
+                         epilog=f"Example:\n  {ENSEMBLE_EXAMPLE}", formatter_class=argparse.RawDescriptionHelpFormatter)
+    ens.add_argument("--split", required=True, choices=("train", "test"), help="which split (test: held back)")
+    ens.add_argument("--count", type=int, required=True, help="number of members")
+    ens.add_argument("--first", type=int, default=0, help="index of the first member (default 0)")
+    ens.add_argument("--kind", default="standard", choices=("standard", "crowd"),
+                     help="standard (1-6 people) or crowd (30-50 people, 1280x720)")
+    ens.add_argument("--reduced", default=None, metavar="WIDTH,SECONDS",
+                     help="render each member's reduced twin (image at most WIDTH px wide, clip at most SECONDS, "
+                     "supersample 1) for smoke runs")
+    ens.add_argument("--out", required=True, help="folder for the members (one sub-folder each; current ones kept)")
     sub.add_parser("list", help="list the presets")
 
 
@@ -39,15 +55,41 @@ def _size(text: str | None) -> tuple[int, int] | None:
     return w, h
 
 
+def _reduced(text: str | None) -> tuple[int, float] | None:
+    if text is None:
+        return None
+    try:
+        w, sec = text.split(",")
+        return int(w), float(sec)
+    except ValueError:
+        raise InputError(f"--reduced {text!r}: expected WIDTH,SECONDS, e.g. 480,3") from None
+
+
+def _ensemble(args: argparse.Namespace) -> int:
+    from photogrammetry.scene.members import member_specs, render_members
+
+    specs = member_specs(args.split, args.count, args.first, args.kind, _reduced(args.reduced))
+    started = time.perf_counter()
+    for m in render_members(specs, args.out, progress=lambda msg: print(f"scene: {msg}", flush=True)):
+        how = f"rendered in {m.seconds:.0f} s" if m.rendered else "current, kept"
+        print(f"scene: {m.spec.name} {how}: {m.spec.description}", flush=True)
+    print(f"scene: {len(specs)} members in {args.out} ({time.perf_counter() - started:.0f} s); process one with: "
+          f"stereotrack run {args.out}/{specs[0].name}/project.toml")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from photogrammetry.scene import PRESETS, render_scene
 
+    if args.scene_command == "ensemble":
+        return _ensemble(args)
     if args.scene_command == "list":
         for name, p in PRESETS.items():
             print(f"{name:14s} {p.description}")
         return 0
     if args.scene_command != "render":
-        raise InputError("scene: choose an action: `stereotrack scene render ...` or `stereotrack scene list`")
+        raise InputError("scene: choose an action: `stereotrack scene render ...`, `stereotrack scene ensemble ...` "
+                         "or `stereotrack scene list`")
     started = time.perf_counter()
     folder = render_scene(args.preset, args.seed, args.seconds, args.out, args.supersample, args.codec,
                           _size(args.size), progress=lambda msg: print(f"scene: {msg}", flush=True))

@@ -1,4 +1,4 @@
-"""Moving things of the demo scene as unions of capsules: a walking person, a swaying bush, a flag.
+"""Moving people of the demo scene as unions of capsules (distractors: ``photogrammetry.scene.distractors``).
 
 All coordinates are in the site frame (metres, z up; see ``photogrammetry.scene.rig``), times in seconds
 on the video clock. A capsule is the set of points within ``r`` of the segment ``a``-``b``; a sphere is a
@@ -34,7 +34,7 @@ ANTENNA_UP_M = 0.03
 Appearance = Look
 """Body size and clothing: the scene spec's ``Look`` (kept under its old name for the presets)."""
 
-__all__ = ["ANTENNA_UP_M", "Appearance", "Bush", "Capsules", "Flag", "PathLeg", "STRIDE_M", "Walker", "shuttle",
+__all__ = ["ANTENNA_UP_M", "Appearance", "Capsules", "PathLeg", "STRIDE_M", "Walker", "shuttle",
            "stride_length", "walker_from_spec"]
 
 
@@ -293,44 +293,3 @@ def walker_from_spec(p: PersonSpec, track_id: int, seconds: float) -> Walker:
     ``itinerary_from_spec``); its stride follows ``stride_length`` of its height and speed."""
     return Walker(track_id, itinerary_from_spec(p, seconds), p.look, p.phase0, p.antenna,
                   stride_length(p.look.height_m, p.speed_mps))
-
-
-@dataclass(frozen=True)
-class Bush:
-    """A cluster of spheres swaying in the wind around ``base_xy`` (site, m)."""
-
-    base_xy: tuple[float, float]
-    seed: int
-
-    def pose(self, t: float) -> Capsules:
-        rng = np.random.default_rng(self.seed)
-        n = 14
-        offs = rng.uniform([-0.45, -0.3, 0.25], [0.45, 0.3, 1.1], size=(n, 3))
-        r = rng.uniform(0.18, 0.32, size=n)
-        phase = rng.uniform(0, 2 * np.pi, size=n)
-        green = np.stack([rng.uniform(0.05, 0.12, n), rng.uniform(0.18, 0.32, n), rng.uniform(0.03, 0.08, n)], 1)
-        sway = 0.09 * offs[:, 2] * (np.sin(2 * np.pi * 0.45 * t + phase) + 0.5 * np.sin(2 * np.pi * 1.3 * t))
-        c = np.array([self.base_xy[0], self.base_xy[1], 0.0]) + offs
-        c[:, 0] += sway
-        c[:, 1] += 0.4 * sway
-        return Capsules(c, c.copy(), r, green, np.zeros(n))
-
-
-@dataclass(frozen=True)
-class Flag:
-    """A flag on a pole at ``pole_xy`` (site, m): stacked horizontal tubes waving with a phase lag."""
-
-    pole_xy: tuple[float, float]
-    top_m: float = 2.2
-
-    def pose(self, t: float) -> Capsules:
-        rows = 6
-        a, b, col = [], [], []
-        for i in range(rows):
-            z = self.top_m - 0.09 * i
-            ang = np.radians(200.0 + 28.0 * np.sin(2 * np.pi * 0.7 * t + 0.5 * i) + 8 * np.sin(2 * np.pi * 1.9 * t))
-            p = np.array([self.pole_xy[0], self.pole_xy[1], z])
-            a.append(p)
-            b.append(p + 0.85 * np.array([np.cos(ang), np.sin(ang), 0.0]) + np.array([0, 0, -0.05 * np.sin(t + i)]))
-            col.append((0.05, 0.15, 0.55) if i % 2 == 0 else (0.85, 0.85, 0.85))
-        return Capsules(np.array(a), np.array(b), np.full(rows, 0.05), np.array(col), np.zeros(rows))

@@ -269,14 +269,17 @@ def _path(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, draw_k
             if not any(ends_seen):
                 break
             p, q = p - 0.5 * direction, q + 0.5 * direction
-    p[1], q[1] = max(p[1], 1.0), max(q[1], 1.0)
+    # nobody walks under the cameras: the path stops 1.5 m short of the near edge of the seen ground
+    # (a person there is already partly below the bottom border, so they still enter through it)
+    y_min = max(1.0, float(seen[:, 1].min()) - 1.5)
+    p[1], q[1] = max(p[1], y_min), max(q[1], y_min)
     if draw_kind == "curve":
         bulge = rng.uniform(0.15, 0.4) * np.linalg.norm(q - p) * rng.choice([-1, 1])
         normal = np.array([-direction[1], direction[0]])
         s = np.linspace(0, 1, 40)
         # the bulge is measured from the chord, shifted so that the curve's middle is the drawn point ``a``
         pts = p[None] + s[:, None] * (q - p)[None] + ((4 * s * (1 - s) - 1) * bulge)[:, None] * normal[None]
-        pts[:, 1] = np.maximum(pts[:, 1], 1.0)
+        pts[:, 1] = np.maximum(pts[:, 1], y_min)
         return tuple((float(x), float(y)) for x, y in pts), through_border
     return ((float(p[0]), float(p[1])), (float(q[0]), float(q[1]))), through_border
 
@@ -459,7 +462,9 @@ def _distractors(rng: np.random.Generator, common: np.ndarray, seconds: float, d
                                       speed_mps=float(rng.uniform(2.0, 8.0)),
                                       start_s=float(rng.uniform(0, seconds / 2)), colour=_colour(rng)))
         else:
-            a = (x - 15.0, y + rng.normal(0, 3)), (x + 15.0, y + rng.normal(0, 3))
+            # a bird crosses the view at least 3 m beyond the cameras' base and never at their height
+            y = max(y, 3.0 + float(rng.uniform(0, 4)))
+            a = (x - 15.0, y + abs(rng.normal(0, 2))), (x + 15.0, y + abs(rng.normal(0, 2)))
             path = tuple((float(p), float(q)) for p, q in (a if rng.random() < 0.5 else a[::-1]))
             out.append(DistractorSpec(k, path_m=path, speed_mps=float(rng.uniform(5.0, 12.0)),
                                       height_m=float(rng.uniform(2.5, 8.0)), start_s=float(rng.uniform(0, seconds / 2)),
@@ -570,4 +575,7 @@ def reduced(spec: SceneSpec, max_width_px: int, max_seconds: float, supersample:
         cx, cy = ((p + 0.5) * s - 0.5 for p in c.principal_px)
         cams.append(replace(c, size_px=(W, H), f_px=c.f_px * s, principal_px=(cx, cy)))
     video = replace(spec.video, seconds=min(spec.video.seconds, float(max_seconds)))
-    return replace(spec, name=f"{spec.name}-reduced", cameras=tuple(cams), video=video, supersample=int(supersample))
+    W, H = cams[0].size_px
+    return replace(spec, name=f"{spec.name}-reduced", cameras=tuple(cams), video=video, supersample=int(supersample),
+                   description=f"{spec.description} (reduced to {W}x{H}, {video.seconds:g} s, supersample "
+                   f"{int(supersample)})")

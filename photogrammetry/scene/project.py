@@ -35,7 +35,9 @@ def scene_project(root: Path, spec: SceneSpec, board: BoardSpec, videos: dict[st
                   rtk_log: Path | None) -> ProjectConfig:
     """The ``ProjectConfig`` of the scene folder ``root``: each camera's video and calibration views (pixel
     pitch from its CameraSpec, mm), the stereo pairs of the first two cameras, the timestamps, the WGS84
-    control points with their marks, the RTK log if any, output also in ``OUTPUT_CRS``."""
+    control points with their marks, the RTK log if any, output also in ``OUTPUT_CRS``. Calibration views
+    where the detector misses the board are skipped and logged (``skip_missing``), as a user would run a
+    real set: steep or small views of a rendered board fail like real ones."""
     first, second = (c.name for c in spec.cameras[:2])
     cameras = {c.name: _stated(CameraSection, video=videos[c.name], calibration=str(root / "calib" / c.name / "*.png"),
                                pixel_pitch_mm=float(c.pixel_pitch_mm)) for c in spec.cameras}
@@ -45,7 +47,7 @@ def scene_project(root: Path, spec: SceneSpec, board: BoardSpec, videos: dict[st
     return ProjectConfig(
         source=root / "project.toml",
         project=_stated(ProjectSection, name=spec.name, output=root / "out"),
-        board=_stated(BoardSection, spec=board.spec),
+        board=_stated(BoardSection, spec=board.spec, skip_missing=True),
         cameras=cameras,
         control=_stated(ControlSection, points=root / "gcp" / "gcp_wgs84.csv", crs="EPSG:4979",
                         marks=root / "gcp" / "gcp_pixels.csv"),

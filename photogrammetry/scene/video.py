@@ -116,8 +116,10 @@ class CameraRenderer:
         return acc * np.float32(1.0 / (k * k))
 
     def _project_rects(self, pts_site: np.ndarray) -> np.ndarray:
-        """Pixel bboxes [u0, v0, u1, v1] (unclamped) of point groups (M, P, 3) (site frame); points behind
-        the camera are ignored, points far outside the field of view keep only their direction."""
+        """Pixel bboxes [u0, v0, u1, v1] (unclamped) of point groups (M, P, 3) (site frame). Points far
+        outside the field of view keep only their direction. A group wholly behind the camera is empty
+        ([inf, inf, -inf, -inf]); a group that straddles the camera plane can project anywhere (its front
+        part reaches the image border from any side), so its rect is the whole plane."""
         m, n = pts_site.shape[:2]
         pc = pts_site.reshape(-1, 3) @ self.T_cam_site[:3, :3].T + self.T_cam_site[:3, 3]
         front = pc[:, 2] > 0.05
@@ -126,11 +128,13 @@ class CameraRenderer:
         xy = np.where(r > 1.0, xy / np.maximum(r, 1e-12), xy)
         uv = self.camera.project(np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)).reshape(m, n, 2)
         front = front.reshape(m, n)
-        big = np.where(front[..., None], uv, np.nan)
-        with np.errstate(all="ignore"):
-            lo, hi = np.nanmin(big, axis=1), np.nanmax(big, axis=1)
+        lo = np.where(front[..., None], uv, np.inf).min(axis=1)
+        hi = np.where(front[..., None], uv, -np.inf).max(axis=1)
         rects = np.concatenate([lo, hi], axis=1)
-        return np.where(np.isfinite(rects), rects, np.array([np.inf, np.inf, -np.inf, -np.inf]))
+        rects = np.where(np.isfinite(rects), rects, np.array([np.inf, np.inf, -np.inf, -np.inf]))
+        straddles = front.any(axis=1) & ~front.all(axis=1)
+        rects[straddles] = (-np.inf, -np.inf, np.inf, np.inf)
+        return rects
 
     def _capsule_rects(self, caps: Capsules) -> np.ndarray:
         """(M, 4) pixel rects [u0, v0, u1, v1] (unclamped, 2 px margin) of each capsule's bounding box."""
@@ -409,10 +413,13 @@ def _shadow_boxes(caps: Capsules, s: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _clamp_rect(rect, W: int, H: int) -> tuple[int, int, int, int] | None:
-    u0 = int(max(0, np.floor(rect[0])))
-    v0 = int(max(0, np.floor(rect[1])))
-    u1 = int(min(W, np.ceil(rect[2]) + 1))
-    v1 = int(min(H, np.ceil(rect[3]) + 1))
+    """Integer pixel rect (u0, v0, u1, v1) of ``rect`` clamped to the W x H image (infinite bounds allowed);
+    None when nothing of it is inside."""
+    r = np.clip(np.asarray(rect, dtype=float), -1.0, float(max(W, H)) + 1.0)
+    u0 = int(max(0, np.floor(r[0])))
+    v0 = int(max(0, np.floor(r[1])))
+    u1 = int(min(W, np.ceil(r[2]) + 1))
+    v1 = int(min(H, np.ceil(r[3]) + 1))
     if u1 <= u0 or v1 <= v0:
         return None
     return u0, v0, u1, v1
