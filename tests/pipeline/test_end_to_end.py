@@ -24,9 +24,8 @@ OUTPUTS = ("georef/trajectory.csv", "georef/trajectory.geojson", "georef/traject
 def scene(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("scene") / "paper-track2"
     render_scene("paper-track2", 1, 5.0, root, supersample=1, size=(640, 480))
-    # At this reduced size a steep chessboard view can be too small to detect; a user would skip it too.
-    project = root / "project.toml"
-    project.write_text(project.read_text().replace('[board]\n', '[board]\nskip_missing = true\n', 1))
+    # a steep chessboard view too small to detect is skipped, as a user would: the scene's project says so
+    assert "skip_missing = true" in (root / "project.toml").read_text()
     return root
 
 
