@@ -14,10 +14,12 @@ Splits: a member's seed is derived from (split, kind, index) only, so ``test`` m
 that no tuning reads (develop on ``train``, report ``test``). The draw is recorded in the spec
 (``scene.json`` key ``spec``; the flat factor table under ``spec.extra.draw``).
 
-Members are drawn as a mixture: with probability ``PAPER_CLASS_P`` from the paper's class (base ≥ 2 m,
-image ≥ 1024×768, people within 10 m of the cameras: the geometry the accuracy targets are stated for),
-otherwise from the full ranges. The class is part of the draw, so the pooled paper-class numbers are over
-the members that drew it.
+Two factors are stratified by the member's index rather than drawn, so that a split of a dozen members
+already holds every stratum more than once (a dozen independent draws miss a condition of probability
+1/6 one time in nine): even indices are of the paper's class (base ≥ 2 m, image ≥ 1024×768, people within
+10 m of the cameras: the geometry the accuracy targets are stated for), odd ones draw from the full ranges;
+and the light condition of the pair (2k, 2k + 1) cycles through ``LIGHT_CYCLE`` (half daylight, and night,
+overcast and dusk once each in six pairs). Everything else is drawn from the member's seed.
 
 Frames: site frame as ``photogrammetry.scene.spec`` (x along the base, y forward, z up, metres).
 """
@@ -50,7 +52,7 @@ from photogrammetry.scene.spec import (
 
 SPLITS = {"train": 0, "test": 1}
 KINDS = {"standard": 0, "crowd": 1}
-PAPER_CLASS_P = 0.5
+LIGHT_CYCLE = ("day", "night", "overcast", "day", "dusk", "day")
 SIZES = ((640, 480), (800, 600), (1024, 768), (1280, 720), (1280, 960), (1920, 1080))
 FPS_CHOICES = (5.0, 7.5, 10.0, 12.5, 15.0, 25.0, 30.0)
 MAX_FRAMES = 150
@@ -93,7 +95,9 @@ def member_spec(split: str, index: int, kind: str = "standard") -> SceneSpec:
     """The ``SceneSpec`` of one ensemble member (deterministic for its split, kind and index)."""
     seed = member_seed(split, index, kind)
     rng = np.random.default_rng(seed)
-    return draw_scene(rng, seed, member_name(split, index, kind), kind)
+    paper = kind == "standard" and index % 2 == 0
+    light = LIGHT_CYCLE[(index // 2) % len(LIGHT_CYCLE)] if kind == "standard" else "day"
+    return draw_scene(rng, seed, member_name(split, index, kind), kind, paper, light)
 
 
 # ---------------------------------------------------------------------------------------------- geometry
@@ -339,7 +343,7 @@ def _targets(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpe
         roles[int(j)] = "check"
     out = []
     for k, j in enumerate(idx):
-        x, y = (float(v) + rng.normal(0, 0.15) for v in common[j])
+        x, y = (float(v) for v in common[j])
         rng_m = math.hypot(math.hypot(x - mid[0], y - mid[1]), mid[2])
         dep = max(math.sin(math.atan2(mid[2], math.hypot(x - mid[0], y - mid[1]))), 0.2)
         half = float(np.clip(0.5 * 14.0 * rng_m / f / dep, 0.12, 0.8))
@@ -404,10 +408,11 @@ def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec,
     return world, posts
 
 
-def _light(rng: np.random.Generator, common: np.ndarray, draw: dict) -> LightSpec:
-    """Daylight (sun anywhere above 15°), overcast, dusk (sun 0–10° up, warm and dim) or night (street lamps
-    on posts and flood lights on the wall, 1–3 lamps, a faint sky)."""
-    kind = ("day", "day", "day", "overcast", "dusk", "night")[int(rng.integers(6))]
+def _light(rng: np.random.Generator, common: np.ndarray, kind: str, draw: dict) -> LightSpec:
+    """Light of condition ``kind``: daylight (sun anywhere above 15°), overcast, dusk (sun 1–10° up, warm
+    and dim) or night (1–3 street lamps on posts or flood lights, a faint sky)."""
+    if kind not in ("day", "overcast", "dusk", "night"):
+        raise InputError(f"unknown light condition {kind!r}")
     az = float(rng.uniform(0, 360))
     clouds: tuple[CloudShadowSpec, ...] = ()
     lamps: tuple[LampSpec, ...] = ()
@@ -500,12 +505,14 @@ def _video(rng: np.random.Generator, draw: dict) -> VideoSpec:
     return VideoSpec(fps=fps, seconds=seconds, codec=codec, quality=quality)
 
 
-def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "standard") -> SceneSpec:
-    """One member: every factor drawn from ``rng`` (see the module docstring). Rigs whose cameras share
-    less than ``MIN_COMMON_M2`` of ground where a whole person is seen by both are redrawn (a stereo rig
-    is installed to overlap); the number of redraws is recorded."""
+def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "standard", paper: bool = False,
+               light_kind: str = "day") -> SceneSpec:
+    """One member of ``kind`` (of the paper's class if ``paper``, under ``light_kind``): every other factor
+    drawn from ``rng`` (see the module docstring). Rigs whose cameras share less than ``MIN_COMMON_M2`` of
+    ground where a whole person is seen by both are redrawn (a stereo rig is installed to overlap); the
+    number of redraws is recorded."""
     crowd = kind == "crowd"
-    paper = (not crowd) and bool(rng.random() < PAPER_CLASS_P)
+    paper = paper and not crowd
     redraws = 0
     for redraws in range(200):  # noqa: B007 (the count is recorded)
         draw: dict = {"kind": kind, "paper_class": paper}
@@ -520,7 +527,7 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
         raise InputError(f"ensemble member {name}: no rig with a common view in 200 draws (seed {seed})")
     draw["rig_redraws"] = redraws
     video = _video(rng, draw)
-    light = _light(rng, common, draw)
+    light = _light(rng, common, light_kind, draw)
     world, _ = _world(rng, common, cams, light.lamps != (), draw)
     gnss_on = bool(rng.random() < 0.8)
     people = _people(rng, common, seen, world.ground, video.seconds, crowd, gnss_on, draw)
@@ -535,16 +542,12 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     draw.update(gnss=gnss_on, gnss_rate_hz=gnss.rate_hz, common_area_m2=len(common) * 0.0625)
     origin = (float(rng.uniform(36.5, 40.5)), float(rng.uniform(21.0, 25.5)), float(rng.uniform(30.0, 900.0)))
     heading = float(rng.uniform(0.0, 360.0))
-    description = (f"ensemble member {name}: {draw['n_people']} people, {light_kind(draw)}, "
+    description = (f"ensemble member {name}: {draw['n_people']} people, {light_kind}, "
                    f"{draw['width_px']}x{draw['height_px']} at {video.fps:g} fps, base {draw['base_m']:.1f} m, "
                    f"height {draw['camera_height_m']:.1f} m")
     return SceneSpec(name=name, description=description, seed=int(seed), cameras=cams, people=people, world=world,
                      heading_deg=heading, origin_deg_m=origin, distractors=distractors, light=light, video=video,
                      gnss=gnss, supersample=2, extra={"draw": _plain(draw)})
-
-
-def light_kind(draw: dict) -> str:
-    return str(draw["light"])
 
 
 def _plain(draw: dict) -> dict:

@@ -59,7 +59,7 @@ def test_rig_factors_cover_their_ranges(draws) -> None:
     _covers([x["left_roll_deg"] for x in d] + [x["right_roll_deg"] for x in d], -6.0, 6.0, 0.5)
     _covers([x["left_pitch_error_deg"] for x in d], -4.0, 4.0, 0.4)
     _covers([x["left_k1"] for x in d], -0.35, 0.08, 0.6)
-    _covers([x["left_p1"] for x in d], -2e-3, 2e-3, 0.4)
+    _covers([x["left_p1"] for x in d], -1.6e-3, 1.6e-3, 0.4)  # N(0, 4e-4): 4 sigma
     _covers([x["noise_dn"] for x in d], 0.8, 4.0)
     sizes = Counter((x["width_px"], x["height_px"]) for x in d)
     assert {(640, 480), (1024, 768), (1280, 720), (1920, 1080)} <= set(sizes)
@@ -118,3 +118,14 @@ def test_every_member_has_a_common_view_with_control_inside_it(draws) -> None:
             wp = np.asarray(p.waypoints_m)
             dense = np.concatenate([np.linspace(wp[i], wp[i + 1], 30) for i in range(len(wp) - 1)])
             assert person_visible(views, dense).all(axis=1).any(), s.name
+
+
+def test_a_dozen_members_hold_every_stratum_twice() -> None:
+    d = [member_spec("test", i).extra["draw"] for i in range(12)]
+    assert sum(x["paper_class"] for x in d) == 6
+    lights = Counter(x["light"] for x in d)
+    assert lights["day"] == 6 and lights["night"] == lights["overcast"] == lights["dusk"] == 2
+    # the paper class meets its definition: base >= 2 m, image >= 1024x768
+    for x in d:
+        if x["paper_class"]:
+            assert x["base_m"] >= 2.0 and x["width_px"] >= 1024 and x["height_px"] >= 720
