@@ -338,11 +338,13 @@ class MultiTargetTracker:
         self._next_key += 1
         self.tracks.append(tr)
 
-    def _lost_nearby(self, tr: Track) -> Track | None:
-        """The nearest coasting or lost track within ``reacquire_radius`` box heights of ``tr``, if any."""
+    def _lost_nearby(self, tr: Track, taken: set[int]) -> Track | None:
+        """The nearest coasting or lost track within ``reacquire_radius`` box heights of ``tr``, if any, that
+        no other track took over in this step (``taken``: keys): an identity belongs to one track."""
         best, best_d = None, np.inf
         for other in self.tracks:
-            if other is tr or other.state not in (COASTING, LOST) or other.detection_index >= 0:
+            if (other is tr or other.state not in (COASTING, LOST) or other.detection_index >= 0
+                    or other.key in taken):
                 continue
             d = float(np.hypot(*(other.x[:2] - tr.x[:2])))
             if d <= self.settings.reacquire_radius * max(other.bbox_xywh_px[3], 1.0) and d < best_d:
@@ -361,7 +363,7 @@ class MultiTargetTracker:
                         and net >= need
                         and net >= s.confirm_min_straightness * tr.path_px):
                     tr.state = CONFIRMED
-                    old = self._lost_nearby(tr)
+                    old = self._lost_nearby(tr, dropped)
                     if old is not None:  # the same person, whose track coasted off course: keep the identity
                         tr.track_id = old.track_id
                         dropped.add(old.key)

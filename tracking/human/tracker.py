@@ -135,6 +135,7 @@ class HumanTracker:
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
         self._pending: dict[int, list[tuple]] = {}  # tentative tracks' rows, released at confirmation
+        self._last_frame: dict[int, int] = {}  # identity -> last frame it wrote a row for
 
     # ------------------------------------------------------------------ silhouettes
     def _predicted_boxes(self, t_s: float) -> list[tuple[float, float, float, float]]:
@@ -344,7 +345,10 @@ class HumanTracker:
         return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
 
     def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
-        """This frame's rows; a newly confirmed track also releases its tentative history (as confirmed rows)."""
+        """This frame's rows; a newly confirmed track also releases its tentative history (as confirmed rows).
+
+        An identity has at most one row per frame: a track that took over a coasting identity releases only
+        the history after that identity's last row (its earlier frames are already on record)."""
         s = self.settings
         rows = []
         live = {tr.key for tr in tracks}
@@ -366,9 +370,13 @@ class HumanTracker:
                 continue
             if tr.key in self._pending:
                 # a sliver at the border from before the person came into view stays tentative (see is_partial)
+                after = self._last_frame.get(tr.track_id, -1)
                 rows.extend((*r[:2], tr.track_id, *r[3:12], TENTATIVE if self.targets.is_partial(tr, a, c)
-                             else CONFIRMED) for r, a, c in self._pending.pop(tr.key) if not s.emit_tentative)
+                             else CONFIRMED) for r, a, c in self._pending.pop(tr.key)
+                            if not s.emit_tentative and r[0] > after)
             rows.append(row)
+        for r in rows:
+            self._last_frame[r[2]] = max(self._last_frame.get(r[2], -1), r[0])
         return rows
 
     def _row(self, frame: Frame, det: Detections, tr: Track) -> tuple:
