@@ -325,6 +325,32 @@ def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, grou
     return tuple(people)
 
 
+def _unobstructed(xy: np.ndarray, cams: tuple[CameraSpec, ...], boxes: list[BoxSpec], poles: list[PoleSpec]
+                  ) -> np.ndarray:
+    """The ground points ``xy`` (N, 2) that every camera sees directly (no box or pole on the line of sight):
+    a surveyor puts control plates where the cameras can see them, not under a parked car."""
+    from photogrammetry.scene import raycast
+
+    pts = np.column_stack([xy, np.zeros(len(xy))])
+    ok = np.ones(len(xy), dtype=bool)
+    lo = np.array([b.lo_m for b in boxes]).reshape(-1, 3)
+    hi = np.array([b.hi_m for b in boxes]).reshape(-1, 3)
+    for c in cams:
+        centre = np.asarray(c.centre_site_m, dtype=float)
+        d = pts - centre
+        dist = np.linalg.norm(d, axis=1)
+        dirs = d / dist[:, None]
+        t_box, _ = raycast.boxes(centre, dirs, lo, hi) if len(boxes) else (np.full(len(xy), np.inf), None)
+        if poles:
+            t_pole, _ = raycast.vertical_cylinders(centre, dirs, np.array([p.xy_m for p in poles]),
+                                                   np.array([p.radius_m for p in poles]),
+                                                   np.array([p.top_m for p in poles]))
+        else:
+            t_pole = np.full(len(xy), np.inf)
+        ok &= np.minimum(t_box, t_pole) > dist - 0.05
+    return xy[ok]
+
+
 def _targets(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec, ...]) -> tuple[TargetSpec, ...]:
     """8–16 ground plates spread over the common view (≥ 4 control, ≥ 3 check) sized to stay ≥ ~14 px in
     the image at their range: side ≈ 14 px · range / f / sin(depression) (a plate seen at a grazing angle is
@@ -399,7 +425,8 @@ def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec,
         boxes.append(BoxSpec((float(x), float(max(y, 2.0)), 0.0), (float(x + s), float(max(y, 2.0) + s),
                                                                    float(rng.uniform(0.4, 1.1))),
                              ("wood", "concrete")[int(rng.integers(2))]))
-    targets = _targets(rng, common, cams)
+    clear = _unobstructed(common, cams, boxes, poles)
+    targets = _targets(rng, clear if len(clear) >= 20 else common, cams)
     draw.update(ground=ground, wall=wall, n_posts=n_posts, n_cars=n_cars, n_crates=n_crates, n_targets=len(targets),
                 photo=photo is not None)
     world = WorldSpec(ground=ground, photo=photo, photo_m_per_px=float(rng.uniform(0.005, 0.02)),

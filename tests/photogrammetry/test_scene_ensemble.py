@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from photogrammetry.errors import InputError
-from photogrammetry.scene.ensemble import _view, member_seed, member_spec, person_visible
+from photogrammetry.scene.ensemble import _unobstructed, _view, member_seed, member_spec, person_visible
 from photogrammetry.scene.spec import spec_from_json
 
 N_DRAWS = 50
@@ -111,6 +111,8 @@ def test_every_member_has_a_common_view_with_control_inside_it(draws) -> None:
         targets = np.array([t.centre_m[:2] for t in s.world.targets])
         seen = person_visible(views, targets, height_m=0.0)
         assert seen.all(axis=1).mean() >= 0.75, s.name
+        # no parked car, crate or wall stands between a camera and a plate
+        assert len(_unobstructed(targets, s.cameras, list(s.world.boxes), [])) == len(targets), s.name
         roles = Counter(t.role for t in s.world.targets)
         assert roles["control"] >= 4 and roles["check"] >= 3, s.name
         # every walker's path passes through the common view at least once

@@ -44,7 +44,7 @@ def ensemble_figure(path: Path | str, names: list[str], scores: list[MemberScore
     bx.set_xticks(x, [f"{c}\n(n={classes.get(c, {}).get('n', 0)})" for c in CLASSES], fontsize=8)
     bx.set_yscale("log")
     bx.set_ylabel("mean NEES / dof (pooled)")
-    bx.set_title("NEES per epoch class (3D holds the reported height's offset from the centroid)", fontsize=9)
+    bx.set_title("NEES per epoch class\n(3D includes the reported height's offset from the centroid)", fontsize=9)
     bx.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
