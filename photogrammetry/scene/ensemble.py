@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -66,14 +65,6 @@ VIEW_MARGIN = 0.04
 barrel distortion only widens the real view, so the test is conservative)."""
 MIN_COMMON_M2 = 12.0
 MEVA_FRAMES = ("G328.png", "G341.png", "G424.png", "G436.png", "G505.png", "G506.png")
-
-
-def shared_data_dir() -> Path:
-    """``$STEREOTRACK_SHARED_DATA`` if set, else ``../shared/data`` beside the repository."""
-    import os
-
-    env = os.environ.get("STEREOTRACK_SHARED_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 def member_seed(split: str, index: int, kind: str = "standard") -> int:
@@ -388,7 +379,8 @@ def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec,
     wall = walls[int(rng.integers(len(walls)))]
     photo = None
     if "photo" in (ground, wall):
-        photo = str(shared_data_dir() / "meva_2018-03_scene" / "frames" / MEVA_FRAMES[int(rng.integers(6))])
+        # relative to the real-data folder (photogrammetry.scene.textures.photo_path): the same on every machine
+        photo = f"meva_2018-03_scene/frames/{MEVA_FRAMES[int(rng.integers(6))]}"
     lo, hi = common.min(axis=0), common.max(axis=0)
     far = float(hi[1] + rng.uniform(3.0, 10.0))
     width = float(max(abs(lo[0]), abs(hi[0])) + rng.uniform(4.0, 12.0))

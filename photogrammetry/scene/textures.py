@@ -9,6 +9,7 @@ frequency at a camera's ground sampling distance is what a tracker meets outdoor
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -142,14 +143,33 @@ def glass(s: np.ndarray, z: np.ndarray, seed: int) -> np.ndarray:
     return (0.03 + 0.03 * refl)[:, None] + (0.04 + 0.03 * refl)[:, None] * SKY[None, :]
 
 
+SHARED_DATA_ENV = "STEREOTRACK_SHARED_DATA"
+
+
+def shared_data_dir() -> Path:
+    """The real-data folder: ``$STEREOTRACK_SHARED_DATA`` if set, else ``../shared/data`` beside the
+    repository (where the development workspace keeps the MEVA frames)."""
+    env = os.environ.get(SHARED_DATA_ENV)
+    return Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def photo_path(path: str) -> Path:
+    """The file of a ``WorldSpec.photo``: an absolute path as it is, a relative one inside
+    ``shared_data_dir()`` (so a spec names the same photo on every machine)."""
+    p = Path(path)
+    return p if p.is_absolute() else shared_data_dir() / p
+
+
 def load_photo(path: str) -> np.ndarray:
-    """An RGB image file (PNG, JPEG, ...) as a (H, W, 3) float32 albedo map: sRGB decoded to linear and
-    mapped affinely to 0.03..0.65 (a photograph's white is sky or paint, not a perfect reflector).
-    Raises InputError naming the file when it is missing or unreadable."""
+    """An RGB image file (PNG, JPEG, ...; see ``photo_path``) as a (H, W, 3) float32 albedo map: sRGB
+    decoded to linear and mapped affinely to 0.03..0.65 (a photograph's white is sky or paint, not a
+    perfect reflector). Raises InputError naming the file when it is missing or unreadable."""
     import cv2
 
+    path = photo_path(path)
     if not Path(path).is_file():
-        raise InputError(f"photo texture {path}: no such file")
+        raise InputError(f"photo texture {path}: no such file (a relative photo lives in the real-data folder: "
+                         f"set {SHARED_DATA_ENV} or keep ../shared/data beside the repository)")
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise InputError(f"photo texture {path}: not a readable image")

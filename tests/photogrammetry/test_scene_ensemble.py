@@ -10,6 +10,7 @@ import pytest
 from photogrammetry.errors import InputError
 from photogrammetry.scene.ensemble import _unobstructed, _view, member_seed, member_spec, person_visible
 from photogrammetry.scene.spec import spec_from_json
+from photogrammetry.scene.textures import photo_path
 
 N_DRAWS = 50
 
@@ -131,3 +132,20 @@ def test_a_dozen_members_hold_every_stratum_twice() -> None:
     for x in d:
         if x["paper_class"]:
             assert x["base_m"] >= 2.0 and x["width_px"] >= 1024 and x["height_px"] >= 720
+
+
+@pytest.mark.parametrize("index", [2, 6])  # a night member (lamps, H.264) and a day member (MJPG, photo textures)
+def test_a_member_renders_byte_identically(tmp_path, index: int) -> None:
+    import filecmp
+
+    from photogrammetry.scene import render_spec
+    from photogrammetry.scene.ensemble import reduced
+
+    spec = reduced(member_spec("test", index), 160, 0.6)
+    if spec.world.photo and not photo_path(spec.world.photo).is_file():
+        pytest.skip(f"member textures with a real photo not found here: {spec.world.photo}")
+    a, b = render_spec(spec, tmp_path / "a").root, render_spec(spec, tmp_path / "b").root
+    files = sorted(str(p.relative_to(a)) for p in a.rglob("*") if p.is_file())
+    assert files == sorted(str(p.relative_to(b)) for p in b.rglob("*") if p.is_file()) and len(files) > 40
+    _, mismatch, errors = filecmp.cmpfiles(a, b, files, shallow=False)
+    assert not mismatch and not errors
