@@ -116,20 +116,10 @@ class _View:
         return (z > 0.5) & (u > mu) & (u < w - 1 - mu) & (v > mv) & (v < h - 1 - mv)
 
 
-def _rotation_cam_site(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
-    """R mapping site directions into the camera frame (OpenCV axes) of a camera with the given aim."""
-    yaw, pitch, roll = np.radians([yaw_deg, pitch_deg, roll_deg])
-    forward = np.array([np.sin(yaw) * np.cos(pitch), np.cos(yaw) * np.cos(pitch), -np.sin(pitch)])
-    right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
-    down = np.cross(forward, right)
-    c, s = np.cos(roll), np.sin(roll)
-    right, down = c * right + s * down, -s * right + c * down
-    return np.stack([right, down, forward])
-
-
 def _view(c: CameraSpec) -> _View:
-    return _View(_rotation_cam_site(c.yaw_deg, c.pitch_deg, c.roll_deg), np.asarray(c.centre_site_m, float),
-                 c.f_px, c.principal_px, c.size_px)
+    from photogrammetry.scene.cameras import T_cam_site
+
+    return _View(T_cam_site(c)[:3, :3], np.asarray(c.centre_site_m, float), c.f_px, c.principal_px, c.size_px)
 
 
 def person_visible(views: list[_View], xy: np.ndarray, height_m: float = PERSON_H_M) -> np.ndarray:
