@@ -248,12 +248,17 @@ def _path(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, draw_k
     half = span * (0.9 if through_border else rng.uniform(0.25, 0.45))
     p, q = a - half * direction, a + half * direction
     if through_border:
-        # extend until both ends are outside every view (a person enters and leaves through the borders)
-        for _ in range(30):
-            ends_seen = [np.any(np.linalg.norm(seen - e, axis=1) < 0.3) for e in (p, q)]
-            if not any(ends_seen):
-                break
-            p, q = p - 0.5 * direction, q + 0.5 * direction
+        # each end just outside every view (0.5 m steps from the drawn point ``a``): the person enters and
+        # leaves through the image borders, and is in view soon after setting off
+        def outside(sign: float) -> np.ndarray:
+            e = a.copy()
+            for _ in range(120):
+                e = e + sign * 0.5 * direction
+                if not np.any(np.linalg.norm(seen - e, axis=1) < 0.3):
+                    break
+            return e + sign * 0.5 * direction
+
+        p, q = outside(-1.0), outside(+1.0)
     # nobody walks under the cameras: the path stops 1.5 m short of the near edge of the seen ground
     # (a person there is already partly below the bottom border, so they still enter through it)
     y_min = max(1.0, float(seen[:, 1].min()) - 1.5)
@@ -269,15 +274,33 @@ def _path(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, draw_k
     return ((float(p[0]), float(p[1])), (float(q[0]), float(q[1]))), through_border
 
 
-def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, ground: str, seconds: float,
-            crowd: bool, gnss: bool, draw: dict) -> tuple[PersonSpec, ...]:
+MIN_SEEN_S = 1.0
+"""A walker is wholly in both views for at least this long (s), or their path is shortened to pass there."""
+
+
+def _seen_long_enough(person: PersonSpec, views: list[_View], seconds: float) -> bool:
+    """Whether ``person`` stands wholly inside every view for ≥ ``MIN_SEEN_S`` of the clip (10 Hz samples)."""
+    from photogrammetry.scene.paths import itinerary_from_spec
+
+    route = itinerary_from_spec(person, seconds)
+    t = np.arange(0.0, seconds, 0.1)
+    xy = np.array([route.state(float(x)).xy for x in t])
+    return float(person_visible(views, xy, person.look.height_m).all(axis=1).sum()) * 0.1 >= MIN_SEEN_S
+
+
+def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, views: list[_View], ground: str,
+            seconds: float, crowd: bool, gnss: bool, draw: dict) -> tuple[PersonSpec, ...]:
     n = int(rng.integers(30, 51)) if crowd else int(rng.choice([1, 1, 2, 2, 3, 4, 5, 6]))
     kinds = ("across", "radial", "diagonal", "curve", "stop-and-go")
     people = []
-    stats = {k: 0 for k in kinds} | {"border": 0, "camouflage": 0}
+    stats = {k: 0 for k in kinds} | {"border": 0, "camouflage": 0, "shortened": 0}
     for i in range(n):
         kind = kinds[int(rng.integers(len(kinds)))]
-        waypoints, border = _path(rng, common, seen, "across" if kind == "stop-and-go" else kind)
+        for _attempt in range(5):  # a path the walker takes wholly into both views within the clip
+            waypoints, border = _path(rng, common, seen, "across" if kind == "stop-and-go" else kind)
+            probe = PersonSpec(waypoints_m=waypoints, speed_mps=1.0, mode="once" if border else "shuttle")
+            if _seen_long_enough(probe, views, seconds):
+                break
         length = float(sum(np.linalg.norm(np.subtract(waypoints[j + 1], waypoints[j]))
                            for j in range(len(waypoints) - 1)))
         speed = float(rng.uniform(0.5, 2.0))
@@ -289,10 +312,18 @@ def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, grou
         look = Look(height_m=float(rng.uniform(1.5, 2.0)), build=float(rng.uniform(0.85, 1.25)),
                     shirt=_colour(rng, near), trousers=_colour(rng, near), skin=_colour(rng), hair=_colour(rng),
                     shoes=_colour(rng), bag=bag, bag_colour=_colour(rng))
-        start = float(rng.uniform(0.0, 0.4 * seconds)) if (border or crowd) else 0.0
-        people.append(PersonSpec(waypoints_m=waypoints, speed_mps=speed, mode="once" if border else "shuttle",
-                                 start_s=start, stops=stops, turn_s=float(rng.uniform(0.6, 1.5)), look=look,
-                                 phase0=float(rng.uniform(0, 2 * np.pi)), antenna=gnss and i == 0))
+        start = float(rng.uniform(0.0, 0.3 * seconds)) if (border or crowd) else 0.0
+        person = PersonSpec(waypoints_m=waypoints, speed_mps=speed, mode="once" if border else "shuttle",
+                            start_s=start, stops=stops, turn_s=float(rng.uniform(0.6, 1.5)), look=look,
+                            phase0=float(rng.uniform(0, 2 * np.pi)), antenna=gnss and i == 0)
+        if not _seen_long_enough(person, views, seconds):
+            # a walker who never comes wholly into both views measures nothing: walk the path from its
+            # middle instead (it passes the drawn point of the common view within half the clip)
+            wp = np.asarray(waypoints)
+            half = np.vstack([(wp[0] + wp[1]) / 2, wp[1:]]) if len(wp) == 2 else wp[len(wp) // 2:]
+            person = replace(person, waypoints_m=tuple((float(x), float(y)) for x, y in half), start_s=0.0)
+            stats["shortened"] += 1
+        people.append(person)
         stats[kind] += 1
         stats["border"] += int(border)
         stats["camouflage"] += int(camo)
@@ -539,7 +570,7 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     light = _light(rng, common, light_kind, draw)
     world, _ = _world(rng, common, cams, light.lamps != (), draw)
     gnss_on = bool(rng.random() < 0.8)
-    people = _people(rng, common, seen, world.ground, video.seconds, crowd, gnss_on, draw)
+    people = _people(rng, common, seen, [_view(c) for c in cams], world.ground, video.seconds, crowd, gnss_on, draw)
     world = _occlude(rng, people, cams, world, draw)
     if light.lamps:
         world = replace(world, poles=world.poles + tuple(PoleSpec((lp.position_m[0], lp.position_m[1] + 0.3), 0.08,

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from photogrammetry.errors import InputError
-from photogrammetry.scene.ensemble import _unobstructed, _view, member_seed, member_spec, person_visible
+from photogrammetry.scene.ensemble import (
+    _seen_long_enough,
+    _unobstructed,
+    _view,
+    member_seed,
+    member_spec,
+    person_visible,
+)
 from photogrammetry.scene.spec import spec_from_json
 from photogrammetry.scene.textures import photo_path
 
@@ -105,6 +112,13 @@ def test_world_light_and_distractors_cover_their_kinds(draws) -> None:
     assert sum(x["n_posts"] > 0 for x in d) >= 20 and sum(x["n_cars"] > 0 for x in d) >= 15
 
 
+def test_walkers_come_wholly_into_both_views_within_the_clip(draws) -> None:
+    specs, _ = draws
+    seen = [[_seen_long_enough(p, [_view(c) for c in s.cameras], s.video.seconds) for p in s.people] for s in specs]
+    assert all(any(m) for m in seen)
+    assert np.mean([x for m in seen for x in m]) >= 0.97
+
+
 def test_every_member_has_a_common_view_with_control_inside_it(draws) -> None:
     specs, _ = draws
     for s in specs:
@@ -116,11 +130,6 @@ def test_every_member_has_a_common_view_with_control_inside_it(draws) -> None:
         assert len(_unobstructed(targets, s.cameras, list(s.world.boxes), [])) == len(targets), s.name
         roles = Counter(t.role for t in s.world.targets)
         assert roles["control"] >= 4 and roles["check"] >= 3, s.name
-        # every walker's path passes through the common view at least once
-        for p in s.people:
-            wp = np.asarray(p.waypoints_m)
-            dense = np.concatenate([np.linspace(wp[i], wp[i + 1], 30) for i in range(len(wp) - 1)])
-            assert person_visible(views, dense).all(axis=1).any(), s.name
 
 
 def test_a_dozen_members_hold_every_stratum_twice() -> None:
