@@ -1,0 +1,114 @@
+"""PETS 2009 S2.L1 View 001: stereotrack's people tracker against a plain OpenCV script, same run, one core.
+
+Run: ``.venv/bin/python -m benchmarks.bench_pets [--data DIR] [--frames N]``. Skips (exit 0, with a message)
+when the data folder is absent. Scored with ``tracking.mot`` (``motrics``) at box IoU >= 0.5 against the manual
+boxes of frames 0-399 (the only truth boxes in the folder; the rest of the sequence is kept apart as a test).
+
+Both trackers read the same H.264 file with OpenCV limited to one thread; frames/s include decoding (and, for
+stereotrack, the background bootstrap ``track_video`` does: reading and median of 15 frames).
+
+The baseline (:class:`PlainMog2Tracker`, the "40-line script" of MEASURED.md and issue 14): MOG2 with shadow
+detection (shadow pixels dropped), opening 3x3 then dilation 3 px wide x 5 px tall, connected components that
+are taller than wide with area >= 120 px² as detections, association by box IoU with the Hungarian method
+(``scipy.optimize.linear_sum_assignment``) against constant-velocity predicted boxes, 3 hits to confirm, 5
+missed frames to drop; a confirmed track reports its detection's box on the frames it is matched.
+
+Which box each side reports: the baseline the component's box (the visible foreground, dilated); stereotrack
+the tracks table's ``bbox_xywh_px`` (rows confirmed or coasting; the silhouette's box, or for a coasting row
+the predicted box). The truth boxes are full-body boxes that include occluded parts, so a silhouette cut by the
+lamp post or by another person scores as a miss plus a false positive at IoU >= 0.5.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tracking.baseline import PlainMog2Tracker
+from tracking.human.tracker import HumanTrackerSettings, track_video
+from tracking.mot import BoxTrack, MotScore, mot_metrics
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "pets2009_s2l1_view001"
+VIDEO = "s2l1_view001_480x360.avi"
+TRUTH = "gt_train_frames_0000-0399.csv"
+TRAIN_FRAMES = 400
+
+
+def read_truth(path: Path, stop: int | None = None) -> BoxTrack:
+    """MOT-style boxes ``frame,person_id,x_px,y_px,w_px,h_px`` (header line) of frames < stop."""
+    a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if stop is not None:
+        a = a[a[:, 0] < stop]
+    return BoxTrack(a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2:6])
+
+
+def run_baseline(video: Path, frames: int) -> tuple[BoxTrack, float]:
+    """Baseline boxes of frames [0, frames) and frames/s including decode."""
+    t0 = time.perf_counter()
+    cap = cv2.VideoCapture(str(video))
+    tracker = PlainMog2Tracker()
+    rows_f, rows_id, rows_box = [], [], []
+    k = 0
+    while k < frames:
+        ok, image = cap.read()
+        if not ok:
+            break
+        for tid, box in tracker.step(image):
+            rows_f.append(k)
+            rows_id.append(tid)
+            rows_box.append(box)
+        k += 1
+    cap.release()
+    fps = k / (time.perf_counter() - t0)
+    return BoxTrack(np.array(rows_f), np.array(rows_id), np.array(rows_box).reshape(-1, 4)), fps
+
+
+def run_stereotrack(video: Path, frames: int, settings: HumanTrackerSettings | None = None,
+                    states: tuple[str, ...] = ("confirmed", "coasting")) -> tuple[BoxTrack, float]:
+    """stereotrack's boxes (rows in ``states``) of frames [0, frames) and frames/s including decode + bootstrap."""
+    t0 = time.perf_counter()
+    table, reader = track_video(video, settings, stop=frames)
+    fps = (reader.frames_read if hasattr(reader, "frames_read") else frames) / (time.perf_counter() - t0)
+    keep = np.isin(table.state, states)
+    return BoxTrack(table.frame[keep], table.track_id[keep], table.bbox_xywh_px[keep]), fps
+
+
+def _fmt(name: str, s: MotScore, fps: float) -> str:
+    return (f"{name:22s} {s.mota:6.3f} {s.idf1:6.3f} {s.hota:6.3f} {s.recall:6.3f} {s.precision:6.3f} "
+            f"{s.num_switches:5d} {fps:7.1f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=DATA, help=f"PETS S2.L1 folder (default {DATA})")
+    parser.add_argument("--frames", type=int, default=TRAIN_FRAMES, help="frames 0..N-1 (default 400: the boxes)")
+    args = parser.parse_args(argv)
+    video, truth_path = args.data / VIDEO, args.data / TRUTH
+    if not video.is_file() or not truth_path.is_file():
+        print(f"bench_pets: skipped, no PETS S2.L1 data at {args.data} (needs {VIDEO} and {TRUTH})")
+        return 0
+    cv2.setNumThreads(1)
+    truth = read_truth(truth_path, stop=min(args.frames, TRAIN_FRAMES))
+    base_boxes, base_fps = run_baseline(video, args.frames)
+    ours_boxes, ours_fps = run_stereotrack(video, args.frames)
+    base = mot_metrics(truth, base_boxes)
+    ours = mot_metrics(truth, ours_boxes)
+    print(f"PETS S2.L1 View 001, frames 0-{args.frames - 1} (boxes of 0-{TRAIN_FRAMES - 1}), IoU >= 0.5, 1 thread")
+    print(f"{'tracker':22s} {'MOTA':>6s} {'IDF1':>6s} {'HOTA':>6s} {'recall':>6s} {'prec':>6s} {'IDsw':>5s} "
+          f"{'fps':>7s}")
+    print(_fmt("plain MOG2 baseline", base, base_fps))
+    print(_fmt("stereotrack", ours, ours_fps))
+    ratio = [ours.mota / base.mota if base.mota else float("nan"), ours.idf1 / base.idf1, ours.hota / base.hota,
+             ours.recall / base.recall, ours.precision / base.precision]
+    sw = ours.num_switches / base.num_switches if base.num_switches else float("nan")
+    print(f"{'ratio to baseline':22s} " + " ".join(f"{v:6.2f}" for v in ratio) + f" {sw:5.2f} "
+          f"{ours_fps / base_fps:7.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
