@@ -28,7 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tracking.baseline import PlainMog2Tracker
+from tracking.baseline import run_plain_mog2
 from tracking.human.tracker import HumanTrackerSettings, track_video
 from tracking.mot import BoxTrack, MotScore, mot_metrics
 
@@ -49,22 +49,8 @@ def read_truth(path: Path, stop: int | None = None) -> BoxTrack:
 def run_baseline(video: Path, frames: int) -> tuple[BoxTrack, float]:
     """Baseline boxes of frames [0, frames) and frames/s including decode."""
     t0 = time.perf_counter()
-    cap = cv2.VideoCapture(str(video))
-    tracker = PlainMog2Tracker()
-    rows_f, rows_id, rows_box = [], [], []
-    k = 0
-    while k < frames:
-        ok, image = cap.read()
-        if not ok:
-            break
-        for tid, box in tracker.step(image):
-            rows_f.append(k)
-            rows_id.append(tid)
-            rows_box.append(box)
-        k += 1
-    cap.release()
-    fps = k / (time.perf_counter() - t0)
-    return BoxTrack(np.array(rows_f), np.array(rows_id), np.array(rows_box).reshape(-1, 4)), fps
+    boxes, n = run_plain_mog2(video, stop=frames)
+    return boxes, n / (time.perf_counter() - t0)
 
 
 def run_stereotrack(video: Path, frames: int, settings: HumanTrackerSettings | None = None,

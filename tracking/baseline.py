@@ -85,3 +85,29 @@ class PlainMog2Tracker:
                 self.tracks.append(_BoxTrack(self._next, det[c].copy(), np.zeros(4)))
                 self._next += 1
         return out
+
+
+def run_plain_mog2(video, *, start: int = 0, stop: int | None = None):
+    """``PlainMog2Tracker`` over frames [start, stop) of a video (it learns from frame ``start``); returns the
+    confirmed boxes as a ``tracking.mot.BoxTrack`` (frame numbers of the video) and the number of frames read."""
+    from tracking.mot import BoxTrack
+
+    cap = cv2.VideoCapture(str(video))
+    if start:
+        cap.set(cv2.CAP_PROP_POS_FRAMES, start)
+    tracker = PlainMog2Tracker()
+    frames, ids, boxes = [], [], []
+    k = start
+    try:
+        while stop is None or k < stop:
+            ok, image = cap.read()
+            if not ok:
+                break
+            for tid, box in tracker.step(image):
+                frames.append(k)
+                ids.append(tid)
+                boxes.append(box)
+            k += 1
+    finally:
+        cap.release()
+    return BoxTrack(np.array(frames), np.array(ids), np.array(boxes).reshape(-1, 4)), k - start

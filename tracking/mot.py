@@ -160,3 +160,36 @@ def mot_metrics(truth: BoxTrack, tracker: BoxTrack, iou_threshold: float = IOU_T
         num_false_positives=int(c.num_false_positives), num_switches=int(c.num_switches),
         recall=float(c.num_matches) / max(int(c.num_gt), 1), precision=float(c.num_matches) / max(n_pred, 1),
     )
+
+
+MOT_TRUTH_COLUMNS = ("frame", "person_id", "x_px", "y_px", "w_px", "h_px")
+
+
+def read_mot_truth(path, *, start: int = 0, stop: int | None = None) -> BoxTrack:
+    """MOT-style box truth ``frame,person_id,x_px,y_px,w_px,h_px`` (header line; extra columns ignored) of
+    frames start <= frame < stop. Raises InputError when the header lacks a column or a row does not parse."""
+    import csv
+    from pathlib import Path
+
+    path = Path(path)
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(line for line in fh if not line.startswith("#"))
+        missing = [c for c in MOT_TRUTH_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise InputError(f"{path}: MOT truth needs columns {','.join(MOT_TRUTH_COLUMNS)}; missing {missing}")
+        rows = []
+        for n, r in enumerate(reader, start=2):
+            try:
+                rows.append([float(r[c]) for c in MOT_TRUTH_COLUMNS])
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"{path}:{n}: not a number in {r}") from exc
+    a = np.array(rows, dtype=float).reshape(-1, 6)
+    keep = (a[:, 0] >= start) & (a[:, 0] < (np.inf if stop is None else stop))
+    a = a[keep]
+    return BoxTrack(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:6])
+
+
+def tracks_table_boxes(table, states: Sequence[str] = ("confirmed", "coasting")) -> BoxTrack:
+    """The boxes of a tracks table (``tracking.human.tracks_io.TracksTable``) whose rows are in ``states``."""
+    keep = np.isin(table.state, list(states))
+    return BoxTrack(table.frame[keep], table.track_id[keep], table.bbox_xywh_px[keep])

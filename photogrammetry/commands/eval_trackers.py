@@ -70,6 +70,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--from-runs", type=Path, default=None, metavar="RUNS_CSV",
                         help="re-score the runs.csv of an earlier evaluation instead of running trackers "
                              "(VIDEO, --bbox and --trackers are then not needed)")
+    parser.add_argument("--mot-truth", type=Path, default=None, metavar="FILE",
+                        help="multi-person mode: MOT-style boxes frame,person_id,x_px,y_px,w_px,h_px; runs the people "
+                             "trackers (stereotrack's human tracker and the plain OpenCV baseline) over the video and "
+                             "writes their MOTA, IDF1, HOTA, recall, precision, ID switches and frames/s (mot.csv|md); "
+                             "no --bbox needed")
+    parser.add_argument("--mot-iou", type=float, default=0.5, metavar="IOU",
+                        help="box IoU a match needs in --mot-truth mode (default 0.5, the MOTChallenge convention)")
     parser.add_argument("--list", action="store_true", help="list trackers (available or not, and why) and exit")
 
 
@@ -79,6 +86,8 @@ def run(args) -> int:
             state = "available" if info.available else f"unavailable: {info.reason}"
             print(f"{info.name:20s} {info.kind:10s} {info.source:28s} {state}")
         return 0
+    if args.mot_truth is not None:
+        return _run_mot(args)
     if args.out is None or (args.video is None and args.from_runs is None):
         raise InputError("eval-trackers: give VIDEO (or --from-runs RUNS_CSV) and --out DIR (or --list)")
     reference = None if args.truth is not None else normalize_name(args.reference or "simple_background")
@@ -92,6 +101,53 @@ def run(args) -> int:
         title = args.title or args.video.name
         n_objects = len(args.bbox)
     _score_and_write(args, runs, reference, truth, n_objects, title)
+    return 0
+
+
+PEOPLE_TRACKERS = ("stereotrack", "plain_mog2")
+
+
+def _run_mot(args) -> int:
+    """People trackers over the video, scored by ``tracking.mot`` against MOT-style box truth."""
+    import time
+
+    from tracking.baseline import run_plain_mog2
+    from tracking.human.tracker import track_video
+    from tracking.mot import mot_metrics, read_mot_truth, tracks_table_boxes
+    from tracking.zoo.tables import Table
+
+    if args.video is None or args.out is None:
+        raise InputError("eval-trackers --mot-truth: give VIDEO and --out DIR")
+    if not args.mot_truth.is_file():
+        raise FileNotFoundError(2, "MOT truth file not found", str(args.mot_truth))
+    if not 0 < args.mot_iou <= 1:
+        raise InputError(f"--mot-iou must be in (0, 1], got {args.mot_iou}")
+    stop = None if args.max_frames is None else args.start + args.max_frames
+    truth = read_mot_truth(args.mot_truth, start=args.start, stop=stop)
+    names = list(PEOPLE_TRACKERS) if args.trackers is None else [n.strip() for n in args.trackers.split(",")]
+    unknown = [n for n in names if n not in PEOPLE_TRACKERS]
+    if unknown:
+        raise InputError(f"--mot-truth: unknown people tracker(s) {', '.join(unknown)}; "
+                         f"available: {', '.join(PEOPLE_TRACKERS)}")
+    rows = []
+    for name in names:
+        t0 = time.perf_counter()
+        if name == "stereotrack":
+            table, reader = track_video(args.video, start=args.start, stop=stop)
+            boxes, n_frames = tracks_table_boxes(table), reader.frames_read - args.start
+        else:
+            boxes, n_frames = run_plain_mog2(args.video, start=args.start, stop=stop)
+        fps = n_frames / max(time.perf_counter() - t0, 1e-9)
+        s = mot_metrics(truth, boxes, iou_threshold=args.mot_iou)
+        rows.append((name, *(f"{v:.3f}" for v in (s.mota, s.idf1, s.hota, s.recall, s.precision)),
+                     *(str(v) for v in (s.num_switches, s.num_false_positives, s.num_misses)), f"{fps:.1f}"))
+    title = args.title or args.video.name
+    table = Table(title=f"{title}: people trackers vs {args.mot_truth.name} (box IoU >= {args.mot_iou:g})",
+                  columns=("tracker", "MOTA", "IDF1", "HOTA", "recall", "precision", "ID switches",
+                           "false positives", "misses", "frames/s"), rows=tuple(rows))
+    write_table(table, args.out, "mot")
+    print(table.to_markdown())
+    print(f"wrote {args.out}/mot.csv|md")
     return 0
 
 
