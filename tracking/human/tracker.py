@@ -46,6 +46,7 @@ from tracking.human.multitarget import (
     MultiTargetTracker,
     Track,
 )
+from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, split_columns
 from tracking.human.tracks_io import STATES, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
@@ -66,6 +67,8 @@ class HumanTrackerSettings:
     rim_min_contrast_tau, rim_window_px: a silhouette's boundary pixels get their coverage from an alpha estimate
         against the interior colour averaged over ``rim_window_px`` (``tracking.human.coverage``) where the person
         contrasts with the background by at least this many foreground thresholds; elsewhere their soft weight.
+    person_size: the learned expected person size per image row (``tracking.human.person_size``).
+    split_merged: cut a silhouette that is several expected person widths wide into that many people.
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
     """
@@ -74,6 +77,8 @@ class HumanTrackerSettings:
     motion: MotionSettings = field(default_factory=MotionSettings)
     tracks: MultiTargetSettings = field(default_factory=MultiTargetSettings)
     centroid_cov: CentroidCovarianceModel = field(default_factory=CentroidCovarianceModel)
+    person_size: PersonSizeSettings = field(default_factory=PersonSizeSettings)
+    split_merged: bool = True
     roi_margin_px: int = 12
     cluster_gap_px: int = 12
     min_area_px: float = 300.0
@@ -131,6 +136,7 @@ class HumanTracker:
         if background_image is not None:
             self.background.prime(background_image)
         self.targets = MultiTargetTracker(self.settings.tracks)
+        self.person_size = PersonSizeModel(self.settings.person_size)
         self._prev_image: np.ndarray | None = None
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
@@ -306,6 +312,8 @@ class HumanTracker:
         fg = self.background.apply(image, [_grow(p, 0.2) for p in boxes_pred])
         sil = [self._silhouette(image, fg, c, boxes_pred) for c in self._clusters(fg, boxes_pred)]
         sil = [x for x in sil if x is not None]
+        if s.split_merged and self.person_size.ready:
+            sil = [part for x in sil for part in self._split(*x)]
         det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
         if len(det):
             det = det.select(np.array([self._plausible(det, i) for i in range(len(det))], dtype=bool))
@@ -323,9 +331,27 @@ class HumanTracker:
         for t in tracks:
             if t.detection_index >= 0 and not any(_overlap(t.bbox_xywh_px, z) for z in zones):
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
+        for t in tracks:  # confirmed, isolated, whole people teach the expected size
+            if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
+                self.person_size.add(det.bbox_xywh_px[t.detection_index])
         self.background.update(image, self._hold_mask(tracks))
         self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)
+
+    def _split(self, mask: BlobMask, score: float, clips: tuple[bool, bool, bool, bool]) -> list[tuple]:
+        """A silhouette n expected person widths wide as n side-by-side silhouettes (``person_size``)."""
+        on = mask.weights >= 0.5
+        cols, rows = np.flatnonzero(on.any(axis=0)), np.flatnonzero(on.any(axis=1))
+        if not len(cols):
+            return [(mask, score, clips)]
+        bbox = (mask.x0 + cols[0], mask.y0 + rows[0], cols[-1] - cols[0] + 1, rows[-1] - rows[0] + 1)
+        n = self.person_size.parts(bbox)
+        if n < 2:
+            return [(mask, score, clips)]
+        we = self.person_size.width_ratio * self.person_size.height_px(bbox[1] + bbox[3])
+        parts = split_columns(mask, n, we)
+        return [(p, score, (clips[0] and k == 0, clips[1], clips[2] and k == len(parts) - 1, clips[3]))
+                for k, p in enumerate(parts)]
 
     def _inside_established(self, uv: np.ndarray) -> bool:
         """Motion is measured only for candidates: an established track's speed comes from its filter."""

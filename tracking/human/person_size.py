@@ -1,0 +1,148 @@
+"""Expected image size of a person at an image position, learned from confirmed tracks; splitting merged silhouettes.
+
+Principle (camera geometry): for a pinhole camera over a ground plane, a person of height H standing at a
+ground point whose foot image row is v has an image height h(v) = H · (v - v_horizon) / Z_c-like factor that is
+*linear* in v (the horizon row v_h is where h = 0): h(v) ≈ b · (v - v_h) = a + b v, exactly for a camera without
+roll and tilt-independent to first order, with the spread of people's heights (about ±8 %, the adult
+stature distribution) as the residual. A person's width is proportional to their height (w ≈ ρ h; shoulder width /
+stature, with the stride changing it) at the same row. So two numbers (a, b) and one ratio ρ describe the expected
+person at any foot row; they are fitted robustly (iteratively reweighted least squares with Tukey's biweight,
+scale from the median absolute deviation) to the boxes of confirmed, isolated, unclipped detections.
+
+A silhouette whose width is n ≥ 2 expected widths at its foot row is n people side by side (a group walking
+together, people crossing): it is cut at the n - 1 column-profile minima nearest the equal-width cuts, each
+cut searched within half an expected width. The cost is O(pixels of the wide silhouettes), nothing per target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tracking.human.detections import BlobMask
+
+
+@dataclass(frozen=True)
+class PersonSizeSettings:
+    """Settings of the learned person-size model (px are full-resolution pixels).
+
+    min_samples: boxes needed before the model predicts (fewer: no splitting).
+    max_samples: ring buffer of the most recent boxes (memory flat in the video length).
+    min_aspect: a sample box's height / width must be at least this (an isolated upright person; a merged
+        pair of people is about as wide as tall).
+    split_min_widths: a silhouette is split when it is at least this many expected widths wide, into
+        n = floor(w / ρh) parts: every part at least one typical person wide (a single walker's stride or
+        outstretched arm widen them by well under one person width).
+    max_parts: at most this many people from one silhouette.
+    refit_every: the robust fit is redone after this many new samples.
+    """
+
+    min_samples: int = 30
+    max_samples: int = 400
+    min_aspect: float = 1.5
+    split_min_widths: float = 2.0
+    max_parts: int = 8
+    refit_every: int = 20
+
+
+class PersonSizeModel:
+    """h(v_foot) = a + b·v_foot and w = ρ·h, fitted robustly to the boxes of confirmed isolated people."""
+
+    def __init__(self, settings: PersonSizeSettings | None = None) -> None:
+        self.settings = settings or PersonSizeSettings()
+        n = self.settings.max_samples
+        self._v = np.zeros(n)
+        self._h = np.zeros(n)
+        self._w = np.zeros(n)
+        self._n = 0  # samples ever added
+        self._since_fit = 0
+        self.coef: tuple[float, float] | None = None  # (a, b)
+        self.width_ratio: float | None = None
+        self.rows_px = (np.inf, -np.inf)  # foot rows the fit is supported on (5th-95th percentile of inliers)
+
+    @property
+    def ready(self) -> bool:
+        return self.coef is not None
+
+    def add(self, bbox_xywh_px) -> None:
+        """One box of a confirmed, isolated, unclipped person (boxes wider than ``min_aspect`` allows are skipped)."""
+        x, y, w, h = (float(v) for v in bbox_xywh_px)
+        if w <= 0 or h < self.settings.min_aspect * w:
+            return
+        k = self._n % self.settings.max_samples
+        self._v[k], self._h[k], self._w[k] = y + h, h, w
+        self._n += 1
+        self._since_fit += 1
+        if self._n >= self.settings.min_samples and (self.coef is None or self._since_fit >= self.settings.refit_every):
+            self._fit()
+
+    def _fit(self) -> None:
+        m = min(self._n, self.settings.max_samples)
+        v, h, w = self._v[:m], self._h[:m], self._w[:m]
+        A = np.stack([np.ones(m), v], axis=1)
+        wt = np.ones(m)
+        coef = np.array([np.median(h), 0.0])
+        for _ in range(10):  # IRLS with Tukey's biweight, c = 4.685 robust σ
+            sw = np.sqrt(wt)
+            coef, *_ = np.linalg.lstsq(A * sw[:, None], h * sw, rcond=None)
+            r = h - A @ coef
+            s = 1.4826 * np.median(np.abs(r - np.median(r))) + 1e-6
+            u = r / (4.685 * s)
+            wt = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0)
+            if wt.sum() < 3:
+                break
+        self.coef = (float(coef[0]), float(coef[1]))
+        self.width_ratio = float(np.median(w / h))
+        lo, hi = np.percentile(v[wt > 0], [5, 95]) if (wt > 0).sum() >= 3 else (np.inf, -np.inf)
+        self.rows_px = (float(lo), float(hi))
+        self._since_fit = 0
+
+    def height_px(self, v_foot_px: float) -> float | None:
+        """Expected person height at foot row v (None before the model is ready, outside the foot rows its samples
+        cover, or where it predicts <= 0)."""
+        if self.coef is None or not self.rows_px[0] <= float(v_foot_px) <= self.rows_px[1]:
+            return None  # a line fitted to one stretch of rows is no evidence elsewhere
+        h = self.coef[0] + self.coef[1] * float(v_foot_px)
+        return h if h > 0 else None
+
+    def parts(self, bbox_xywh_px) -> int:
+        """How many people side by side a silhouette box holds (1: no split)."""
+        x, y, w, h = (float(v) for v in bbox_xywh_px)
+        he = self.height_px(y + h)
+        if he is None or self.width_ratio is None:
+            return 1
+        we = self.width_ratio * he
+        n = w / max(we, 1.0)
+        if n < self.settings.split_min_widths:
+            return 1
+        return int(min(self.settings.max_parts, max(2, np.floor(n))))
+
+
+def split_columns(mask: BlobMask, n: int, expected_width_px: float) -> list[BlobMask]:
+    """Cut a silhouette crop into n side-by-side parts at column-profile minima (module docstring); parts
+    without foreground are dropped."""
+    wts = mask.weights
+    prof = (wts >= 0.5).sum(axis=0).astype(np.float64)
+    W = wts.shape[1]
+    if n < 2 or W < 2 * n:
+        return [mask]
+    k = max(1, int(expected_width_px // 6)) | 1  # smooth over a sixth of a person (a leg, an arm)
+    prof = np.convolve(prof, np.ones(k) / k, mode="same")
+    half = max(1, int(expected_width_px / 2))
+    cuts = []
+    for j in range(1, n):
+        c = int(round(j * W / n))
+        lo, hi = max(1, c - half), min(W - 1, c + half)
+        cuts.append(lo + int(np.argmin(prof[lo:hi])) if hi > lo else c)
+    cuts = sorted(set(cuts))
+    edges = [0, *cuts, W]
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        part = wts[:, a:b]
+        rows = np.flatnonzero((part >= 0.5).any(axis=1))
+        if b - a < 3 or len(rows) < 3:  # (cv2.moments reads an N x 1 or N x 2 array as points)
+            continue
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
+        out.append(BlobMask(np.ascontiguousarray(part[r0:r1]), mask.x0 + a, mask.y0 + r0))
+    return out or [mask]
