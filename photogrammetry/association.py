@@ -7,6 +7,12 @@ stereo calibration) over their paired epochs; tracks are matched one-to-one by t
 id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the gate, and any
 epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left unmatched get
 fresh ids above every left id.
+
+With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
+person (``photogrammetry.observe.one_person``: the rays meet at a body-centre height above the ground, the
+two boxes give one body height at the triangulated range). A pair failing that is rejected before the
+matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it is split
+into two single-camera epochs (an identity switch, a hidden or clipped body), counted by reason.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from photogrammetry._validate import as_float_array, as_int_array
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
+from photogrammetry.observe.one_person import PersonGeometry, one_person_test
 from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
 
 
@@ -35,7 +42,7 @@ class CameraTracks:
     Attributes:
         camera: camera name; frame: (N,) frame numbers; t_s: (N,) epoch times (s, common clock);
         track_id: (N,) track ids of this camera; uv_px: (N, 2) reference point (distorted px);
-        cov_px2: (N, 2, 2) its covariance (px²).
+        cov_px2: (N, 2, 2) its covariance (px²); box_xywh_px: (N, 4) the silhouette's box (px) or None.
     """
 
     camera: str
@@ -44,6 +51,7 @@ class CameraTracks:
     track_id: np.ndarray
     uv_px: np.ndarray
     cov_px2: np.ndarray
+    box_xywh_px: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = as_int_array(self.frame, "CameraTracks.frame").shape[0]
@@ -52,6 +60,9 @@ class CameraTracks:
         object.__setattr__(self, "track_id", as_int_array(self.track_id, "CameraTracks.track_id", n))
         object.__setattr__(self, "uv_px", as_float_array(self.uv_px, "CameraTracks.uv_px", (n, 2)))
         object.__setattr__(self, "cov_px2", as_float_array(self.cov_px2, "CameraTracks.cov_px2", (n, 2, 2)))
+        if self.box_xywh_px is not None:
+            object.__setattr__(self, "box_xywh_px", as_float_array(self.box_xywh_px, "CameraTracks.box_xywh_px",
+                                                                   (n, 4)))
         key = np.stack([self.track_id, self.frame], axis=1)
         if len(np.unique(key, axis=0)) != n:
             raise InputError(f"CameraTracks {self.camera!r}: a track has two rows in the same frame")
@@ -66,6 +77,10 @@ class Association:
         pairs: (left track id, right track id, median epipolar distance px) of the matched tracks.
         right_track_ids: right track id → stereo track id (matched: the left id; unmatched: a fresh id).
         n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs split by the gate.
+        rejected_pairs: (left id, right id, epochs, consistent fraction, {reason: epochs}) of candidate pairs
+            under the epipolar gate that the one-person tests rejected.
+        n_inconsistent_epochs: epochs of accepted pairs split because they failed the one-person tests, and
+            inconsistent_reasons their count per failing test.
     """
 
     observations: Observations
@@ -73,6 +88,9 @@ class Association:
     right_track_ids: dict[int, int]
     n_paired_epochs: int
     n_gated_epochs: int
+    rejected_pairs: tuple[tuple[int, int, int, float, dict], ...] = ()
+    n_inconsistent_epochs: int = 0
+    inconsistent_reasons: dict | None = None
 
 
 def _nearest(values: np.ndarray, queries: np.ndarray) -> np.ndarray:
@@ -113,6 +131,8 @@ def associate(
     stereo: StereoCalibration,
     gate_px: float = 3.0,
     tolerance_s: float | None = None,
+    geometry: PersonGeometry | None = None,
+    model_sigma_px: float = 0.0,
 ) -> Association:
     """Associate the left and right cameras' tracks (see the module docstring).
 
@@ -140,6 +160,8 @@ def associate(
     left_ids, right_ids = np.unique(left.track_id), np.unique(right.track_id)
     cost = np.full((len(left_ids), len(right_ids)), np.inf)
     dist_of: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    rejected: list[tuple[int, int, int, float, dict]] = []
+    reasons_of: dict[tuple[int, int], dict] = {}
     for a, la in enumerate(left_ids.tolist()):
         rows_l = np.flatnonzero(left.track_id == la)
         for b, rb in enumerate(right_ids.tolist()):
@@ -150,7 +172,15 @@ def associate(
                 continue
             pr = [by_t[t_right_of_left[left.t_s[r]]] for r in pl]
             d = epipolar_distance_px(stereo, left.uv_px[pl], right.uv_px[pr])
-            dist_of[(la, rb)] = (np.array(pl), np.array(pr), d)
+            ok = np.ones(len(pl), bool)
+            if geometry is not None and np.median(d) <= gate_px:
+                ok, fraction, reasons = _one_person(left, right, stereo, pl, pr, d <= gate_px, geometry,
+                                                    model_sigma_px)
+                if fraction < geometry.min_consistent_fraction:
+                    rejected.append((int(la), int(rb), int(np.sum(d <= gate_px)), round(fraction, 3), reasons))
+                    continue
+                reasons_of[(la, rb)] = reasons
+            dist_of[(la, rb)] = (np.array(pl), np.array(pr), np.where(ok, d, np.inf))
             if np.median(d) <= gate_px:
                 cost[a, b] = float(np.median(d))
     finite = np.where(np.isfinite(cost), cost, 1e9)
@@ -165,15 +195,21 @@ def associate(
             next_id += 1
     pid_left = [target_id(i, t) for i, t in zip(left.track_id.tolist(), left.t_s.tolist())]
     pid_right = [target_id(right_map[i], t) for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
-    n_paired = n_gated = 0
+    n_paired = n_gated = n_inconsistent = 0
     for la, rb, _ in pairs:
         pl, pr, d = dist_of[(la, rb)]
         for r_l, r_r, dd in zip(pl.tolist(), pr.tolist(), d.tolist()):
             if dd <= gate_px:
                 pid_right[r_r] = pid_left[r_l]
                 n_paired += 1
+            elif np.isinf(dd):
+                n_inconsistent += 1
             else:
                 n_gated += 1
+    epoch_reasons: dict[str, int] = {}
+    for la, rb, _ in pairs:
+        for reason, count in reasons_of.get((la, rb), {}).items():
+            epoch_reasons[reason] = epoch_reasons.get(reason, 0) + count
     names = (left.camera, right.camera)
     obs = Observations(
         names,
@@ -185,4 +221,24 @@ def associate(
         np.concatenate([left.uv_px, right.uv_px]),
         np.concatenate([left.cov_px2, right.cov_px2]),
     )
-    return Association(obs, tuple(pairs), right_map, n_paired, n_gated)
+    return Association(obs, tuple(pairs), right_map, n_paired, n_gated, tuple(rejected), n_inconsistent,
+                       epoch_reasons)
+
+
+def _one_person(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration, pl: list, pr: list,
+                under_gate: np.ndarray, geometry: PersonGeometry, model_sigma_px: float
+                ) -> tuple[np.ndarray, float, dict]:
+    """One-person test of a candidate pair's epochs under the gate: (N,) ok, consistent fraction, reasons."""
+    ok = np.ones(len(pl), bool)
+    idx = np.flatnonzero(under_gate)
+    if len(idx) == 0:
+        return ok, 1.0, {}
+    il, ir = np.asarray(pl)[idx], np.asarray(pr)[idx]
+    extra = model_sigma_px**2 * np.eye(2)
+    boxes = (left.box_xywh_px[il], right.box_xywh_px[ir]) \
+        if left.box_xywh_px is not None and right.box_xywh_px is not None else (None, None)
+    test = one_person_test(stereo, left.uv_px[il], right.uv_px[ir], left.cov_px2[il] + extra,
+                           right.cov_px2[ir] + extra, boxes[0], boxes[1], geometry)
+    ok[idx] = test.consistent
+    names, counts = np.unique(test.reason[~test.consistent], return_counts=True)
+    return ok, float(np.mean(test.consistent)), dict(zip(names.tolist(), counts.tolist()))

@@ -22,12 +22,14 @@ from georef.control_io import read_control_csv, read_marks_csv
 from georef.crs import LOCAL_ENU
 from georef.local_frame import LocalFrame, local_control_points
 from georef.sanity import check_control_points, enu_of_points, raise_on_errors
-from photogrammetry.association import CameraTracks, associate, epipolar_distance_px
+from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
+from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.observe.targets import associate_targets, person_geometry
 from photogrammetry.pipeline import stage_calibrate, stage_track
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.site import check_site_in_output_crs
@@ -40,9 +42,6 @@ from photogrammetry.tiepoints import tie_observations
 log = logging.getLogger("stereotrack.observe")
 TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence error at 20° convergence (measured)
 MEASURED_STATES = ("confirmed",)
-GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
-GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
-GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
 
 
 def inputs(config: ProjectConfig) -> list[Path]:
@@ -76,7 +75,8 @@ def build(ctx: StageContext, out: Path) -> dict:
     if stereo is None:
         raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
                          "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
-    targets, assoc = _targets(ctx, names, stereo)
+    geometry = _person_geometry(control, marks, stereo) if control else PersonGeometry()
+    targets, assoc = _targets(ctx, names, stereo, geometry)
     parts.append(targets)
     summary["targets"] = assoc
     ties = _tie_points(ctx, names)
@@ -120,6 +120,14 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
     return Observations.from_rows(names, rows)
 
 
+def _person_geometry(control: list[ControlPoint], marks: Observations, stereo: StereoCalibration) -> PersonGeometry:
+    xyz = {cp.id: cp.coords for cp in control}
+    m = marks.of_camera(stereo.left.camera.name)
+    m = m.select(np.isin(m.point_id, list(xyz)))
+    return person_geometry(stereo.left.camera, np.array([cp.coords for cp in control]),
+                           np.array([xyz[p] for p in m.point_id]).reshape(-1, 3), m.uv_px)
+
+
 def _stereo_from_resection(control: list[ControlPoint], marks: Observations,
                            calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
     xyz = {cp.id: cp.coords for cp in control}
@@ -133,7 +141,8 @@ def _stereo_from_resection(control: list[ControlPoint], marks: Observations,
     return StereoCalibration(calibrations[names[0]], calibrations[names[1]], T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)
 
 
-def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration) -> tuple[Observations, dict]:
+def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration,
+             geometry: PersonGeometry | None) -> tuple[Observations, dict]:
     tables = stage_track.load(ctx)
     per_cam = []
     for name in names[:2]:
@@ -143,42 +152,16 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
         t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
         frames = table.frame[keep]
         per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], table.uv_px[keep],
-                                    table.cov_px2[keep]))
-    # First pass with a wide gate pairs the tracks and measures how far the two silhouettes' centroids
-    # disagree; the second pass gates each epoch at GATE_SIGMAS of that disagreement.
-    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=GATE_FIRST_PX)
-    _, model_sigma_px = _with_model_error(assoc.observations, stereo)
-    gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * model_sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
-    assoc = associate(per_cam[0], per_cam[1], stereo, gate_px=gate_px)
-    obs, model_sigma_px = _with_model_error(assoc.observations, stereo)
-    summary = {"pairs": [list(p) for p in assoc.pairs], "paired_epochs": assoc.n_paired_epochs,
-               "gated_epochs": assoc.n_gated_epochs, "model_sigma_px": model_sigma_px, "gate_px": gate_px,
-               "rows": {n: int(len(c.frame)) for n, c in zip(names, per_cam)}}
+                                    table.cov_px2[keep], table.bbox_xywh_px[keep]))
+    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry)
+    summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
+    one = summary.get("one_person") or {}
+    if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
+        log.info("one-person tests: %d track pairs rejected, %d epochs split (%s)", len(one["rejected_pairs"]),
+                 one["inconsistent_epochs"], one["inconsistent_reasons"])
     if obs.camera_names != names:
         obs = Observations.concat([Observations.empty(names), _rename(obs, names)])
     return obs, summary
-
-
-def _with_model_error(obs: Observations, stereo: StereoCalibration) -> tuple[Observations, float]:
-    """Add the silhouette-centroid model error to every target measurement's covariance.
-
-    The two cameras' silhouette centroids are not images of one 3D point (the visible body differs between
-    views), so a target measurement errs by more than the tracker's own centroid noise. The epipolar
-    distances of the paired epochs measure that error across the epipolar lines: for isotropic per-view
-    errors of σ each, the symmetric distance is N(0, 2σ²), so σ² = median(d²) / (2 · 0.455) (0.455 is the
-    median of χ²₁). The same σ is assumed along the lines. Returns the table and σ (px; 0 with < 5 pairs).
-    """
-    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
-    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
-    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
-    if len(pairs) < 5:
-        return obs, 0.0
-    il, ir = np.array(pairs).T
-    d = epipolar_distance_px(stereo, left.uv_px[il], right.uv_px[ir])
-    sigma2 = float(np.median(d**2)) / (2 * 0.455)
-    cov = obs.cov_px2 + sigma2 * np.eye(2)
-    return Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px,
-                        cov), float(np.sqrt(sigma2))
 
 
 def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:

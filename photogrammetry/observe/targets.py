@@ -1,0 +1,87 @@
+"""Target observations of the two cameras' tracks: two-pass association, one-person tests, model error.
+
+1. A first association with a wide epipolar gate (``GATE_FIRST_PX``) pairs the tracks; its paired epochs
+   measure how far the two silhouettes' centroids disagree (``model_error_px``).
+2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
+   of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
+   (``one_person``) with the tracker covariance plus the measured model error.
+3. The model error is added to every target measurement's covariance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from photogrammetry.adjustment.build import fit_ground_plane
+from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px
+from photogrammetry.camera import CameraModel, StereoCalibration
+from photogrammetry.observations import Observations
+from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.poses import invert
+from photogrammetry.resection import MIN_POINTS, resect
+
+GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
+GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
+GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
+MEDIAN_CHI2_1 = 0.455  # median of χ²₁
+
+
+def person_geometry(left_camera: CameraModel, control_xyz_m: np.ndarray, marked_xyz_m: np.ndarray,
+                    marked_uv_px: np.ndarray) -> PersonGeometry:
+    """The one-person tests' world: the left camera resected on its control marks (local ENU) and the ground
+    plane of the control points. Without ≥ 4 marks or a fittable plane: box tests only."""
+    plane = fit_ground_plane(np.asarray(control_xyz_m, float)) if len(control_xyz_m) >= 3 else None
+    if plane is None or len(marked_xyz_m) < MIN_POINTS:
+        return PersonGeometry()
+    T_cam_world, _ = resect(left_camera, marked_xyz_m, marked_uv_px)
+    return PersonGeometry(invert(T_cam_world), plane)
+
+
+def model_error_px(obs: Observations, stereo: StereoCalibration) -> float:
+    """σ (px, per axis) of the silhouette-centroid model error from the paired epochs' epipolar distances.
+
+    The two cameras' silhouette centroids are not images of one 3D point, so a target measurement errs by more
+    than the tracker's centroid noise. For isotropic per-view errors of σ the symmetric distance is N(0, 2σ²):
+    σ² = median(d²) / (2 · 0.455). 0 with < 5 paired epochs.
+    """
+    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
+    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
+    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
+    if len(pairs) < 5:
+        return 0.0
+    il, ir = np.array(pairs).T
+    d = epipolar_distance_px(stereo, left.uv_px[il], right.uv_px[ir])
+    return float(np.sqrt(np.median(d**2) / (2 * MEDIAN_CHI2_1)))
+
+
+def with_model_error(obs: Observations, sigma_px: float) -> Observations:
+    """The table with σ² (px²) added to every row's covariance."""
+    return Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px,
+                        obs.cov_px2 + sigma_px**2 * np.eye(2))
+
+
+def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
+                      geometry: PersonGeometry | None = None) -> tuple[Observations, dict]:
+    """Both passes (module docstring); returns the target rows and the summary written to association.json."""
+    loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
+    first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
+    sigma_px = model_error_px(first.observations, stereo)
+    gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
+    assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
+    sigma_px = model_error_px(assoc.observations, stereo)
+    return with_model_error(assoc.observations, sigma_px), summary(assoc, sigma_px, gate_px, geometry)
+
+
+def summary(assoc: Association, sigma_px: float, gate_px: float, geometry: PersonGeometry | None) -> dict:
+    return {"pairs": [list(p) for p in assoc.pairs], "paired_epochs": assoc.n_paired_epochs,
+            "gated_epochs": assoc.n_gated_epochs, "model_sigma_px": sigma_px, "gate_px": gate_px,
+            "one_person": None if geometry is None else {
+                "ground_test": geometry.T_world_left is not None,
+                "rejected_pairs": [{"left": la, "right": rb, "epochs": n, "consistent_fraction": f, "reasons": r}
+                                   for la, rb, n, f, r in assoc.rejected_pairs],
+                "inconsistent_epochs": assoc.n_inconsistent_epochs,
+                "inconsistent_reasons": assoc.inconsistent_reasons or {},
+                "why": "a pair is one person when >= {:.0%} of its epochs pass chi2 at {:.3f} of: rays meeting "
+                       "{:.2f}-{:.2f} m above the ground, one body height {:.1f}-{:.1f} m from both boxes".format(
+                           geometry.min_consistent_fraction, geometry.alpha, *geometry.centre_band_m,
+                           *geometry.body_height_m)}}

@@ -1,0 +1,93 @@
+"""One-person tests of the cross-view association: two walkers on one epipolar plane cannot be paired.
+
+Two people walk side by side east along the line 9 m north at the body-centre height 1 m, 3 m apart: the line
+lies in one epipolar plane of the rig (cameras at one height, baseline along east), so the left silhouette of
+one and the right silhouette of the other pass the epipolar gate exactly. Their rays meet 2.2 m above the
+ground at 3.6 m range, where their boxes would be bodies 0.7 m tall: the one-person tests must reject it.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from photogrammetry.association import CameraTracks, associate, epipolar_distance_px
+from photogrammetry.observe.one_person import PersonGeometry, one_person_test
+from photogrammetry.poses import invert
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _synthetic_rig import make_rig  # noqa: E402
+
+BODY_M = 1.8
+
+
+def _walkers(n=40):
+    t = np.arange(n) / 10.0
+    a = np.column_stack([1.5 - 0.3 + 0.6 * t / t[-1], np.full(n, 9.0), np.full(n, 1.0)])
+    return t, a, a - [3.0, 0.0, 0.0]
+
+
+def _view(rig, cam, centre, rng, sigma=0.5):
+    """Centroid pixels and the box of a BODY_M tall body whose centre is ``centre`` (N, 3)."""
+    uv, ok = rig.project(cam, centre)
+    top, _ = rig.project(cam, centre + [0, 0, BODY_M - 1.0])
+    foot, _ = rig.project(cam, centre - [0, 0, 1.0])
+    h = foot[:, 1] - top[:, 1]
+    w = 0.28 * h
+    box = np.column_stack([uv[:, 0] - w / 2, top[:, 1], w, h]) + rng.normal(0, 1.0, (len(uv), 4))
+    return uv + rng.normal(0, sigma, uv.shape), box, ok
+
+
+def _tracks(rig, cam, people, ids, t, rng):
+    rows = [_view(rig, cam, p, rng) for p in people]
+    n = len(t)
+    uv = np.concatenate([r[0] for r in rows])
+    box = np.concatenate([r[1] for r in rows])
+    return CameraTracks(cam, np.tile(np.arange(n), len(people)), np.tile(t, len(people)), np.repeat(ids, n), uv,
+                        np.broadcast_to(0.25 * np.eye(2), (len(uv), 2, 2)), box)
+
+
+def _geometry(rig):
+    return PersonGeometry(invert(rig.T_cam_world["left"]), (0.0, 0.0, 0.0))
+
+
+def test_swapped_walkers_pass_the_epipolar_gate_but_not_the_one_person_test():
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(1)
+    t, a, b = _walkers()
+    ua, box_a, ok_a = _view(rig, "left", a, rng)
+    ub, box_b, ok_b = _view(rig, "right", b, rng)
+    assert ok_a.all() and ok_b.all()
+    assert np.median(epipolar_distance_px(rig.stereo, ua, ub)) < 1.5  # the gate alone would pair them
+    cov = np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+    wrong = one_person_test(rig.stereo, ua, ub, cov, cov, box_a, box_b, _geometry(rig))
+    assert not wrong.consistent.any()
+    assert np.all(np.abs(wrong.height_m - 2.2) < 0.1)
+    ub_true, box_b_true, _ = _view(rig, "right", a, rng)
+    right = one_person_test(rig.stereo, ua, ub_true, cov, cov, box_a, box_b_true, _geometry(rig))
+    assert right.consistent.mean() > 0.95
+    assert np.all(np.abs(right.height_m - 1.0) < 0.1)
+    assert np.all(np.abs(right.body_height_m - BODY_M) < 0.15)
+    # without a ground (no control) the box heights alone still reject it
+    boxes_only = one_person_test(rig.stereo, ua, ub, cov, cov, box_a, box_b, PersonGeometry())
+    assert boxes_only.consistent.mean() < 0.1 and set(boxes_only.reason) == {"size"}
+
+
+def test_associate_rejects_the_swapped_pair_and_says_why():
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(2)
+    t, a, b = _walkers()
+    left = _tracks(rig, "left", (a, b), (1, 2), t, rng)
+    right_only_b = _tracks(rig, "right", (b,), (5,), t, rng)  # the right tracker lost person a
+    plain = associate(left, right_only_b, rig.stereo)
+    assert [(la, rb) for la, rb, _ in plain.pairs] == [(1, 5)]  # the epipolar gate alone: the wrong person
+    checked = associate(left, right_only_b, rig.stereo, geometry=_geometry(rig), model_sigma_px=1.0)
+    assert [(la, rb) for la, rb, _ in checked.pairs] == [(2, 5)]
+    both = associate(left, _tracks(rig, "right", (b, a), (5, 6), t, rng), rig.stereo, geometry=_geometry(rig))
+    assert sorted((la, rb) for la, rb, _ in both.pairs) == [(1, 6), (2, 5)]
+    assert {(la, rb) for la, rb, *_ in both.rejected_pairs} >= {(1, 5)}
+    reasons = dict(both.rejected_pairs[[(p[0], p[1]) for p in both.rejected_pairs].index((1, 5))][4])
+    assert reasons.get("height", 0) + reasons.get("size", 0) > 30
+    assert both.n_inconsistent_epochs <= 2
