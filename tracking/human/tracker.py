@@ -291,7 +291,10 @@ class HumanTracker:
             full = np.repeat(np.repeat(big[lab], cs, axis=0), cs, axis=1)
             ox, oy = xa - xa // cs * cs, ya - ya // cs * cs
             sub = weight[ya - y0:yb - y0, xa - x0:xb - x0]
-            sub[full[oy:oy + sub.shape[0], ox:ox + sub.shape[1]]] = 0.0
+            # the coarse grid covers only whole coarse pixels: at the bottom/right border of an image whose size
+            # is not a multiple of the scale, the last full-resolution rows/columns have no coarse pixel
+            m = full[oy:oy + sub.shape[0], ox:ox + sub.shape[1]]
+            sub[:m.shape[0], :m.shape[1]][m] = 0.0
 
     def _plausible(self, det: Detections, i: int) -> bool:
         s = self.settings

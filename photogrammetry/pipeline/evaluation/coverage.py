@@ -48,15 +48,16 @@ def visibility_moments(masks: dict[str, np.ndarray], fps: float) -> dict[int, di
     return out
 
 
-def coverage(masks: dict[str, np.ndarray], fps: float, e: EpochErrors) -> dict:
+def coverage(masks: dict[str, np.ndarray], fps: float, e: EpochErrors | None) -> dict:
     """Counts and fractions of moments with a position: ``due`` (wholly in ≥ 1 view), ``covered``,
-    ``fraction``, and the same for the moments wholly in every view (``*_all_views``)."""
+    ``fraction``, and the same for the moments wholly in every view (``*_all_views``). ``e`` None: the run
+    produced no trajectory, so every due moment is uncovered (a failed run counts, it is not left out)."""
     tol = 0.5 / fps
     due = covered = due_all = covered_all = 0
     moments = visibility_moments(masks, fps)
     n_cams = len(set(masks["camera"].tolist()))
     for person, m in moments.items():
-        got = _near(m["t_s"], e.t_s[e.person == person], tol)
+        got = _near(m["t_s"], e.t_s[e.person == person], tol) if e is not None else np.zeros(len(m["t_s"]), bool)
         any_view = m["views"] >= 1
         all_views = m["views"] >= n_cams
         due += int(any_view.sum())

@@ -1,7 +1,8 @@
 """Pooling of member scores over an ensemble, and its markdown table.
 
 Pooled numbers are computed on the concatenated epochs of every scored member (not averages of member
-numbers): RMSE / p95 / max and NEES per class over all epochs, coverage over all due moments, tracker recall
+numbers): RMSE / p95 / max and NEES per class over all epochs, coverage over all due moments of every member
+(failed runs included), tracker recall
 and px errors over all due frames, MOT metrics over all cameras' box sequences as one (``tracking.mot.concat``).
 """
 
@@ -18,10 +19,11 @@ def _rms_h(d: np.ndarray) -> float:
 
 
 def pooled(scores: list[MemberScore]) -> dict:
-    """Pooled summary of the members that produced a trajectory (see the module docstring)."""
+    """Pooled summary (see the module docstring): errors over the members that produced a trajectory,
+    coverage over every member (a run that produced nothing has all its due moments uncovered)."""
     scored = [s for s in scores if s.errors is not None]
     e = EpochErrors.concat([s.errors for s in scored])
-    cov = [s.summary["coverage"] for s in scored]
+    cov = [s.summary["coverage"] for s in scores if "coverage" in s.summary]  # failed runs count as uncovered
     due, covered = sum(c["due"] for c in cov), sum(c["covered"] for c in cov)
     out: dict = {"members": len(scores), "scored": len(scored), "overall": error_stats(e), "classes": class_stats(e),
                  "coverage": {"due": due, "covered": covered, "fraction": covered / due if due else float("nan")}}

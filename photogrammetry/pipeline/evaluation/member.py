@@ -104,6 +104,7 @@ def score_member(scene_root: Path | str, output: Path | str, baseline: bool = Tr
     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, not raised
         summary["problems"].append(f"trajectory: {exc}")
         est = None
+        summary["coverage"] = coverage(truth.masks, truth.fps, None)
     if est is not None:
         e = epoch_errors(est, paths)
         score.errors = e
