@@ -99,7 +99,8 @@ class AdjustmentSection:
     robust_k: float = 2.45  # robust kernel threshold on the whitened 2D residual norm (σ units)
     motion_sigma_mps2: float | None = 0.5  # constant-velocity prior, acceleration σ (m/s²); None = off
     height_prior: bool = True  # ground-height prior (measured from two-camera epochs) for one-camera epochs
-    single_view_max_s: float | None = 0.5  # keep one-camera epochs only this close to a two-camera epoch (s)
+    single_view_max_s: float | None = 0.5  # keep 1-camera epochs only this close to a 2-camera epoch (s); None = all
+    single_view_max_sigma_m: float | None = None  # drop one-camera epochs whose horizontal σ exceeds this (m)
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
     intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
 

@@ -24,6 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
+from photogrammetry.adjustment.coverage import (
+    BODY_CENTRE_HEIGHT_M,
+    BODY_CENTRE_HEIGHT_SIGMA_M,
+    add_height_systematic,
+    drop_useless,
+)
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.atomic import atomic_write_text
@@ -36,6 +42,7 @@ from photogrammetry.poses import camera_centre_m
 from photogrammetry.table_io import read_trajectories, write_trajectories
 
 log = logging.getLogger("stereotrack.adjust")
+FIRST_SOLVE_SINGLE_VIEW_S = 0.5  # one-camera epochs in the solve that measures the height prior (interpolated)
 
 
 def settings(config: ProjectConfig) -> dict:
@@ -52,29 +59,48 @@ def build(ctx: StageContext, out: Path) -> dict:
     calibrations, stereo = stage_calibrate.load(ctx)
     section = ctx.config.adjustment
     base = adjustment_settings(section)
-    obs, far_single = _drop_far_single_view(obs, section.single_view_max_s)
+    # a first solve on the two-camera epochs and the one-camera epochs near them measures the height prior
+    first_obs, far_single = _drop_far_single_view(obs, section.single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
+    result, caught = _solve(first_obs, calibrations, control, base, stereo)
+    height = None
+    ep = parse_epochs(obs)
+    single = int(np.sum(ep.n_views == 1))
+    plane = fit_ground_plane(np.array([cp.coords for cp in control])) if control else None
+    if section.height_prior and single and plane is not None:
+        height = ((section.height_m, 0.05) if section.height_m is not None
+                  else _measured_height(result, control, first_obs, calibrations))
+        if height is None:  # no two-camera epoch to measure it on: the body model's height
+            height = (BODY_CENTRE_HEIGHT_M, BODY_CENTRE_HEIGHT_SIGMA_M)
+        keep_obs = obs if section.single_view_max_s is None else first_obs
+        far_single = [] if section.single_view_max_s is None else far_single
+        log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
+        prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
+        result, caught = _solve(keep_obs, calibrations, control, prior, stereo)
+        one = keep_obs.of_kind("target")
+        one = one.select(np.isin(one.point_id, ep.point_id[ep.n_views == 1]))
+        camera_of = {(int(tr), round(float(t), 3)): int(c) for tr, t, c in
+                     zip(parse_epochs(one).track_id, parse_epochs(one).t_s, _camera_per_epoch(one))}
+        trajectories = add_height_systematic(list(result.trajectories), camera_of, result.T_cam_world, plane,
+                                             height[1])
+    else:
+        trajectories = list(result.trajectories)
     if far_single:
         log.info("%d single-camera epochs more than %.2f s from a two-camera epoch left out", len(far_single),
-                 section.single_view_max_s)
-    result, caught = _solve(obs, calibrations, control, base, stereo)
-    height = None
-    single = int(result.qc.get("trajectory", {}).get("epochs_single_view", 0)) + len(result.epochs_left_out)
-    if section.height_prior and single and control:
-        height = ((section.height_m, 0.05) if section.height_m is not None
-                  else _measured_height(result, control, obs, calibrations))
-        if height is not None:
-            log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
-            prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
-            result, caught = _solve(obs, calibrations, control, prior, stereo)
-    write_trajectories(out / "trajectory_local.csv", result.trajectories)
+                 section.single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
+    trajectories, useless = drop_useless(trajectories, section.single_view_max_sigma_m)
+    if useless:
+        log.info("%d one-camera epochs left out: horizontal sigma > %s m", len(useless),
+                 section.single_view_max_sigma_m)
+    write_trajectories(out / "trajectory_local.csv", trajectories)
     _write_poses(out / "poses.json", result)
     _write_points(out / "points.csv", result)
     qc = {**result.qc, "warnings": list(result.warnings) + caught, "flagged": list(result.flagged),
           "epochs_left_out": list(result.epochs_left_out), "frame_label": result.frame_label,
           "single_view_left_out": far_single, "single_view_max_s": section.single_view_max_s,
+          "single_view_useless": useless, "single_view_max_sigma_m": section.single_view_max_sigma_m,
           "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]}}
     atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
-    return {"epochs": int(sum(len(t) for t in result.trajectories)), "tracks": len(result.trajectories),
+    return {"epochs": int(sum(len(t) for t in trajectories)), "tracks": len(trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),
             "frame": result.frame_label}
 
@@ -97,6 +123,13 @@ def _drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Obser
     if not drop:
         return obs, []
     return obs.select(~np.isin(obs.point_id, drop)), sorted(drop)
+
+
+def _camera_per_epoch(one_view: Observations) -> np.ndarray:
+    """Camera index of each epoch of ``parse_epochs(one_view)`` (one row per epoch)."""
+    ep = parse_epochs(one_view)
+    cam = dict(zip(one_view.point_id.tolist(), one_view.camera.tolist()))
+    return np.array([cam[p] for p in ep.point_id.tolist()], dtype=int)
 
 
 def _solve(obs, calibrations, control, settings_, stereo) -> tuple[AdjustmentResult, list[str]]:
