@@ -35,7 +35,7 @@ def project(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("interrupt") / "scene"
     shutil.copytree(cached, root)
     path = root / "project.toml"
-    path.write_text(path.read_text().replace("[board]\n", "[board]\nskip_missing = true\n", 1))
+    assert "skip_missing = true" in path.read_text()  # the scene's project skips undetected boards itself
     return path
 
 
