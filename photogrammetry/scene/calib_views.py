@@ -110,25 +110,18 @@ def fits(camera: CameraModel, T_cam_board: np.ndarray, board: BoardSpec, margin_
                 and np.all(uv[:, 1] <= camera.height_px - 1 - margin_px))
 
 
-MIN_SQUARE_PX = 8.0
-"""Smallest foreshortened square size (px) of a single-camera calibration view (``single_camera_poses``)."""
-
-
 def single_camera_poses(camera: CameraModel, board: BoardSpec, n: int, rng: np.random.Generator) -> list[np.ndarray]:
     """``n`` board poses ``T_cam_board`` spread over the image: aims on a 3 x 3 grid (then random), each
     tilted 15-60° about a direction that cycles through 8 azimuths, placed as close as the whole plate
     fits inside the image (8 px margin).
 
     Distances scale with the camera: they run over 1.2-5 times the distance at which the plate spans the
-    image width (``f * plate width / W``), so the board fills a like part of any image at any focal length,
-    but never so far that a square, foreshortened by the tilt, spans fewer than ``MIN_SQUARE_PX`` pixels: a
-    chessboard detector needs a few pixels per square whatever the image size (a 480-px image would
-    otherwise get 7-px squares, tilted to 4); only where the whole plate cannot fit that close is it placed
-    farther.
+    image width (``f * plate width / W``), so the board fills a like part of any image at any focal length.
     """
     aims = [(fx, fy) for fy in (0.25, 0.5, 0.75) for fx in (0.22, 0.5, 0.78)]
     outline = board.outline()
     span_m = camera.fx * float(np.ptp(outline[:, 0])) / camera.width_px
+    distances = np.geomspace(1.2, 5.0, 40) * span_m
     poses = []
     k = 0
     while len(poses) < n:
@@ -139,9 +132,7 @@ def single_camera_poses(camera: CameraModel, board: BoardSpec, n: int, rng: np.r
         uv = np.array([[fx * (camera.width_px - 1), fy * (camera.height_px - 1)]])
         ray = np.append(camera.normalized_from_pixels(uv)[0], 1.0)
         R = R_from_euler(tilt * np.cos(azimuth), tilt * np.sin(azimuth), np.radians(rng.uniform(-20, 20)))
-        far_m = max(1.2 * span_m, min(5.0 * span_m, camera.fx * board.square_m * np.cos(tilt) / MIN_SQUARE_PX))
-        # squares of MIN_SQUARE_PX first; an image too small for that takes the board farther
-        for dist in np.concatenate([np.geomspace(1.2 * span_m, far_m, 40), np.geomspace(far_m, 5.0 * span_m, 20)]):
+        for dist in distances:
             t = ray / np.linalg.norm(ray) * dist - R @ board.centre
             T = matrix_from_rotation_translation(R, t)
             if fits(camera, T, board, 8.0):
