@@ -27,7 +27,7 @@ Frames: site frame as ``photogrammetry.scene.spec`` (x along the base, y forward
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -48,6 +48,13 @@ from photogrammetry.scene.spec import (
     VideoSpec,
     WorldSpec,
 )
+from photogrammetry.scene.visibility import (
+    View,
+    common_region,
+    seen_long_enough,
+    unobstructed,
+    view_of,
+)
 
 SPLITS = {"train": 0, "test": 1}
 KINDS = {"standard": 0, "crowd": 1}
@@ -57,12 +64,6 @@ FPS_CHOICES = (5.0, 7.5, 10.0, 12.5, 15.0, 25.0, 30.0)
 MAX_FRAMES = 150
 """Frames per camera at most: the clip is ``min(12 s, MAX_FRAMES / fps)`` long, at least 5 s, so that a
 member renders and runs in about a minute on 2 cores whatever its frame rate."""
-PERSON_H_M = 1.8
-"""Height used to test whether a walker is wholly in a view (the tallest members are 2.0 m; the margin
-``VIEW_MARGIN`` covers the rest)."""
-VIEW_MARGIN = 0.04
-"""Fraction of the image size kept clear at the border when testing visibility (pinhole, no distortion:
-barrel distortion only widens the real view, so the test is conservative)."""
 MIN_COMMON_M2 = 12.0
 MEVA_FRAMES = ("G328.png", "G341.png", "G424.png", "G436.png", "G505.png", "G506.png")
 
@@ -89,58 +90,6 @@ def member_spec(split: str, index: int, kind: str = "standard") -> SceneSpec:
     paper = kind == "standard" and index % 2 == 0
     light = LIGHT_CYCLE[(index // 2) % len(LIGHT_CYCLE)] if kind == "standard" else "day"
     return draw_scene(rng, seed, member_name(split, index, kind), kind, paper, light)
-
-
-# ---------------------------------------------------------------------------------------------- geometry
-
-
-@dataclass(frozen=True)
-class _View:
-    """Pinhole view of a camera for the visibility tests (site frame)."""
-
-    R_cam_site: np.ndarray
-    centre: np.ndarray
-    f_px: float
-    c_px: tuple[float, float]
-    size: tuple[int, int]
-
-    def inside(self, pts: np.ndarray) -> np.ndarray:
-        """(N,) True where site points (N, 3) project inside the image (with ``VIEW_MARGIN``)."""
-        pc = (pts - self.centre) @ self.R_cam_site.T
-        z = pc[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = self.f_px * pc[:, 0] / z + self.c_px[0]
-            v = self.f_px * pc[:, 1] / z + self.c_px[1]
-        w, h = self.size
-        mu, mv = VIEW_MARGIN * w, VIEW_MARGIN * h
-        return (z > 0.5) & (u > mu) & (u < w - 1 - mu) & (v > mv) & (v < h - 1 - mv)
-
-
-def _view(c: CameraSpec) -> _View:
-    from photogrammetry.scene.cameras import T_cam_site
-
-    return _View(T_cam_site(c)[:3, :3], np.asarray(c.centre_site_m, float), c.f_px, c.principal_px, c.size_px)
-
-
-def person_visible(views: list[_View], xy: np.ndarray, height_m: float = PERSON_H_M) -> np.ndarray:
-    """(N, len(views)) True where a person standing at site ``xy`` (N, 2) is wholly inside each view
-    (feet and head, both sides of a 0.3 m wide body)."""
-    out = np.ones((xy.shape[0], len(views)), dtype=bool)
-    for dx in (-0.3, 0.3):
-        for z in (0.0, height_m):
-            p = np.column_stack([xy[:, 0] + dx, xy[:, 1], np.full(xy.shape[0], z)])
-            out &= np.stack([v.inside(p) for v in views], axis=1)
-    return out
-
-
-def _ground_grid(reach_m: float, step_m: float = 0.25) -> np.ndarray:
-    xs = np.arange(-reach_m, reach_m + 1e-9, step_m)
-    ys = np.arange(1.0, reach_m + 1e-9, step_m)
-    gx, gy = np.meshgrid(xs, ys)
-    return np.column_stack([gx.ravel(), gy.ravel()])
-
-
-# ---------------------------------------------------------------------------------------------- the draw
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -200,15 +149,6 @@ def _cameras(rng: np.random.Generator, paper: bool, crowd: bool, draw: dict) -> 
     draw.update(width_px=w, height_px=h, camera_height_m=height, base_m=base, convergence_deg=conv, hfov_deg=hfov,
                 f_px=f_px, aim_range_m=r_aim, noise_dn=cams[0].noise_dn)
     return tuple(cams)
-
-
-def _common_region(cams: tuple[CameraSpec, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(points wholly seen by every camera (N, 2), points wholly seen by at least one (M, 2)), site xy."""
-    views = [_view(c) for c in cams]
-    reach = 8.0 + 3.0 * max(c.centre_site_m[2] for c in cams)
-    grid = _ground_grid(min(reach, 60.0))
-    vis = person_visible(views, grid)
-    return grid[vis.all(axis=1)], grid[vis.any(axis=1)]
 
 
 def _colour(rng: np.random.Generator, near: tuple[float, float, float] | None = None) -> tuple[float, float, float]:
@@ -274,21 +214,7 @@ def _path(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, draw_k
     return ((float(p[0]), float(p[1])), (float(q[0]), float(q[1]))), through_border
 
 
-MIN_SEEN_S = 1.0
-"""A walker is wholly in both views for at least this long (s), or their path is shortened to pass there."""
-
-
-def _seen_long_enough(person: PersonSpec, views: list[_View], seconds: float) -> bool:
-    """Whether ``person`` stands wholly inside every view for ≥ ``MIN_SEEN_S`` of the clip (10 Hz samples)."""
-    from photogrammetry.scene.paths import itinerary_from_spec
-
-    route = itinerary_from_spec(person, seconds)
-    t = np.arange(0.0, seconds, 0.1)
-    xy = np.array([route.state(float(x)).xy for x in t])
-    return float(person_visible(views, xy, person.look.height_m).all(axis=1).sum()) * 0.1 >= MIN_SEEN_S
-
-
-def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, views: list[_View], ground: str,
+def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, views: list[View], ground: str,
             seconds: float, crowd: bool, gnss: bool, draw: dict) -> tuple[PersonSpec, ...]:
     n = int(rng.integers(30, 51)) if crowd else int(rng.choice([1, 1, 2, 2, 3, 4, 5, 6]))
     kinds = ("across", "radial", "diagonal", "curve", "stop-and-go")
@@ -299,7 +225,7 @@ def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, view
         for _attempt in range(5):  # a path the walker takes wholly into both views within the clip
             waypoints, border = _path(rng, common, seen, "across" if kind == "stop-and-go" else kind)
             probe = PersonSpec(waypoints_m=waypoints, speed_mps=1.0, mode="once" if border else "shuttle")
-            if _seen_long_enough(probe, views, seconds):
+            if seen_long_enough(probe, views, seconds):
                 break
         length = float(sum(np.linalg.norm(np.subtract(waypoints[j + 1], waypoints[j]))
                            for j in range(len(waypoints) - 1)))
@@ -316,7 +242,7 @@ def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, view
         person = PersonSpec(waypoints_m=waypoints, speed_mps=speed, mode="once" if border else "shuttle",
                             start_s=start, stops=stops, turn_s=float(rng.uniform(0.6, 1.5)), look=look,
                             phase0=float(rng.uniform(0, 2 * np.pi)), antenna=gnss and i == 0)
-        if not _seen_long_enough(person, views, seconds):
+        if not seen_long_enough(person, views, seconds):
             # a walker who never comes wholly into both views measures nothing: walk the path from its
             # middle instead (it passes the drawn point of the common view within half the clip)
             wp = np.asarray(waypoints)
@@ -335,32 +261,6 @@ def _people(rng: np.random.Generator, common: np.ndarray, seen: np.ndarray, view
     draw["n_people"] = n
     draw.update({f"paths_{k}": v for k, v in stats.items()})
     return tuple(people)
-
-
-def _unobstructed(xy: np.ndarray, cams: tuple[CameraSpec, ...], boxes: list[BoxSpec], poles: list[PoleSpec]
-                  ) -> np.ndarray:
-    """The ground points ``xy`` (N, 2) that every camera sees directly (no box or pole on the line of sight):
-    a surveyor puts control plates where the cameras can see them, not under a parked car."""
-    from photogrammetry.scene import raycast
-
-    pts = np.column_stack([xy, np.zeros(len(xy))])
-    ok = np.ones(len(xy), dtype=bool)
-    lo = np.array([b.lo_m for b in boxes]).reshape(-1, 3)
-    hi = np.array([b.hi_m for b in boxes]).reshape(-1, 3)
-    for c in cams:
-        centre = np.asarray(c.centre_site_m, dtype=float)
-        d = pts - centre
-        dist = np.linalg.norm(d, axis=1)
-        dirs = d / dist[:, None]
-        t_box, _ = raycast.boxes(centre, dirs, lo, hi) if len(boxes) else (np.full(len(xy), np.inf), None)
-        if poles:
-            t_pole, _ = raycast.vertical_cylinders(centre, dirs, np.array([p.xy_m for p in poles]),
-                                                   np.array([p.radius_m for p in poles]),
-                                                   np.array([p.top_m for p in poles]))
-        else:
-            t_pole = np.full(len(xy), np.inf)
-        ok &= np.minimum(t_box, t_pole) > dist - 0.05
-    return xy[ok]
 
 
 def _targets(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec, ...]) -> tuple[TargetSpec, ...]:
@@ -438,7 +338,7 @@ def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec,
         boxes.append(BoxSpec((float(x), float(max(y, 2.0)), 0.0), (float(x + s), float(max(y, 2.0) + s),
                                                                    float(rng.uniform(0.4, 1.1))),
                              ("wood", "concrete")[int(rng.integers(2))]))
-    clear = _unobstructed(common, cams, boxes, poles)
+    clear = unobstructed(common, cams, boxes, poles)
     targets = _targets(rng, clear if len(clear) >= 20 else common, cams)
     draw.update(ground=ground, wall=wall, n_posts=n_posts, n_cars=n_cars, n_crates=n_crates, n_targets=len(targets),
                 photo=photo is not None)
@@ -557,7 +457,7 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     for redraws in range(200):  # noqa: B007 (the count is recorded)
         draw: dict = {"kind": kind, "paper_class": paper}
         cams = _cameras(rng, paper, crowd, draw)
-        common, seen = _common_region(cams)
+        common, seen = common_region(cams)
         if paper:
             mid = np.array([0.0, 0.0])
             common = common[np.linalg.norm(common - mid, axis=1) <= 10.0]
@@ -570,7 +470,7 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     light = _light(rng, common, light_kind, draw)
     world, _ = _world(rng, common, cams, light.lamps != (), draw)
     gnss_on = bool(rng.random() < 0.8)
-    people = _people(rng, common, seen, [_view(c) for c in cams], world.ground, video.seconds, crowd, gnss_on, draw)
+    people = _people(rng, common, seen, [view_of(c) for c in cams], world.ground, video.seconds, crowd, gnss_on, draw)
     world = _occlude(rng, people, cams, world, draw)
     if light.lamps:
         world = replace(world, poles=world.poles + tuple(PoleSpec((lp.position_m[0], lp.position_m[1] + 0.3), 0.08,

@@ -8,16 +8,10 @@ import numpy as np
 import pytest
 
 from photogrammetry.errors import InputError
-from photogrammetry.scene.ensemble import (
-    _seen_long_enough,
-    _unobstructed,
-    _view,
-    member_seed,
-    member_spec,
-    person_visible,
-)
+from photogrammetry.scene.ensemble import member_seed, member_spec
 from photogrammetry.scene.spec import spec_from_json
 from photogrammetry.scene.textures import photo_path
+from photogrammetry.scene.visibility import person_visible, seen_long_enough, unobstructed, view_of
 
 N_DRAWS = 50
 
@@ -114,7 +108,7 @@ def test_world_light_and_distractors_cover_their_kinds(draws) -> None:
 
 def test_walkers_come_wholly_into_both_views_within_the_clip(draws) -> None:
     specs, _ = draws
-    seen = [[_seen_long_enough(p, [_view(c) for c in s.cameras], s.video.seconds) for p in s.people] for s in specs]
+    seen = [[seen_long_enough(p, [view_of(c) for c in s.cameras], s.video.seconds) for p in s.people] for s in specs]
     assert all(any(m) for m in seen)
     assert np.mean([x for m in seen for x in m]) >= 0.97
 
@@ -122,12 +116,12 @@ def test_walkers_come_wholly_into_both_views_within_the_clip(draws) -> None:
 def test_every_member_has_a_common_view_with_control_inside_it(draws) -> None:
     specs, _ = draws
     for s in specs:
-        views = [_view(c) for c in s.cameras]
+        views = [view_of(c) for c in s.cameras]
         targets = np.array([t.centre_m[:2] for t in s.world.targets])
         seen = person_visible(views, targets, height_m=0.0)
         assert seen.all(axis=1).mean() >= 0.75, s.name
         # no parked car, crate or wall stands between a camera and a plate
-        assert len(_unobstructed(targets, s.cameras, list(s.world.boxes), [])) == len(targets), s.name
+        assert len(unobstructed(targets, s.cameras, list(s.world.boxes), [])) == len(targets), s.name
         roles = Counter(t.role for t in s.world.targets)
         assert roles["control"] >= 4 and roles["check"] >= 3, s.name
 
