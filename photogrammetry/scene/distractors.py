@@ -92,6 +92,11 @@ class PathMotion:
         return starts[i] + frac * seg[i], float(np.arctan2(seg[i, 1], seg[i, 0])), moving
 
 
+def _heading_axes(heading: float) -> tuple[np.ndarray, np.ndarray]:
+    """(forward, left) unit vectors (site frame) of a body facing ``heading`` (rad, from +x towards +y)."""
+    return (np.array([np.cos(heading), np.sin(heading), 0.0]), np.array([-np.sin(heading), np.cos(heading), 0.0]))
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """A car-sized rounded body (length 4.2, width 1.8, height 1.5 m times ``size``) of fat horizontal capsules:
@@ -105,8 +110,7 @@ class Vehicle:
     def pose(self, t: float) -> Capsules:
         xy, heading, _ = self.motion.state(t)
         s = self.size
-        fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
-        lat = np.array([-np.sin(heading), np.cos(heading), 0.0])
+        fwd, lat = _heading_axes(heading)
         base = np.array([xy[0], xy[1], 0.0])
 
         def P(f, l, z):
@@ -139,8 +143,7 @@ class Bird:
     def pose(self, t: float) -> Capsules:
         xy, heading, _ = self.motion.state(t)
         s = self.size
-        fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
-        lat = np.array([-np.sin(heading), np.cos(heading), 0.0])
+        fwd, lat = _heading_axes(heading)
         c = np.array([xy[0], xy[1], self.height_m])
         flap = np.radians(40.0) * np.sin(2 * np.pi * 4.0 * t + self.phase)
         wing = np.array(self.colour) * 0.7
