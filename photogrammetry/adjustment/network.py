@@ -48,11 +48,12 @@ def optimize(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, problem: P
     """Levenberg–Marquardt; OptimizationError (naming the key where GTSAM says) on failure or a non-finite cost.
 
     ``gauss_newton_first``: try Gauss–Newton first (2x faster on the nearly linear frozen-camera trajectory,
-    measured), keeping it only when it lowered the cost; LM otherwise.
+    measured), keeping it only when it lowered the cost and converged; LM otherwise (also when an undamped
+    step left the system singular: a point stepped behind a camera).
     """
     s = problem.settings
-    try:
-        if gauss_newton_first:
+    if gauss_newton_first:
+        try:
             gn = gtsam.GaussNewtonParams()
             gn.setMaxIterations(min(s.max_iterations, 20))
             gn.setRelativeErrorTol(s.relative_tolerance)
@@ -62,6 +63,9 @@ def optimize(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, problem: P
             err = graph.error(result)
             if np.isfinite(err) and err <= graph.error(values) and opt_gn.iterations() < gn.getMaxIterations():
                 return result, int(opt_gn.iterations())
+        except RuntimeError:
+            pass
+    try:
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(s.max_iterations)
         params.setRelativeErrorTol(s.relative_tolerance)

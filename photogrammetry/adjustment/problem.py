@@ -35,6 +35,9 @@ class AdjustmentSettings:
         motion_prior_sigma_a_m_s2: σ of the mean acceleration between consecutive epochs (m/s²) of a
             constant-velocity prior; None disables it.
         motion_max_gap_s: epochs further apart than this break the motion-prior chain (s).
+        offset_sigma_m: σ per axis (m) of the time-correlated silhouette-centroid offset of each camera (a
+            first-order Gauss–Markov process, ``photogrammetry.observe.centroid_offset``); None: no offset.
+        offset_tau_s: its correlation time (s).
         height_prior_m: height of the tracked reference point above the ground surface fitted to the control
             points (m); None disables the height prior.
         height_prior_sigma_m: σ of that height (m).
@@ -55,6 +58,8 @@ class AdjustmentSettings:
     intrinsics: str = "fixed"
     motion_prior_sigma_a_m_s2: float | None = None
     motion_max_gap_s: float = 1.0
+    offset_sigma_m: float | None = None
+    offset_tau_s: float = 1.0
     height_prior_m: float | None = None
     height_prior_sigma_m: float = 0.1
     height_prior_on: str = "single"
@@ -74,12 +79,14 @@ class AdjustmentSettings:
             if getattr(self, name) not in allowed:
                 raise InputError(f"AdjustmentSettings.{name}: expected one of {allowed}, got {getattr(self, name)!r}")
         positive = ("robust_k", "height_prior_sigma_m", "stereo_sigma_rad", "stereo_sigma_m", "relative_tolerance",
-                    "motion_max_gap_s", "min_control_spread_m")
+                    "motion_max_gap_s", "min_control_spread_m", "offset_tau_s")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"AdjustmentSettings.{name} must be > 0, got {getattr(self, name)!r}")
         if self.motion_prior_sigma_a_m_s2 is not None and not self.motion_prior_sigma_a_m_s2 > 0:
             raise InputError("AdjustmentSettings.motion_prior_sigma_a_m_s2 must be > 0 or None")
+        if self.offset_sigma_m is not None and not self.offset_sigma_m >= 0:
+            raise InputError("AdjustmentSettings.offset_sigma_m must be >= 0 or None")
         if not 0 < self.snooping_alpha < 1:
             raise InputError(f"AdjustmentSettings.snooping_alpha must be in (0, 1), got {self.snooping_alpha}")
         if self.max_iterations < 1 or self.max_snooping_rounds < 0:

@@ -5,6 +5,17 @@ priors; each epoch's covariance is its marginal plus the propagated camera-pose 
 ``A Σ_cam Aᵀ`` with ``A = −H⁻¹ H_pc`` (first order; H is block diagonal without a motion prior, and one sparse
 solve over all epochs with it).
 Joint mode: the same target factors on free camera poses in one graph with the network; marginals are exact.
+
+Silhouette-centroid offsets (``settings.offset_sigma_m``, ``offset_tau_s``): each camera's measurement images the
+target plus a time-correlated offset (``photogrammetry.observe.centroid_offset``: an isotropic first-order
+Gauss–Markov process per camera). Where the epochs are independent the offset's marginal ``σ² J Jᵀ``
+(J = ∂uv/∂X) is added to the pixel covariance, which is exact. Where a motion prior couples them, the estimate is
+the white-noise one (states for the offsets would let a slowly varying offset and the depth trade off, measured:
+2–4x larger errors on rendered scenes), but its covariance is the sandwich under the correlated model:
+``H⁻¹ + Cov(H⁻¹ Σ_c G_c δ_c)`` with ``G_c = Jᵀ W J`` per epoch and δ_c the offset sequence, the second term by
+Monte Carlo over ``OFFSET_DRAWS`` simulated offset sequences (one sparse solve with that many right-hand sides).
+Without it the prior averages a correlated error as if it were white and the stated σ shrinks far below the
+error. Joint mode with a motion prior uses the marginal form (it treats the offset as white).
 """
 
 from __future__ import annotations
@@ -24,6 +35,7 @@ from photogrammetry.poses import T_world_cam_from_pose3, invert, pose3_from_T_wo
 from photogrammetry.triangulation import project_with_jacobian, refine_points
 
 _POSE_STEP = 1e-6
+OFFSET_DRAWS = 256  # Monte Carlo draws of the offset sequences: σ of a stated variance ≈ √(2/256) ≈ 9 %
 
 
 @dataclass(frozen=True)
@@ -122,6 +134,56 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
     return X
 
 
+def with_offset_marginal(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray) -> TargetData:
+    """``td`` with the centroid offset's marginal ``σ² J Jᵀ`` (px², J = ∂uv/∂X at ``X``) added to every seen
+    epoch's covariance; ``td`` itself without offsets."""
+    sigma = problem.settings.offset_sigma_m
+    if not sigma:
+        return td
+    cov = td.cov.copy()
+    finite = np.all(np.isfinite(X), axis=1)
+    Xs = np.where(finite[:, None], X, 0.0)
+    for c, model in enumerate(problem.models):
+        _, J = project_with_jacobian(model, T[c], Xs)
+        m = td.seen[c] & finite
+        cov[c, m] += sigma**2 * (J[m] @ np.swapaxes(J[m], 1, 2))
+    return TargetData(td.uv, cov, td.seen, td.rows, td.epoch_of_row)
+
+
+def offset_sequences(t_s: np.ndarray, track_id: np.ndarray, sigma_m: float, tau_s: float, draws: int,
+                     rng: np.random.Generator) -> np.ndarray:
+    """(E, 3, draws) simulated offsets (m) of one camera: per track (epochs in time order) a stationary
+    first-order Gauss–Markov sequence ``δ_k = φ δ_{k−1} + σ √(1 − φ²) ε``, ``φ = exp(−Δt/τ)``, δ₁ ~ N(0, σ²)."""
+    out = np.zeros((len(t_s), 3, draws))
+    for tr in np.unique(track_id):
+        idx = np.flatnonzero(track_id == tr)
+        idx = idx[np.argsort(t_s[idx], kind="stable")]
+        prev = None
+        for k, j in enumerate(idx):
+            eps = rng.standard_normal((3, draws))
+            if prev is None:
+                out[j] = sigma_m * eps
+            else:
+                phi = float(np.exp(-max(t_s[j] - t_s[prev], 0.0) / tau_s))
+                out[j] = phi * out[prev] + sigma_m * np.sqrt(1.0 - phi * phi) * eps
+            prev = j
+    return out
+
+
+def _offset_sandwich(problem: Problem, idx: np.ndarray, parts: list, Hpp: np.ndarray) -> np.ndarray:
+    """(E', 3, 3) covariance the correlated centroid offsets add to the coupled white-noise estimate of the
+    included epochs ``idx`` (module docstring): Monte Carlo of ``H⁻¹ Σ_c G_c δ_c``."""
+    s, ep = problem.settings, problem.epochs
+    rng = np.random.default_rng(0)  # a fixed seed: the same inputs state the same σ
+    rhs = np.zeros((len(idx), 3, OFFSET_DRAWS))
+    for m, J, W in parts:
+        G = np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx] @ J[idx], 0.0)
+        delta = offset_sequences(ep.t_s[idx], ep.track_id[idx], s.offset_sigma_m, s.offset_tau_s, OFFSET_DRAWS, rng)
+        rhs += G @ delta
+    dx = _solve_coupled(problem, idx, Hpp, rhs).reshape(len(idx), 3, OFFSET_DRAWS)
+    return dx @ np.swapaxes(dx, 1, 2) / OFFSET_DRAWS
+
+
 def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.ndarray, height: np.ndarray,
            robust: str, graph: gtsam.NonlinearFactorGraph) -> None:
     """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys."""
@@ -200,6 +262,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     s = problem.settings
     C = len(problem.camera_names)
     T, td, included, height, X0 = _start(problem, net)
+    td_marginal = with_offset_marginal(problem, T, td, X0)
     if vectorised is None:
         vectorised = s.motion_prior_sigma_a_m_s2 is None
     iters = 0
@@ -212,9 +275,10 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
         if height.any():
             n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
             hrow = (n, d, s.height_prior_sigma_m)
-        X[idx], cov[idx], iters = solve_epochs(problem.models, T, td.uv[:, idx], td.cov[:, idx], td.seen[:, idx],
-                                               X0[idx], hrow, height[idx], s.robust, s.robust_k,
+        X[idx], cov[idx], iters = solve_epochs(problem.models, T, td.uv[:, idx], td_marginal.cov[:, idx],
+                                               td.seen[:, idx], X0[idx], hrow, height[idx], s.robust, s.robust_k,
                                                max_iterations=s.max_iterations)
+        td = td_marginal
     elif included.any():
         values = gtsam.Values()
         for j in idx:
@@ -228,6 +292,11 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
     pose_cov = _pose_cov(net, C)
+    if s.covariances and included.any() and not vectorised and s.offset_sigma_m:
+        Hpp = sum(np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx] @ J[idx], 0.0)
+                  for m, J, W in parts)
+        cov[idx] = cov[idx] + _offset_sandwich(problem, idx, parts, Hpp)
+        wsq, dof, _ = _residual_tests(problem, T, with_offset_marginal(problem, T, td, X), X, included, height)
     if s.covariances and included.any() and net.marginals is not None:
         cov = _propagate_cameras(problem, T, X, cov, included, parts, pose_cov)
     good = dof > 0
@@ -335,6 +404,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     idx = np.flatnonzero(included)
     results = {}
     graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
+    td = with_offset_marginal(problem, T1, td, X0)
     _graph(problem, None, td, included, height, s.robust, graph)
     for j in idx:
         values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))

@@ -90,7 +90,7 @@ class OnePersonTest:
     reason: np.ndarray
 
 
-def _rays_meet(stereo: StereoCalibration, xy_l: np.ndarray, xy_r: np.ndarray) -> np.ndarray:
+def rays_meet(stereo: StereoCalibration, xy_l: np.ndarray, xy_r: np.ndarray) -> np.ndarray:
     """(N, 3) midpoint of the closest approach of the two rays, left camera frame (normalised inputs)."""
     R, t = stereo.R_right_left, stereo.t_right_left_m
     c_r = -R.T @ t
@@ -110,7 +110,7 @@ def _features(stereo: StereoCalibration, geometry: PersonGeometry, uv: np.ndarra
     cl, cr = stereo.left.camera, stereo.right.camera
     xy_l = cl.normalized_from_pixels(uv[:, :2])
     xy_r = cr.normalized_from_pixels(uv[:, 2:])
-    X = _rays_meet(stereo, xy_l, xy_r)
+    X = rays_meet(stereo, xy_l, xy_r)
     if geometry.T_world_left is not None:
         T = geometry.T_world_left
         W = X @ T[:3, :3].T + T[:3, 3]

@@ -5,7 +5,8 @@
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
    (``one_person``) with the tracker covariance plus the measured model error.
-3. The model error is added to every target measurement's covariance.
+3. The model error is split (``centroid_offset``): its white share is added to every target measurement's
+   covariance, its time-correlated share (σ_b, τ) goes to the adjustment as a Gauss–Markov offset per camera.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from photogrammetry.adjustment.build import fit_ground_plane
 from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
-from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.observe.centroid_offset import CentroidOffset, estimate_offset
+from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.poses import invert
 from photogrammetry.resection import MIN_POINTS, resect
 
@@ -69,7 +71,26 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
     sigma_px = model_error_px(assoc.observations, stereo)
-    return with_model_error(assoc.observations, sigma_px), summary(assoc, sigma_px, gate_px, geometry)
+    offset = centroid_offset(assoc.observations, stereo)
+    white_px = sigma_px if offset is None else offset.white_px
+    out = summary(assoc, sigma_px, gate_px, geometry)
+    out["centroid_offset"] = None if offset is None else offset.to_dict()
+    return with_model_error(assoc.observations, white_px), out
+
+
+def centroid_offset(obs: Observations, stereo: StereoCalibration) -> CentroidOffset | None:
+    """The offset process fitted to the paired epochs of ``obs`` (target rows of both cameras; a pair label
+    is the target id's track part ``trkN``)."""
+    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
+    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
+    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
+    if len(pairs) < 5:
+        return None
+    il, ir = np.array(pairs).T
+    xyz = rays_meet(stereo, stereo.left.camera.normalized_from_pixels(left.uv_px[il]),
+                    stereo.right.camera.normalized_from_pixels(right.uv_px[ir]))
+    track = np.array([p.split("@", 1)[0] for p in left.point_id[il].tolist()])
+    return estimate_offset(stereo, left.uv_px[il], right.uv_px[ir], xyz[:, 2], left.t_s[il], track)
 
 
 def summary(assoc: Association, sigma_px: float, gate_px: float, geometry: PersonGeometry | None) -> dict:

@@ -7,6 +7,9 @@ their track (they interpolate; further out a single ray extrapolates). When such
 adjustment is repeated with that height prior. The defaults were chosen by measurement on the demo scene
 (docs/accuracy.md).
 
+The silhouette-centroid offset process that the observe stage fitted (``association.json``) enters the settings
+(``offset_sigma_m``, ``offset_tau_s``).
+
 Artifacts: ``trajectory_local.csv`` (local frame, full covariances), ``poses.json``, ``points.csv``,
 ``qc.json`` (quality control, warnings, flagged observations, epochs left out).
 """
@@ -59,6 +62,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     calibrations, stereo = stage_calibrate.load(ctx)
     section = ctx.config.adjustment
     base = adjustment_settings(section)
+    offset = stage_observe.load_centroid_offset(ctx)
+    if offset is not None:  # the time-correlated share of the model error (the white share is in obs)
+        base = replace(base, offset_sigma_m=offset["sigma_m"], offset_tau_s=offset["tau_s"])
     # a first solve on the two-camera epochs and the one-camera epochs near them measures the height prior
     first_obs, far_single = _drop_far_single_view(obs, section.single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
     result, caught = _solve(first_obs, calibrations, control, base, stereo)
@@ -98,7 +104,8 @@ def build(ctx: StageContext, out: Path) -> dict:
           "epochs_left_out": list(result.epochs_left_out), "frame_label": result.frame_label,
           "single_view_left_out": far_single, "single_view_max_s": section.single_view_max_s,
           "single_view_useless": useless, "single_view_max_sigma_m": section.single_view_max_sigma_m,
-          "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]}}
+          "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]},
+          "centroid_offset": offset}
     atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
     return {"epochs": int(sum(len(t) for t in trajectories)), "tracks": len(trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),

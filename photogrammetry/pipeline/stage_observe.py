@@ -204,3 +204,9 @@ def load(ctx: StageContext) -> tuple[Observations, list[ControlPoint], LocalFram
                                         r["role"]))
     frame_data = json.loads(ctx.artifact("observe", "frame.json").read_text())
     return obs, control, (LocalFrame.from_dict(frame_data) if frame_data else None)
+
+
+def load_centroid_offset(ctx: StageContext) -> dict | None:
+    """The silhouette-centroid offset process fitted by this stage (``centroid_offset.CentroidOffset`` as a
+    dict), or None when too few epochs were paired to fit one."""
+    return json.loads(ctx.artifact("observe", "association.json").read_text()).get("centroid_offset")

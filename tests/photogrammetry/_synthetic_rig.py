@@ -151,8 +151,12 @@ def observe(
     sigma_tie_px: float = 0.5,
     sigma_control_px: float = 0.5,
     tracks: tuple[int, ...] | None = None,
+    target_offsets_m: dict[tuple[str, int], np.ndarray] | None = None,
 ) -> Observations:
-    """Noisy pixel observations of everything visible: targets per epoch, tie and control points once."""
+    """Noisy pixel observations of everything visible: targets per epoch, tie and control points once.
+
+    ``target_offsets_m[(camera, track_id)]``: (N, 3) world offsets (m) added to that track's points before that
+    camera images them (a silhouette centroid that is not the image of the body point)."""
     rows: list[tuple] = []
     for kind, points, sigma in (("control", rig.control_xyz_m, sigma_control_px), ("tie", rig.tie_xyz_m, sigma_tie_px)):
         ids = list(points)
@@ -165,7 +169,8 @@ def observe(
         if tracks is not None and tr.track_id not in tracks:
             continue
         for cam in CAMERAS:
-            uv, ok = rig.project(cam, tr.xyz_m)
+            shift = (target_offsets_m or {}).get((cam, tr.track_id))
+            uv, ok = rig.project(cam, tr.xyz_m if shift is None else tr.xyz_m + shift)
             uv = uv + rng.normal(0, sigma_target_px, uv.shape)
             for j in np.flatnonzero(ok):
                 pid = target_id(tr.track_id, tr.t_s[j])
