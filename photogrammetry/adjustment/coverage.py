@@ -84,3 +84,24 @@ def add_height_systematic(trajectories: list[Trajectory], camera_of_epoch: dict[
             cov[k] = cov[k] + sigma_h_m**2 * np.outer(a, a)
         out.append(replace(tr, cov_m2=cov))
     return out
+
+
+TRACKED_POINT = ("the point where the cameras' silhouette-centroid rays meet: near the body's centre, about half "
+                 "the body height above the ground (not the feet, not the head); heights are of this point")
+
+
+def tracked_point_height(trajectories: list[Trajectory], plane: tuple[float, float, float] | None) -> dict:
+    """What the trajectory's point is and how high it lies above the ground surface ``u = a e + b n + c`` (local
+    ENU, m) of the control points: median and robust spread (1.4826 MAD) over the two-camera epochs, which
+    measure it (one-camera epochs are cut at a prior height). Heights in the exports are of this point."""
+    out: dict = {"definition": TRACKED_POINT}
+    if plane is None:
+        return out
+    xyz = np.concatenate([t.xyz_m[t.n_views >= 2] for t in trajectories] or [np.zeros((0, 3))])
+    if len(xyz) < 5:
+        return out
+    h = xyz[:, 2] - (plane[0] * xyz[:, 0] + plane[1] * xyz[:, 1] + plane[2])
+    median = float(np.median(h))
+    out.update(height_above_ground_m=median, height_spread_m=float(1.4826 * np.median(np.abs(h - median))),
+               ground="plane fitted to the control points", epochs=int(len(h)))
+    return out

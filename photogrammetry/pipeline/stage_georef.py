@@ -21,6 +21,8 @@ from georef.exports import export_all
 from georef.gnss.dispatch import read_log
 from georef.reports import write_accuracy, write_comparison
 from georef.rtk_compare import compare_trajectory
+from photogrammetry.adjustment.build import fit_ground_plane
+from photogrammetry.adjustment.coverage import tracked_point_height
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline import stage_adjust, stage_observe
@@ -58,7 +60,9 @@ def build(ctx: StageContext, out: Path) -> dict:
                          "person, or tune [tracking]")
     if config.output.crs:
         check_site_in_output_crs(config, frame)
-    paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=video_start_utc(config))
+    plane = fit_ground_plane(np.array([cp.coords for cp in control])) if len(control) >= 3 else None
+    paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=video_start_utc(config),
+                       extra_metadata={"tracked_point": tracked_point_height(trajectories, plane)})
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
     if config.gnss.log is not None:

@@ -140,10 +140,22 @@ def _georef(ctx: StageContext, numbers: dict) -> list[Section]:
     sections.append(Section("accuracy", "Control and check points", blocks))
     epochs = _read_csv(gdir / "trajectory.csv")
     numbers["trajectory"] = _precision_summary(epochs)
-    sections.append(Section("trajectory", "Trajectory", _epoch_blocks(epochs, local=False)))
+    sections.append(Section("trajectory", "Trajectory", [_tracked_point_text(gdir / "trajectory.meta.json"),
+                                                          *_epoch_blocks(epochs, local=False)]))
     if info.get("rtk"):
         sections.append(_rtk(gdir / "rtk", info["rtk"]))
     return sections
+
+
+def _tracked_point_text(meta_path: Path) -> Text:
+    """Which body point the positions and heights are of (``trajectory.meta.json``'s ``tracked_point``)."""
+    point = json.loads(meta_path.read_text(encoding="utf-8")).get("tracked_point") or {} if meta_path.exists() else {}
+    text = f"The positions are of {point.get('definition', 'the tracked point')}."
+    if point.get("height_above_ground_m") is not None:
+        text += (f" Measured on {point['epochs']} two-camera epochs it lies {point['height_above_ground_m']:.2f} m "
+                 f"(spread {point['height_spread_m']:.2f} m) above the {point['ground']}.")
+    return Text(text + " Heights: WGS84 ellipsoidal (h_ell_m) and the output CRS's vertical datum "
+                       "(trajectory.meta.json).")
 
 
 def _epoch_blocks(epochs: list[dict], local: bool) -> list:

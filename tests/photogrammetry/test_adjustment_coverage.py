@@ -39,3 +39,25 @@ def test_drop_useless_only_one_camera_epochs_and_records_why():
     assert kept[0].frame.tolist() == [0, 1, 3]
     assert [d["t_s"] for d in dropped] == [0.2] and "sigma" in dropped[0]["why"]
     assert drop_useless([tr], None)[1] == []
+
+
+def test_tracked_point_height_is_measured_on_two_camera_epochs_above_the_ground_plane():
+    from photogrammetry.adjustment.coverage import TRACKED_POINT, tracked_point_height
+    from photogrammetry.points import Trajectory
+
+    rng = np.random.default_rng(2)
+    n = 40
+    e, nn = rng.uniform(-5, 5, n), rng.uniform(0, 10, n)
+    plane = (0.02, -0.01, 100.0)
+    u = plane[0] * e + plane[1] * nn + plane[2] + 0.9 + rng.normal(0, 0.03, n)
+    views = np.where(np.arange(n) % 4 == 0, 1, 2)
+    u[views == 1] += 5.0  # one-camera epochs do not measure the height
+    tr = Trajectory(track_id=1, t_s=np.arange(n) * 0.1, frame=np.arange(n), xyz_m=np.column_stack([e, nn, u]),
+                    cov_m2=np.broadcast_to(np.eye(3) * 1e-4, (n, 3, 3)).copy(), n_views=views,
+                    frame_label="local-enu")
+    out = tracked_point_height([tr], plane)
+    assert out["definition"] == TRACKED_POINT
+    assert out["epochs"] == int(np.sum(views == 2))
+    assert abs(out["height_above_ground_m"] - 0.9) < 0.02
+    assert 0.015 < out["height_spread_m"] < 0.05
+    assert "height_above_ground_m" not in tracked_point_height([tr], None)
