@@ -8,7 +8,10 @@ all from the same PnP cameras and DLT points, scored on the epochs seen by both 
 - ``scipy``: ``least_squares(trf, lsmr)`` over cameras, control, tie and target points with an analytic sparse
   Jacobian (aniposelib style, linear loss, no covariances);
 - ``gtsam-joint``: ``adjust(mode="joint", robust="none")`` with per-epoch covariances;
-- ``gtsam-2stage``: ``adjust()`` defaults (two-stage, Huber, data snooping) with per-epoch covariances.
+- ``gtsam-2stage``: ``adjust()`` defaults (two-stage, Huber, data snooping) with per-epoch covariances;
+- ``gtsam-joint-motion``: joint mode with the constant-velocity prior (0.5 m/s²), Huber, covariances;
+- ``gtsam-2stage-motion-offset``: two-stage with the motion prior and a centroid offset process (σ 2 cm, τ 1 s):
+  the pipeline's default path, covariances by the Monte Carlo sandwich.
 Prints seconds and 3D RMSE per method and their ratios to scipy measured in the same run (busy machine:
 trust ratios).
 """
@@ -160,6 +163,9 @@ METHODS = {
     "scipy": run_scipy,
     "gtsam-joint": lambda r, o, c: run_gtsam(r, o, c, mode="joint", robust="none"),
     "gtsam-2stage": lambda r, o, c: run_gtsam(r, o, c),
+    "gtsam-joint-motion": lambda r, o, c: run_gtsam(r, o, c, mode="joint", motion_prior_sigma_a_m_s2=0.5),
+    "gtsam-2stage-motion-offset": lambda r, o, c: run_gtsam(r, o, c, motion_prior_sigma_a_m_s2=0.5,
+                                                            offset_sigma_m=0.02, offset_tau_s=1.0),
 }
 
 

@@ -20,7 +20,7 @@ error. Joint mode with a motion prior uses the marginal form (it treats the offs
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import gtsam
 import numpy as np
@@ -185,8 +185,10 @@ def _offset_sandwich(problem: Problem, idx: np.ndarray, parts: list, Hpp: np.nda
 
 
 def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.ndarray, height: np.ndarray,
-           robust: str, graph: gtsam.NonlinearFactorGraph) -> None:
-    """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys."""
+           robust: str, graph: gtsam.NonlinearFactorGraph, motion_xyz_m: np.ndarray | None = None) -> None:
+    """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys.
+
+    ``motion_xyz_m``: (E, 3) positions at which the motion prior's robust weights are taken (None: unweighted)."""
     s, ep = problem.settings, problem.epochs
     obs = problem.observations
     sel = included[td.epoch_of_row]
@@ -202,8 +204,10 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
         for tr in np.unique(ep.track_id):
             idx = np.flatnonzero((ep.track_id == tr) & included)
             idx = idx[np.argsort(ep.t_s[idx], kind="stable")]
+            w = None if motion_xyz_m is None else factors.motion_weights(
+                motion_xyz_m[idx], ep.t_s[idx], s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
             factors.add_motion_prior(graph, [keys.target(int(j)) for j in idx], ep.t_s[idx],
-                                     s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
+                                     s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s, w)
     if height.any():
         factors.add_height_prior(graph, [keys.target(int(j)) for j in np.flatnonzero(height)],
                                  problem.ground_plane, s.height_prior_m, s.height_prior_sigma_m)
@@ -397,15 +401,25 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
 
 
 def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
-    """Joint mode: the cleaned network and all target epochs in one graph with free camera poses."""
+    """Joint mode: the cleaned network and all target epochs in one graph with free camera poses.
+
+    With a motion prior, the frozen-camera solution starts the targets and gives the prior's robust weights
+    (``factors.motion_weights``): a turn that violates the prior is down-weighted before it can bend the cameras
+    (measured on the synthetic rig with instant reversals at 10 000 epochs: 3.3 m RMSE and 22 s unweighted)."""
     s = problem.settings
     C = len(problem.camera_names)
     T1, td, included, height, X0 = _start(problem, net)
     idx = np.flatnonzero(included)
+    motion_xyz = None
+    if s.motion_prior_sigma_a_m_s2 is not None and included.any():
+        frozen = solve_frozen(replace(problem, settings=replace(s, covariances=False)), net)
+        good = np.all(np.isfinite(frozen.xyz_m), axis=1)
+        X0 = np.where(good[:, None], frozen.xyz_m, X0)
+        motion_xyz = X0
     results = {}
     graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
     td = with_offset_marginal(problem, T1, td, X0)
-    _graph(problem, None, td, included, height, s.robust, graph)
+    _graph(problem, None, td, included, height, s.robust, graph, motion_xyz)
     for j in idx:
         values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
     results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
