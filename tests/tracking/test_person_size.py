@@ -3,7 +3,7 @@
 import numpy as np
 
 from tracking.human.detections import BlobMask
-from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, split_columns
+from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
 
 
 def test_fit_recovers_the_ground_plane_line_despite_outliers():
@@ -23,7 +23,65 @@ def test_fit_recovers_the_ground_plane_line_despite_outliers():
     h = a + b * 300
     assert model.parts((0, 300 - h, rho * h, h)) == 1
     assert model.parts((0, 300 - h, 3.3 * rho * h, h)) == 3  # floor: every part at least one person wide
-    assert model.parts((0, 300 - h, 3.3 * rho * h, h)) == 3 and model.height_px(700.0) is None  # unsupported row
+    # 300 independent people (no source given) make the line certain far beyond their rows: it is the camera's
+    assert abs(model.height_px(700.0) - (a + b * 700)) < 0.04 * (a + b * 700)
+
+
+def test_few_people_seen_over_many_frames_support_only_rows_near_theirs():
+    """The boxes of one track are one draw of a person's size: three tracks are three samples, whatever their
+    number of frames; the line is used only where its own σ is at most the people's spread (n_eff - 1 = 2)."""
+    rng = np.random.default_rng(5)
+    a, b, rho = -20.0, 0.35, 0.38
+    model = PersonSizeModel(PersonSizeSettings(min_samples=30, refit_every=10))
+    for key in range(3):
+        stature = rng.normal(1, 0.05)
+        for v in np.linspace(180 + 20 * key, 240 + 20 * key, 60):
+            h = (a + b * v) * stature
+            model.add((0.0, v - h, rho * h, h), source=key)
+    assert model.ready
+    lo, hi = model.rows_px
+    assert lo < 200 < 260 < hi  # the rows the people walked on
+    assert model.height_px(hi + 1.0) is None and model.height_px(lo - 1.0) is None
+    assert model.height_px(400.0) is None and model.height_px(100.0) is None
+    other = PersonSizeModel(PersonSizeSettings(min_samples=30, refit_every=10))
+    for v in np.linspace(180, 280, 180):  # the same rows from independent samples reach further
+        h = a + b * v
+        other.add((0.0, v - h, rho * h, h))
+    assert other.rows_px[1] - other.rows_px[0] > 3 * (hi - lo)
+
+
+def _model(rho=0.4):
+    rng = np.random.default_rng(11)
+    model = PersonSizeModel(PersonSizeSettings(min_samples=30, refit_every=10))
+    for _ in range(200):
+        v = rng.uniform(100, 300)
+        h = (10 + 0.25 * v) * rng.normal(1, 0.04)
+        model.add((0.0, v - h, rho * h * rng.normal(1, 0.08), h))
+    return model
+
+
+def test_fragments_of_one_person_are_grouped_and_people_side_by_side_are_not():
+    model = _model()
+    h = 10 + 0.25 * 200.0  # 60 px at foot row 200
+    w = 0.4 * h
+    # a person cut by a pole (left and right halves), and one cut by a sign (head and torso above, legs below)
+    pole = [(100, 140, 0.45 * w, h), (100 + 0.55 * w, 141, 0.45 * w, h - 1)]
+    sign = [(200, 140, w, 0.45 * h), (202, 140 + 0.65 * h, w - 4, 0.35 * h)]
+    # two people walking side by side, 3 px apart, and a third one metres away
+    pair = [(300, 140, w, h), (303 + w, 141, w, h - 1), (400, 140, w, h)]
+    assert group_fragments(pole, model.fits_one) == [[0, 1]]
+    assert group_fragments(sign, model.fits_one) == [[0, 1]]
+    assert sorted(group_fragments(pair, model.fits_one)) == [[0], [1], [2]]
+    assert sorted(group_fragments(pole + pair, model.fits_one)) == [[0, 1], [2], [3], [4]]
+    assert model.fits_one((0, 140, w, h)) and not model.fits_one((0, 140, 2 * w, h))
+    assert not model.fits_one((0, 200 - 1.5 * h, w, 1.5 * h))  # taller than a person at that row
+
+
+def test_no_model_keeps_a_cluster_one_silhouette():
+    model = PersonSizeModel()
+    boxes = [(0, 0, 20, 50), (23, 0, 20, 50)]
+    assert model.fits_one(boxes[0]) is None
+    assert group_fragments(boxes, model.fits_one) == [[0, 1]]
 
 
 def test_not_ready_means_no_split_and_wide_boxes_are_no_samples():

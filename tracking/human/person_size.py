@@ -9,6 +9,17 @@ stature, with the stride changing it) at the same row. So two numbers (a, b) and
 person at any foot row; they are fitted robustly (iteratively reweighted least squares with Tukey's biweight,
 scale from the median absolute deviation) to the boxes of confirmed, isolated, unclipped detections.
 
+Where the line may be used (statistic): the fitted line is uncertain, and more so away from the rows its samples
+cover. With n_eff independent sources (distinct tracks: one person's boxes over many frames are one draw of a
+stature), residual scale s and foot rows of mean v̄ and spread σ_v, the variance of the predicted height at row v
+is s² (1 + (v - v̄)² / σ_v²) / n_eff. The model predicts where that is at most s², the spread of people's own
+heights (the line is then no less certain than a person's size is): |v - v̄| ≤ σ_v √(n_eff - 1).
+
+Fragments of one silhouette (a person cut by a pole or a sign, clothing that matches the background) are one
+person when their union fits one person's box at its foot row: width at most ρ h + k σ_ρ h and height at most
+h + k s (k = ``fit_k_sigma``, σ_ρ the robust spread of the width ratio). Two people walking side by side are two
+silhouettes, whatever the gap between them (``group_fragments``).
+
 A silhouette whose width is n ≥ 2 expected widths at its foot row is n people side by side (a group walking
 together, people crossing): it is cut at the n - 1 column-profile minima nearest the equal-width cuts, each
 cut searched within half an expected width. The cost is O(pixels of the wide silhouettes), nothing per target.
@@ -36,6 +47,8 @@ class PersonSizeSettings:
         outstretched arm widen them by well under one person width).
     max_parts: at most this many people from one silhouette.
     refit_every: the robust fit is redone after this many new samples.
+    fit_k_sigma: fragments are one person when their union box is within this many robust σ of one person's
+        width and height (``fits_one``).
     """
 
     min_samples: int = 30
@@ -44,6 +57,7 @@ class PersonSizeSettings:
     split_min_widths: float = 2.0
     max_parts: int = 8
     refit_every: int = 20
+    fit_k_sigma: float = 3.0
 
 
 class PersonSizeModel:
@@ -55,23 +69,29 @@ class PersonSizeModel:
         self._v = np.zeros(n)
         self._h = np.zeros(n)
         self._w = np.zeros(n)
+        self._src = np.full(n, -1, np.int64)
         self._n = 0  # samples ever added
         self._since_fit = 0
         self.coef: tuple[float, float] | None = None  # (a, b)
         self.width_ratio: float | None = None
-        self.rows_px = (np.inf, -np.inf)  # foot rows the fit is supported on (5th-95th percentile of inliers)
+        self.width_ratio_sigma = 0.0  # robust σ of width / height
+        self.height_sigma_px = 0.0  # robust σ of the heights about the line (s)
+        self.rows_px = (np.inf, -np.inf)  # foot rows where the line's own σ is at most s (module docstring)
 
     @property
     def ready(self) -> bool:
         return self.coef is not None
 
-    def add(self, bbox_xywh_px) -> None:
-        """One box of a confirmed, isolated, unclipped person (boxes wider than ``min_aspect`` allows are skipped)."""
+    def add(self, bbox_xywh_px, source: int = -1) -> None:
+        """One box of a confirmed, isolated, unclipped person (boxes wider than ``min_aspect`` allows are skipped).
+
+        source: who it is (a track key, >= 0): the boxes of one source count as one independent draw of a person's
+        size (module docstring); -1: an independent sample."""
         x, y, w, h = (float(v) for v in bbox_xywh_px)
         if w <= 0 or h < self.settings.min_aspect * w:
             return
         k = self._n % self.settings.max_samples
-        self._v[k], self._h[k], self._w[k] = y + h, h, w
+        self._v[k], self._h[k], self._w[k], self._src[k] = y + h, h, w, int(source)
         self._n += 1
         self._since_fit += 1
         if self._n >= self.settings.min_samples and (self.coef is None or self._since_fit >= self.settings.refit_every):
@@ -93,9 +113,19 @@ class PersonSizeModel:
             if wt.sum() < 3:
                 break
         self.coef = (float(coef[0]), float(coef[1]))
-        self.width_ratio = float(np.median(w / h))
-        lo, hi = np.percentile(v[wt > 0], [5, 95]) if (wt > 0).sum() >= 3 else (np.inf, -np.inf)
-        self.rows_px = (float(lo), float(hi))
+        ratio = w / h
+        self.width_ratio = float(np.median(ratio))
+        self.width_ratio_sigma = float(1.4826 * np.median(np.abs(ratio - self.width_ratio)))
+        self.height_sigma_px = float(s)
+        inl = wt > 0
+        src = self._src[:m][inl]
+        n_eff = len(np.unique(src[src >= 0])) + int(np.count_nonzero(src < 0))
+        if inl.sum() >= 3 and n_eff >= 2:
+            vi = v[inl]
+            reach = float(np.std(vi)) * np.sqrt(n_eff - 1.0)
+            self.rows_px = (float(vi.mean() - reach), float(vi.mean() + reach))
+        else:
+            self.rows_px = (np.inf, -np.inf)
         self._since_fit = 0
 
     def height_px(self, v_foot_px: float) -> float | None:
@@ -105,6 +135,15 @@ class PersonSizeModel:
             return None  # a line fitted to one stretch of rows is no evidence elsewhere
         h = self.coef[0] + self.coef[1] * float(v_foot_px)
         return h if h > 0 else None
+
+    def fits_one(self, bbox_xywh_px) -> bool | None:
+        """Whether a box fits one person at its foot row (module docstring); None where the model cannot say."""
+        x, y, w, h = (float(v) for v in bbox_xywh_px)
+        he = self.height_px(y + h)
+        if he is None or self.width_ratio is None:
+            return None
+        k = self.settings.fit_k_sigma
+        return w <= (self.width_ratio + k * self.width_ratio_sigma) * he and h <= he + k * self.height_sigma_px
 
     def parts(self, bbox_xywh_px) -> int:
         """How many people side by side a silhouette box holds (1: no split)."""
@@ -146,3 +185,41 @@ def split_columns(mask: BlobMask, n: int, expected_width_px: float) -> list[Blob
         r0, r1 = int(rows[0]), int(rows[-1]) + 1
         out.append(BlobMask(np.ascontiguousarray(part[r0:r1]), mask.x0 + a, mask.y0 + r0))
     return out or [mask]
+
+
+def group_fragments(boxes_xywh_px: list, fits_one) -> list[list[int]]:
+    """Fragments of foreground (boxes, full-resolution px) grouped into people: nearest pairs first (box gap), two
+    groups join when ``fits_one(union box)`` is not False (``PersonSizeModel.fits_one``; None, no model: one
+    silhouette, as one cluster was before). Returns lists of indices into ``boxes_xywh_px``.
+
+    Greedy agglomeration over the k fragments of one region: O(k³) box operations, k is a handful."""
+    groups = [[i] for i in range(len(boxes_xywh_px))]
+    gbox = [tuple(float(v) for v in b) for b in boxes_xywh_px]
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                g = _box_gap(gbox[i], gbox[j])
+                if best is None or g < best[0]:
+                    u = _union(gbox[i], gbox[j])
+                    if fits_one(u) is not False:
+                        best = (g, i, j, u)
+        if best is None:
+            break
+        _, i, j, u = best
+        groups[i] = groups[i] + groups[j]
+        gbox[i] = u
+        del groups[j], gbox[j]
+    return groups
+
+
+def _union(a, b) -> tuple[float, float, float, float]:
+    x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+    x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
+def _box_gap(a, b) -> float:
+    gx = max(0.0, max(a[0], b[0]) - min(a[0] + a[2], b[0] + b[2]))
+    gy = max(0.0, max(a[1], b[1]) - min(a[1] + a[3], b[1] + b[3]))
+    return max(gx, gy)

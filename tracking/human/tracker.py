@@ -46,7 +46,7 @@ from tracking.human.multitarget import (
     MultiTargetTracker,
     Track,
 )
-from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, split_columns
+from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
 from tracking.human.tracks_io import STATES, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
@@ -186,8 +186,12 @@ class HumanTracker:
             groups.setdefault(find(i), []).append(keep[i])
         return list(groups.values())
 
-    def _silhouette(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
-                    ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]] | None:
+    def _silhouettes(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
+                     ) -> list[tuple[BlobMask, float, tuple[bool, bool, bool, bool]]]:
+        """The silhouettes of one cluster of coarse blobs: its region segmented at full resolution, the connected
+        foreground fragments grouped into people by the expected person size (``person_size.group_fragments``:
+        fragments are one person when their union fits one person's box; before the size model is learned, the
+        cluster is one silhouette)."""
         s = self.settings
         cs = s.background.scale
         W, H = self.width_px, self.height_px
@@ -215,14 +219,37 @@ class HumanTracker:
         binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         n, comp, stats = components8(binary)
         if n <= 1:
-            return None
+            return []
         lut = np.zeros(n, np.uint8)
         lut[comp[(seed > 0) & (comp > 0)]] = 1
         lut[0] = 0
         lut[stats[:, cv2.CC_STAT_AREA] < 0.02 * s.min_area_px] = 0
-        if not lut.any():
-            return None
-        sel = lut[comp]
+        chosen = np.flatnonzero(lut)
+        if not len(chosen):
+            return []
+        if len(chosen) == 1 or not (s.split_merged and self.person_size.ready):
+            groups = [list(chosen)]
+        else:
+            boxes = [(x0 + stats[c, 0], y0 + stats[c, 1], stats[c, 2], stats[c, 3]) for c in chosen]
+            groups = [[int(chosen[i]) for i in g] for g in group_fragments(boxes, self.person_size.fits_one)]
+        out = []
+        for g in groups:
+            if len(groups) == 1:
+                sel = lut[comp]
+            else:
+                glut = np.zeros(n, np.uint8)
+                glut[g] = 1
+                sel = glut[comp]
+            out.append(self._silhouette_of(sel, weight, fine, roi))
+        return out
+
+    def _silhouette_of(self, sel: np.ndarray, weight: np.ndarray, fine, roi: tuple[int, int, int, int]
+                       ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]]:
+        """One silhouette from its selected fragments ``sel`` (uint8 in the region): small holes filled, boundary
+        coverage from the rim's alpha estimate, mean foreground weight as its score, border clip flags."""
+        s = self.settings
+        W, H = self.width_px, self.height_px
+        x0, y0 = roi[0], roi[1]
         contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         outline = np.zeros_like(sel)
         cv2.drawContours(outline, contours, -1, 1, thickness=cv2.FILLED)
@@ -313,8 +340,7 @@ class HumanTracker:
                              f"the tracker was set up for {self.width_px}x{self.height_px}")
         boxes_pred = self._predicted_boxes(frame.t_s)
         fg = self.background.apply(image, [_grow(p, 0.2) for p in boxes_pred])
-        sil = [self._silhouette(image, fg, c, boxes_pred) for c in self._clusters(fg, boxes_pred)]
-        sil = [x for x in sil if x is not None]
+        sil = [x for c in self._clusters(fg, boxes_pred) for x in self._silhouettes(image, fg, c, boxes_pred)]
         if s.split_merged and self.person_size.ready:
             sil = [part for x in sil for part in self._split(*x)]
         det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
@@ -336,7 +362,7 @@ class HumanTracker:
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         for t in tracks:  # confirmed, isolated, whole people teach the expected size
             if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
-                self.person_size.add(det.bbox_xywh_px[t.detection_index])
+                self.person_size.add(det.bbox_xywh_px[t.detection_index], t.key)
         self.background.update(image, self._hold_mask(tracks))
         self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)
