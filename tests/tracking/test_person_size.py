@@ -101,3 +101,14 @@ def test_split_columns_cuts_at_the_gap_between_two_people():
     assert parts[0].x0 == 100 and 100 + 16 <= parts[1].x0 <= 100 + 24
     assert parts[1].y0 == 55  # tightened to the second person's rows
     assert sum(float(p.weights.sum()) for p in parts) == float(w.sum())
+
+
+def test_a_box_too_wide_for_one_person_holds_the_nearest_count_of_people():
+    model = _model()
+    h = 10 + 0.25 * 200.0
+    we = model.width_ratio * h
+    w_max = (model.width_ratio + 3 * model.width_ratio_sigma) * h
+    assert model.parts((0, 200 - h, 0.98 * w_max, h)) == 1  # a wide stride still fits one person
+    assert model.parts((0, 200 - h, max(1.02 * w_max, 1.7 * we), h)) == 2  # under two widths, but not one person
+    assert model.parts((0, 200 - h, 2.6 * we, h)) == 3
+    assert model.parts((0, 200 - 1.6 * h, we, 1.6 * h)) == 1  # only too tall: no row of people to cut in columns

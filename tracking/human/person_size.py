@@ -20,9 +20,11 @@ person when their union fits one person's box at its foot row: width at most ρ 
 h + k s (k = ``fit_k_sigma``, σ_ρ the robust spread of the width ratio). Two people walking side by side are two
 silhouettes, whatever the gap between them (``group_fragments``).
 
-A silhouette whose width is n ≥ 2 expected widths at its foot row is n people side by side (a group walking
-together, people crossing): it is cut at the n - 1 column-profile minima nearest the equal-width cuts, each
-cut searched within half an expected width. The cost is O(pixels of the wide silhouettes), nothing per target.
+A connected silhouette too wide to be one person at its foot row (``fits_one`` is False: wider than ρ h + k σ_ρ h)
+is n = max(2, round(w / ρ h)) people side by side (a group walking together, people crossing; round: the count
+whose total expected width is nearest the silhouette's): it is cut at the n - 1 column-profile minima nearest the
+equal-width cuts, each cut searched within half an expected width. The cost is O(pixels of the wide silhouettes),
+nothing per target.
 """
 
 from __future__ import annotations
@@ -42,19 +44,15 @@ class PersonSizeSettings:
     max_samples: ring buffer of the most recent boxes (memory flat in the video length).
     min_aspect: a sample box's height / width must be at least this (an isolated upright person; a merged
         pair of people is about as wide as tall).
-    split_min_widths: a silhouette is split when it is at least this many expected widths wide, into
-        n = floor(w / ρh) parts: every part at least one typical person wide (a single walker's stride or
-        outstretched arm widen them by well under one person width).
     max_parts: at most this many people from one silhouette.
     refit_every: the robust fit is redone after this many new samples.
-    fit_k_sigma: fragments are one person when their union box is within this many robust σ of one person's
-        width and height (``fits_one``).
+    fit_k_sigma: a box fits one person when it is within this many robust σ of one person's width and height at
+        its foot row (``fits_one``): fragments are grouped into one person, a wider silhouette is split.
     """
 
     min_samples: int = 30
     max_samples: int = 400
     min_aspect: float = 1.5
-    split_min_widths: float = 2.0
     max_parts: int = 8
     refit_every: int = 20
     fit_k_sigma: float = 3.0
@@ -139,23 +137,26 @@ class PersonSizeModel:
     def fits_one(self, bbox_xywh_px) -> bool | None:
         """Whether a box fits one person at its foot row (module docstring); None where the model cannot say."""
         x, y, w, h = (float(v) for v in bbox_xywh_px)
-        he = self.height_px(y + h)
+        w_max = self._max_width_px(y + h)
+        if w_max is None:
+            return None
+        return w <= w_max and h <= self.height_px(y + h) + self.settings.fit_k_sigma * self.height_sigma_px
+
+    def _max_width_px(self, v_foot_px: float) -> float | None:
+        he = self.height_px(v_foot_px)
         if he is None or self.width_ratio is None:
             return None
-        k = self.settings.fit_k_sigma
-        return w <= (self.width_ratio + k * self.width_ratio_sigma) * he and h <= he + k * self.height_sigma_px
+        return (self.width_ratio + self.settings.fit_k_sigma * self.width_ratio_sigma) * he
 
     def parts(self, bbox_xywh_px) -> int:
-        """How many people side by side a silhouette box holds (1: no split)."""
+        """How many people side by side a silhouette box holds (1: no split; module docstring): a box wider than one
+        person at its foot row holds max(2, round(w / ρh)) (a box only too tall is no row of people)."""
         x, y, w, h = (float(v) for v in bbox_xywh_px)
-        he = self.height_px(y + h)
-        if he is None or self.width_ratio is None:
+        w_max = self._max_width_px(y + h)
+        if w_max is None or w <= w_max:
             return 1
-        we = self.width_ratio * he
-        n = w / max(we, 1.0)
-        if n < self.settings.split_min_widths:
-            return 1
-        return int(min(self.settings.max_parts, max(2, np.floor(n))))
+        we = self.width_ratio * self.height_px(y + h)
+        return int(min(self.settings.max_parts, max(2, round(w / max(we, 1.0)))))
 
 
 def split_columns(mask: BlobMask, n: int, expected_width_px: float) -> list[BlobMask]:
