@@ -14,8 +14,8 @@ are taller than wide with area >= 120 px² as detections, association by box IoU
 missed frames to drop; a confirmed track reports its detection's box on the frames it is matched.
 
 Which box each side reports: the baseline the component's box (the visible foreground, dilated); stereotrack
-the tracks table's ``bbox_xywh_px`` (rows confirmed or coasting; the silhouette's box, or for a coasting row
-the predicted box). The truth boxes are full-body boxes that include occluded parts, so a silhouette cut by the
+the tracks table's ``bbox_xywh_px`` through ``tracking.mot.tracks_table_boxes`` (confirmed rows: the silhouette's
+box; coasting rows: the predicted box, while its position σ is at most a third of the box size). The truth boxes are full-body boxes that include occluded parts, so a silhouette cut by the
 lamp post or by another person scores as a miss plus a false positive at IoU >= 0.5.
 """
 
@@ -30,7 +30,7 @@ import numpy as np
 
 from tracking.baseline import run_plain_mog2
 from tracking.human.tracker import HumanTrackerSettings, track_video
-from tracking.mot import BoxTrack, MotScore, mot_metrics
+from tracking.mot import BoxTrack, MotScore, mot_metrics, tracks_table_boxes
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "pets2009_s2l1_view001"
 VIDEO = "s2l1_view001_480x360.avi"
@@ -55,12 +55,12 @@ def run_baseline(video: Path, frames: int) -> tuple[BoxTrack, float]:
 
 def run_stereotrack(video: Path, frames: int, settings: HumanTrackerSettings | None = None,
                     states: tuple[str, ...] = ("confirmed", "coasting")) -> tuple[BoxTrack, float]:
-    """stereotrack's boxes (rows in ``states``) of frames [0, frames) and frames/s including decode + bootstrap."""
+    """stereotrack's boxes (rows in ``states``, ``tracks_table_boxes``) of frames [0, frames) and frames/s including
+    decode + bootstrap."""
     t0 = time.perf_counter()
     table, reader = track_video(video, settings, stop=frames)
     fps = (reader.frames_read if hasattr(reader, "frames_read") else frames) / (time.perf_counter() - t0)
-    keep = np.isin(table.state, states)
-    return BoxTrack(table.frame[keep], table.track_id[keep], table.bbox_xywh_px[keep]), fps
+    return tracks_table_boxes(table, states), fps
 
 
 def _fmt(name: str, s: MotScore, fps: float) -> str:

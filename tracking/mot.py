@@ -189,7 +189,21 @@ def read_mot_truth(path, *, start: int = 0, stop: int | None = None) -> BoxTrack
     return BoxTrack(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:6])
 
 
-def tracks_table_boxes(table, states: Sequence[str] = ("confirmed", "coasting")) -> BoxTrack:
-    """The boxes of a tracks table (``tracking.human.tracks_io.TracksTable``) whose rows are in ``states``."""
+COAST_MAX_SIGMA_FRACTION = 1.0 / 3.0
+
+
+def tracks_table_boxes(table, states: Sequence[str] = ("confirmed", "coasting"),
+                       coast_max_sigma_fraction: float = COAST_MAX_SIGMA_FRACTION) -> BoxTrack:
+    """The boxes of a tracks table (``tracking.human.tracks_io.TracksTable``) whose rows are in ``states``.
+
+    A coasting row's box is the filter's prediction, reported while it is more likely than not to be the person's
+    box at IoU >= 0.5: while the predicted position's σ (the row's covariance) is at most ``coast_max_sigma_fraction``
+    of the box width (u) and height (v). A box of the same size shifted by d along one axis keeps IoU
+    (s - d) / (s + d), which is 0.5 at d = s / 3. Rows in other states are reported as they are."""
     keep = np.isin(table.state, list(states))
+    coast = table.state == "coasting"
+    if coast.any():
+        s_u, s_v = np.sqrt(table.cov_px2[:, 0, 0]), np.sqrt(table.cov_px2[:, 1, 1])
+        f = coast_max_sigma_fraction
+        keep &= ~coast | ((s_u <= f * table.bbox_xywh_px[:, 2]) & (s_v <= f * table.bbox_xywh_px[:, 3]))
     return BoxTrack(table.frame[keep], table.track_id[keep], table.bbox_xywh_px[keep])

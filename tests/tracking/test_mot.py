@@ -75,3 +75,29 @@ def test_inputs_are_checked():
         BoxTrack(np.array([0, 0]), np.array([1, 1]), np.zeros((2, 4)))
     with pytest.raises(InputError):
         mot_metrics(_track([]), _track(_walk([1], 2)))
+
+
+def test_coasting_boxes_count_while_their_sigma_keeps_iou_half():
+    """A coasting row is reported while its position σ is at most a third of its box (IoU 0.5 at that shift)."""
+    from tracking.human.tracks_io import TracksTable
+    from tracking.mot import tracks_table_boxes
+
+    rng = np.random.default_rng(2)
+    n = 40
+    w, h = rng.uniform(10, 40, n), rng.uniform(30, 120, n)
+    s_u, s_v = rng.uniform(0, 0.6, n) * w, rng.uniform(0, 0.6, n) * h
+    state = np.array(["confirmed", "coasting", "tentative", "lost"], dtype=object)[np.arange(n) % 4]
+    cov = np.zeros((n, 2, 2))
+    cov[:, 0, 0], cov[:, 1, 1] = s_u**2, s_v**2
+    table = TracksTable(np.arange(n), np.arange(n) * 0.1, np.ones(n, int), np.zeros((n, 2)),
+                        np.column_stack([np.zeros(n), np.zeros(n), w, h]), cov, state)
+    got = set(tracks_table_boxes(table).frame.tolist())
+    want = {i for i in range(n) if state[i] == "confirmed"
+            or (state[i] == "coasting" and s_u[i] <= w[i] / 3 and s_v[i] <= h[i] / 3)}
+    assert got == want and any(state[i] == "coasting" for i in want)
+    assert any(state[i] == "coasting" for i in set(range(n)) - want)  # some predictions were too uncertain
+    # the rule's threshold is the shift at which a box keeps IoU 0.5 with itself
+    a = np.array([[0.0, 0.0, 30.0, 90.0]])
+    for d in (9.9, 10.1):
+        iou = mot_metrics(_track([(0, 1, a[0])]), _track([(0, 1, a[0] + [d, 0, 0, 0])])).num_matches
+        assert iou == (1 if d < 10 else 0)
