@@ -1,6 +1,7 @@
 """tracking.human.person_size: the robust linear height-vs-foot-row fit and the column split of merged people."""
 
 import numpy as np
+import pytest
 
 from tracking.human.detections import BlobMask
 from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
@@ -112,3 +113,22 @@ def test_a_box_too_wide_for_one_person_holds_the_nearest_count_of_people():
     assert model.parts((0, 200 - h, max(1.02 * w_max, 1.7 * we), h)) == 2  # under two widths, but not one person
     assert model.parts((0, 200 - h, 2.6 * we, h)) == 3
     assert model.parts((0, 200 - 1.6 * h, we, 1.6 * h)) == 1  # only too tall: no row of people to cut in columns
+
+
+def test_smallest_whole_person_scales_with_the_expected_size_at_the_row():
+    rng = np.random.default_rng(17)
+    model = PersonSizeModel(PersonSizeSettings(min_samples=30, refit_every=10))
+    rho, fill = 0.4, 0.55
+    for _ in range(200):
+        v = rng.uniform(100, 300)
+        h = (10 + 0.25 * v) * rng.normal(1, 0.04)
+        w = rho * h
+        model.add((0.0, v - h, w, h), area_px=fill * w * h * rng.normal(1, 0.05))
+    lo_far, lo_near = model.min_area_px(120.0), model.min_area_px(280.0)
+    h_far, h_near = 10 + 0.25 * 120, 10 + 0.25 * 280
+    assert lo_near / lo_far == pytest.approx((h_near / h_far) ** 2, rel=0.02)  # area grows as height squared
+    # below a whole person's area at the row (the spread of fill and stature), above a fraction of it
+    assert 0.5 * fill * rho * h_far**2 < lo_far < 0.95 * fill * rho * h_far**2
+    assert PersonSizeModel().min_area_px(200.0) is None
+    no_areas = _model()
+    assert no_areas.ready and no_areas.min_area_px(200.0) is None  # boxes alone say nothing about areas

@@ -15,6 +15,10 @@ stature), residual scale s and foot rows of mean v̄ and spread σ_v, the varian
 is s² (1 + (v - v̄)² / σ_v²) / n_eff. The model predicts where that is at most s², the spread of people's own
 heights (the line is then no less certain than a person's size is): |v - v̄| ≤ σ_v √(n_eff - 1).
 
+A silhouette's area a is compared with ρ h(v)² (the expected box) as the ratio a / (ρ h²), whose median m and
+robust σ_a the samples give: a whole person at row v has an area of at least (m - k σ_a) ρ h(v)² (``min_area_px``),
+which lets the tracker keep far people smaller than its fixed noise threshold.
+
 Fragments of one silhouette (a person cut by a pole or a sign, clothing that matches the background) are one
 person when their union fits one person's box at its foot row: width at most ρ h + k σ_ρ h and height at most
 h + k s (k = ``fit_k_sigma``, σ_ρ the robust spread of the width ratio). Two people walking side by side are two
@@ -68,28 +72,32 @@ class PersonSizeModel:
         self._h = np.zeros(n)
         self._w = np.zeros(n)
         self._src = np.full(n, -1, np.int64)
+        self._a = np.full(n, np.nan)
         self._n = 0  # samples ever added
         self._since_fit = 0
         self.coef: tuple[float, float] | None = None  # (a, b)
         self.width_ratio: float | None = None
         self.width_ratio_sigma = 0.0  # robust σ of width / height
         self.height_sigma_px = 0.0  # robust σ of the heights about the line (s)
+        self.area_ratio: float | None = None  # median area / (ρ h²) of the samples with an area
+        self.area_ratio_sigma = 0.0
         self.rows_px = (np.inf, -np.inf)  # foot rows where the line's own σ is at most s (module docstring)
 
     @property
     def ready(self) -> bool:
         return self.coef is not None
 
-    def add(self, bbox_xywh_px, source: int = -1) -> None:
+    def add(self, bbox_xywh_px, source: int = -1, area_px: float | None = None) -> None:
         """One box of a confirmed, isolated, unclipped person (boxes wider than ``min_aspect`` allows are skipped).
 
         source: who it is (a track key, >= 0): the boxes of one source count as one independent draw of a person's
-        size (module docstring); -1: an independent sample."""
+        size (module docstring); -1: an independent sample. area_px: the silhouette's area (optional)."""
         x, y, w, h = (float(v) for v in bbox_xywh_px)
         if w <= 0 or h < self.settings.min_aspect * w:
             return
         k = self._n % self.settings.max_samples
         self._v[k], self._h[k], self._w[k], self._src[k] = y + h, h, w, int(source)
+        self._a[k] = np.nan if area_px is None else float(area_px)
         self._n += 1
         self._since_fit += 1
         if self._n >= self.settings.min_samples and (self.coef is None or self._since_fit >= self.settings.refit_every):
@@ -116,6 +124,13 @@ class PersonSizeModel:
         self.width_ratio_sigma = float(1.4826 * np.median(np.abs(ratio - self.width_ratio)))
         self.height_sigma_px = float(s)
         inl = wt > 0
+        he = A @ coef
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ar = self._a[:m] / (self.width_ratio * he**2)
+        ar = ar[inl & np.isfinite(ar) & (he > 0)]
+        if len(ar) >= 3:
+            self.area_ratio = float(np.median(ar))
+            self.area_ratio_sigma = float(1.4826 * np.median(np.abs(ar - self.area_ratio)))
         src = self._src[:m][inl]
         n_eff = len(np.unique(src[src >= 0])) + int(np.count_nonzero(src < 0))
         if inl.sum() >= 3 and n_eff >= 2:
@@ -141,6 +156,14 @@ class PersonSizeModel:
         if w_max is None:
             return None
         return w <= w_max and h <= self.height_px(y + h) + self.settings.fit_k_sigma * self.height_sigma_px
+
+    def min_area_px(self, v_foot_px: float) -> float | None:
+        """Smallest area of a whole person with feet at row v (module docstring); None where the model cannot say
+        or has no areas."""
+        he = self.height_px(v_foot_px)
+        if he is None or self.area_ratio is None:
+            return None
+        return max(0.0, self.area_ratio - self.settings.fit_k_sigma * self.area_ratio_sigma) * self.width_ratio * he**2
 
     def _max_width_px(self, v_foot_px: float) -> float | None:
         he = self.height_px(v_foot_px)

@@ -324,10 +324,17 @@ class HumanTracker:
             sub[:m.shape[0], :m.shape[1]][m] = 0.0
 
     def _plausible(self, det: Detections, i: int) -> bool:
+        """Area and upright shape of a silhouette. The smallest area is ``min_area_px``, or where the person-size
+        model knows the row, the smallest whole person there if that is less (``PersonSizeModel.min_area_px``: far
+        people are smaller than the fixed noise threshold)."""
         s = self.settings
-        _, _, w, h = det.bbox_xywh_px[i]
+        _, y, w, h = det.bbox_xywh_px[i]
         area = det.area_px[i]
-        return (s.min_area_px <= area <= s.max_area_fraction * self.width_px * self.height_px
+        lo = s.min_area_px
+        if self.person_size.ready:
+            person = self.person_size.min_area_px(y + h)
+            lo = lo if person is None else min(lo, person)
+        return (lo <= area <= s.max_area_fraction * self.width_px * self.height_px
                 and s.min_aspect <= h / max(w, 1.0) <= s.max_aspect)
 
     # ------------------------------------------------------------------ one frame
@@ -362,7 +369,7 @@ class HumanTracker:
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         for t in tracks:  # confirmed, isolated, whole people teach the expected size
             if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
-                self.person_size.add(det.bbox_xywh_px[t.detection_index], t.key)
+                self.person_size.add(det.bbox_xywh_px[t.detection_index], t.key, det.area_px[t.detection_index])
         self.background.update(image, self._hold_mask(tracks))
         self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)

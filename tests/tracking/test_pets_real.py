@@ -1,0 +1,36 @@
+"""The people tracker on real footage (PETS 2009 S2.L1 View 001) against the plain OpenCV baseline, same run."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tracking.baseline import run_plain_mog2
+from tracking.human.tracker import track_video
+from tracking.mot import mot_metrics, read_mot_truth, tracks_table_boxes
+
+FOLDER = "pets2009_s2l1_view001"
+
+
+def _scores(shared_data: Path, stop: int):
+    folder = shared_data / FOLDER
+    video, truth_csv = folder / "s2l1_view001_480x360.avi", folder / "gt_train_frames_0000-0399.csv"
+    if not video.is_file() or not truth_csv.is_file():
+        pytest.skip(f"no PETS S2.L1 clip at {folder}")
+    truth = read_mot_truth(truth_csv, stop=stop)
+    table, _ = track_video(video, stop=stop)
+    base, _ = run_plain_mog2(video, stop=stop)
+    return mot_metrics(truth, tracks_table_boxes(table)), mot_metrics(truth, base), table
+
+
+@pytest.mark.shared_data
+def test_pets_first_half_beats_the_plain_baseline(shared_data):
+    """Frames 0-399 (the boxes there are): the tracker beats the 40-line script measured in the same run on MOTA,
+    IDF1 and precision by a clear margin (ratios, not absolute numbers: see docs/tracking.md), and writes no
+    identity twice in a frame."""
+    ours, base, table = _scores(shared_data, 400)
+    assert ours.mota >= 1.5 * base.mota and ours.idf1 >= 1.5 * base.idf1
+    assert ours.precision >= 1.15 * base.precision and ours.recall >= base.recall
+    assert ours.num_switches < base.num_switches
+    key = table.frame * (int(table.track_id.max()) + 1) + table.track_id
+    assert len(np.unique(key)) == len(key)
