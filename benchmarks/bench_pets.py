@@ -15,8 +15,9 @@ missed frames to drop; a confirmed track reports its detection's box on the fram
 
 Which box each side reports: the baseline the component's box (the visible foreground, dilated); stereotrack
 the tracks table's ``bbox_xywh_px`` through ``tracking.mot.tracks_table_boxes`` (confirmed rows: the silhouette's
-box; coasting rows: the predicted box, while its position σ is at most a third of the box size). The truth boxes are full-body boxes that include occluded parts, so a silhouette cut by the
-lamp post or by another person scores as a miss plus a false positive at IoU >= 0.5.
+box; coasting rows: the predicted box, while its position σ is at most a third of the box size). The truth boxes
+are full-body boxes that include occluded parts, so a silhouette cut by the lamp post or by another person scores
+as a miss plus a false positive at IoU >= 0.5.
 """
 
 from __future__ import annotations

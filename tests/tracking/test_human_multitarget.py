@@ -262,3 +262,26 @@ def test_lk_motion_of_a_shifted_texture_with_fb_check():
         blob_motion(prev, cur[:100], mask, 0, 0)
     with pytest.raises(InputError):
         MotionSettings(max_corners=0)
+
+
+def test_a_persons_process_noise_is_continuous_and_scales_with_their_image_size():
+    """An established track's prediction over one second has the same covariance at 10 and at 30 frames/s, and a
+    person twice as tall in the image (twice as near) gets twice the position σ: walker dynamics in statures."""
+    def predicted_P(height_px: float, fps: int) -> np.ndarray:
+        mt = MultiTargetTracker()
+        det = _det([(100.0, 100.0)])
+        det = Detections(np.array([[90.0, 100 - height_px / 2, 0.35 * height_px, height_px]]), det.centroid_px,
+                         det.moments_px2, det.area_px, det.score, det.cov_px2, det.clipped)
+        mt.step(0.0, det, [_flow((0, 0))])
+        tr = mt.tracks[0]
+        tr.state, tr.P = CONFIRMED, np.diag([1.0, 1.0, 25.0, 25.0])
+        for k in range(1, fps + 1):
+            mt._predict(tr, k / fps)
+        return tr.P
+
+    p10, p30 = predicted_P(60.0, 10), predicted_P(60.0, 30)
+    assert np.allclose(p10, p30, rtol=1e-9)
+    q = MultiTargetSettings().speed_change_heights_s * 60.0
+    assert p10[2, 2] == pytest.approx(25.0 + q**2)  # velocity variance grows by q² per second
+    far, near = predicted_P(60.0, 10), predicted_P(120.0, 10)
+    assert (near[0, 0] - 1 - 25) == pytest.approx(4 * (far[0, 0] - 1 - 25))

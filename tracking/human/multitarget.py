@@ -35,7 +35,18 @@ _BIG = 1e9
 class MultiTargetSettings:
     """Track management parameters (times in seconds, distances in px, px/s, px/s²).
 
-    accel_sigma_px_s2: white-noise acceleration of the constant-velocity model.
+    candidate_accel_sigma_px_s2: white-noise acceleration (px/s², held over each frame interval) of a tentative
+        track: a candidate is not yet known to be a person, its motion is whatever the blob does (a flag's flicker,
+        a bush's sway), so that motion confirmation sees it whole.
+    speed_change_heights_s: σ of an established track's (a person's) velocity change over one second, in the
+        person's image heights per s (the larger of the unclipped box height and the current box height). After
+        ``max_coast_s`` unseen (lost) the heading is unknown: the velocity's covariance gets the speed squared on
+        both axes (the person may have turned; the restart of motion on recovery needs them inside the gate). The
+        motion model is the continuous
+        white-noise acceleration model, spectral density q = (this × h)² px²/s³, so the process noise does not
+        depend on the frame rate. A walker's speed changes by about half a metre per second within a second
+        (starts, stops, turns), about 0.3 statures/s; in pixels that scales with the person's image size (a fixed
+        px value is loose for far people, whose neighbours are a few px away, and tight for near ones).
     gait_sigma_px, gait_sigma_fraction: extra σ of a centroid measurement about the body's smooth path (limb swing,
         the bob of each step): the larger of gait_sigma_px and gait_sigma_fraction × the track's unclipped box height.
     gate_chi2: association gate on the squared Mahalanobis distance (2 dof).
@@ -68,7 +79,8 @@ class MultiTargetSettings:
         measurement covariance grows (see ``measurement_cov``).
     """
 
-    accel_sigma_px_s2: float = 200.0
+    candidate_accel_sigma_px_s2: float = 200.0
+    speed_change_heights_s: float = 0.3
     gait_sigma_px: float = 1.5
     gait_sigma_fraction: float = 0.02
     gate_chi2: float = 25.0
@@ -152,8 +164,12 @@ class MultiTargetTracker:
             return
         F = np.eye(4)
         F[0, 2] = F[1, 3] = dt
-        q = self.settings.accel_sigma_px_s2**2
-        G = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+        if tr.state == TENTATIVE:
+            q = self.settings.candidate_accel_sigma_px_s2**2
+            G = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+        else:  # a person: continuous white-noise acceleration at a walker's scale
+            q = (self.settings.speed_change_heights_s * max(float(tr.full_wh_px[1]), float(tr.bbox_xywh_px[3]))) ** 2
+            G = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
         Q = np.zeros((4, 4))
         Q[np.ix_([0, 2], [0, 2])] = G
         Q[np.ix_([1, 3], [1, 3])] = G
@@ -386,6 +402,10 @@ class MultiTargetTracker:
                     continue
                 if tr.state in (CONFIRMED, COASTING):
                     tr.state = LOST if unseen > s.max_coast_s else COASTING
+                    if tr.state == LOST:
+                        # unseen this long, the person may have turned any way: their heading is unknown, their
+                        # speed is not (the velocity's covariance gets the speed squared on both axes)
+                        tr.P[2:, 2:] += np.eye(2) * tr.speed_px_s() ** 2
             keep.append(tr)
         self.tracks = [t for t in keep if t.key not in dropped]
 

@@ -87,6 +87,12 @@ class PersonSizeModel:
     def ready(self) -> bool:
         return self.coef is not None
 
+    @property
+    def next_source(self) -> int:
+        """A source number above every one held (a later tracker's people are other people)."""
+        m = min(self._n, self.settings.max_samples)
+        return int(self._src[:m].max(initial=-1)) + 1
+
     def add(self, bbox_xywh_px, source: int = -1, area_px: float | None = None) -> None:
         """One box of a confirmed, isolated, unclipped person (boxes wider than ``min_aspect`` allows are skipped).
 

@@ -71,6 +71,10 @@ class HumanTrackerSettings:
     split_merged: cut a silhouette that is several expected person widths wide into that many people.
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
+    size_warmup_s: ``track_video`` first tracks this many seconds to learn the expected person size, then tracks
+        from the start with it (0: learn it while tracking). The size is a property of the fixed camera over its
+        ground, the same in every frame: learned from any part of the video it splits merged people from the first
+        frame on. Costs this many seconds of frames once, whatever the video's length.
     """
 
     background: BackgroundSettings = field(default_factory=BackgroundSettings)
@@ -93,6 +97,7 @@ class HumanTrackerSettings:
     rim_window_px: int = 5
     bootstrap_frames: int = 15
     bootstrap_span_s: float = 60.0
+    size_warmup_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.motion_scale < 1 or self.motion_scale & (self.motion_scale - 1):
@@ -101,6 +106,8 @@ class HumanTrackerSettings:
             raise InputError("HumanTrackerSettings needs 0 <= min_aspect <= max_aspect")
         if not (0 < self.max_area_fraction <= 1) or self.min_area_px < 1:
             raise InputError("HumanTrackerSettings needs min_area_px >= 1 and 0 < max_area_fraction <= 1")
+        if not (np.isfinite(self.size_warmup_s) and self.size_warmup_s >= 0):
+            raise InputError(f"HumanTrackerSettings.size_warmup_s must be finite and >= 0, got {self.size_warmup_s}")
 
 
 def robot_settings() -> HumanTrackerSettings:
@@ -129,14 +136,16 @@ class HumanTracker:
     """Streaming tracker of one camera: feed frames in order with :meth:`process`."""
 
     def __init__(self, width_px: int, height_px: int, settings: HumanTrackerSettings | None = None,
-                 background_image: np.ndarray | None = None) -> None:
+                 background_image: np.ndarray | None = None, person_size: PersonSizeModel | None = None) -> None:
+        """person_size: an expected-size model learned before (``track_video``'s warm-up); it goes on learning."""
         self.settings = settings or HumanTrackerSettings()
         self.width_px, self.height_px = int(width_px), int(height_px)
         self.background = SaliencyGMMBackground(width_px, height_px, self.settings.background)
         if background_image is not None:
             self.background.prime(background_image)
         self.targets = MultiTargetTracker(self.settings.tracks)
-        self.person_size = PersonSizeModel(self.settings.person_size)
+        self.person_size = person_size if person_size is not None else PersonSizeModel(self.settings.person_size)
+        self._source0 = self.person_size.next_source  # this tracker's people are other sources than earlier ones
         self._prev_image: np.ndarray | None = None
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
@@ -369,7 +378,8 @@ class HumanTracker:
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         for t in tracks:  # confirmed, isolated, whole people teach the expected size
             if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
-                self.person_size.add(det.bbox_xywh_px[t.detection_index], t.key, det.area_px[t.detection_index])
+                self.person_size.add(det.bbox_xywh_px[t.detection_index], self._source0 + t.key,
+                                     det.area_px[t.detection_index])
         self.background.update(image, self._hold_mask(tracks))
         self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)
@@ -578,6 +588,9 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
     The reader tells whether the video was truncated (``reader.truncated``, ``reader.damage``); ``on_frame``
     is called with every frame and its result (overlays, progress). Memory is flat in the video length apart
     from the table itself (about 100 bytes per row). Raises ``InputError`` for unreadable video.
+
+    Before tracking, the first ``settings.size_warmup_s`` seconds are tracked once to learn the expected person size
+    (``HumanTrackerSettings.size_warmup_s``); that pass writes no rows and calls no ``on_frame``.
     """
     settings = settings or HumanTrackerSettings()
     reader = VideoReader(path, start=start, stop=stop)
@@ -587,7 +600,15 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
                          f"{info.width_px}x{info.height_px}")
     if background_image is None and settings.bootstrap_frames > 0:
         background_image = bootstrap_background(path, settings, start=start, stop=stop)
-    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image)
+    person_size = None
+    if settings.split_merged and settings.size_warmup_s > 0 and info.fps > 0:
+        warm_stop = start + max(1, int(round(settings.size_warmup_s * info.fps)))
+        warm_stop = warm_stop if stop is None else min(stop, warm_stop)
+        warm = HumanTracker(info.width_px, info.height_px, settings, background_image)
+        for frame in VideoReader(path, start=start, stop=warm_stop):
+            warm.process(frame)
+        person_size = warm.person_size
+    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
     buf = _RowBuffer()
     for frame in reader:
         result = tracker.process(frame)
