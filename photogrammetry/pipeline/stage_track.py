@@ -45,7 +45,7 @@ def settings(config: ProjectConfig) -> dict:
 def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
     """The tracker's settings from the project's [tracking] section."""
     base = HumanTrackerSettings()
-    tracks = replace(base.tracks, hold_stopped_s=section.stop_hold_s, max_coast_s=section.max_coast_s)
+    tracks = replace(base.tracks, stop_hold_s=section.stop_hold_s, max_coast_s=section.max_coast_s)
     background = replace(base.background, scale=section.background_scale)
     return replace(base, tracks=tracks, background=background, min_area_px=section.min_area_px)
 

@@ -31,8 +31,8 @@ def score(rows, truth, *, match_px: float = 15.0, min_visible: float = 0.8, marg
     n_people, n_frames = vis.shape
     by_frame: dict[int, list] = {}
     for r in rows:
-        if r[12] == "confirmed":
-            by_frame.setdefault(r[0], []).append(r)
+        if r.state == "confirmed":
+            by_frame.setdefault(r.frame, []).append(r)
     due = hit = 0
     errors, false_frames = [], 0
     ids: list[list[int]] = [[] for _ in range(n_people)]
@@ -47,12 +47,12 @@ def score(rows, truth, *, match_px: float = 15.0, min_visible: float = 0.8, marg
                 continue
             best, bd = None, match_px
             for j, r in enumerate(dets):
-                d = float(np.hypot(r[3] - c[0], r[4] - c[1]))
+                d = float(np.hypot(r.u_px - c[0], r.v_px - c[1]))
                 if j not in used and d < bd:
                     best, bd = j, d
             if best is not None:
                 used.add(best)
-                ids[p].append(dets[best][2])
+                ids[p].append(dets[best].track_id)
                 if is_due:
                     hit += 1
                     errors.append(bd)

@@ -48,16 +48,16 @@ def test_single_walker_accuracy_and_no_false_targets(plain):
 
 def test_covariance_is_blob_derived_and_consistent(plain):
     frames, truth = plain
-    rows = [r for r in E.run_tracker(frames) if r[12] == "confirmed"]
+    rows = [r for r in E.run_tracker(frames) if r.state == "confirmed"]
     cen = truth["centroid"][0]
     z2 = []
     for r in rows:
-        c = cen[r[0]]
-        if truth["visible"][0, r[0]] >= 0.8:
-            cov = np.array([[r[9], r[10]], [r[10], r[11]]])
-            d = np.array([r[3], r[4]]) - c
+        c = cen[r.frame]
+        if truth["visible"][0, r.frame] >= 0.8:
+            cov = np.array([[r.cov_uu_px2, r.cov_uv_px2], [r.cov_uv_px2, r.cov_vv_px2]])
+            d = np.array(r.uv_px) - c
             z2.append(d @ np.linalg.solve(cov, d))
-    sig = np.sqrt([r[11] for r in rows])
+    sig = np.sqrt([r.cov_vv_px2 for r in rows])
     assert np.ptp(sig) > 0.01  # varies with the blob, not a constant
     # normalised squared error (2 for a consistent 2-D covariance): the default model is calibrated on the demo
     # scene's articulated walker (mean 1.9-2.2); this simple synthetic figure is segmented more precisely
@@ -78,7 +78,7 @@ def test_swaying_bush_is_absorbed_not_tracked():
     sc = E.score(rows, truth)
     # the walker's head passes under the bush: at most one frame where the merged blob pulls the centroid away
     assert sc["false_frames"] <= 1 and sc["detection_rate"] >= 0.95
-    assert {r[2] for r in rows if r[12] == "confirmed"} == {1}
+    assert {r.track_id for r in rows if r.state == "confirmed"} == {1}
 
 
 def test_standing_person_is_kept_through_the_stop():

@@ -26,8 +26,9 @@ from scipy.optimize import linear_sum_assignment
 from tracking.errors import InputError
 from tracking.human.detections import Detections
 from tracking.human.motion import BlobMotion
+from tracking.human.tracks_io import TrackState
 
-TENTATIVE, CONFIRMED, COASTING, LOST = "tentative", "confirmed", "coasting", "lost"
+TENTATIVE, CONFIRMED, COASTING, LOST = TrackState.TENTATIVE, TrackState.CONFIRMED, TrackState.COASTING, TrackState.LOST
 _BIG = 1e9
 
 
@@ -67,7 +68,8 @@ class MultiTargetSettings:
         above which a detection is a merge too (a person beside a sparse bush adds width more than area; a fuller view
         of a camouflaged person is taller as well as wider).
     stop_speed_px_s: below this speed a confirmed track counts as standing.
-    hold_stopped_s: a person standing longer than this is released to the background model.
+    stop_hold_s: a person standing longer than this is released to the background model (the project's
+        ``[tracking] stop_hold_s``, same name and default).
     max_speed_px_s: detections implying a faster motion are not associated.
     reacquire_radius: a newly confirmed track within this many box heights of a coasting or lost track takes its
         identity (the person was lost because the prediction drifted, e.g. after a merge with a distractor).
@@ -97,7 +99,7 @@ class MultiTargetSettings:
     merge_area_ratio: float = 1.2
     merge_width_ratio: float = 1.5
     stop_speed_px_s: float = 6.0
-    hold_stopped_s: float = 60.0
+    stop_hold_s: float = 30.0
     max_speed_px_s: float = 2000.0
     area_deadband: float = 0.2
     reacquire_radius: float = 2.0
@@ -120,7 +122,7 @@ class Track:
     P: np.ndarray  # (4, 4)
     t_s: float
     birth_t_s: float
-    state: str = TENTATIVE
+    state: TrackState = TENTATIVE
     track_id: int = -1
     hits: int = 1
     misses: int = 0
@@ -420,7 +422,7 @@ class MultiTargetTracker:
             return True
         if tr.state == LOST:
             return False
-        return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.hold_stopped_s
+        return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.stop_hold_s
 
 
 def _aspect(bbox_xywh_px: np.ndarray) -> float:

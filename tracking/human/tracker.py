@@ -10,7 +10,7 @@ Per frame (all steps cost O(frame/scale²) + O(regions of interest), never O(vid
 3. shape constraints (area, aspect) drop implausible blobs; pyramidal LK with forward-backward check measures
    each silhouette's motion on a half-resolution grey image;
 4. Kalman + Hungarian tracking (``tracking.human.multitarget``) confirms walkers, coasts through occlusions,
-   keeps a standing person (their region is held out of background learning for ``hold_stopped_s``);
+   keeps a standing person (their region is held out of background learning for ``stop_hold_s``);
 5. the background learns everywhere except the held regions.
 
 ``track_video(path, settings)`` runs it over a video file and returns the tracks table of docs/formats.md.
@@ -47,7 +47,7 @@ from tracking.human.multitarget import (
     Track,
 )
 from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
-from tracking.human.tracks_io import STATES, TracksTable
+from tracking.human.tracks_io import STATES, TrackRow, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
 
@@ -120,14 +120,14 @@ def robot_settings() -> HumanTrackerSettings:
 class FrameResult:
     """What the tracker saw in one frame (for overlays and diagnostics).
 
-    rows: the tracks-table rows released by this frame (ordered as ``tracks_io.COLUMNS``): this frame's rows,
+    rows: the tracks-table rows released by this frame (``tracks_io.TrackRow``): this frame's rows,
         plus, when a candidate is confirmed, its earlier (tentative) frames as confirmed rows. A row of a sliver
         clipped by the image border (``MultiTargetTracker.is_partial``) is written as tentative: it carries the
         track's identity but is no measurement of the person's reference point.
     detections: this frame's silhouettes. coarse: the coarse foreground.
     """
 
-    rows: tuple[tuple, ...]
+    rows: tuple[TrackRow, ...]
     detections: Detections
     coarse: CoarseForeground
 
@@ -149,7 +149,7 @@ class HumanTracker:
         self._prev_image: np.ndarray | None = None
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
-        self._pending: dict[int, list[tuple]] = {}  # tentative tracks' rows, released at confirmation
+        self._pending: dict[int, list[tuple[TrackRow, float, bool]]] = {}  # tentative tracks' (row, area, clipped)
         self._last_frame: dict[int, int] = {}  # identity -> last frame it wrote a row for
 
     # ------------------------------------------------------------------ silhouettes
@@ -416,7 +416,7 @@ class HumanTracker:
         mo = blob_motion(prev_gray, gray, m, mask.x0 // ms, mask.y0 // ms, self.settings.motion)
         return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
 
-    def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
+    def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[TrackRow]:
         """This frame's rows; a newly confirmed track also releases its tentative history (as confirmed rows).
 
         An identity has at most one row per frame: a track that took over a coasting identity releases only
@@ -443,15 +443,15 @@ class HumanTracker:
             if tr.key in self._pending:
                 # a sliver at the border from before the person came into view stays tentative (see is_partial)
                 after = self._last_frame.get(tr.track_id, -1)
-                rows.extend((*r[:2], tr.track_id, *r[3:12], TENTATIVE if self.targets.is_partial(tr, a, c)
-                             else CONFIRMED) for r, a, c in self._pending.pop(tr.key)
-                            if not s.emit_tentative and r[0] > after)
+                rows.extend(r._replace(track_id=tr.track_id,
+                                       state=TENTATIVE if self.targets.is_partial(tr, a, c) else CONFIRMED)
+                            for r, a, c in self._pending.pop(tr.key) if not s.emit_tentative and r.frame > after)
             rows.append(row)
         for r in rows:
-            self._last_frame[r[2]] = max(self._last_frame.get(r[2], -1), r[0])
+            self._last_frame[r.track_id] = max(self._last_frame.get(r.track_id, -1), r.frame)
         return rows
 
-    def _row(self, frame: Frame, det: Detections, tr: Track) -> tuple:
+    def _row(self, frame: Frame, det: Detections, tr: Track) -> TrackRow:
         if tr.detection_index >= 0:
             i = tr.detection_index
             uv = det.centroid_px[i]
@@ -465,8 +465,9 @@ class HumanTracker:
             cov = tr.P[:2, :2] + np.eye(2) * self.targets.gait_var_px2(tr)
             bbox = tr.bbox_xywh_px
             state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
-        return (frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), *map(float, bbox),
-                float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
+        x, y, w, h = (float(v) for v in bbox)
+        return TrackRow(frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), x, y, w, h,
+                        float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
 
     def _hold_mask(self, tracks: list[Track]) -> np.ndarray | None:
         held = [t for t in tracks if self.targets.is_held(t)]
@@ -524,8 +525,8 @@ class _RowBuffer:
             if self.n == len(self._num):
                 self._num = np.concatenate([self._num, np.zeros_like(self._num)])
                 self._state = np.concatenate([self._state, np.zeros_like(self._state)])
-            self._num[self.n] = r[:12]
-            self._state[self.n] = STATES.index(r[12])
+            self._num[self.n] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
+            self._state[self.n] = STATES.index(r.state)
             self.n += 1
 
     def table(self) -> TracksTable:

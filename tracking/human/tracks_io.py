@@ -13,7 +13,9 @@ import io
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,8 +24,46 @@ from tracking.errors import InputError
 
 COLUMNS = ("frame", "t_s", "track_id", "u_px", "v_px", "x_px", "y_px", "w_px", "h_px",
            "cov_uu_px2", "cov_uv_px2", "cov_vv_px2", "state")
-STATES = ("tentative", "confirmed", "coasting", "lost")
+
+
+class TrackState(StrEnum):
+    """A track's state (docs/formats.md): a candidate being judged, a person measured in this frame, a person
+    predicted through a short gap, a person unseen for longer (kept for recovery). Members equal their strings."""
+
+    TENTATIVE = "tentative"
+    CONFIRMED = "confirmed"
+    COASTING = "coasting"
+    LOST = "lost"
+
+
+STATES = tuple(s.value for s in TrackState)
 _FLOAT_COLS = COLUMNS[3:12]
+
+
+class TrackRow(NamedTuple):
+    """One row of the tracks table (fields as ``COLUMNS``; px are distorted image pixels)."""
+
+    frame: int
+    t_s: float
+    track_id: int
+    u_px: float
+    v_px: float
+    x_px: float
+    y_px: float
+    w_px: float
+    h_px: float
+    cov_uu_px2: float
+    cov_uv_px2: float
+    cov_vv_px2: float
+    state: TrackState
+
+    @property
+    def bbox_xywh_px(self) -> tuple[float, float, float, float]:
+        return (self.x_px, self.y_px, self.w_px, self.h_px)
+
+    @property
+    def uv_px(self) -> tuple[float, float]:
+        return (self.u_px, self.v_px)
 
 
 @dataclass(frozen=True)

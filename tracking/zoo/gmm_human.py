@@ -18,8 +18,6 @@ from tracking.errors import InputError
 from tracking.zoo.base import DETECTION, BBox, as_bgr_image, bbox_centre, check_bbox
 
 _MEASURED = ("tentative", "confirmed")
-_STATE = 12  # index of ``state`` in a tracks-table row (tracking.human.tracks_io.COLUMNS)
-_TRACK_ID, _BOX = 2, slice(5, 9)
 
 
 def gmm_human_availability() -> str:
@@ -80,23 +78,24 @@ class GMMHumanTracker:
             raise InputError("gmm_human: call init() before update()")
         self._count += 1
         result = self._tracker.process(self._video.Frame(self._count, self._count / self.fps, as_bgr_image(image)))
-        row = self._pick([r for r in result.rows if r[_STATE] in _MEASURED])
+        row = self._pick([r for r in result.rows if r.state in _MEASURED])
         if row is None:
             return False, None
-        box = tuple(float(v) for v in row[_BOX])
+        box = tuple(float(v) for v in row.bbox_xywh_px)
         self._last = box
-        if row[_TRACK_ID] >= 0:
-            self._track_id = int(row[_TRACK_ID])
+        if row.track_id >= 0:
+            self._track_id = int(row.track_id)
         return True, box
 
-    def _pick(self, rows: list[tuple]) -> tuple | None:
+    def _pick(self, rows: list) -> object | None:
+        """The row (``tracking.human.tracks_io.TrackRow``) of the followed identity, else the nearest one."""
         if self._track_id >= 0:
-            mine = [r for r in rows if r[_TRACK_ID] == self._track_id]
+            mine = [r for r in rows if r.track_id == self._track_id]
             if mine:
                 return mine[0]
         if not rows:
             return None
         centre = np.array(bbox_centre(self._last))
-        dist = [float(np.hypot(*(np.array(bbox_centre(r[_BOX])) - centre))) for r in rows]
+        dist = [float(np.hypot(*(np.array(bbox_centre(r.bbox_xywh_px)) - centre))) for r in rows]
         best = int(np.argmin(dist))
         return rows[best] if dist[best] <= self.gate * float(np.hypot(self._last[2], self._last[3])) else None
