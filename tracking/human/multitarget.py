@@ -26,8 +26,9 @@ from scipy.optimize import linear_sum_assignment
 from tracking.errors import InputError
 from tracking.human.detections import Detections
 from tracking.human.motion import BlobMotion
+from tracking.human.tracks_io import TrackState
 
-TENTATIVE, CONFIRMED, COASTING, LOST = "tentative", "confirmed", "coasting", "lost"
+TENTATIVE, CONFIRMED, COASTING, LOST = TrackState.TENTATIVE, TrackState.CONFIRMED, TrackState.COASTING, TrackState.LOST
 _BIG = 1e9
 
 
@@ -35,7 +36,18 @@ _BIG = 1e9
 class MultiTargetSettings:
     """Track management parameters (times in seconds, distances in px, px/s, px/s²).
 
-    accel_sigma_px_s2: white-noise acceleration of the constant-velocity model.
+    candidate_accel_sigma_px_s2: white-noise acceleration (px/s², held over each frame interval) of a tentative
+        track: a candidate is not yet known to be a person, its motion is whatever the blob does (a flag's flicker,
+        a bush's sway), so that motion confirmation sees it whole.
+    speed_change_heights_s: σ of an established track's (a person's) velocity change over one second, in the
+        person's image heights per s (the larger of the unclipped box height and the current box height). After
+        ``max_coast_s`` unseen (lost) the heading is unknown: the velocity's covariance gets the speed squared on
+        both axes (the person may have turned; the restart of motion on recovery needs them inside the gate). The
+        motion model is the continuous
+        white-noise acceleration model, spectral density q = (this × h)² px²/s³, so the process noise does not
+        depend on the frame rate. A walker's speed changes by about half a metre per second within a second
+        (starts, stops, turns), about 0.3 statures/s; in pixels that scales with the person's image size (a fixed
+        px value is loose for far people, whose neighbours are a few px away, and tight for near ones).
     gait_sigma_px, gait_sigma_fraction: extra σ of a centroid measurement about the body's smooth path (limb swing,
         the bob of each step): the larger of gait_sigma_px and gait_sigma_fraction × the track's unclipped box height.
     gate_chi2: association gate on the squared Mahalanobis distance (2 dof).
@@ -56,7 +68,8 @@ class MultiTargetSettings:
         above which a detection is a merge too (a person beside a sparse bush adds width more than area; a fuller view
         of a camouflaged person is taller as well as wider).
     stop_speed_px_s: below this speed a confirmed track counts as standing.
-    hold_stopped_s: a person standing longer than this is released to the background model.
+    stop_hold_s: a person standing longer than this is released to the background model (the project's
+        ``[tracking] stop_hold_s``, same name and default).
     max_speed_px_s: detections implying a faster motion are not associated.
     reacquire_radius: a newly confirmed track within this many box heights of a coasting or lost track takes its
         identity (the person was lost because the prediction drifted, e.g. after a merge with a distractor).
@@ -68,7 +81,8 @@ class MultiTargetSettings:
         measurement covariance grows (see ``measurement_cov``).
     """
 
-    accel_sigma_px_s2: float = 200.0
+    candidate_accel_sigma_px_s2: float = 200.0
+    speed_change_heights_s: float = 0.3
     gait_sigma_px: float = 1.5
     gait_sigma_fraction: float = 0.02
     gate_chi2: float = 25.0
@@ -85,7 +99,7 @@ class MultiTargetSettings:
     merge_area_ratio: float = 1.2
     merge_width_ratio: float = 1.5
     stop_speed_px_s: float = 6.0
-    hold_stopped_s: float = 60.0
+    stop_hold_s: float = 30.0
     max_speed_px_s: float = 2000.0
     area_deadband: float = 0.2
     reacquire_radius: float = 2.0
@@ -108,7 +122,7 @@ class Track:
     P: np.ndarray  # (4, 4)
     t_s: float
     birth_t_s: float
-    state: str = TENTATIVE
+    state: TrackState = TENTATIVE
     track_id: int = -1
     hits: int = 1
     misses: int = 0
@@ -152,8 +166,12 @@ class MultiTargetTracker:
             return
         F = np.eye(4)
         F[0, 2] = F[1, 3] = dt
-        q = self.settings.accel_sigma_px_s2**2
-        G = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+        if tr.state == TENTATIVE:
+            q = self.settings.candidate_accel_sigma_px_s2**2
+            G = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+        else:  # a person: continuous white-noise acceleration at a walker's scale
+            q = (self.settings.speed_change_heights_s * max(float(tr.full_wh_px[1]), float(tr.bbox_xywh_px[3]))) ** 2
+            G = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
         Q = np.zeros((4, 4))
         Q[np.ix_([0, 2], [0, 2])] = G
         Q[np.ix_([1, 3], [1, 3])] = G
@@ -386,6 +404,10 @@ class MultiTargetTracker:
                     continue
                 if tr.state in (CONFIRMED, COASTING):
                     tr.state = LOST if unseen > s.max_coast_s else COASTING
+                    if tr.state == LOST:
+                        # unseen this long, the person may have turned any way: their heading is unknown, their
+                        # speed is not (the velocity's covariance gets the speed squared on both axes)
+                        tr.P[2:, 2:] += np.eye(2) * tr.speed_px_s() ** 2
             keep.append(tr)
         self.tracks = [t for t in keep if t.key not in dropped]
 
@@ -400,7 +422,7 @@ class MultiTargetTracker:
             return True
         if tr.state == LOST:
             return False
-        return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.hold_stopped_s
+        return (self._t_s or 0.0) - tr.last_moving_t_s <= self.settings.stop_hold_s
 
 
 def _aspect(bbox_xywh_px: np.ndarray) -> float:

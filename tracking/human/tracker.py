@@ -10,7 +10,7 @@ Per frame (all steps cost O(frame/scale²) + O(regions of interest), never O(vid
 3. shape constraints (area, aspect) drop implausible blobs; pyramidal LK with forward-backward check measures
    each silhouette's motion on a half-resolution grey image;
 4. Kalman + Hungarian tracking (``tracking.human.multitarget``) confirms walkers, coasts through occlusions,
-   keeps a standing person (their region is held out of background learning for ``hold_stopped_s``);
+   keeps a standing person (their region is held out of background learning for ``stop_hold_s``);
 5. the background learns everywhere except the held regions.
 
 ``track_video(path, settings)`` runs it over a video file and returns the tracks table of docs/formats.md.
@@ -46,8 +46,8 @@ from tracking.human.multitarget import (
     MultiTargetTracker,
     Track,
 )
-from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, split_columns
-from tracking.human.tracks_io import STATES, TracksTable
+from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
+from tracking.human.tracks_io import STATES, TrackRow, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
 
@@ -71,6 +71,10 @@ class HumanTrackerSettings:
     split_merged: cut a silhouette that is several expected person widths wide into that many people.
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
+    size_warmup_s: ``track_video`` first tracks this many seconds to learn the expected person size, then tracks
+        from the start with it (0: learn it while tracking). The size is a property of the fixed camera over its
+        ground, the same in every frame: learned from any part of the video it splits merged people from the first
+        frame on. Costs this many seconds of frames once, whatever the video's length.
     """
 
     background: BackgroundSettings = field(default_factory=BackgroundSettings)
@@ -93,6 +97,7 @@ class HumanTrackerSettings:
     rim_window_px: int = 5
     bootstrap_frames: int = 15
     bootstrap_span_s: float = 60.0
+    size_warmup_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.motion_scale < 1 or self.motion_scale & (self.motion_scale - 1):
@@ -101,6 +106,8 @@ class HumanTrackerSettings:
             raise InputError("HumanTrackerSettings needs 0 <= min_aspect <= max_aspect")
         if not (0 < self.max_area_fraction <= 1) or self.min_area_px < 1:
             raise InputError("HumanTrackerSettings needs min_area_px >= 1 and 0 < max_area_fraction <= 1")
+        if not (np.isfinite(self.size_warmup_s) and self.size_warmup_s >= 0):
+            raise InputError(f"HumanTrackerSettings.size_warmup_s must be finite and >= 0, got {self.size_warmup_s}")
 
 
 def robot_settings() -> HumanTrackerSettings:
@@ -113,14 +120,14 @@ def robot_settings() -> HumanTrackerSettings:
 class FrameResult:
     """What the tracker saw in one frame (for overlays and diagnostics).
 
-    rows: the tracks-table rows released by this frame (ordered as ``tracks_io.COLUMNS``): this frame's rows,
+    rows: the tracks-table rows released by this frame (``tracks_io.TrackRow``): this frame's rows,
         plus, when a candidate is confirmed, its earlier (tentative) frames as confirmed rows. A row of a sliver
         clipped by the image border (``MultiTargetTracker.is_partial``) is written as tentative: it carries the
         track's identity but is no measurement of the person's reference point.
     detections: this frame's silhouettes. coarse: the coarse foreground.
     """
 
-    rows: tuple[tuple, ...]
+    rows: tuple[TrackRow, ...]
     detections: Detections
     coarse: CoarseForeground
 
@@ -129,18 +136,20 @@ class HumanTracker:
     """Streaming tracker of one camera: feed frames in order with :meth:`process`."""
 
     def __init__(self, width_px: int, height_px: int, settings: HumanTrackerSettings | None = None,
-                 background_image: np.ndarray | None = None) -> None:
+                 background_image: np.ndarray | None = None, person_size: PersonSizeModel | None = None) -> None:
+        """person_size: an expected-size model learned before (``track_video``'s warm-up); it goes on learning."""
         self.settings = settings or HumanTrackerSettings()
         self.width_px, self.height_px = int(width_px), int(height_px)
         self.background = SaliencyGMMBackground(width_px, height_px, self.settings.background)
         if background_image is not None:
             self.background.prime(background_image)
         self.targets = MultiTargetTracker(self.settings.tracks)
-        self.person_size = PersonSizeModel(self.settings.person_size)
+        self.person_size = person_size if person_size is not None else PersonSizeModel(self.settings.person_size)
+        self._source0 = self.person_size.next_source  # this tracker's people are other sources than earlier ones
         self._prev_image: np.ndarray | None = None
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
-        self._pending: dict[int, list[tuple]] = {}  # tentative tracks' rows, released at confirmation
+        self._pending: dict[int, list[tuple[TrackRow, float, bool]]] = {}  # tentative tracks' (row, area, clipped)
         self._last_frame: dict[int, int] = {}  # identity -> last frame it wrote a row for
 
     # ------------------------------------------------------------------ silhouettes
@@ -186,8 +195,12 @@ class HumanTracker:
             groups.setdefault(find(i), []).append(keep[i])
         return list(groups.values())
 
-    def _silhouette(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
-                    ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]] | None:
+    def _silhouettes(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
+                     ) -> list[tuple[BlobMask, float, tuple[bool, bool, bool, bool]]]:
+        """The silhouettes of one cluster of coarse blobs: its region segmented at full resolution, the connected
+        foreground fragments grouped into people by the expected person size (``person_size.group_fragments``:
+        fragments are one person when their union fits one person's box; before the size model is learned, the
+        cluster is one silhouette)."""
         s = self.settings
         cs = s.background.scale
         W, H = self.width_px, self.height_px
@@ -215,14 +228,37 @@ class HumanTracker:
         binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         n, comp, stats = components8(binary)
         if n <= 1:
-            return None
+            return []
         lut = np.zeros(n, np.uint8)
         lut[comp[(seed > 0) & (comp > 0)]] = 1
         lut[0] = 0
         lut[stats[:, cv2.CC_STAT_AREA] < 0.02 * s.min_area_px] = 0
-        if not lut.any():
-            return None
-        sel = lut[comp]
+        chosen = np.flatnonzero(lut)
+        if not len(chosen):
+            return []
+        if len(chosen) == 1 or not (s.split_merged and self.person_size.ready):
+            groups = [list(chosen)]
+        else:
+            boxes = [(x0 + stats[c, 0], y0 + stats[c, 1], stats[c, 2], stats[c, 3]) for c in chosen]
+            groups = [[int(chosen[i]) for i in g] for g in group_fragments(boxes, self.person_size.fits_one)]
+        out = []
+        for g in groups:
+            if len(groups) == 1:
+                sel = lut[comp]
+            else:
+                glut = np.zeros(n, np.uint8)
+                glut[g] = 1
+                sel = glut[comp]
+            out.append(self._silhouette_of(sel, weight, fine, roi))
+        return out
+
+    def _silhouette_of(self, sel: np.ndarray, weight: np.ndarray, fine, roi: tuple[int, int, int, int]
+                       ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]]:
+        """One silhouette from its selected fragments ``sel`` (uint8 in the region): small holes filled, boundary
+        coverage from the rim's alpha estimate, mean foreground weight as its score, border clip flags."""
+        s = self.settings
+        W, H = self.width_px, self.height_px
+        x0, y0 = roi[0], roi[1]
         contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         outline = np.zeros_like(sel)
         cv2.drawContours(outline, contours, -1, 1, thickness=cv2.FILLED)
@@ -297,10 +333,17 @@ class HumanTracker:
             sub[:m.shape[0], :m.shape[1]][m] = 0.0
 
     def _plausible(self, det: Detections, i: int) -> bool:
+        """Area and upright shape of a silhouette. The smallest area is ``min_area_px``, or where the person-size
+        model knows the row, the smallest whole person there if that is less (``PersonSizeModel.min_area_px``: far
+        people are smaller than the fixed noise threshold)."""
         s = self.settings
-        _, _, w, h = det.bbox_xywh_px[i]
+        _, y, w, h = det.bbox_xywh_px[i]
         area = det.area_px[i]
-        return (s.min_area_px <= area <= s.max_area_fraction * self.width_px * self.height_px
+        lo = s.min_area_px
+        if self.person_size.ready:
+            person = self.person_size.min_area_px(y + h)
+            lo = lo if person is None else min(lo, person)
+        return (lo <= area <= s.max_area_fraction * self.width_px * self.height_px
                 and s.min_aspect <= h / max(w, 1.0) <= s.max_aspect)
 
     # ------------------------------------------------------------------ one frame
@@ -313,8 +356,7 @@ class HumanTracker:
                              f"the tracker was set up for {self.width_px}x{self.height_px}")
         boxes_pred = self._predicted_boxes(frame.t_s)
         fg = self.background.apply(image, [_grow(p, 0.2) for p in boxes_pred])
-        sil = [self._silhouette(image, fg, c, boxes_pred) for c in self._clusters(fg, boxes_pred)]
-        sil = [x for x in sil if x is not None]
+        sil = [x for c in self._clusters(fg, boxes_pred) for x in self._silhouettes(image, fg, c, boxes_pred)]
         if s.split_merged and self.person_size.ready:
             sil = [part for x in sil for part in self._split(*x)]
         det = detections_from_masks([x[0] for x in sil], [x[1] for x in sil], [x[2] for x in sil], s.centroid_cov)
@@ -336,7 +378,8 @@ class HumanTracker:
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         for t in tracks:  # confirmed, isolated, whole people teach the expected size
             if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
-                self.person_size.add(det.bbox_xywh_px[t.detection_index])
+                self.person_size.add(det.bbox_xywh_px[t.detection_index], self._source0 + t.key,
+                                     det.area_px[t.detection_index])
         self.background.update(image, self._hold_mask(tracks))
         self._prev_image = image
         return FrameResult(rows=rows, detections=det, coarse=fg)
@@ -373,7 +416,7 @@ class HumanTracker:
         mo = blob_motion(prev_gray, gray, m, mask.x0 // ms, mask.y0 // ms, self.settings.motion)
         return BlobMotion(mo.flow_px * ms, mo.n_points, mo.spread_px * ms) if mo.measured else mo
 
-    def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[tuple]:
+    def _rows(self, frame: Frame, det: Detections, tracks: list[Track]) -> list[TrackRow]:
         """This frame's rows; a newly confirmed track also releases its tentative history (as confirmed rows).
 
         An identity has at most one row per frame: a track that took over a coasting identity releases only
@@ -400,15 +443,15 @@ class HumanTracker:
             if tr.key in self._pending:
                 # a sliver at the border from before the person came into view stays tentative (see is_partial)
                 after = self._last_frame.get(tr.track_id, -1)
-                rows.extend((*r[:2], tr.track_id, *r[3:12], TENTATIVE if self.targets.is_partial(tr, a, c)
-                             else CONFIRMED) for r, a, c in self._pending.pop(tr.key)
-                            if not s.emit_tentative and r[0] > after)
+                rows.extend(r._replace(track_id=tr.track_id,
+                                       state=TENTATIVE if self.targets.is_partial(tr, a, c) else CONFIRMED)
+                            for r, a, c in self._pending.pop(tr.key) if not s.emit_tentative and r.frame > after)
             rows.append(row)
         for r in rows:
-            self._last_frame[r[2]] = max(self._last_frame.get(r[2], -1), r[0])
+            self._last_frame[r.track_id] = max(self._last_frame.get(r.track_id, -1), r.frame)
         return rows
 
-    def _row(self, frame: Frame, det: Detections, tr: Track) -> tuple:
+    def _row(self, frame: Frame, det: Detections, tr: Track) -> TrackRow:
         if tr.detection_index >= 0:
             i = tr.detection_index
             uv = det.centroid_px[i]
@@ -422,8 +465,9 @@ class HumanTracker:
             cov = tr.P[:2, :2] + np.eye(2) * self.targets.gait_var_px2(tr)
             bbox = tr.bbox_xywh_px
             state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
-        return (frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), *map(float, bbox),
-                float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
+        x, y, w, h = (float(v) for v in bbox)
+        return TrackRow(frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), x, y, w, h,
+                        float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
 
     def _hold_mask(self, tracks: list[Track]) -> np.ndarray | None:
         held = [t for t in tracks if self.targets.is_held(t)]
@@ -481,8 +525,8 @@ class _RowBuffer:
             if self.n == len(self._num):
                 self._num = np.concatenate([self._num, np.zeros_like(self._num)])
                 self._state = np.concatenate([self._state, np.zeros_like(self._state)])
-            self._num[self.n] = r[:12]
-            self._state[self.n] = STATES.index(r[12])
+            self._num[self.n] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
+            self._state[self.n] = STATES.index(r.state)
             self.n += 1
 
     def table(self) -> TracksTable:
@@ -545,6 +589,9 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
     The reader tells whether the video was truncated (``reader.truncated``, ``reader.damage``); ``on_frame``
     is called with every frame and its result (overlays, progress). Memory is flat in the video length apart
     from the table itself (about 100 bytes per row). Raises ``InputError`` for unreadable video.
+
+    Before tracking, the first ``settings.size_warmup_s`` seconds are tracked once to learn the expected person size
+    (``HumanTrackerSettings.size_warmup_s``); that pass writes no rows and calls no ``on_frame``.
     """
     settings = settings or HumanTrackerSettings()
     reader = VideoReader(path, start=start, stop=stop)
@@ -554,7 +601,15 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
                          f"{info.width_px}x{info.height_px}")
     if background_image is None and settings.bootstrap_frames > 0:
         background_image = bootstrap_background(path, settings, start=start, stop=stop)
-    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image)
+    person_size = None
+    if settings.split_merged and settings.size_warmup_s > 0 and info.fps > 0:
+        warm_stop = start + max(1, int(round(settings.size_warmup_s * info.fps)))
+        warm_stop = warm_stop if stop is None else min(stop, warm_stop)
+        warm = HumanTracker(info.width_px, info.height_px, settings, background_image)
+        for frame in VideoReader(path, start=start, stop=warm_stop):
+            warm.process(frame)
+        person_size = warm.person_size
+    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
     buf = _RowBuffer()
     for frame in reader:
         result = tracker.process(frame)
