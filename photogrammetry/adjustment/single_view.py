@@ -1,0 +1,161 @@
+"""One-camera epochs: which to solve, and the height above the ground at which their rays are cut.
+
+A first solve takes the two-camera epochs and the one-camera epochs within ``FIRST_SOLVE_SINGLE_VIEW_S`` of one
+(they interpolate). When one-camera epochs exist and a ground plane is known, the height prior is a given height
+or measured on the two-camera epochs of that first solve (``measured_height``), else the body model's, and the
+adjustment is repeated with it; the one-camera covariances then carry the prior's track-wide error
+(``coverage.add_height_systematic``) and epochs whose σ says they are useless are dropped
+(``coverage.drop_useless``).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from photogrammetry.adjustment.build import fit_ground_plane
+from photogrammetry.adjustment.coverage import (
+    BODY_CENTRE_HEIGHT_M,
+    BODY_CENTRE_HEIGHT_SIGMA_M,
+    add_height_systematic,
+    drop_useless,
+)
+from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
+from photogrammetry.adjustment.solve import adjust
+from photogrammetry.observations import Observations
+from photogrammetry.points import ControlPoint, Trajectory
+
+FIRST_SOLVE_SINGLE_VIEW_S = 0.5  # one-camera epochs in the solve that measures the height prior (interpolated)
+
+
+@dataclass
+class SingleViewSolution:
+    """The adjustment with its one-camera epochs handled: the result, the trajectories to write (height
+    systematic added, useless epochs dropped), the height prior used (m, σ m) or None, what was left out and
+    the warnings caught while solving."""
+
+    result: AdjustmentResult
+    trajectories: list[Trajectory]
+    height: tuple[float, float] | None
+    far_single: list[str] = field(default_factory=list)
+    useless: list[dict] = field(default_factory=list)
+    caught: list[str] = field(default_factory=list)
+
+
+def solve_with_single_views(obs: Observations, calibrations: dict, control: list[ControlPoint],
+                            base: AdjustmentSettings, stereo, height_prior: bool, height_m: float | None,
+                            single_view_max_s: float | None, single_view_max_sigma_m: float | None,
+                            log=None) -> SingleViewSolution:
+    """The module docstring's procedure. ``single_view_max_s`` None keeps every one-camera epoch (then
+    ``single_view_max_sigma_m`` decides); ``height_m`` None measures the height."""
+    first_obs, far_single = drop_far_single_view(obs, single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
+    result, caught = solve(first_obs, calibrations, control, base, stereo, log)
+    height = None
+    ep = parse_epochs(obs)
+    single = int(np.sum(ep.n_views == 1))
+    plane = fit_ground_plane(np.array([cp.coords for cp in control])) if control else None
+    if height_prior and single and plane is not None:
+        height = ((height_m, 0.05) if height_m is not None
+                  else measured_height(result, control, first_obs, calibrations))
+        if height is None:  # no two-camera epoch to measure it on: the body model's height
+            height = (BODY_CENTRE_HEIGHT_M, BODY_CENTRE_HEIGHT_SIGMA_M)
+        keep_obs = obs if single_view_max_s is None else first_obs
+        far_single = [] if single_view_max_s is None else far_single
+        if log:
+            log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
+        prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
+        result, caught = solve(keep_obs, calibrations, control, prior, stereo, log)
+        one = keep_obs.of_kind("target")
+        one = one.select(np.isin(one.point_id, ep.point_id[ep.n_views == 1]))
+        camera_of = {(int(tr), round(float(t), 3)): int(c) for tr, t, c in
+                     zip(parse_epochs(one).track_id, parse_epochs(one).t_s, camera_per_epoch(one))}
+        trajectories = add_height_systematic(list(result.trajectories), camera_of, result.T_cam_world, plane,
+                                             height[1])
+    else:
+        trajectories = list(result.trajectories)
+    trajectories, useless = drop_useless(trajectories, single_view_max_sigma_m)
+    return SingleViewSolution(result, trajectories, height, far_single, useless, caught)
+
+
+def solve(obs, calibrations, control, settings_, stereo, log=None) -> tuple[AdjustmentResult, list[str]]:
+    """``adjust`` with its UserWarnings caught (returned, and logged when ``log`` is given)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        result = adjust(obs, calibrations, control, settings_, stereo=stereo)
+    messages = [str(w.message) for w in caught if str(w.message) not in result.warnings]
+    if log:
+        for m in list(result.warnings) + messages:
+            log.warning("%s", m)
+    return result, messages
+
+
+def drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Observations, list[str]]:
+    """Leave out target epochs seen by one camera that lie more than ``max_s`` from any two-camera epoch
+    of their track: there a single ray plus the motion prior extrapolates (measured: 8-20 cm at 6-10 m,
+    against 2 cm for two-camera epochs), while between two-camera epochs it interpolates. None keeps all."""
+    if max_s is None:
+        return obs, []
+    ep = parse_epochs(obs)
+    drop = []
+    for track in np.unique(ep.track_id):
+        mine = ep.track_id == track
+        two = ep.t_s[mine & (ep.n_views >= 2)]
+        single = mine & (ep.n_views == 1)
+        for pid, t in zip(ep.point_id[single].tolist(), ep.t_s[single]):
+            if len(two) == 0 or np.min(np.abs(two - t)) > max_s:
+                drop.append(pid)
+    if not drop:
+        return obs, []
+    return obs.select(~np.isin(obs.point_id, drop)), sorted(drop)
+
+
+def camera_per_epoch(one_view: Observations) -> np.ndarray:
+    """Camera index of each epoch of ``parse_epochs(one_view)`` (one row per epoch)."""
+    ep = parse_epochs(one_view)
+    cam = dict(zip(one_view.point_id.tolist(), one_view.camera.tolist()))
+    return np.array([cam[p] for p in ep.point_id.tolist()], dtype=int)
+
+
+def measured_height(result: AdjustmentResult, control: list[ControlPoint], obs: Observations,
+                     calibrations: dict) -> tuple[float, float] | None:
+    """Height (m) above the ground plane at which single-camera rays should be cut, with an honest σ.
+
+    For every two-camera epoch and each of its cameras, the camera's ray is followed to where it passes
+    horizontally closest to the adjusted two-camera position; the ray's height above the plane fitted to the
+    control points there is one sample. A silhouette centroid is not the image of one 3D point, so these
+    heights differ between cameras and epochs: the median of all samples is the prior and their robust
+    spread (1.4826 MAD, pooled over both cameras) its σ. Returns None with fewer than 5 samples.
+    """
+    plane = fit_ground_plane(np.array([cp.coords for cp in control]))
+    if plane is None:
+        return None
+    two_view = {(tr.track_id, float(tr.t_s[k])): tr.xyz_m[k] for tr in result.trajectories
+                for k in np.flatnonzero(tr.n_views >= 2)}
+    ep = parse_epochs(obs)
+    position = {pid: two_view.get((int(track), float(t)))
+                for pid, track, t in zip(ep.point_id.tolist(), ep.track_id, ep.t_s)}
+    targets = obs.of_kind("target")
+    heights = []
+    for i, name in enumerate(result.camera_names):
+        rows = targets.select(targets.camera == targets.camera_names.index(name))
+        if len(rows) == 0:
+            continue
+        T_world_cam = np.linalg.inv(result.T_cam_world[i])
+        xy = calibrations[name].camera.normalized_from_pixels(rows.uv_px)
+        dirs = np.column_stack([xy, np.ones(len(xy))]) @ T_world_cam[:3, :3].T
+        centre = T_world_cam[:3, 3]
+        for pid, d in zip(rows.point_id.tolist(), dirs):
+            p = position.get(pid)
+            if p is None:
+                continue
+            s = float(np.dot(p[:2] - centre[:2], d[:2]) / np.dot(d[:2], d[:2]))
+            q = centre + s * d
+            heights.append(q[2] - (plane[0] * q[0] + plane[1] * q[1] + plane[2]))
+    if len(heights) < 5:
+        return None
+    h = np.array(heights)
+    median = float(np.median(h))
+    sigma = max(1.4826 * float(np.median(np.abs(h - median))), 0.01)
+    return median, sigma
