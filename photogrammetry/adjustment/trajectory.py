@@ -84,7 +84,10 @@ def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(E,) bool included and (E,) bool height-prior-applied per epoch.
 
     Multi-view epochs are always solved; single-view epochs only with a height prior (and a ground plane), or
-    with a motion prior on a track that has >= 2 multi-view epochs. The rest are left out.
+    with a motion prior on a stretch of their track that holds >= 2 multi-view epochs, a stretch being epochs
+    linked by gaps of at most ``motion_max_gap_s`` (the prior's chain). One camera's rays along a stretch without
+    two multi-view epochs fix the positions only up to a scale about that camera's centre (constant velocity is
+    kept by scaling), and an epoch outside any chain has nothing along its ray at all. The rest are left out.
     """
     s, ep = problem.settings, problem.epochs
     height_on = s.height_prior_m is not None and problem.ground_plane is not None
@@ -93,9 +96,13 @@ def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     ok_motion = np.zeros_like(single)
     if s.motion_prior_sigma_a_m_s2 is not None:
         for tr in np.unique(ep.track_id):
-            m = ep.track_id == tr
-            if np.sum(multi & m) >= 2:
-                ok_motion |= m
+            idx = np.flatnonzero(ep.track_id == tr)
+            idx = idx[np.argsort(ep.t_s[idx], kind="stable")]
+            stretch = np.concatenate([[0], np.cumsum(np.diff(ep.t_s[idx]) > s.motion_max_gap_s)])
+            for k in np.unique(stretch):
+                members = idx[stretch == k]
+                if np.sum(multi[members]) >= 2:
+                    ok_motion[members] = True
     included = multi | (single & (height_on | ok_motion))
     height = np.zeros_like(included)
     if height_on:

@@ -98,3 +98,18 @@ def test_robust_kernels_and_self_calibration_run(rig, clean):
         res = solve(rig, obs, cps, **kw)
         s = score(rig, res, 2)
         assert s["rmse"] < 1.3 * s["pred"], (kw, s)
+
+
+def test_one_camera_epoch_outside_any_motion_chain_is_left_out_not_a_crash(rig):
+    """A one-camera epoch more than motion_max_gap_s from its track's other epochs has nothing along its ray:
+    it is left out (before: an indeterminate system in the covariance)."""
+    obs = observe(rig, np.random.default_rng(3), tracks=(1,))
+    t1 = rig.tracks[0].t_s
+    lone = float(t1[np.argmin(np.abs(t1 - 3.8))])
+    cut = (obs.kind == "target") & (obs.t_s > 2.5) & (obs.t_s < 5.0)
+    keep_lone = cut & np.isclose(obs.t_s, lone) & (obs.camera == 0)
+    obs = obs.select(~cut | keep_lone)
+    res = solve(rig, obs, rig.control_points(), motion_prior_sigma_a_m_s2=1.0)
+    tr = res.trajectory(1)
+    assert not np.any(np.isclose(tr.t_s, lone))
+    assert any(f"{lone:.3f}" in str(p) for p in res.epochs_left_out)
