@@ -166,7 +166,7 @@ def offset_sequences(t_s: np.ndarray, track_id: np.ndarray, sigma_m: float, tau_
         idx = np.flatnonzero(track_id == tr)
         idx = idx[np.argsort(t_s[idx], kind="stable")]
         prev = None
-        for k, j in enumerate(idx):
+        for j in idx:
             eps = rng.standard_normal((3, draws))
             if prev is None:
                 out[j] = sigma_m * eps

@@ -24,18 +24,18 @@ from georef.local_frame import LocalFrame, local_control_points
 from georef.sanity import check_control_points, enu_of_points, raise_on_errors
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
-from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.camera import StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
+from photogrammetry.observe.control import marked_person_geometry, stereo_from_resection
 from photogrammetry.observe.one_person import PersonGeometry
-from photogrammetry.observe.targets import associate_targets, person_geometry
+from photogrammetry.observe.targets import associate_targets
 from photogrammetry.pipeline import stage_calibrate, stage_track
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.site import check_site_in_output_crs
 from photogrammetry.pipeline.timestamps import frame_times
 from photogrammetry.points import ControlPoint
-from photogrammetry.resection import resect
 from photogrammetry.table_io import read_observations, write_observations
 from photogrammetry.tiepoints import tie_observations
 
@@ -71,11 +71,11 @@ def build(ctx: StageContext, out: Path) -> dict:
         parts.append(marks)
         summary["control"] = {"points": len(control), "marks": len(marks)}
         if stereo is None:
-            stereo = _stereo_from_resection(control, marks, calibrations, names)
+            stereo = stereo_from_resection(control, marks, calibrations, names)
     if stereo is None:
         raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
                          "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
-    geometry = _person_geometry(control, marks, stereo) if control else PersonGeometry()
+    geometry = marked_person_geometry(control, marks, stereo) if control else PersonGeometry()
     targets, assoc = _targets(ctx, names, stereo, geometry)
     parts.append(targets)
     summary["targets"] = assoc
@@ -118,27 +118,6 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
     rows = [(m.camera, m.frame, 0.0, m.id, "control", float(m.uv_px[0]), float(m.uv_px[1]), m.sigma_px)
             for m in marks]
     return Observations.from_rows(names, rows)
-
-
-def _person_geometry(control: list[ControlPoint], marks: Observations, stereo: StereoCalibration) -> PersonGeometry:
-    xyz = {cp.id: cp.coords for cp in control}
-    m = marks.of_camera(stereo.left.camera.name)
-    m = m.select(np.isin(m.point_id, list(xyz)))
-    return person_geometry(stereo.left.camera, np.array([cp.coords for cp in control]),
-                           np.array([xyz[p] for p in m.point_id]).reshape(-1, 3), m.uv_px)
-
-
-def _stereo_from_resection(control: list[ControlPoint], marks: Observations,
-                           calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
-    xyz = {cp.id: cp.coords for cp in control}
-    poses = []
-    for name in names[:2]:
-        m = marks.of_camera(name)
-        T, rms = resect(calibrations[name].camera, np.array([xyz[p] for p in m.point_id]), m.uv_px)
-        log.info("camera %s resected on %d control marks, RMS %.2f px", name, len(m), rms)
-        poses.append(T)
-    T_rl = poses[1] @ np.linalg.inv(poses[0])
-    return StereoCalibration(calibrations[names[0]], calibrations[names[1]], T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)
 
 
 def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration,

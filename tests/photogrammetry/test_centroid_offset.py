@@ -37,7 +37,7 @@ def test_lag_fit_recovers_correlated_share_and_time():
     t = np.arange(150) * 0.04
     sigma_b, sigma_w, tau = 0.03, 0.02, 0.6
     series = []
-    for k in range(8):  # eight track pairs
+    for _pair in range(8):  # eight track pairs
         gm = offset_sequences(t, np.zeros(150, int), sigma_b, tau, 1, rng)[:, 0, 0]
         series.append((t, gm + rng.normal(0, sigma_w, 150)))
     lags, rho, count = lag_correlation(series, 0.04)

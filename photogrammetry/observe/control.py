@@ -1,0 +1,42 @@
+"""What the control points tell the target observations: the cameras' relative pose by resection (without a
+stereo calibration) and the one-person tests' ground plane and left-camera pose."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.observations import Observations
+from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.observe.targets import person_geometry
+from photogrammetry.points import ControlPoint
+from photogrammetry.resection import resect
+
+log = logging.getLogger("stereotrack.observe")
+
+
+def marked_person_geometry(control: list[ControlPoint], marks: Observations,
+                           stereo: StereoCalibration) -> PersonGeometry:
+    """The one-person tests' world from the left camera's control marks (``targets.person_geometry``)."""
+    xyz = {cp.id: cp.coords for cp in control}
+    m = marks.of_camera(stereo.left.camera.name)
+    m = m.select(np.isin(m.point_id, list(xyz)))
+    return person_geometry(stereo.left.camera, np.array([cp.coords for cp in control]),
+                           np.array([xyz[p] for p in m.point_id]).reshape(-1, 3), m.uv_px)
+
+
+def stereo_from_resection(control: list[ControlPoint], marks: Observations,
+                          calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
+    """The two cameras' relative pose from resecting each on its control marks (local ENU), when no stereo
+    calibration pairs were given; rms of the pair is not known (0)."""
+    xyz = {cp.id: cp.coords for cp in control}
+    poses = []
+    for name in names[:2]:
+        m = marks.of_camera(name)
+        T, rms = resect(calibrations[name].camera, np.array([xyz[p] for p in m.point_id]), m.uv_px)
+        log.info("camera %s resected on %d control marks, RMS %.2f px", name, len(m), rms)
+        poses.append(T)
+    T_rl = poses[1] @ np.linalg.inv(poses[0])
+    return StereoCalibration(calibrations[names[0]], calibrations[names[1]], T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)
