@@ -5,28 +5,31 @@ one GNSS log against a reference log on the same clock (``compare_logs``). Diffe
 reference*, in the local ENU frame. Clock convention: ``t_log = t_video + clock_offset_s``. Lever arm
 convention: the antenna is ``lever_arm_up_m`` above the tracked point and, where given, a known horizontal
 offset along/left of the motion from it (both applied to the differences); the horizontal offset fitted with
-the clock offset is reported only.
+the clock offset is reported only. The clock offset, when not given, is estimated jointly with the track
+that carries the antenna (:mod:`georef.gnss.clock`); when the data cannot decide it, :class:`ClockUndetermined`
+says why (never a wrong number).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import minimize_scalar
-from scipy.signal import correlate
 
+from georef.gnss.clock import ClockEstimate, estimate_clock, headings, lever_design, log_sigma_enu
 from georef.gnss.log import GnssLog
 from georef.local_frame import LocalFrame
 from photogrammetry._validate import as_float_array
 from photogrammetry.errors import InputError
 from photogrammetry.points import Trajectory
 
-VELOCITY_BASELINE_S = 0.5  # velocities for the cross-correlation: differences over this span (noise ∝ 1/span)
-MIN_HEADING_SPEED_MPS = 0.2  # slower than this the direction of motion (for the horizontal lever arm) is unknown
-REFINE_HALF_WIDTH_S = 1.0  # the refinement searches the coarse offset ± max(this, 2 grid steps)
-MAX_RECENTRES = 5  # ... moving that window up to this many times while its best node is in its outer part
-RECENTRE_FRACTION = 0.75  # the outer part: beyond this fraction of the half-width
+
+class ClockUndetermined(InputError):
+    """The clock offset cannot be estimated from these data (``estimate`` says why); give it instead."""
+
+    def __init__(self, message: str, estimate: ClockEstimate):
+        super().__init__(message)
+        self.estimate = estimate
 
 
 @dataclass(frozen=True)
@@ -61,12 +64,15 @@ class Comparison:
         quality: (N,) fix quality of the GNSS epoch (``unknown`` where none).
         horizontal, vertical: statistics of hypot(dE, dN) and of dU.
         by_quality: {quality: (horizontal, vertical)}.
-        clock_offset_s: ``t_log − t_tested`` used; ``clock_offset_coarse_s`` from cross-correlation (NaN if given).
+        clock_offset_s: ``t_log − t_tested`` used; ``clock_offset_coarse_s``: the best offset of the search (NaN
+            if given).
         lever_arm_up_m: vertical lever arm used (antenna above the tracked point).
         n_unmatched: tested epochs with no reference within the allowed gap.
         lever_forward_left_estimate_m: horizontal antenna offset along/left of the motion fitted with the
             clock offset (information only, not applied to ``d_enu_m``; NaN when the offset was given).
-        clock_offset_sigma_s: 1-σ of the estimated clock offset (:attr:`ClockOffset.sigma_s`; NaN when given).
+        clock_offset_sigma_s: 1-σ of the estimated clock offset (NaN when given).
+        clock_offset_source: ``estimated`` or ``given``; track_id: the compared track (-1 for logs);
+        clock: the estimate's details (candidates, variance factor, inflation) for the report.
     """
 
     t_s: np.ndarray
@@ -81,11 +87,16 @@ class Comparison:
     n_unmatched: int
     lever_forward_left_estimate_m: tuple[float, float] = (float("nan"), float("nan"))
     clock_offset_sigma_s: float = float("nan")
+    clock_offset_source: str = "given"
+    track_id: int = -1
+    clock: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         """JSON-ready summary (statistics as dicts)."""
         return {
-            "n": self.horizontal.n, "n_unmatched": self.n_unmatched, "clock_offset_s": self.clock_offset_s,
+            "status": "compared", "clock_offset_source": self.clock_offset_source, "track_id": self.track_id,
+            "clock": self.clock, "n": self.horizontal.n, "n_unmatched": self.n_unmatched,
+            "clock_offset_s": self.clock_offset_s,
             "clock_offset_coarse_s": self.clock_offset_coarse_s, "clock_offset_sigma_s": self.clock_offset_sigma_s,
             "lever_arm_up_m": self.lever_arm_up_m,
             "lever_forward_left_estimate_m": list(self.lever_forward_left_estimate_m),
@@ -121,154 +132,101 @@ def interpolate_enu(t_ref: np.ndarray, enu_ref: np.ndarray, t_query: np.ndarray,
     return out, nearest
 
 
-@dataclass(frozen=True)
-class ClockOffset:
-    """Estimated clock offset and the nuisance parameters fitted with it.
-
-    Attributes:
-        offset_s: refined ``t_b − t_a``; coarse_s: from the cross-correlation alone.
-        bias_enu_m: (3,) mean ``b − a`` at the refined offset (georeferencing bias + lever arm), metres.
-        lever_forward_left_m: (2,) horizontal offset of ``b`` from ``a`` along / left of the direction of
-            motion (ridge-regularized towards ``lever_prior_m`` with σ = ``lever_sigma_m``; the prior where the
-            speed never varies).
-        sigma_s: 1-σ of ``offset_s``: the half-width of the offsets whose χ², profiled over the bias and
-            the lever arm, stays within one (variance factor × correlation inflation) of the minimum, and
-            at least the σ from the curvature at the minimum. Large where the speed never changes: there a
-            forward antenna offset and a clock offset are the same displacement.
-    """
-
-    offset_s: float
-    coarse_s: float
-    bias_enu_m: np.ndarray
-    lever_forward_left_m: np.ndarray
-    sigma_s: float = float("nan")
+def clock_summary(est: ClockEstimate) -> dict:
+    """JSON-ready details of a clock estimate (also of an undetermined one)."""
+    return {"status": est.status, "reason": est.reason, "track_id": est.track_id, "offset_s": est.offset_s,
+            "sigma_s": est.sigma_s, "best_offset_s": est.best_s, "model_sigma_m": est.model_sigma_m,
+            "correlation_inflation": est.inflation, "matched_epochs": est.matched, "log_epochs": est.n_log,
+            "bias_enu_m": [float(x) for x in est.bias_enu_m],
+            "candidates": [c.as_dict() for c in est.candidates]}
 
 
-def estimate_clock_offset(t_a: np.ndarray, enu_a: np.ndarray, t_b: np.ndarray, enu_b: np.ndarray, *,
-                          dt_s: float | None = None, max_gap_s: float = 1.0, min_overlap: float = 0.5,
-                          prior_s: float | None = None, max_from_prior_s: float | None = None,
-                          lever_sigma_m: float = 0.1, lever_prior_m: tuple[float, float] = (0.0, 0.0)) -> ClockOffset:
-    """Clock offset ``t_b − t_a`` between two position series of the same motion (``a`` e.g. the video
-    trajectory, ``b`` the GNSS antenna).
-
-    Coarse: normalized cross-correlation of the horizontal velocities (complex vE + i·vN, differences
-    over 0.5 s) on a common grid of step ``dt_s`` (default: the median step of ``a``), over every lag where
-    the series overlap by at least ``min_overlap`` of the shorter one. Refinement: bounded 1-D minimization
-    over ±max(1 s, 2 steps) (grid, then Brent) of the squared 3D position differences, profiled over a
-    constant ENU bias (georeferencing bias, vertical lever arm) and a horizontal lever arm in the direction
-    of motion (forward, left; the direction from ``a``'s own velocity, never across its gaps), the latter
-    with a prior ``lever_prior_m`` ± ``lever_sigma_m`` (e.g. a backpack antenna 0.15 m behind the tracked
-    point: (−0.15, 0) ± 0.02): a forward offset is indistinguishable from a clock offset while the speed is
-    constant, so the data estimate it only as far as speed changes reveal it. With ``prior_s`` and
-    ``max_from_prior_s`` only offsets within that window are searched (e.g. the video start time in UTC ±
-    the clock uncertainty). Raises InputError when the motion gives no usable correlation.
-    """
-    t_a, t_b = np.asarray(t_a, dtype=np.float64), np.asarray(t_b, dtype=np.float64)
-    enu_a, enu_b = np.asarray(enu_a, dtype=np.float64), np.asarray(enu_b, dtype=np.float64)
-    if t_a.size < 5 or t_b.size < 5:
-        raise InputError(f"clock offset: need at least 5 epochs in each series, got {t_a.size} and {t_b.size}")
-    step = float(dt_s if dt_s is not None else np.median(np.diff(t_a)))
-    coarse = _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s, max_from_prior_s)
-    heading = _headings(t_a, enu_a)
-    prior = np.array([0.0, 0.0, 0.0, *as_float_array(lever_prior_m, "lever_prior_m", (2,))])
-
-    def fit(delta: float, ridge: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """([bias E, N, U, lever forward, left], residuals (n, 3) m, χ² of the residuals and the prior m²)."""
-        ref, _ = interpolate_enu(t_b, enu_b, t_a + coarse + delta, max_gap_s)
-        ok = np.all(np.isfinite(ref), axis=1)
-        if ok.sum() < 5:
-            return np.zeros(5), np.zeros((0, 3)), 1e12
-        d, A = ref[ok] - enu_a[ok], _lever_design(heading[ok])
-        A2 = A.reshape(-1, 5)
-        x = np.linalg.solve(A2.T @ A2 + np.diag([0.0, 0.0, 0.0, ridge, ridge]), A2.T @ d.ravel() + ridge * prior)
-        r = d - np.einsum("nij,j->ni", A, x)
-        return x, r, float(np.sum(r * r) + ridge * np.sum((x - prior)[3:] ** 2))
-
-    def cost(delta: float, ridge: float) -> float:
-        _, r, chi2 = fit(delta, ridge)
-        return chi2 / max(r.shape[0], 1)
-
-    half = max(REFINE_HALF_WIDTH_S, 2 * step)
-
-    def search(ridge: float) -> float:
-        # delta is relative to the coarse offset (Brent's tolerance is relative to |x|, and |t| ~ 1e9 s);
-        # a grid first, then Brent around its best node, so that a noisy cost does not trap the search; a
-        # best node in the outer quarter of the grid (the cross-correlation peak may be off by more than the
-        # window) moves the grid there, within the prior window when one is given
-        centre = 0.0
-        for _ in range(MAX_RECENTRES + 1):
-            grid = centre + np.linspace(-half, half, 41)
-            if prior_s is not None and max_from_prior_s is not None:
-                grid = grid[np.abs(coarse + grid - prior_s) <= max_from_prior_s]
-            k = int(np.argmin([cost(float(g), ridge) for g in grid]))
-            if abs(grid[k] - centre) <= RECENTRE_FRACTION * half or grid[k] == centre:
-                break
-            centre = float(grid[k])
-        h = 2 * half / 40
-        return float(minimize_scalar(lambda dl: cost(dl, ridge), bounds=(grid[k] - h, grid[k] + h),
-                                     method="bounded", options={"xatol": 1e-4}).x)
-
-    # the prior's weight against the data: the per-coordinate residual variance at the best offset with the
-    # lever arm held at the prior (the clock then absorbs what a lever arm would explain), inflated for the
-    # residuals' correlation along the track (the data hold fewer independent epochs than rows)
-    _, r0, chi2_0 = fit(search(1e12), 1e12)
-    unit0 = chi2_0 / max(3 * r0.shape[0], 1) * _correlation_inflation(r0)
-    ridge = max(unit0, 1e-12) / lever_sigma_m**2
-    delta = search(ridge)
-    x, residual, chi2 = fit(delta, ridge)
-    unit = chi2 / max(3 * residual.shape[0] - 5, 1) * _correlation_inflation(residual)
-    sigma = _profile_sigma(lambda dl: fit(dl, ridge)[2], delta, unit, half, 0.5 * float(np.median(np.diff(t_b))))
-    return ClockOffset(offset_s=coarse + delta, coarse_s=coarse, bias_enu_m=x[:3], lever_forward_left_m=x[3:],
-                       sigma_s=sigma)
+def estimate_trajectory_clock(trajectories: Trajectory | list[Trajectory], log: GnssLog, frame: LocalFrame, *,
+                              prior_offset_s: float | None = None, max_clock_offset_s: float | None = None,
+                              lever_forward_left_m: tuple[float, float] = (0.0, 0.0), lever_sigma_m: float = 0.1,
+                              bias_sigma_m: float | None = None, accel_sigma_mps2: float = 0.5,
+                              max_gap_s: float = 1.0) -> ClockEstimate:
+    """The clock offset ``t_log − t_video`` and the track carrying the antenna among ``trajectories``
+    (:func:`georef.gnss.clock.estimate_clock`; its ``status`` may be ``undetermined``)."""
+    trajs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
+    for traj in trajs:
+        if traj.frame_label != "local-enu":
+            raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
+    if len(log) < 2:
+        raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
+    enu = frame.enu_from_geodetic(_finite_heights(log))
+    return estimate_clock(trajs, log.t_s, enu, log_sigma_enu(log.quality, log.sigma_enu_m, log.t_s, enu),
+                          prior_s=prior_offset_s,
+                          max_from_prior_s=max_clock_offset_s, lever_prior_m=lever_forward_left_m,
+                          lever_sigma_m=lever_sigma_m, bias_sigma_m=bias_sigma_m, accel_sigma_mps2=accel_sigma_mps2,
+                          segment_gap_s=max_gap_s)
 
 
-def compare_trajectory(traj: Trajectory, log: GnssLog, frame: LocalFrame, *, clock_offset_s: float | None = None,
-                       lever_arm_up_m: float | None = None, max_gap_s: float = 1.0, prior_offset_s: float | None = None,
+def compare_trajectory(traj: Trajectory | list[Trajectory], log: GnssLog, frame: LocalFrame, *,
+                       clock_offset_s: float | None = None, lever_arm_up_m: float | None = None,
+                       max_gap_s: float = 1.0, prior_offset_s: float | None = None,
                        max_clock_offset_s: float | None = None, lever_forward_left_m: tuple[float, float] = (0.0, 0.0),
-                       lever_sigma_m: float = 0.1) -> Comparison:
-    """Compare a local-ENU trajectory (video clock) with a GNSS log (its own clock).
+                       lever_sigma_m: float = 0.1, bias_sigma_m: float | None = None,
+                       accel_sigma_mps2: float = 0.5) -> Comparison:
+    """Compare a local-ENU trajectory (video clock) — or the one of several that carries the antenna — with a
+    GNSS log (its own clock).
 
-    ``clock_offset_s`` None → estimated (:func:`estimate_clock_offset`); ``lever_arm_up_m`` None → the
-    median vertical difference (antenna above the tracked point). ``prior_offset_s`` ± ``max_clock_offset_s``
-    bounds the search (e.g. the UTC time of video t = 0 and the ``[gnss] max_clock_offset_s`` setting).
-    ``lever_forward_left_m`` ± ``lever_sigma_m``: what is known of the antenna's horizontal offset from the
-    tracked point, along / left of the direction of motion (the clock estimate needs it where the speed is
-    constant; the differences are taken to the tracked point, i.e. with it removed). Raises InputError without
-    overlap.
+    ``clock_offset_s`` None → estimated jointly with the track (:func:`estimate_trajectory_clock`; raises
+    :class:`ClockUndetermined` when the data cannot decide); given → used as is, with the given trajectory (the
+    longest of a list). ``lever_arm_up_m`` None → the median vertical difference (antenna above the tracked
+    point). ``prior_offset_s`` ± ``max_clock_offset_s`` bounds the search (e.g. the UTC time of video t = 0 and
+    ``[gnss] max_clock_offset_s``). ``lever_forward_left_m`` ± ``lever_sigma_m``: what is known of the
+    antenna's horizontal offset from the tracked point, along / left of the direction of motion (removed from
+    the differences); ``bias_sigma_m``: how well the horizontal positions agree apart from it (None: unknown).
+    Raises InputError without overlap.
     """
-    if traj.frame_label != "local-enu":
-        raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
+    trajs = [traj] if isinstance(traj, Trajectory) else list(traj)
+    if not trajs:
+        raise InputError(f"{log.source}: no trajectory to compare with")
+    for t in trajs:
+        if t.frame_label != "local-enu":
+            raise InputError(f"trajectory {t.track_id} is in frame {t.frame_label!r}; georeference it first")
     if len(log) < 2:
         raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
     enu_log = frame.enu_from_geodetic(_finite_heights(log))
-    coarse, lever_h, sigma = float("nan"), (float("nan"), float("nan")), float("nan")
+    coarse, lever_h, sigma, source, details = float("nan"), (float("nan"), float("nan")), float("nan"), "given", {}
+    chosen = max(trajs, key=len)
     if clock_offset_s is None:
-        est = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu_log, max_gap_s=max_gap_s,
-                                    prior_s=prior_offset_s, max_from_prior_s=max_clock_offset_s,
-                                    lever_prior_m=lever_forward_left_m, lever_sigma_m=lever_sigma_m)
-        clock_offset_s, coarse = est.offset_s, est.coarse_s
+        est = estimate_trajectory_clock(trajs, log, frame, prior_offset_s=prior_offset_s,
+                                        max_clock_offset_s=max_clock_offset_s,
+                                        lever_forward_left_m=lever_forward_left_m, lever_sigma_m=lever_sigma_m,
+                                        bias_sigma_m=bias_sigma_m, accel_sigma_mps2=accel_sigma_mps2,
+                                        max_gap_s=max_gap_s)
+        if not est.determined:
+            raise ClockUndetermined(f"{log.source}: clock offset undetermined: {est.reason}; give it as [gnss] "
+                                    "clock_offset_s (rtk-compare: --clock-offset)", est)
+        chosen = next(t for t in trajs if t.track_id == est.track_id)
+        clock_offset_s, coarse, sigma, source = est.offset_s, est.best_s, est.sigma_s, "estimated"
         lever_h = (float(est.lever_forward_left_m[0]), float(est.lever_forward_left_m[1]))
-        sigma = est.sigma_s
-    ref, nearest = interpolate_enu(log.t_s, enu_log, traj.t_s + clock_offset_s, max_gap_s)
-    ref = ref - np.einsum("nij,j->ni", _lever_design(_headings(traj.t_s, traj.xyz_m))[:, :, 3:],
+        details = clock_summary(est)
+    ref, nearest = interpolate_enu(log.t_s, enu_log, chosen.t_s + clock_offset_s, max_gap_s)
+    ref = ref - np.einsum("nij,j->ni", lever_design(headings(chosen.t_s, chosen.xyz_m))[:, :, 3:],
                           as_float_array(lever_forward_left_m, "lever_forward_left_m", (2,)))
-    out = _finish(traj.t_s, traj.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
-    return replace(out, lever_forward_left_estimate_m=lever_h, clock_offset_sigma_s=sigma)
+    out = _finish(chosen.t_s, chosen.xyz_m, ref, log.quality[nearest], clock_offset_s, coarse, lever_arm_up_m)
+    return replace(out, lever_forward_left_estimate_m=lever_h, clock_offset_sigma_s=sigma,
+                   clock_offset_source=source, track_id=int(chosen.track_id), clock=details)
 
 
 def compare_logs(test: GnssLog, reference: GnssLog, frame: LocalFrame | None = None, *, interpolate: bool = False,
-                 exact_tol_s: float = 1e-3, max_gap_s: float = 1.0, clock_offset_s: float = 0.0,
+                 exact_tol_s: float = 1e-3, max_gap_s: float = 1.0, clock_offset_s: float | None = None,
                  lever_arm_up_m: float = 0.0) -> Comparison:
     """Compare a GNSS log with a reference log; ``t_reference = t_tested + clock_offset_s``.
 
-    The time scales must agree unless a clock offset is given.
+    The time scales must agree unless a clock offset is given (None: 0 on one time scale; an explicit 0 is
+    taken as said, also across time scales).
     Epochs are matched exactly (within ``exact_tol_s``), or with ``interpolate`` the reference is
     interpolated linearly across gaps ≤ ``max_gap_s``. ENU about ``frame`` (default: the first reference
     epoch). Statistics are given overall and per fix quality of the tested log.
     """
-    if test.time_scale != reference.time_scale and clock_offset_s == 0.0:
+    if test.time_scale != reference.time_scale and clock_offset_s is None:
         raise InputError(f"{test.source} is in {test.time_scale} but {reference.source} in {reference.time_scale}; "
                          "give the clock offset (t_reference - t_tested, e.g. 18 s for GPST - UTC since 2017)")
+    clock_offset_s = 0.0 if clock_offset_s is None else float(clock_offset_s)
     ref_llh = _finite_heights(reference)
     frame = frame or LocalFrame(lat_deg=ref_llh[0, 1], lon_deg=ref_llh[0, 0], h_ell_m=ref_llh[0, 2])
     enu_ref = frame.enu_from_geodetic(ref_llh)
@@ -299,98 +257,3 @@ def _finite_heights(log: GnssLog) -> np.ndarray:
         k = int(np.argmax(np.isnan(log.lonlath[:, 2])))
         raise InputError(f"{log.source}, line {int(log.line[k])}: no ellipsoidal height (geoid separation missing)")
     return log.lonlath
-
-
-def _headings(t: np.ndarray, enu: np.ndarray) -> np.ndarray:
-    """(N, 2) unit direction of horizontal motion (velocity over ~VELOCITY_BASELINE_S, one-sided next to a
-    gap of the series or its ends, never across a gap of more than 3 median steps); 0 where slower than
-    MIN_HEADING_SPEED_MPS (no direction while standing) or where no neighbour is in reach."""
-    half = VELOCITY_BASELINE_S / 2
-    gap = 3.0 * float(np.median(np.diff(t)))
-    xy = enu[:, :2]
-    ahead, behind = (interpolate_enu(t, enu, t + dt, gap)[0][:, :2] for dt in (half, -half))
-    has_a, has_b = np.isfinite(ahead[:, 0]), np.isfinite(behind[:, 0])
-    v = np.zeros((t.size, 2))
-    both = has_a & has_b
-    v[both] = (ahead[both] - behind[both]) / (2 * half)
-    only_a, only_b = has_a & ~has_b, has_b & ~has_a
-    v[only_a] = (ahead[only_a] - xy[only_a]) / half
-    v[only_b] = (xy[only_b] - behind[only_b]) / half
-    speed = np.linalg.norm(v, axis=1)
-    moving = speed >= MIN_HEADING_SPEED_MPS
-    out = np.zeros_like(v)
-    out[moving] = v[moving] / speed[moving, None]
-    return out
-
-
-def _velocity_signal(t: np.ndarray, enu: np.ndarray, step: float, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal velocity as a complex series on a grid from t[0] with ``step``, and its validity mask."""
-    grid = t[0] + step * np.arange(int(np.floor((t[-1] - t[0]) / step)) + 1)
-    pos, _ = interpolate_enu(t, np.asarray(enu, dtype=np.float64), grid, max_gap_s)
-    k = max(1, int(round(VELOCITY_BASELINE_S / (2 * step))))  # central difference over ~VELOCITY_BASELINE_S
-    vel = np.full((grid.size, 2), np.nan)
-    if grid.size > 2 * k:
-        vel[k:-k] = (pos[2 * k:, :2] - pos[:-2 * k, :2]) / (2 * k * step)
-    valid = np.all(np.isfinite(vel), axis=1)
-    z = vel[:, 0] + 1j * vel[:, 1]
-    z[~valid] = 0.0
-    return z, valid
-
-
-def _coarse_offset(t_a, enu_a, t_b, enu_b, step, max_gap_s, min_overlap, prior_s, max_from_prior_s) -> float:
-    """``t_b − t_a`` at the peak of the normalized cross-correlation of the horizontal velocities (s)."""
-    za, ma = _velocity_signal(t_a, enu_a, step, max_gap_s)
-    zb, mb = _velocity_signal(t_b, enu_b, step, max_gap_s)
-    num = correlate(zb, za, mode="full", method="fft").real
-    en_a = correlate(mb.astype(float), np.abs(za) ** 2, mode="full", method="fft").real
-    en_b = correlate(np.abs(zb) ** 2, ma.astype(float), mode="full", method="fft").real
-    overlap = correlate(mb.astype(float), ma.astype(float), mode="full", method="fft").real
-    offsets = t_b[0] - t_a[0] + (np.arange(num.size) - (za.size - 1)) * step
-    window = np.ones(num.size, dtype=bool)
-    if prior_s is not None and max_from_prior_s is not None:
-        window = np.abs(offsets - prior_s) <= max_from_prior_s
-    score = np.where(window & (overlap >= min_overlap * min(ma.sum(), mb.sum())) & (en_a > 0) & (en_b > 0),
-                     num / np.sqrt(np.maximum(en_a * en_b, 1e-300)), -np.inf)
-    if not np.isfinite(score).any() or np.max(score) <= 0.1:
-        raise InputError("clock offset: the motion does not correlate between log and trajectory "
-                         "(no overlap in time, or too little movement); give the offset explicitly")
-    return float(offsets[int(np.argmax(score))])
-
-
-def _lever_design(heading: np.ndarray) -> np.ndarray:
-    """(N, 3, 5) design of a difference: bias east, north, up and a lever arm forward / left of the (N, 2)
-    unit direction of motion."""
-    A = np.zeros((heading.shape[0], 3, 5))
-    A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
-    A[:, 0, 3], A[:, 1, 3] = heading[:, 0], heading[:, 1]
-    A[:, 0, 4], A[:, 1, 4] = -heading[:, 1], heading[:, 0]
-    return A
-
-
-def _correlation_inflation(residual_m: np.ndarray) -> float:
-    """Variance inflation 1 + 2·Σ ρ_k of an estimate from (n, 3) residuals in time order that are correlated
-    along the track (smoothed trajectories, systematic motion of the antenna relative to the tracked point):
-    the mean autocorrelation of the three components, summed over lags until it first drops to ≤ 0."""
-    r = residual_m - residual_m.mean(axis=0)
-    denom = np.sum(r * r, axis=0)
-    if r.shape[0] < 3 or np.any(denom <= 0):
-        return 1.0
-    total = 0.0
-    for lag in range(1, r.shape[0] // 2):
-        rho = float(np.mean(np.sum(r[lag:] * r[:-lag], axis=0) / denom))
-        if rho <= 0:
-            break
-        total += rho
-    return 1.0 + 2.0 * total
-
-
-def _profile_sigma(chi2_at, best: float, unit_chi2: float, half_width_s: float, step_s: float) -> float:
-    """1-σ of a 1-D estimate ``best`` from its profiled χ² (callable of the parameter): the largest distance
-    from ``best`` at which χ² on a grid of ``step_s`` over ±``half_width_s`` is within ``unit_chi2`` of the
-    minimum, or the σ from the curvature at ``best`` where that is larger (inf where the profile is flat)."""
-    chi2_min = chi2_at(best)
-    curvature = (chi2_at(best - step_s) + chi2_at(best + step_s) - 2 * chi2_min) / step_s**2
-    local = float(np.sqrt(2 * unit_chi2 / curvature)) if curvature > 0 else float("inf")
-    grid = best + np.arange(-half_width_s, half_width_s + step_s / 2, step_s)
-    inside = [abs(g - best) for g in grid if chi2_at(float(g)) <= chi2_min + unit_chi2]
-    return float(max(local, max(inside, default=0.0)))

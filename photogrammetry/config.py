@@ -77,6 +77,9 @@ class GnssSection:
     antenna_forward_m: float = 0.0  # antenna ahead of the tracked point along the direction of motion (m)
     antenna_left_m: float = 0.0  # antenna left of the tracked point, seen in the direction of motion (m)
     antenna_horizontal_sigma_m: float = 0.1  # how well those two are known (m); the clock estimate needs them
+    clock_offset_s: float | None = None  # known t_log - t_video (s): used as is, no estimation; None = estimate
+    position_bias_sigma_m: float | None = None  # horizontal agreement of trajectory and log apart from the lever
+    #   arm (georeferencing), 1-σ m; None = unknown (the clock then rests on changes of speed and direction only)
 
 
 @dataclass(frozen=True)
@@ -136,7 +139,8 @@ _SECTIONS: dict[str, type] = {
     "adjustment": AdjustmentSection,
 }
 _REQUIRED_SECTIONS = ("project", "board", "cameras")
-_POSITIVE = {("gnss", "antenna_horizontal_sigma_m"), ("gnss", "max_clock_offset_s")}
+_POSITIVE = {("gnss", "antenna_horizontal_sigma_m"), ("gnss", "max_clock_offset_s"),
+             ("gnss", "position_bias_sigma_m")}
 _CHOICES = {
     ("adjustment", "mode"): ("two-stage", "joint"),
     ("adjustment", "robust"): ("huber", "cauchy", "none"),

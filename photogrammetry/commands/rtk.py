@@ -18,10 +18,16 @@ def add_arguments(parser) -> None:
     src.add_argument("--trajectory", type=Path, help="trajectory.csv to test against --log (video clock)")
     src.add_argument("--reference", type=Path, help="reference GNSS log to test --log against (same clock)")
     parser.add_argument("--out", type=Path, required=True, help="output folder for the report files")
-    parser.add_argument("--track", type=int, help="track id in the trajectory (default: the longest)")
+    parser.add_argument("--track", type=int, help="track id in the trajectory (default: the one that carries the "
+                                                  "antenna, chosen with the clock offset; the longest with "
+                                                  "--clock-offset)")
     parser.add_argument("--quality", nargs="+", metavar="Q",
                         help="keep only these fix qualities of --log (e.g. rtk-fixed rtk-float)")
-    parser.add_argument("--clock-offset", type=float, help="t_log - t_trajectory in s (default: estimated)")
+    parser.add_argument("--clock-offset", type=float, help="t_log - t_trajectory in s, used as given (0 means zero; "
+                                                           "default: estimated)")
+    parser.add_argument("--position-bias-sigma", type=float,
+                        help="how well trajectory and log agree horizontally apart from the antenna offset, m "
+                             "(default: unknown; then only changes of speed and direction carry the clock)")
     parser.add_argument("--video-start-utc", help="UTC time of video t = 0 (ISO 8601), centre of the offset search")
     parser.add_argument("--max-clock-offset", type=float, default=30.0,
                         help="with --video-start-utc: search the clock offset within this many seconds of it")
@@ -47,6 +53,8 @@ def run(args) -> int:
 
     if args.antenna_horizontal_sigma <= 0:
         raise InputError(f"--antenna-horizontal-sigma {args.antenna_horizontal_sigma}: must be positive (metres)")
+    if args.position_bias_sigma is not None and args.position_bias_sigma <= 0:
+        raise InputError(f"--position-bias-sigma {args.position_bias_sigma}: must be positive (metres)")
     log = read_log(args.log)
     print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
           + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))
@@ -57,7 +65,8 @@ def run(args) -> int:
     if args.reference is not None:
         ref = read_log(args.reference)
         cmp = compare_logs(log, ref, interpolate=args.interpolate, max_gap_s=args.max_gap,
-                           clock_offset_s=args.clock_offset or 0.0, lever_arm_up_m=args.lever_arm_up or 0.0)
+                           clock_offset_s=args.clock_offset,
+                           lever_arm_up_m=args.lever_arm_up if args.lever_arm_up is not None else 0.0)
         extra = {"tested": str(args.log), "reference": str(args.reference)}
     else:
         trajectories, frame = read_trajectory_csv(args.trajectory)
@@ -66,20 +75,22 @@ def run(args) -> int:
             if not chosen:
                 raise InputError(f"{args.trajectory}: no track {args.track}; tracks are "
                                  f"{[t.track_id for t in trajectories]}")
-            traj = chosen[0]
+            candidates = chosen
         else:
-            traj = max(trajectories, key=len)
-        cmp = compare_trajectory(traj, log, frame, clock_offset_s=args.clock_offset,
+            candidates = trajectories
+        cmp = compare_trajectory(candidates, log, frame, clock_offset_s=args.clock_offset,
                                  lever_arm_up_m=args.lever_arm_up, max_gap_s=args.max_gap,
                                  prior_offset_s=_utc_seconds(args.video_start_utc) if args.video_start_utc else None,
                                  max_clock_offset_s=args.max_clock_offset,
                                  lever_forward_left_m=(args.antenna_forward, args.antenna_left),
-                                 lever_sigma_m=args.antenna_horizontal_sigma)
-        extra = {"tested": f"{args.trajectory} track {traj.track_id}", "reference": str(args.log)}
+                                 lever_sigma_m=args.antenna_horizontal_sigma,
+                                 bias_sigma_m=args.position_bias_sigma)
+        extra = {"tested": f"{args.trajectory} track {cmp.track_id}", "reference": str(args.log)}
     paths = write_comparison(args.out, cmp, extra)
     h, v = cmp.horizontal, cmp.vertical
     sigma = f" ± {cmp.clock_offset_sigma_s:.4f}" if np.isfinite(cmp.clock_offset_sigma_s) else ""
-    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s, lever arm up {cmp.lever_arm_up_m:.3f} m, "
+    track = f" (track {cmp.track_id})" if cmp.track_id >= 0 else ""
+    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, "
           f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from georef.accuracy import point_residuals
-from georef.exports import export_all
+from georef.exports import export_all, write_json
 from georef.gnss.dispatch import read_log
 from georef.reports import write_accuracy, write_comparison
-from georef.rtk_compare import compare_trajectory
+from georef.rtk_compare import ClockUndetermined, clock_summary, compare_trajectory
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline import stage_adjust, stage_observe
@@ -99,6 +99,9 @@ def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
 
 
 def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
+    """The RTK comparison, or — when the clock offset cannot be estimated — a record of why not: the rest of the
+    stage (trajectory, exports, accuracy) stands either way, the failure is a warning and is shown in the
+    summary and the report (``rtk/rtk_comparison.json`` with ``status: failed``)."""
     gnss = config.gnss
     try:
         log_data = read_log(gnss.log)
@@ -107,14 +110,31 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
                          ) from exc
     if not trajectories:
         raise InputError(f"{gnss.log}: no trajectory to compare with (no target was tracked in both cameras)")
-    longest = max(trajectories, key=len)
     start = video_start_utc(config)
     prior = start.timestamp() if start is not None else None
-    comparison = compare_trajectory(longest, log_data, frame, lever_arm_up_m=gnss.antenna_height_m,
-                                    lever_forward_left_m=(gnss.antenna_forward_m, gnss.antenna_left_m),
-                                    lever_sigma_m=gnss.antenna_horizontal_sigma_m,
-                                    prior_offset_s=prior,
-                                    max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
-    write_comparison(out, comparison, extra={"track_id": longest.track_id, "log": str(gnss.log),
-                                             "log_counts": log_data.counts(), "log_skipped": log_data.skipped})
-    return comparison.summary()
+    accel = config.adjustment.motion_sigma_mps2 or 0.5
+    extra = {"log": str(gnss.log), "log_counts": log_data.counts(), "log_skipped": log_data.skipped}
+    try:
+        comparison = compare_trajectory(trajectories, log_data, frame, clock_offset_s=gnss.clock_offset_s,
+                                        lever_arm_up_m=gnss.antenna_height_m,
+                                        lever_forward_left_m=(gnss.antenna_forward_m, gnss.antenna_left_m),
+                                        lever_sigma_m=gnss.antenna_horizontal_sigma_m,
+                                        bias_sigma_m=gnss.position_bias_sigma_m, accel_sigma_mps2=accel,
+                                        prior_offset_s=prior,
+                                        max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
+    except ClockUndetermined as exc:
+        failed = {"status": "failed", "reason": str(exc), "clock": clock_summary(exc.estimate), **extra}
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "rtk_comparison.json", failed)
+        log.warning("RTK comparison not done: %s", exc)
+        return {"status": "failed", "reason": str(exc)}
+    if log_data.time_scale in ("UTC", "GPST"):
+        extra[f"video_start_{log_data.time_scale.lower()}"] = _iso(comparison.clock_offset_s)
+    write_comparison(out, comparison, extra=extra)
+    return {**comparison.summary(), **{k: v for k, v in extra.items() if k.startswith("video_start")}}
+
+
+def _iso(seconds: float) -> str:
+    """POSIX-style seconds of the log's time scale as an ISO time, to the millisecond."""
+    stamp = dt.datetime.fromtimestamp(seconds, tz=dt.UTC)
+    return stamp.isoformat(timespec="milliseconds").replace("+00:00", "Z")

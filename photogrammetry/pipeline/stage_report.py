@@ -164,6 +164,10 @@ def _epoch_blocks(epochs: list[dict], local: bool) -> list:
 
 
 def _rtk(rdir: Path, summary: dict) -> Section:
+    if summary.get("status") == "failed":
+        return Section("rtk", "Comparison with GPS RTK", [Text(
+            f"Not compared: {summary.get('reason')}. The trajectory and every other result are unaffected; "
+            "the candidates searched are in georef/rtk/rtk_comparison.json.")])
     h, v = summary["horizontal"], summary["vertical"]
     rows = [["horizontal", h.get("n"), h.get("rmse_m"), h.get("median_m"), h.get("p95_m"), h.get("max_m")],
             ["vertical", v.get("n"), v.get("rmse_m"), v.get("median_m"), v.get("p95_m"), v.get("max_m")]]
@@ -171,8 +175,10 @@ def _rtk(rdir: Path, summary: dict) -> Section:
         Table("Trajectory minus GPS RTK — georef/rtk/rtk_comparison.json",
               ["component", "n", "RMSE (m)", "median (m)", "95th pct (m)", "max (m)"], rows),
         Text(f"Clock offset log − video: {summary['clock_offset_s']:.3f} ± "
-             f"{summary['clock_offset_sigma_s']:.3f} s (coarse "
-             f"{summary['clock_offset_coarse_s']:.3f} s); vertical lever arm {summary['lever_arm_up_m']:.3f} m; "
+             f"{summary['clock_offset_sigma_s']:.3f} s ({summary.get('clock_offset_source', 'estimated')}, track "
+             f"{summary.get('track_id')}; video t = 0 at "
+             f"{summary.get('video_start_utc') or summary.get('video_start_gpst') or '?'} on the log's clock); "
+             f"vertical lever arm {summary['lever_arm_up_m']:.3f} m; "
              "horizontal antenna offset fitted (forward, left) "
              f"{_pair(summary['lever_forward_left_estimate_m'])} m."),
     ]

@@ -25,11 +25,17 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
                 lines.append(f"{role} points: n={s['n']} RMSE horizontal {1e3 * s['rmse_horizontal_m']:.1f} mm, "
                              f"3D {1e3 * s['rmse_3d_m']:.1f} mm, CE90 {1e3 * s['ce90_m']:.1f} mm")
         rtk = geo.get("rtk")
-        if rtk:
+        if rtk and rtk.get("status") == "failed":
+            lines.append(f"vs RTK: NOT compared: {rtk.get('reason')}")
+        elif rtk:
             h = rtk["horizontal"]
+            sigma = rtk.get("clock_offset_sigma_s")
+            clock = (f"clock offset log - video {rtk['clock_offset_s']:.3f}"
+                     + (f" ± {sigma:.3f} s (estimated, track {rtk.get('track_id')})"
+                        if sigma is not None and sigma == sigma else " s (given)"))
+            start = rtk.get("video_start_utc") or rtk.get("video_start_gpst")
             lines.append(f"vs RTK: horizontal RMSE {1e3 * h['rmse_m']:.1f} mm, median {1e3 * h['median_m']:.1f} mm "
-                         f"(n={h['n']}); clock offset {rtk['clock_offset_s']:.3f} "
-                         f"± {rtk['clock_offset_sigma_s']:.3f} s")
+                         f"(n={h['n']}); {clock}" + (f"; video t = 0 at {start} (log clock)" if start else ""))
         if not geo.get("georeferenced"):
             lines.append("NOT georeferenced: " + geo.get("reason", ""))
     report = output / "report" / "report.html"

@@ -13,8 +13,9 @@ import pytest
 
 from georef.exports import metadata, write_json, write_trajectory_csv
 from georef.gnss import read_log, select_quality
+from georef.gnss.clock import Track, estimate_clock
 from georef.gnss.nmea import read_nmea
-from georef.rtk_compare import ErrorStats, compare_logs, compare_trajectory, estimate_clock_offset
+from georef.rtk_compare import ClockUndetermined, ErrorStats, compare_logs, compare_trajectory
 from photogrammetry.cli import main
 from photogrammetry.points import Trajectory
 
@@ -41,6 +42,13 @@ def test_matrtklib_fixed_median_horizontal_error(shared_data):
     assert abs(np.percentile(dist, 95) - fixed_h.p95_m) < 2e-3
     five_hz = compare_logs(select_quality(read_log(folder / "rover_rtk.pos"), ("rtk-fixed",)), ref)
     assert five_hz.horizontal.n == 371 and abs(five_hz.horizontal.median_m - 0.068) < 0.001
+
+
+def estimate_clock_offset(t_a, enu_a, t_b, enu_b, sigma_a_m=0.01, sigma_b_m=0.01, **kw):
+    """The clock estimate of one track ``a`` (σ per axis ``sigma_a_m``) against a log ``b``."""
+    cov = np.tile(np.eye(3) * sigma_a_m**2, (len(t_a), 1, 1))
+    return estimate_clock([Track(1, np.asarray(t_a), np.asarray(enu_a), cov)], np.asarray(t_b), np.asarray(enu_b),
+                          np.full((len(t_b), 3), sigma_b_m), **kw)
 
 
 def _synthetic_log(tmp_path, noise_m=0.01, bias_m=(0.0, 0.0), forward_m=0.0):
@@ -156,7 +164,7 @@ def test_clock_offset_search_window(tmp_path):
     enu = ATHENS.enu_from_geodetic(log.lonlath)
     fine = estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC, max_from_prior_s=30.0)
     assert abs(fine.offset_s - OFFSET_S) < 0.02
-    with pytest.raises(Exception, match="does not correlate"):
+    with pytest.raises(Exception, match="do not overlap within 5 s"):
         estimate_clock_offset(traj.t_s, traj.xyz_m, log.t_s, enu, prior_s=T0_UTC + 500.0, max_from_prior_s=5.0)
     csv_path = write_trajectory_csv(tmp_path / "trajectory.csv", [traj], ATHENS)
     rc = main(["rtk-compare", "--trajectory", str(csv_path), "--log", str(tmp_path / "rtk.nmea"), "--out",
@@ -213,17 +221,133 @@ def test_forward_lever_arm_next_to_gaps_and_a_known_lever_arm():
     assert known.sigma_s < blind.sigma_s / 2
 
 
-def test_refinement_follows_a_cross_correlation_peak_off_by_more_than_its_window(monkeypatch):
-    """The refinement grid (± 1 s) moves while its best node lies in its outer quarter: a coarse offset 1.6 s
-    off (as a short back-and-forth clip can give) still ends at the true offset."""
-    import georef.rtk_compare as rtk
+CLIP_T = np.arange(0.0, 8.0, 0.2)  # 8 s at 5 fps, as the scene ensemble's clips
+TRUE_S = 0.7  # t_log - t_video of the walker tests
 
-    traj, truth = synthetic_trajectory(n=750)
-    t_log = np.arange(-10.0, 50.0, 0.1)
-    log_enu = walk_enu(t_log - 12.345) + np.random.default_rng(2).normal(0, 0.01, (t_log.size, 3))
-    monkeypatch.setattr(rtk, "_coarse_offset", lambda *args: 12.345 + 1.6)
-    est = rtk.estimate_clock_offset(traj.t_s, traj.xyz_m, t_log, log_enu)
-    assert abs(est.offset_s - 12.345) < 0.01
+
+def _walkers(tracks: dict[int, np.ndarray], sigma_m: float = 0.03, seed: int = 0) -> list[Track]:
+    """Tracks of the clip with N(0, σ) noise and that σ as covariance."""
+    rng = np.random.default_rng(seed)
+    cov = np.tile(np.eye(3) * sigma_m**2, (CLIP_T.size, 1, 1))
+    return [Track(k, CLIP_T, xyz + rng.normal(0, sigma_m, xyz.shape), cov) for k, xyz in tracks.items()]
+
+
+def _log_of(path, seed: int = 1, rate_hz: float = 10.0, sigma_m: float = 0.01):
+    """(t_log, enu, σ) of an antenna moving along ``path(t_video)`` 0.8 m above the tracked point, over video
+    time -1 .. 10 s."""
+    t_log = TRUE_S + np.arange(-1.0, 10.0, 1 / rate_hz)
+    enu = path(t_log - TRUE_S) + [0.0, 0.0, 0.8] + np.random.default_rng(seed).normal(0, sigma_m, (t_log.size, 3))
+    return t_log, enu, np.full((t_log.size, 3), sigma_m)
+
+
+def _straight(t: np.ndarray, start=(0.0, 0.0), speed=1.3, heading_deg=30.0) -> np.ndarray:
+    h = np.radians(heading_deg)
+    return np.column_stack([start[0] + speed * t * np.sin(h), start[1] + speed * t * np.cos(h), np.ones(t.size)])
+
+
+def test_the_antenna_track_and_its_offset_are_chosen_among_other_walkers():
+    """Three walkers in an 8 s clip: the antenna's (wandering, turning), another part of the same kind of walk
+    3 m away, and a straight walker at the same speed. The antenna's track is chosen and the offset is within
+    3σ of the truth, σ < 30 ms."""
+    tracks = _walkers({7: walk_enu(CLIP_T), 8: walk_enu(CLIP_T + 20.0) + [3.0, 0.0, 0.0], 9: _straight(CLIP_T)})
+    est = estimate_clock(tracks, *_log_of(walk_enu))
+    assert est.determined and est.track_id == 7
+    assert est.sigma_s < 0.03 and abs(est.offset_s - TRUE_S) < 3 * est.sigma_s
+    assert abs(est.bias_enu_m[2] - 0.8) < 0.02
+
+
+def test_a_follower_on_the_same_path_makes_the_offset_undetermined_unless_the_bias_is_known():
+    """A fourth walker follows the antenna's path 1 s later, 2.5 m to the side: with the horizontal offset
+    between trajectory and log unknown, its track at the offset − 1 s fits exactly as well, and the answer is
+    'undetermined', naming both offsets. Knowing the georeferencing to 0.1 m decides it."""
+    follower = walk_enu(CLIP_T - 1.0) + [0.0, 2.5, 0.0]
+    tracks = _walkers({7: walk_enu(CLIP_T), 8: walk_enu(CLIP_T + 20.0) + [3.0, 0.0, 0.0], 9: _straight(CLIP_T),
+                       10: follower})
+    log = _log_of(walk_enu)
+    blind = estimate_clock(tracks, *log)
+    assert blind.status == "undetermined" and "fit about equally well" in blind.reason
+    assert np.isnan(blind.offset_s) and {7, 10} <= {c.track_id for c in blind.candidates}
+    known = estimate_clock(tracks, *log, bias_sigma_m=0.1)
+    assert known.determined and known.track_id == 7 and abs(known.offset_s - TRUE_S) < 3 * known.sigma_s
+
+
+def test_a_straight_walk_at_constant_speed_does_not_give_the_offset_unless_the_offsets_are_known():
+    """At constant velocity a clock offset and a constant horizontal offset are the same displacement: with
+    that offset unknown the answer is 'undetermined'; with the georeferencing and the antenna's position known
+    to 2 cm the offset is estimated, within 3σ, and σ is about that 2 cm over the speed (1.3 m/s)."""
+    tracks = _walkers({1: _straight(CLIP_T)}, sigma_m=0.02)
+    log = _log_of(_straight)
+    blind = estimate_clock(tracks, *log)
+    assert blind.status == "undetermined" and "does not change speed or direction" in blind.reason
+    known = estimate_clock(tracks, *log, bias_sigma_m=0.02, lever_sigma_m=0.02)
+    assert known.determined and abs(known.offset_s - TRUE_S) < 3 * known.sigma_s
+    assert 0.01 < known.sigma_s < 0.05
+
+
+@pytest.mark.parametrize("gap", [False, True])
+def test_epochs_of_another_person_after_an_identity_switch_do_not_pull_the_offset(gap):
+    """The antenna's track holds another walker's positions for its last 2.4 s (an identity switch of the
+    tracker, with or without a gap before it): the offset stays within 3σ of the truth, and σ at most twice
+    what the antenna's own epochs alone give (the other walker's epochs, down-weighted, still widen the set of
+    offsets that fit)."""
+    other = walk_enu(CLIP_T + 20.0) + [3.0, 0.0, 0.0]
+    switched = np.where((CLIP_T >= 5.6)[:, None], other, walk_enu(CLIP_T))
+    tracks = _walkers({7: switched, 8: _straight(CLIP_T)})
+    if gap:
+        keep = (CLIP_T < 4.4) | (CLIP_T >= 5.6)
+        tracks = [Track(t.track_id, t.t_s[keep], t.xyz_m[keep], t.cov_m2[keep]) for t in tracks]
+    log = _log_of(walk_enu)
+    est = estimate_clock(tracks, *log)
+    own = tracks[0].t_s < 5.6
+    alone = estimate_clock([Track(7, tracks[0].t_s[own], tracks[0].xyz_m[own], tracks[0].cov_m2[own])], *log)
+    assert est.determined and est.track_id == 7 and alone.determined
+    assert abs(est.offset_s - TRUE_S) < 3 * est.sigma_s and est.sigma_s < 2 * alone.sigma_s
+
+
+def test_a_one_hz_log_and_the_search_window():
+    """A 1 Hz log (11 epochs over the clip) still gives the offset within 3σ; a window that excludes the true
+    offset gives a one-line error naming the settings, a window whose edge holds the best offset says so."""
+    tracks = _walkers({7: walk_enu(CLIP_T), 9: _straight(CLIP_T)})
+    log = _log_of(walk_enu, rate_hz=1.0)
+    est = estimate_clock(tracks, *log)
+    assert est.determined and est.track_id == 7 and abs(est.offset_s - TRUE_S) < 3 * est.sigma_s < 0.15
+    window = estimate_clock(tracks, *log, prior_s=0.0, max_from_prior_s=2.0)
+    assert window.determined and abs(window.offset_s - est.offset_s) < 1e-3
+    with pytest.raises(Exception, match=r"max_clock_offset_s"):
+        estimate_clock(tracks, *log, prior_s=100.0, max_from_prior_s=2.0)
+
+
+def test_compare_trajectory_refuses_an_undetermined_offset_in_one_line(tmp_path):
+    """A straight constant-speed walk: compare_trajectory raises ClockUndetermined (an InputError) whose one
+    line names the setting to give; with the offset given, the comparison is made."""
+    t_log = np.round(OFFSET_S + np.arange(-1.0, 10.0, 0.1), 2)
+    enu = _straight(t_log - OFFSET_S) + [0.0, 0.0, 0.8]
+    log = read_nmea(write_lines(tmp_path / "rtk.nmea", nmea_lines(t_log, ATHENS.geodetic_from_enu(enu))))
+    traj = Trajectory(1, CLIP_T, np.arange(CLIP_T.size), _straight(CLIP_T),
+                      np.tile(np.eye(3) * 4e-4, (CLIP_T.size, 1, 1)), np.full(CLIP_T.size, 2))
+    with pytest.raises(ClockUndetermined, match=r"clock offset undetermined: .*\[gnss\] clock_offset_s") as info:
+        compare_trajectory(traj, log, ATHENS)
+    assert "\n" not in str(info.value) and info.value.estimate.status == "undetermined"
+    given = compare_trajectory(traj, log, ATHENS, clock_offset_s=OFFSET_S)
+    assert given.clock_offset_source == "given" and given.horizontal.rmse_m < 0.01
+
+
+def test_cli_clock_offset_zero_means_zero(tmp_path, capsys):
+    """``--clock-offset 0`` is an offset of zero, not "not given": no estimation (which would fail on this
+    straight walk), the comparison on the same clock; with ``--reference`` across time scales too."""
+    t_log = np.round(T0_UTC + np.arange(-1.0, 10.0, 0.1), 2)
+    enu = _straight(t_log - T0_UTC) + [0.0, 0.0, 0.8]
+    log = write_lines(tmp_path / "rtk.nmea", nmea_lines(t_log, ATHENS.geodetic_from_enu(enu)))
+    traj = Trajectory(1, T0_UTC + CLIP_T, np.arange(CLIP_T.size), _straight(CLIP_T),
+                      np.tile(np.eye(3) * 4e-4, (CLIP_T.size, 1, 1)), np.full(CLIP_T.size, 2))
+    csv_path = write_trajectory_csv(tmp_path / "trajectory.csv", [traj], ATHENS)
+    write_json(tmp_path / "trajectory.meta.json", metadata(ATHENS))
+    argv = ["rtk-compare", "--trajectory", str(csv_path), "--log", str(log), "--out", str(tmp_path / "o")]
+    assert main(argv) == 2 and "clock offset undetermined" in capsys.readouterr().err
+    assert main(argv + ["--clock-offset", "0"]) == 0
+    summary = json.loads((tmp_path / "o" / "rtk_comparison.json").read_text())
+    assert summary["clock_offset_s"] == 0.0 and summary["clock_offset_source"] == "given"
+    assert summary["horizontal"]["rmse_m"] < 0.01
 
 
 def test_a_known_horizontal_lever_arm_is_removed_from_the_differences(tmp_path):

@@ -26,10 +26,27 @@ def scene():
     return load_truth(folder.root), folder.root
 
 
+def _antenna_lead_s(truth, point: str) -> float:
+    """How far ahead in time the antenna moves of ``point`` (s): the shift of ``point``'s path that best
+    matches the antenna's horizontally (up to a constant offset). The head leans forward in proportion to the
+    gait, i.e. to the speed, so that a forward offset of the antenna ∝ speed is a time lead, which no
+    comparison can tell from the clock."""
+    frames, ant = truth.points("left", "antenna")
+    _, xyz = truth.points("left", point)
+    t = frames / truth.fps
+    shifts = np.arange(-0.1, 0.1, 0.001)
+    rms = []
+    for s in shifts:
+        d = (ant - np.column_stack([np.interp(t + s, t, xyz[:, k]) for k in range(3)]))[:, :2]
+        rms.append(np.sqrt(np.mean((d - d.mean(axis=0)) ** 2)))
+    return float(shifts[int(np.argmin(rms))])
+
+
 @pytest.mark.parametrize("point", ["head_top", "centroid"])
 def test_scene_rtk_clock_offset_within_20_ms(scene, point):
-    """The head top lies 3 cm under the antenna; the body centroid ~0.77 m under it and a few cm behind
-    (a forward offset that the refinement's horizontal lever arm absorbs)."""
+    """The head top lies 3 cm under the antenna; the body centroid ~0.77 m under it, a few cm behind and,
+    as the head leans with the gait, about 30 ms behind in time (measured from the truth): the offset
+    estimated against the centroid is the clock minus that lead, within 20 ms."""
     truth, root = scene
     frames, xyz = truth.points("left", point)
     t = frames / truth.fps  # left camera epochs (the right camera's are offset)
@@ -41,7 +58,10 @@ def test_scene_rtk_clock_offset_within_20_ms(scene, point):
     log = read_nmea(root / "rtk" / "rtk.nmea")
     cmp = compare_trajectory(traj, log, frame)
     start = dt.datetime.fromisoformat(truth.video_start_utc.replace("Z", "+00:00")).timestamp()
-    assert abs(cmp.clock_offset_s - (start + truth.gnss_offset_s)) < 0.02
+    lead = _antenna_lead_s(truth, point)
+    assert abs(lead) < 0.005 if point == "head_top" else 0.02 < lead < 0.05
+    assert abs(cmp.clock_offset_s - (start + truth.gnss_offset_s - lead)) < 0.02
+    assert abs(cmp.clock_offset_s - (start + truth.gnss_offset_s - lead)) < 3 * cmp.clock_offset_sigma_s
     if point == "head_top":
         assert abs(cmp.lever_arm_up_m - 0.03) < 0.01  # antenna phase centre 3 cm above the head top
         assert cmp.horizontal.median_m < 0.03

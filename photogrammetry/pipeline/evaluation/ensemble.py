@@ -41,9 +41,11 @@ def pooled(scores: list[MemberScore]) -> dict:
                               _rms_h(ours) / _rms_h(paired_base) if len(ours) else float("nan")}
     clocks = [s.summary["rtk_clock"] for s in scores if s.summary.get("rtk_clock")]
     if clocks:
-        err = np.array([c["error_s"] for c in clocks])
-        out["rtk_clock"] = {"n": len(err), "rms_error_s": float(np.sqrt(np.mean(err**2))),
-                            "max_abs_error_s": float(np.abs(err).max())}
+        err = np.array([c["error_s"] for c in clocks if c.get("error_s") is not None])
+        out["rtk_clock"] = {"n": len(clocks), "n_estimated": len(err), "n_undetermined": len(clocks) - len(err),
+                            "n_within_acceptance": sum(bool(c.get("within_acceptance")) for c in clocks),
+                            "rms_error_s": float(np.sqrt(np.mean(err**2))) if len(err) else None,
+                            "max_abs_error_s": float(np.abs(err).max()) if len(err) else None}
     return out
 
 
@@ -65,6 +67,12 @@ def _row(name: str, s: dict, render_s, run_s, status: str) -> list[str]:
     clock_txt = "–"
     if clock.get("error_s") is not None and clock.get("sigma_s") is not None:
         clock_txt = f"{clock['error_s'] * 1e3:+.0f} ({clock['sigma_s'] * 1e3:.0f})"
+    elif clock.get("status") == "undetermined":
+        clock_txt = "undetermined"
+    elif clock.get("n_estimated") is not None:
+        rms = f"rms {clock['rms_error_s'] * 1e3:.0f}, " if clock.get("rms_error_s") is not None else ""
+        clock_txt = (f"{rms}{clock['n_within_acceptance']}/{clock['n']} ok, "
+                     f"{clock['n_undetermined']} undetermined")
     elif clock.get("rms_error_s") is not None:
         clock_txt = f"rms {clock['rms_error_s'] * 1e3:.0f}"
     nees = "/".join(_f(c.get(k, {}).get("nees_dof_h")) for k in CLASSES)

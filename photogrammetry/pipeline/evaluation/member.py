@@ -32,6 +32,7 @@ from photogrammetry.scene import load_truth
 from tracking.mot import BoxTrack, concat, mot_metrics
 
 RTK_COMPARISON = "georef/rtk/rtk_comparison.json"
+ACCEPT_CLOCK_S = 0.020  # issue #18: |error| ≤ 20 ms and ≤ 2σ
 
 
 @dataclass
@@ -60,10 +61,15 @@ def rtk_clock(output: Path, truth) -> dict | None:
         return None
     rtk = json.loads(path.read_text(encoding="utf-8"))
     true = true_clock_offset_s(truth.video_start_utc, truth.gnss_offset_s)
+    if rtk.get("status") == "failed":  # the run said it could not tell: no number, counted as not met
+        return {"status": "undetermined", "reason": rtk.get("reason"), "estimated_s": None, "true_s": true,
+                "error_s": None, "sigma_s": None, "error_over_sigma": None, "rmse_h_vs_rtk_m": None,
+                "within_acceptance": False}
     sigma = rtk.get("clock_offset_sigma_s")
     err = rtk["clock_offset_s"] - true
-    return {"estimated_s": rtk["clock_offset_s"], "true_s": true, "error_s": err, "sigma_s": sigma,
-            "error_over_sigma": err / sigma if sigma else None,
+    return {"status": rtk.get("clock_offset_source", "estimated"), "estimated_s": rtk["clock_offset_s"],
+            "true_s": true, "error_s": err, "sigma_s": sigma, "error_over_sigma": err / sigma if sigma else None,
+            "within_acceptance": bool(abs(err) <= ACCEPT_CLOCK_S and sigma is not None and abs(err) <= 2 * sigma),
             "rmse_h_vs_rtk_m": rtk.get("horizontal", {}).get("rmse_m")}
 
 
