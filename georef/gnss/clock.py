@@ -14,10 +14,14 @@ N(0, σ_b²) when that is known, free otherwise; vertically free). ``L``: the an
 forward / left of the direction of motion ``h_k`` (prior N(L0, σ_L²)). ``σ_m²``: model variance (the
 antenna's motion relative to the tracked point, stated σ that are too small), estimated.
 
-Score. ℓ(j, τ) = N_j · mean_k log[(1 − ε) N_k / u + ε] (the mean log-likelihood ratio against "the track is
-not the antenna's" over the epochs the log reaches, at least ``MIN_OVERLAP`` of them, times the track's
-epochs N_j, so that offsets with different overlaps compare per epoch) minus the priors' penalty, maximised
-over b, L, σ_m² and the inlier weights (EM from two starts). The density's normaliser uses the log's
+Score. ℓ(j, τ) = N_j · [mean_k (log[(1 − ε) N_k / u + ε] − its value for a perfect fit at the stated
+covariances) + the mean of those perfect-fit values over all the track's epochs] — the mean log-likelihood
+per epoch the log reaches (at least ``MIN_OVERLAP`` of them), each epoch against its own best so that the
+mean measures the fit and not which epochs the overlap holds (an offset gains nothing by moving imprecise
+one-camera epochs out of the log's span), plus the track's potential, the same at every τ, so that tracks
+of different length and precision compare — minus the priors' penalty, maximised over b, L, σ_m² and the
+inlier weights (EM from two starts). The log-likelihood ratio against "the track is not the antenna's",
+Σ_k log[(1 − ε) N_k / u + ε], decides whether any track matches. The density's normaliser uses the log's
 covariance without the interpolation's gain: where between two log epochs a video epoch falls carries no
 information on τ. Candidates are the whole tracks and, where a track has gaps longer than the segment gap,
 each of its pieces (an identity switch across a gap).
@@ -37,6 +41,7 @@ leaning with the gait) is a time shift too: it is in the estimate and cannot be 
 
 from __future__ import annotations
 
+import datetime as dt
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,17 +79,18 @@ class Track:
 
 @dataclass(frozen=True)
 class Candidate:
-    """A local maximum of the likelihood: track, offset (``t_log − t_video``, s), log-likelihood ratio
-    against "no track", inlier log epochs."""
+    """A local maximum of the likelihood: track, offset (``t_log − t_video``, s), its score ℓ (the module
+    docstring), the log-likelihood ratio against "no track", inlier video epochs."""
 
     track_id: int
     offset_s: float
+    score: float
     log_lr: float
     matched: int
 
     def as_dict(self) -> dict:
-        return {"track_id": self.track_id, "offset_s": self.offset_s, "log_likelihood_ratio": self.log_lr,
-                "matched_log_epochs": self.matched}
+        return {"track_id": self.track_id, "offset_s": self.offset_s, "score": self.score,
+                "log_likelihood_ratio": self.log_lr, "matched_epochs": self.matched}
 
 
 @dataclass(frozen=True)
@@ -148,6 +154,7 @@ class _Interpolator:
 
     def __init__(self, t_s: np.ndarray, enu_m: np.ndarray, cov_m2: np.ndarray, accel_sigma_mps2: float):
         self.t, self.p, self.P, self.sa = t_s, enu_m, cov_m2, float(accel_sigma_mps2)
+        self.median_cov = np.median(cov_m2, axis=0)
 
     def __call__(self, tq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """At (K,) times: positions (K, 3), covariances (K, 3, 3), nominal covariances (K, 3, 3: the epochs'
@@ -169,6 +176,15 @@ class _Interpolator:
                         + bridge[:, None, None] * np.eye(3))
         nominal[reached] = (1 - w)[:, None, None] * self.P[j - 1] + w[:, None, None] * self.P[j]
         return pos, cov, nominal, reached
+
+
+def offset_text(offset_s: float) -> str:
+    """An offset for a message: as the log-clock time of video t = 0 (ISO, ms) when it is one (a log on a
+    calendar time scale: more than 1e8 s, i.e. after 1973), else in seconds."""
+    if abs(offset_s) > 1e8:
+        stamp = dt.datetime.fromtimestamp(offset_s, tz=dt.UTC).isoformat(timespec="milliseconds")
+        return f"video t = 0 at {stamp.replace('+00:00', 'Z')}"
+    return f"{offset_s:.3f} s"
 
 
 def segments(track, gap_s: float) -> list[Track]:
@@ -267,7 +283,7 @@ class _Scorer:
         the mean per epoch times ``n_scale`` (default: the track's epochs)."""
         pos, S, S_nominal, reached = self.log(track.t_s + tau)
         n = track.t_s.size
-        out = {"ll": 0.0, "theta": self.mu.copy(), "model_sigma": 0.0, "w": np.zeros(n), "matched": 0,
+        out = {"ll": 0.0, "lr": 0.0, "theta": self.mu.copy(), "model_sigma": 0.0, "w": np.zeros(n), "matched": 0,
                "whitened": np.zeros((0, 3))}
         if reached.sum() < max(MIN_MATCHED, MIN_OVERLAP * n):
             out["ll"] = -np.inf
@@ -292,7 +308,17 @@ class _Scorer:
             a = self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * logdet - m / 2 - self.log_u
             return Ci, m, a, 1.0 / (1.0 + np.exp(np.clip(self.log_eps - a, -700, 700)))
 
-        def em(theta: np.ndarray, w: np.ndarray | None) -> tuple[float, np.ndarray, float, np.ndarray, np.ndarray]:
+        # each epoch's ratio is scored against its own best (a perfect fit at the stated covariances): the mean
+        # per epoch then measures the fit, not the epochs' precision, and an offset gains nothing by moving
+        # imprecise epochs (one camera, track ends) out of the log's span
+        best = np.logaddexp(self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * logdet0[1] - self.log_u, self.log_eps)
+        # ... and the track's potential, the mean best over all its epochs (the log's median covariance where it
+        # does not reach), the same at every τ: what tracks of different length and precision compare by
+        every = np.linalg.slogdet(track.cov_m2 + self.log.median_cov)[1]
+        potential = float(np.mean(np.logaddexp(self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * every - self.log_u,
+                                               self.log_eps)))
+
+        def em(theta: np.ndarray, w: np.ndarray | None) -> tuple:
             """EM from a start (``w`` None: the weights of ``theta``'s fit, the model variance from the median
             squared residual, isotropic: σ² χ²_3 with median 2.366 σ²) → (ℓ, θ, vm, w, r)."""
             r = d - A @ theta
@@ -309,20 +335,21 @@ class _Scorer:
                     vm = max(0.0, float(np.sum(w * (np.sum(r * r, axis=1) - tr0)) / (3 * w.sum())))
                 Ci, _, a, w = weigh(r, vm)
             dev = theta - self.mu
-            ll = float((n_scale or n) * np.mean(np.logaddexp(a, self.log_eps)) - 0.5 * dev @ self.Lam @ dev)
-            return ll, theta, vm, w, r
+            ratio = np.logaddexp(a, self.log_eps)
+            ll = float((n_scale or n) * (np.mean(ratio - best) + potential) - 0.5 * dev @ self.Lam @ dev)
+            return ll, theta, vm, w, r, float(np.sum(ratio))
 
         # two starts, the better kept (the mixture has local optima): a robust one, so that gross errors do not
         # steer the first fit (the median offset), and one with every epoch an inlier, so that a lever arm that
         # only all epochs together reveal (e.g. walking both ways) is not cut into halves
         robust = self.mu.copy()
         robust[:3] = np.median(d, axis=0)
-        ll, theta, vm, w, r = max(em(robust, None), em(self.mu.copy(), np.ones(d.shape[0])), key=lambda x: x[0])
+        ll, theta, vm, w, r, lr = max(em(robust, None), em(self.mu.copy(), np.ones(d.shape[0])), key=lambda x: x[0])
         C = C0 + vm * eye
         wf = np.zeros(n)
         wf[reached] = w
         white = r / np.sqrt(np.einsum("nii->ni", C))
-        out.update(ll=ll, theta=theta, model_sigma=float(np.sqrt(vm)), w=wf, matched=int(np.sum(w > 0.5)),
+        out.update(ll=ll, lr=lr, theta=theta, model_sigma=float(np.sqrt(vm)), w=wf, matched=int(np.sum(w > 0.5)),
                    whitened=white[w > 0.5])
         return out
 
@@ -390,18 +417,19 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
     def score(j: int, tau: float) -> dict:
         return scorer.fit(tracks[j], heads[j], tau)
 
-    def score_coarse(j: int, tau: float) -> float:
-        return scorer.fit(coarse[j], coarse_heads[j], tau, COARSE_EM_ITERATIONS, tracks[j].t_s.size)["ll"]
+    def score_coarse(j: int, tau: float) -> tuple[float, float]:
+        f = scorer.fit(coarse[j], coarse_heads[j], tau, COARSE_EM_ITERATIONS, tracks[j].t_s.size)
+        return f["ll"], f["lr"]
 
     grid = np.arange(lo, hi + GRID_STEP_S / 2, GRID_STEP_S)
     peaks: list[tuple[float, int, int]] = []  # (coarse ll, track index, grid index) of every local maximum
     profiles = []
     for j in range(len(tracks)):
-        ll = np.array([score_coarse(j, float(g)) for g in grid])
+        ll, lr = np.array([score_coarse(j, float(g)) for g in grid]).T
         profiles.append(ll)
         for k in range(grid.size):
             peak = (k == 0 or ll[k] >= ll[k - 1]) and (k == grid.size - 1 or ll[k] >= ll[k + 1])
-            if np.isfinite(ll[k]) and ll[k] > 0 and peak:
+            if np.isfinite(ll[k]) and lr[k] > 0 and peak:
                 peaks.append((float(ll[k]), j, k))
     peaks.sort(key=lambda m: -m[0])
     refine = set(range(min(REFINED_PEAKS, len(peaks))))
@@ -434,7 +462,7 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
     sigma = float(np.sqrt(kappa / -curv)) if curv < 0 else h / 2
     threshold = kappa * np.log(ODDS)
     # the decisive set: every offset (of any track) that the best does not beat at ODDS:1 (on the coarse scale)
-    best_coarse = max(score_coarse(bj, btau), float(np.max(profiles[bj][np.isfinite(profiles[bj])])))
+    best_coarse = max(score_coarse(bj, btau)[0], float(np.max(profiles[bj][np.isfinite(profiles[bj])])))
     margin = [threshold + (0.0 if tracks[j].track_id == tracks[bj].track_id else rival_margin(
         kappa, tracks[bj].t_s.size, tracks[j].t_s.size)) for j in range(len(tracks))]
     near = [grid[profiles[j] >= best_coarse - margin[j]] for j in range(len(tracks))]
@@ -447,18 +475,19 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
     for m in maxima:  # distinct candidates: one per track and basin
         if all(m[1] != s[1] or abs(m[2] - s[2]) > 2 * GRID_STEP_S for s in seen):
             seen.append(m)
-    candidates = [Candidate(int(tracks[j].track_id), float(tau + ref), float(val),
-                            int(score(j, tau)["matched"])) for val, j, tau in seen[:8]]
+    candidates = [Candidate(int(tracks[j].track_id), float(tau + ref), float(val), f["lr"], int(f["matched"]))
+                  for val, j, tau in seen[:8] for f in [score(j, tau)]]
     best = maxima[0]
     if fit["matched"] < MIN_MATCHED:
         return undetermined(f"only {fit['matched']} video epochs fall on the GNSS log at the best offset (at least "
                             f"{MIN_MATCHED} are needed)", best, candidates)
-    if best_ll < threshold:
-        return undetermined(f"no track follows the GNSS log convincingly (log-likelihood ratio {best_ll:.1f} "
+    if fit["lr"] < threshold:
+        return undetermined(f"no track follows the GNSS log convincingly (log-likelihood ratio {fit['lr']:.1f} "
                             f"against 'no track', {threshold:.1f} needed)", best, candidates)
     feasible = grid[np.isfinite(profiles[bj])]  # offsets at which the best segment overlaps the log enough
     if lo_d <= feasible[0] + GRID_STEP_S / 2 or hi_d >= feasible[-1] - GRID_STEP_S / 2:
-        return undetermined(f"every offset from {lo_d + ref:.2f} to {hi_d + ref:.2f} s fits (odds below {ODDS:g}:1), "
+        return undetermined(f"every offset from {offset_text(lo_d + ref)} to {offset_text(hi_d + ref)} fits "
+                            f"(odds below {ODDS:g}:1), "
                             "up to the end of the search: the motion does not change speed or direction enough",
                             best, candidates)
     if len(clusters) > 1:
@@ -466,7 +495,8 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
         rivals = [tau for val, _, tau in maxima if not any(c[0] - GRID_STEP_S <= tau <= c[-1] + GRID_STEP_S
                                                             for c in inside)]
         alt = rivals[0] if rivals else float(next(c for c in clusters if not any(c is i for i in inside))[0])
-        return undetermined(f"clock offsets {btau + ref:.3f} s and {alt + ref:.3f} s fit about equally well (odds "
+        return undetermined(f"clock offsets {offset_text(btau + ref)} and {offset_text(alt + ref)} fit about "
+                            "equally well (odds "
                             f"below {ODDS:g}:1)", best, candidates)
     return ClockEstimate("estimated", "", int(tracks[bj].track_id), float(btau + ref), sigma, float(btau + ref),
                          fit["theta"][:3].copy(), fit["theta"][3:].copy(), float(fit["model_sigma"]), float(kappa),

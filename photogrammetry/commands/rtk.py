@@ -48,6 +48,7 @@ def run(args) -> int:
 
     from georef.exports import read_trajectory_csv
     from georef.gnss import read_log, select_quality
+    from georef.gnss.clock import offset_text
     from georef.reports import write_comparison
     from georef.rtk_compare import compare_logs, compare_trajectory
 
@@ -90,7 +91,8 @@ def run(args) -> int:
     h, v = cmp.horizontal, cmp.vertical
     sigma = f" ± {cmp.clock_offset_sigma_s:.4f}" if np.isfinite(cmp.clock_offset_sigma_s) else ""
     track = f" (track {cmp.track_id})" if cmp.track_id >= 0 else ""
-    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, "
+    when = f" ({offset_text(cmp.clock_offset_s)} on the log's clock)" if abs(cmp.clock_offset_s) > 1e8 else ""
+    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s{when}{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, "
           f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):

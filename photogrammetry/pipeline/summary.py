@@ -30,12 +30,13 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
         elif rtk:
             h = rtk["horizontal"]
             sigma = rtk.get("clock_offset_sigma_s")
-            clock = (f"clock offset log - video {rtk['clock_offset_s']:.3f}"
-                     + (f" ± {sigma:.3f} s (estimated, track {rtk.get('track_id')})"
-                        if sigma is not None and sigma == sigma else " s (given)"))
+            estimated = sigma is not None and sigma == sigma
+            how = f"± {sigma:.3f} s, estimated from track {rtk.get('track_id')}" if estimated else "given"
             start = rtk.get("video_start_utc") or rtk.get("video_start_gpst")
+            clock = (f"video t = 0 at {start} on the log's clock ({how})" if start
+                     else f"clock offset log - video {rtk['clock_offset_s']:.3f} s ({how})")
             lines.append(f"vs RTK: horizontal RMSE {1e3 * h['rmse_m']:.1f} mm, median {1e3 * h['median_m']:.1f} mm "
-                         f"(n={h['n']}); {clock}" + (f"; video t = 0 at {start} (log clock)" if start else ""))
+                         f"(n={h['n']}); {clock}")
         if not geo.get("georeferenced"):
             lines.append("NOT georeferenced: " + geo.get("reason", ""))
     report = output / "report" / "report.html"
