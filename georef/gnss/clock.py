@@ -50,10 +50,10 @@ from scipy.optimize import minimize_scalar
 from photogrammetry.errors import InputError
 
 GRID_STEP_S = 0.05  # coarse τ grid; every basin of the likelihood is wider than this (Brent refines it)
-OUTLIER_PROBABILITY = 0.05  # ε: prior probability that a covered log epoch is not the track's person
+OUTLIER_PROBABILITY = 0.05  # ε: prior probability that a compared video epoch is not the antenna's person
 ODDS = 100.0  # the best hypothesis must beat every distinct rival (and "no track") at these odds
 MIN_OVERLAP = 0.5  # a hypothesis compares at least this fraction of the segment's epochs with the log
-MIN_MATCHED = 5  # fewer inlier log epochs than this cannot separate τ from the offset b and the lever arm
+MIN_MATCHED = 5  # fewer inlier video epochs than this cannot separate τ from the offset b and the lever arm
 VELOCITY_BASELINE_S = 0.5  # direction of motion: from positions this far apart
 MIN_HEADING_SPEED_MPS = 0.2  # slower: no direction of motion (the lever arm is not applied)
 EM_ITERATIONS = 8
@@ -392,7 +392,7 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
         lo, hi = max(lo, prior_s - max_from_prior_s - ref), min(hi, prior_s + max_from_prior_s - ref)
         if lo >= hi:
             raise InputError(f"clock offset: the log ({t_log[0]:.1f} .. {t_log[-1]:.1f} s) and the video do not "
-                             f"overlap within {max_from_prior_s:g} s of the expected offset {prior_s:.3f} s; check "
+                             f"overlap within {max_from_prior_s:g} s of the expected {offset_text(prior_s)}; check "
                              "[gnss] video_start_utc and max_clock_offset_s")
     span = np.ptp(q, axis=0)
     log_u = -float(np.log((span[0] + 2.0) * (span[1] + 2.0) * (span[2] + 1.0)))  # the log's extent + margins
