@@ -84,9 +84,10 @@ def test_flickering_oscillating_blob_that_fades_leaves_a_reject_zone():
 def test_lost_track_recovers_identity_then_is_deleted():
     s = MultiTargetSettings(max_coast_s=0.3, lost_keep_s=1.0)
     mt = MultiTargetTracker(s)
-    for k in range(10):
+    for k in range(11):  # seen until it is confirmed (at 1.0 s, on a frame that measures it)
         mt.step(k * 0.1, _det([(100 + 5 * k, 50.0)]), [_flow((5, 0))])
-    for k in range(10, 15):
+    assert mt.tracks[0].state == CONFIRMED
+    for k in range(11, 15):
         mt.step(k * 0.1, _det([]), [])
     assert mt.tracks[0].state == LOST
     mt.step(1.5, _det([(175.0, 50.0)]), [_flow((5, 0))])
@@ -285,3 +286,23 @@ def test_a_persons_process_noise_is_continuous_and_scales_with_their_image_size(
     assert p10[2, 2] == pytest.approx(25.0 + q**2)  # velocity variance grows by q² per second
     far, near = predicted_P(60.0, 10), predicted_P(120.0, 10)
     assert (near[0, 0] - 1 - 25) == pytest.approx(4 * (far[0, 0] - 1 - 25))
+
+
+def test_a_candidate_is_confirmed_only_on_a_frame_that_measures_it():
+    """A walker-like candidate that vanishes just before its judging age is over (a bird leaving, a glint) is not
+    promoted on frames without a detection: it is dropped after tentative_max_miss misses; seen again in time, it is
+    confirmed on that frame."""
+    for back in (False, True):
+        mt = MultiTargetTracker()
+        for k in range(9):  # 0.0-0.8 s: a straight walker-like motion, younger than confirm_min_age_s
+            mt.step(k * 0.1, _det([(100 + 8 * k, 200.0)]), [_flow((8, 0))])
+        for k in (9, 10):  # gone while it reaches the age: no evidence now, not confirmed
+            tracks = mt.step(k * 0.1, _det([]), [])
+            assert all(t.state != CONFIRMED for t in tracks)
+        p = [(100 + 8 * 11, 200.0)] if back else []
+        tracks = mt.step(1.1, _det(p), [_flow((8, 0))] * len(p))
+        if back:
+            assert [t.state for t in tracks] == [CONFIRMED] and tracks[0].detection_index == 0
+        else:
+            tracks = mt.step(1.2, _det([]), [])
+            assert tracks == [] and all(t.track_id < 0 for t in mt.tracks)

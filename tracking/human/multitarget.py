@@ -377,7 +377,9 @@ class MultiTargetTracker:
             if tr.state == TENTATIVE:
                 net = float(np.hypot(*tr.net_px))
                 need = max(s.confirm_min_net_px, s.confirm_min_net_heights * float(tr.bbox_xywh_px[3]))
-                if (tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
+                # confirmed on a frame that measures it: a candidate unseen in its last frames has no evidence now
+                # (it is dropped after tentative_max_miss misses, not promoted)
+                if (tr.detection_index >= 0 and tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
                         and net >= need
                         and net >= s.confirm_min_straightness * tr.path_px):
                     tr.state = CONFIRMED
