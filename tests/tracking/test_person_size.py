@@ -132,3 +132,16 @@ def test_smallest_whole_person_scales_with_the_expected_size_at_the_row():
     assert PersonSizeModel().min_area_px(200.0) is None
     no_areas = _model()
     assert no_areas.ready and no_areas.min_area_px(200.0) is None  # boxes alone say nothing about areas
+
+
+def test_a_box_that_is_no_whole_person_widens_its_centroid_covariance_by_half_the_missing_extent():
+    model = _model()
+    h = model.height_px(200.0)  # the fitted whole person at foot row 200
+    w = model.width_ratio * h
+    assert np.allclose(model.shape_cov_px2((0, 200 - h, w, h)), 0.0)  # a whole person adds nothing
+    k_s = 3 * model.height_sigma_px
+    cov = model.shape_cov_px2((0, 200 - 0.5 * h, w, 0.5 * h))  # legs unseen: the lower half is missing
+    assert cov[0, 0] == 0.0 and cov[1, 1] == pytest.approx(((0.5 * h - k_s) / 2) ** 2)
+    wide = model.shape_cov_px2((0, 200 - h, 2 * w, h))  # two people not split
+    assert wide[1, 1] == 0.0 and wide[0, 0] == pytest.approx(((w - 3 * model.width_ratio_sigma * h) / 2) ** 2)
+    assert np.allclose(PersonSizeModel().shape_cov_px2((0, 0, 10, 30)), 0.0)

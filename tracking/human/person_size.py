@@ -163,6 +163,20 @@ class PersonSizeModel:
             return None
         return w <= w_max and h <= self.height_px(y + h) + self.settings.fit_k_sigma * self.height_sigma_px
 
+    def shape_cov_px2(self, bbox_xywh_px) -> np.ndarray:
+        """(2, 2) px² covariance a box's departure from one whole person at its foot row adds to its centroid: a
+        silhouette m px shorter or narrower than a whole person there (beyond k σ: legs hidden or matching the
+        background, a body cut by a pole), or m px wider (a merge not split), has the body's centroid anywhere
+        within m / 2 of its own along that axis: σ = m / 2. Zero where the model cannot say."""
+        x, y, w, h = (float(v) for v in bbox_xywh_px)
+        he = self.height_px(y + h)
+        if he is None or self.width_ratio is None:
+            return np.zeros((2, 2))
+        k = self.settings.fit_k_sigma
+        m_v = max(0.0, abs(h - he) - k * self.height_sigma_px)
+        m_u = max(0.0, abs(w - self.width_ratio * he) - k * self.width_ratio_sigma * he)
+        return np.diag([(m_u / 2) ** 2, (m_v / 2) ** 2])
+
     def min_area_px(self, v_foot_px: float) -> float | None:
         """Smallest area of a whole person with feet at row v (module docstring); None where the model cannot say
         or has no areas."""

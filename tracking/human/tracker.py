@@ -455,7 +455,9 @@ class HumanTracker:
         if tr.detection_index >= 0:
             i = tr.detection_index
             uv = det.centroid_px[i]
-            cov = self.targets.measurement_cov(tr, det, i)
+            # the row's covariance is also honest about a silhouette that is no whole person at its row (partial,
+            # merged): the size model's term (``PersonSizeModel.shape_cov_px2``)
+            cov = self.targets.measurement_cov(tr, det, i) + self.person_size.shape_cov_px2(det.bbox_xywh_px[i])
             bbox = det.bbox_xywh_px[i]
             state = tr.state if tr.state != COASTING else CONFIRMED
             if state == CONFIRMED and self.targets.is_partial(tr, det.area_px[i], det.clipped[i]):
