@@ -88,7 +88,7 @@ class OutputSection:
 class TrackingSection:
     stop_hold_s: float = 30.0  # how long a person who stops stays a target (s)
     max_coast_s: float = 1.5  # time without detection before a confirmed track is lost (s)
-    min_area_px: float = 300.0  # smallest silhouette (full-resolution px²)
+    min_area_px: float = 144.0  # smallest silhouette (full-resolution px²); the tracker's derived default
     background_scale: int = 4  # background model runs at 1/scale of the video size (power of two)
 
 

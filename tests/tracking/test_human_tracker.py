@@ -161,3 +161,17 @@ def test_a_partial_view_holds_the_persons_unoccluded_size():
     ys, xs = np.nonzero(hold)
     cs = tracker.settings.background.scale
     assert ys.max() * cs >= 70 + 60 + 30 and xs.min() * cs <= 150 - 20
+
+
+def test_smallest_silhouette_is_the_smallest_whose_motion_can_be_confirmed():
+    """min_area_px follows from motion confirmation (min_points corners min_distance_px apart at the motion scale),
+    and the project's [tracking] default is that number."""
+    from photogrammetry.config import TrackingSection
+    from tracking.human.motion import MotionSettings
+
+    s = HumanTrackerSettings()
+    assert s.min_area_px == s.motion.min_points * (s.motion.min_distance_px * s.motion_scale) ** 2
+    assert TrackingSection().min_area_px == s.min_area_px
+    finer = HumanTrackerSettings(motion=MotionSettings(min_points=8), motion_scale=1)
+    assert finer.min_area_px == 8 * s.motion.min_distance_px**2
+    assert HumanTrackerSettings(min_area_px=500.0).min_area_px == 500.0

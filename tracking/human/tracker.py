@@ -57,7 +57,12 @@ class HumanTrackerSettings:
 
     roi_margin_px: the full-resolution region of interest extends this far beyond a coarse cluster.
     cluster_gap_px: coarse blobs whose boxes are closer than this are one silhouette.
-    min_area_px: smallest silhouette. max_area_fraction: largest silhouette as a fraction of the frame.
+    min_area_px: smallest silhouette (px²); None: the smallest whose motion can be confirmed, min_points LK corners
+        (``motion.min_points``) at least ``motion.min_distance_px`` apart on the grey image downscaled by
+        ``motion_scale``, each owning a cell of that side at full resolution: min_points · (min_distance_px ·
+        motion_scale)² (144 px² by default). A smaller blob yields too few corners to be judged a walker. Where
+        the person-size model knows the row, the smallest whole person there lowers it further.
+    max_area_fraction: largest silhouette as a fraction of the frame.
     min_aspect, max_aspect: allowed bounding-box height / width (people stand upright).
     motion_scale: LK runs on the grey frame downscaled by this power of two.
     hold_margin_px: held regions extend this far beyond a track's box.
@@ -85,7 +90,7 @@ class HumanTrackerSettings:
     split_merged: bool = True
     roi_margin_px: int = 12
     cluster_gap_px: int = 12
-    min_area_px: float = 300.0
+    min_area_px: float | None = None
     max_area_fraction: float = 0.25
     min_aspect: float = 0.9
     max_aspect: float = 8.0
@@ -104,6 +109,9 @@ class HumanTrackerSettings:
             raise InputError(f"HumanTrackerSettings.motion_scale must be a power of two, got {self.motion_scale}")
         if not (0 <= self.min_aspect <= self.max_aspect):
             raise InputError("HumanTrackerSettings needs 0 <= min_aspect <= max_aspect")
+        if self.min_area_px is None:
+            m = self.motion
+            object.__setattr__(self, "min_area_px", float(m.min_points * (m.min_distance_px * self.motion_scale) ** 2))
         if not (0 < self.max_area_fraction <= 1) or self.min_area_px < 1:
             raise InputError("HumanTrackerSettings needs min_area_px >= 1 and 0 < max_area_fraction <= 1")
         if not (np.isfinite(self.size_warmup_s) and self.size_warmup_s >= 0):
