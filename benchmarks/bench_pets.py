@@ -64,6 +64,11 @@ def run_stereotrack(video: Path, frames: int, settings: HumanTrackerSettings | N
     return tracks_table_boxes(table, states), fps
 
 
+def _before(boxes: BoxTrack, stop: int) -> BoxTrack:
+    keep = boxes.frame < stop
+    return BoxTrack(boxes.frame[keep], boxes.track_id[keep], boxes.xywh_px[keep])
+
+
 def _fmt(name: str, s: MotScore, fps: float) -> str:
     return (f"{name:22s} {s.mota:6.3f} {s.idf1:6.3f} {s.hota:6.3f} {s.recall:6.3f} {s.precision:6.3f} "
             f"{s.num_switches:5d} {fps:7.1f}")
@@ -82,9 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     truth = read_truth(truth_path, stop=min(args.frames, TRAIN_FRAMES))
     base_boxes, base_fps = run_baseline(video, args.frames)
     ours_boxes, ours_fps = run_stereotrack(video, args.frames)
-    base = mot_metrics(truth, base_boxes)
-    ours = mot_metrics(truth, ours_boxes)
-    print(f"PETS S2.L1 View 001, frames 0-{args.frames - 1} (boxes of 0-{TRAIN_FRAMES - 1}), IoU >= 0.5, 1 thread")
+    # only the frames that have truth boxes are scored (a longer run's later frames have none here: its boxes
+    # there would all count as false positives); frames/s are over every frame run
+    scored = min(args.frames, TRAIN_FRAMES)
+    base = mot_metrics(truth, _before(base_boxes, scored))
+    ours = mot_metrics(truth, _before(ours_boxes, scored))
+    print(f"PETS S2.L1 View 001, frames 0-{args.frames - 1} run, frames 0-{scored - 1} scored (the boxes there), "
+          "IoU >= 0.5, 1 thread")
     print(f"{'tracker':22s} {'MOTA':>6s} {'IDF1':>6s} {'HOTA':>6s} {'recall':>6s} {'prec':>6s} {'IDsw':>5s} "
           f"{'fps':>7s}")
     print(_fmt("plain MOG2 baseline", base, base_fps))
