@@ -149,17 +149,23 @@ def estimate_trajectory_clock(trajectories: Trajectory | list[Trajectory], log: 
     """The clock offset ``t_log − t_video`` and the track carrying the antenna among ``trajectories``
     (:func:`georef.gnss.clock.estimate_clock`; its ``status`` may be ``undetermined``)."""
     trajs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
-    for traj in trajs:
-        if traj.frame_label != "local-enu":
-            raise InputError(f"trajectory {traj.track_id} is in frame {traj.frame_label!r}; georeference it first")
-    if len(log) < 2:
-        raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
-    enu = frame.enu_from_geodetic(_finite_heights(log))
+    enu = _log_enu(trajs, log, frame)
     return estimate_clock(trajs, log.t_s, enu, log_sigma_enu(log.quality, log.sigma_enu_m, log.t_s, enu),
                           prior_s=prior_offset_s,
                           max_from_prior_s=max_clock_offset_s, lever_prior_m=lever_forward_left_m,
                           lever_sigma_m=lever_sigma_m, bias_sigma_m=bias_sigma_m, accel_sigma_mps2=accel_sigma_mps2,
                           segment_gap_s=max_gap_s)
+
+
+def _log_enu(trajs: list[Trajectory], log: GnssLog, frame: LocalFrame) -> np.ndarray:
+    """The log in the trajectories' local ENU frame; InputError unless every trajectory is in local ENU and the
+    log has two epochs."""
+    for t in trajs:
+        if t.frame_label != "local-enu":
+            raise InputError(f"trajectory {t.track_id} is in frame {t.frame_label!r}; georeference it first")
+    if len(log) < 2:
+        raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
+    return frame.enu_from_geodetic(_finite_heights(log))
 
 
 def compare_trajectory(traj: Trajectory | list[Trajectory], log: GnssLog, frame: LocalFrame, *,
@@ -183,12 +189,7 @@ def compare_trajectory(traj: Trajectory | list[Trajectory], log: GnssLog, frame:
     trajs = [traj] if isinstance(traj, Trajectory) else list(traj)
     if not trajs:
         raise InputError(f"{log.source}: no trajectory to compare with")
-    for t in trajs:
-        if t.frame_label != "local-enu":
-            raise InputError(f"trajectory {t.track_id} is in frame {t.frame_label!r}; georeference it first")
-    if len(log) < 2:
-        raise InputError(f"{log.source}: fewer than 2 GNSS epochs")
-    enu_log = frame.enu_from_geodetic(_finite_heights(log))
+    enu_log = _log_enu(trajs, log, frame)
     coarse, lever_h, sigma, source, details = float("nan"), (float("nan"), float("nan")), float("nan"), "given", {}
     chosen = max(trajs, key=len)
     if clock_offset_s is None:
