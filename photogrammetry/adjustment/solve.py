@@ -53,12 +53,31 @@ def adjust(
         warns.append(
             f"{len(left_out)} target epoch(s) seen by one camera left out (enable the height or motion prior)"
         )
+    variance = trajectory_variance_warning(sol.sigma0, sol.redundancy, settings.snooping_alpha)
+    if variance:
+        warns.append(variance)
     if net.iterations >= settings.max_iterations or sol.iterations >= settings.max_iterations:
         warns.append(f"Levenberg-Marquardt stopped at the iteration limit ({settings.max_iterations}): not converged")
     for w in warns:
         _warnings.warn(w, UserWarning, stacklevel=2)
     return _result(problem, observations, net, sol, tuple(warns), {"build": t1 - t0, "network": t2 - t1,
                                                                     "trajectory": t3 - t2})
+
+
+def trajectory_variance_warning(sigma0: float, redundancy: int, alpha: float) -> str | None:
+    """The global test of the trajectory's variance factor: under the stated model the weighted residual sum
+    ``σ0² · r`` is χ²_r; beyond its (1 − α) quantile the residuals are larger than the stated σ allow, and the
+    positions' σ are then likely too small by about σ0 (a warning, not a rescaling: a few wrong-person epochs
+    inflate σ0 without saying which σ are wrong). None when the test passes or cannot be made."""
+    if not redundancy > 0 or not np.isfinite(sigma0):
+        return None
+    crit = float(critical_value(alpha, np.array([redundancy]))[0])
+    if sigma0**2 * redundancy <= crit:
+        return None
+    return (f"trajectory: a-posteriori sigma0 = {sigma0:.2f} over {redundancy} redundant observations fails the "
+            f"chi-square test at {alpha:g} (limit {np.sqrt(crit / redundancy):.2f}): the residuals are larger than "
+            f"the stated sigma allow, so the positions' sigma are likely about {sigma0:.1f}x too small (wrong-person "
+            "rows or merged silhouettes; see the flagged epochs in qc.json)")
 
 
 def _points(problem: Problem, net: NetworkResult):

@@ -114,3 +114,18 @@ def test_targets_behind_a_camera_are_reported(setup):
     assert cheirality_warnings(problem, T, td, X, included) == ()
     X[np.flatnonzero(included)[0]] = [0.0, -8.0, 1.0]  # south of the cameras, which look north
     assert len(cheirality_warnings(problem, T, td, X, included)) == 2
+
+
+def test_trajectory_variance_factor_test_warns_only_beyond_the_chi_square_limit():
+    from photogrammetry.adjustment.solve import trajectory_variance_warning
+
+    assert trajectory_variance_warning(1.05, 200, 0.001) is None  # within the noise of σ0 at r = 200
+    text = trajectory_variance_warning(1.97, 149, 0.001)
+    assert text is not None and "1.97" in text and "too small" in text
+    assert trajectory_variance_warning(float("nan"), 10, 0.001) is None
+    assert trajectory_variance_warning(3.0, 0, 0.001) is None
+    # the limit is the χ² quantile: σ0 just below it passes, just above fails
+    from scipy.stats import chi2
+    limit = np.sqrt(chi2.ppf(0.999, 50) / 50)
+    assert trajectory_variance_warning(0.99 * limit, 50, 0.001) is None
+    assert trajectory_variance_warning(1.01 * limit, 50, 0.001) is not None
