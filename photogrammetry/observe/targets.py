@@ -5,7 +5,9 @@
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
    (``one_person``) with the tracker covariance plus the measured model error.
-3. The model error is split (``centroid_offset``): its white share is added to every target measurement's
+3. Tracks seen by one camera only are kept only when their boxes are a person's height over the ground plane
+   (``lone_tracks``): nothing else tests them.
+4. The model error is split (``centroid_offset``): its white share is added to every target measurement's
    covariance, its time-correlated share (σ_b, τ) goes to the adjustment as a Gauss–Markov offset per camera.
 """
 
@@ -18,6 +20,7 @@ from photogrammetry.association import Association, CameraTracks, associate, epi
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.centroid_offset import CentroidOffset, estimate_offset
+from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.poses import invert
 from photogrammetry.resection import MIN_POINTS, resect
@@ -75,7 +78,41 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     white_px = sigma_px if offset is None else offset.white_px
     out = summary(assoc, sigma_px, gate_px, geometry)
     out["centroid_offset"] = None if offset is None else offset.to_dict()
-    return with_model_error(assoc.observations, white_px), out
+    obs, out["lone_tracks"] = drop_lone_non_persons(assoc, left, right, stereo, geometry)
+    return with_model_error(obs, white_px), out
+
+
+def drop_lone_non_persons(assoc: Association, left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
+                          geometry: PersonGeometry | None) -> tuple[Observations, list[dict]]:
+    """The association's rows without the tracks seen by one camera only whose boxes are no person's height
+    (``lone_tracks``); needs the ground test (``geometry.T_world_left``) and boxes, else keeps all. Returns the
+    rows and a record per lone track tested."""
+    obs = assoc.observations
+    if geometry is None or geometry.T_world_left is None:
+        return obs, []
+    paired_left = {la for la, _, _ in assoc.pairs}
+    paired_right = {rb for _, rb, _ in assoc.pairs}
+    T_world = {left.camera: geometry.T_world_left,
+               right.camera: geometry.T_world_left @ invert(stereo.T_right_left)}
+    cams = {left.camera: stereo.left.camera, right.camera: stereo.right.camera}
+    records, drop = [], []
+    for tracks, paired, ids in ((left, paired_left, None), (right, paired_right, assoc.right_track_ids)):
+        if tracks.box_xywh_px is None:
+            continue
+        for tid in np.unique(tracks.track_id).tolist():
+            if tid in paired:
+                continue
+            rows = tracks.track_id == tid
+            person, fraction, n = lone_track_is_person(cams[tracks.camera], T_world[tracks.camera], geometry,
+                                                       tracks.box_xywh_px[rows])
+            records.append({"camera": tracks.camera, "track": int(tid), "rows": int(rows.sum()), "testable": n,
+                            "consistent_fraction": fraction, "person": person})
+            if not person:
+                drop.append(f"trk{tid if ids is None else ids[tid]}@")
+    if not drop:
+        return obs, records
+    keep = ~np.array([any(p.startswith(d) for d in drop) for p in obs.point_id.tolist()], dtype=bool)
+    return obs.select(keep), records
 
 
 def centroid_offset(obs: Observations, stereo: StereoCalibration) -> CentroidOffset | None:
