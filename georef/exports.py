@@ -118,7 +118,10 @@ def metadata(frame: LocalFrame, output_crs: str | None = None, extra: dict | Non
         "created_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "geographic_crs": WGS84_3D, "geographic_vertical_datum": "WGS84 ellipsoidal height",
         "frame_origin": frame.to_dict(),
-        "columns": {"t_s": "seconds on the video clock", "e_m/n_m/u_m": "local ENU about frame_origin"},
+        "columns": {"t_s": "seconds on the video clock", "e_m/n_m/u_m": "local ENU about frame_origin",
+                    "h_ell_m": "WGS84 ellipsoidal height of the tracked point (see tracked_point), not of the ground",
+                    "crs_height_m": "the tracked point's height in the output CRS's vertical datum "
+                                    "(output_vertical_datum)"},
     }
     if output_crs:
         crs = parse_crs(output_crs, "output CRS")
