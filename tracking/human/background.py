@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
+from tracking.human.boxes import overlaps
 from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
 from tracking.human.imaging import components8, downscale
 from tracking.human.shadows import ShadowModel
@@ -213,11 +214,6 @@ def _residual_gain(rel: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int]
     return 1.0 + up
 
 
-def _overlaps(a, b) -> bool:
-    """Whether boxes a and b (x, y, w, h) overlap."""
-    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
-
-
 def median_background(images: list[np.ndarray]) -> np.ndarray:
     """Per-pixel temporal median of a few frames spread over time: the empty scene when people move.
 
@@ -331,7 +327,7 @@ class SaliencyGMMBackground:
         min_area = s.min_blob_area_px / s.scale**2
         big = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
         if big:
-            unknown = {i for i in big if not any(_overlaps(stats[i, :4] * s.scale, b) for b in known_xywh_px)}
+            unknown = {i for i in big if not any(overlaps(stats[i, :4] * s.scale, b) for b in known_xywh_px)}
             sal = self._difference_saliency(coarse_in) if s.saliency_min_ratio > 0 and unknown else None
             mean_sal = float(sal.mean()) + 1e-9 if sal is not None else 1.0
             for i in big:

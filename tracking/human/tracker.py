@@ -32,6 +32,7 @@ from tracking.human.background import (
     SaliencyGMMBackground,
     median_background,
 )
+from tracking.human.boxes import gap, grow, inside_fraction, overlaps
 from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
 from tracking.human.dynamic import DYNAMIC
@@ -47,7 +48,7 @@ from tracking.human.multitarget import (
     Track,
 )
 from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
-from tracking.human.tracks_io import STATES, TrackRow, TracksTable
+from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
 
@@ -178,8 +179,8 @@ class HumanTracker:
         keep = []
         zones = [z for z, _ in self.targets.reject_zones]
         for k, b in enumerate(fg.blobs):
-            near_track = any(_overlap(b.bbox_xywh_px, _grow(p, 0.2)) for p in boxes_pred)
-            if not near_track and any(_inside_fraction(b.bbox_xywh_px, z) >= 0.5 for z in zones):
+            near_track = any(overlaps(b.bbox_xywh_px, grow(p, 0.2)) for p in boxes_pred)
+            if not near_track and any(inside_fraction(b.bbox_xywh_px, z) >= 0.5 for z in zones):
                 continue  # a rejected distractor (swaying bush, flag) still being absorbed by the background
             if near_track or b.saliency_ratio >= s.background.saliency_min_ratio:
                 keep.append(k)
@@ -192,11 +193,11 @@ class HumanTracker:
                 i = parent[i]
             return i
 
-        owner = [{n for n, p in enumerate(boxes_pred) if _inside_fraction(b, _grow(p, 0.1)) >= 0.5} for b in boxes]
+        owner = [{n for n, p in enumerate(boxes_pred) if inside_fraction(b, grow(p, 0.1)) >= 0.5} for b in boxes]
         for i in range(len(keep)):
             for j in range(i + 1, len(keep)):
                 # near each other, or both mostly inside one tracked person's predicted box (a pole in front)
-                if _gap(boxes[i], boxes[j]) <= s.cluster_gap_px or (len(owner[i]) == 1 and owner[i] == owner[j]):
+                if gap(boxes[i], boxes[j]) <= s.cluster_gap_px or (len(owner[i]) == 1 and owner[i] == owner[j]):
                     parent[find(i)] = find(j)
         groups: dict[int, list[int]] = {}
         for i in range(len(keep)):
@@ -298,12 +299,12 @@ class HumanTracker:
     def _mask_reject_zones(self, weight: np.ndarray, roi: tuple[int, int, int, int], boxes_pred: list) -> None:
         """Zero the weights inside rejected-distractor zones, except where a tracked person is predicted."""
         x0, y0, w, h = roi
-        zones = [z for z, _ in self.targets.reject_zones if _overlap(z, roi)]
+        zones = [z for z, _ in self.targets.reject_zones if overlaps(z, roi)]
         if not zones:
             return
         keep = np.zeros(weight.shape, bool)
         for p in boxes_pred:
-            px, py, pw, ph = (int(round(v)) for v in _grow(p, 0.1))
+            px, py, pw, ph = (int(round(v)) for v in grow(p, 0.1))
             keep[max(0, py - y0):max(0, py + ph - y0), max(0, px - x0):max(0, px + pw - x0)] = True
         for zx, zy, zw, zh in zones:
             sl = np.s_[max(0, int(zy) - y0):max(0, int(zy + zh) - y0), max(0, int(zx) - x0):max(0, int(zx + zw) - x0)]
@@ -319,7 +320,7 @@ class HumanTracker:
         min_area = self.settings.background.min_blob_area_px / cs**2
         x0, y0, w, h = roi
         for p in boxes_pred:
-            px, py, pw, ph = _grow(p, 0.2)  # the boxes the background model was given
+            px, py, pw, ph = grow(p, 0.2)  # the boxes the background model was given
             xa, ya = max(x0, int(px) // cs * cs), max(y0, int(py) // cs * cs)
             xb, yb = min(x0 + w, -(-int(px + pw) // cs) * cs), min(y0 + h, -(-int(py + ph) // cs) * cs)
             if xb <= xa or yb <= ya:
@@ -363,7 +364,7 @@ class HumanTracker:
             raise InputError(f"frame {frame.index} is {image.shape[1]}x{image.shape[0]}, "
                              f"the tracker was set up for {self.width_px}x{self.height_px}")
         boxes_pred = self._predicted_boxes(frame.t_s)
-        fg = self.background.apply(image, [_grow(p, 0.2) for p in boxes_pred])
+        fg = self.background.apply(image, [grow(p, 0.2) for p in boxes_pred])
         sil = [x for c in self._clusters(fg, boxes_pred) for x in self._silhouettes(image, fg, c, boxes_pred)]
         if s.split_merged and self.person_size.ready:
             sil = [part for x in sil for part in self._split(*x)]
@@ -382,7 +383,7 @@ class HumanTracker:
         zones = [z for z, _ in self.targets.reject_zones]
         self._clean_boxes = {k: v for k, v in self._clean_boxes.items() if k in {t.key for t in tracks}}
         for t in tracks:
-            if t.detection_index >= 0 and not any(_overlap(t.bbox_xywh_px, z) for z in zones):
+            if t.detection_index >= 0 and not any(overlaps(t.bbox_xywh_px, z) for z in zones):
                 self._clean_boxes[t.key] = (t.bbox_xywh_px.copy(), frame.t_s)
         for t in tracks:  # confirmed, isolated, whole people teach the expected size
             if t.state == CONFIRMED and t.detection_index >= 0 and not t.merged and not det.clipped[t.detection_index]:
@@ -411,7 +412,7 @@ class HumanTracker:
         """Motion is measured only for candidates: an established track's speed comes from its filter."""
         for t in self.targets.tracks:
             if t.established:
-                x, y, w, h = _grow(t.bbox_xywh_px, 0.1)
+                x, y, w, h = grow(t.bbox_xywh_px, 0.1)
                 if x <= uv[0] <= x + w and y <= uv[1] <= y + h:
                     return True
         return False
@@ -500,56 +501,6 @@ class HumanTracker:
         return hold
 
 
-def _grow(b, frac: float) -> tuple[float, float, float, float]:
-    x, y, w, h = b
-    return (x - frac * w, y - frac * h, w * (1 + 2 * frac), h * (1 + 2 * frac))
-
-
-def _overlap(a, b) -> bool:
-    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
-
-
-def _inside_fraction(a, zone) -> float:
-    """Fraction of box a's area inside box zone."""
-    ix = max(0.0, min(a[0] + a[2], zone[0] + zone[2]) - max(a[0], zone[0]))
-    iy = max(0.0, min(a[1] + a[3], zone[1] + zone[3]) - max(a[1], zone[1]))
-    return ix * iy / max(a[2] * a[3], 1e-9)
-
-
-def _gap(a, b) -> float:
-    gx = max(0.0, max(a[0], b[0]) - min(a[0] + a[2], b[0] + b[2]))
-    gy = max(0.0, max(a[1], b[1]) - min(a[1] + a[3], b[1] + b[3]))
-    return max(gx, gy)
-
-
-class _RowBuffer:
-    """Tracks-table rows in growing numpy blocks (about 100 bytes a row, no Python objects per row)."""
-
-    def __init__(self) -> None:
-        self._num = np.zeros((1024, 12))
-        self._state = np.zeros(1024, np.int8)
-        self.n = 0
-
-    def extend(self, rows) -> None:
-        for r in rows:
-            if self.n == len(self._num):
-                self._num = np.concatenate([self._num, np.zeros_like(self._num)])
-                self._state = np.concatenate([self._state, np.zeros_like(self._state)])
-            self._num[self.n] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
-            self._state[self.n] = STATES.index(r.state)
-            self.n += 1
-
-    def table(self) -> TracksTable:
-        """The rows sorted by frame then track (confirmation releases earlier frames late)."""
-        order = np.lexsort((self._num[: self.n, 2], self._num[: self.n, 0]))
-        self._num[: self.n] = self._num[order]
-        self._state[: self.n] = self._state[order]
-        a = self._num[: self.n]
-        cov = np.stack([a[:, 9], a[:, 10], a[:, 10], a[:, 11]], axis=1).reshape(-1, 2, 2)
-        return TracksTable(a[:, 0].astype(np.int64), a[:, 1], a[:, 2].astype(np.int64), a[:, 3:5], a[:, 5:9], cov,
-                           np.array(STATES, dtype=object)[self._state[: self.n]])
-
-
 def bootstrap_background(path: str | os.PathLike, settings: HumanTrackerSettings, *, start: int = 0,
                          stop: int | None = None) -> np.ndarray:
     """Temporal median of ``bootstrap_frames`` frames spread over the first ``bootstrap_span_s`` of a video."""
@@ -620,7 +571,7 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
             warm.process(frame)
         person_size = warm.person_size
     tracker = HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
-    buf = _RowBuffer()
+    buf = RowBuffer()
     for frame in reader:
         result = tracker.process(frame)
         buf.extend(result.rows)

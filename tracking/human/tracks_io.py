@@ -205,3 +205,31 @@ def read_tracks_csv(path: str | os.PathLike) -> TracksTable:
     if not path.is_file():
         raise InputError(f"{path}: tracks table not found")
     return parse_tracks_csv(path.read_text(encoding="utf-8"), str(path))
+
+
+class RowBuffer:
+    """Tracks-table rows in growing numpy blocks (about 100 bytes a row, no Python objects per row)."""
+
+    def __init__(self) -> None:
+        self._num = np.zeros((1024, 12))
+        self._state = np.zeros(1024, np.int8)
+        self.n = 0
+
+    def extend(self, rows) -> None:
+        for r in rows:
+            if self.n == len(self._num):
+                self._num = np.concatenate([self._num, np.zeros_like(self._num)])
+                self._state = np.concatenate([self._state, np.zeros_like(self._state)])
+            self._num[self.n] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
+            self._state[self.n] = STATES.index(r.state)
+            self.n += 1
+
+    def table(self) -> TracksTable:
+        """The rows sorted by frame then track (confirmation releases earlier frames late)."""
+        order = np.lexsort((self._num[: self.n, 2], self._num[: self.n, 0]))
+        self._num[: self.n] = self._num[order]
+        self._state[: self.n] = self._state[order]
+        a = self._num[: self.n]
+        cov = np.stack([a[:, 9], a[:, 10], a[:, 10], a[:, 11]], axis=1).reshape(-1, 2, 2)
+        return TracksTable(a[:, 0].astype(np.int64), a[:, 1], a[:, 2].astype(np.int64), a[:, 3:5], a[:, 5:9], cov,
+                           np.array(STATES, dtype=object)[self._state[: self.n]])
