@@ -113,16 +113,23 @@ def pair_epochs(t_a_s: np.ndarray, t_b_s: np.ndarray, tolerance_s: float) -> tup
     return np.flatnonzero(ok), j[ok]
 
 
-def epipolar_distance_px(stereo: StereoCalibration, uv_left_px: np.ndarray, uv_right_px: np.ndarray) -> np.ndarray:
-    """(N,) symmetric epipolar distance (mean of both point-to-line distances, undistorted px)."""
+def signed_epipolar_distance_px(stereo: StereoCalibration, uv_left_px: np.ndarray,
+                                uv_right_px: np.ndarray) -> np.ndarray:
+    """(N,) signed symmetric epipolar distance (undistorted px): the mean of both point-to-line distances with
+    the sign of the algebraic residual ``x_rᵀ F x_l``."""
     cl, cr = stereo.left.camera, stereo.right.camera
     F = fundamental_from_poses(cl, cr, np.eye(4), stereo.T_right_left)
     xl = np.column_stack([undistort_to_pixels(cl, uv_left_px), np.ones(len(uv_left_px))])
     xr = np.column_stack([undistort_to_pixels(cr, uv_right_px), np.ones(len(uv_right_px))])
     lr = xl @ F.T  # lines in the right image
     ll = xr @ F  # lines in the left image
-    alg = np.abs(np.sum(xr * lr, axis=1))
+    alg = np.sum(xr * lr, axis=1)
     return 0.5 * (alg / np.hypot(lr[:, 0], lr[:, 1]) + alg / np.hypot(ll[:, 0], ll[:, 1]))
+
+
+def epipolar_distance_px(stereo: StereoCalibration, uv_left_px: np.ndarray, uv_right_px: np.ndarray) -> np.ndarray:
+    """(N,) symmetric epipolar distance (mean of both point-to-line distances, undistorted px)."""
+    return np.abs(signed_epipolar_distance_px(stereo, uv_left_px, uv_right_px))
 
 
 def associate(

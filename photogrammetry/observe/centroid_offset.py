@@ -26,8 +26,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from photogrammetry.association import signed_epipolar_distance_px
 from photogrammetry.camera import StereoCalibration
-from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
 
 MEDIAN_CHI2_1 = 0.455  # median of χ²₁
 PRIOR_TAU_S = 1.0  # correlation time (s) without enough data to fit one: about one gait cycle
@@ -61,19 +61,6 @@ class CentroidOffset:
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-def signed_epipolar_distance_px(stereo: StereoCalibration, uv_left_px: np.ndarray,
-                                uv_right_px: np.ndarray) -> np.ndarray:
-    """(N,) signed symmetric epipolar distance (undistorted px): the mean of both point-to-line distances with
-    the sign of the algebraic residual ``x_rᵀ F x_l``."""
-    cl, cr = stereo.left.camera, stereo.right.camera
-    F = fundamental_from_poses(cl, cr, np.eye(4), stereo.T_right_left)
-    xl = np.column_stack([undistort_to_pixels(cl, uv_left_px), np.ones(len(uv_left_px))])
-    xr = np.column_stack([undistort_to_pixels(cr, uv_right_px), np.ones(len(uv_right_px))])
-    lr, ll = xl @ F.T, xr @ F
-    alg = np.sum(xr * lr, axis=1)
-    return 0.5 * (alg / np.hypot(lr[:, 0], lr[:, 1]) + alg / np.hypot(ll[:, 0], ll[:, 1]))
 
 
 def lag_correlation(series: list[tuple[np.ndarray, np.ndarray]], bin_s: float,

@@ -19,7 +19,7 @@ from photogrammetry.adjustment.build import fit_ground_plane
 from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
-from photogrammetry.observe.centroid_offset import CentroidOffset, estimate_offset
+from photogrammetry.observe.centroid_offset import MEDIAN_CHI2_1, CentroidOffset, estimate_offset
 from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.poses import invert
@@ -28,7 +28,6 @@ from photogrammetry.resection import MIN_POINTS, resect
 GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
 GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
 GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
-MEDIAN_CHI2_1 = 0.455  # median of χ²₁
 
 
 def person_geometry(left_camera: CameraModel, control_xyz_m: np.ndarray, marked_xyz_m: np.ndarray,
@@ -42,6 +41,16 @@ def person_geometry(left_camera: CameraModel, control_xyz_m: np.ndarray, marked_
     return PersonGeometry(invert(T_cam_world), plane)
 
 
+def paired_rows(obs: Observations, stereo: StereoCalibration
+                ) -> tuple[Observations, Observations, np.ndarray, np.ndarray]:
+    """The left and right rows of ``obs`` and the indices (into each) of the epochs both cameras measured."""
+    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
+    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
+    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
+    il, ir = (np.array(pairs, dtype=np.int64).T if pairs else (np.zeros(0, np.int64), np.zeros(0, np.int64)))
+    return left, right, il, ir
+
+
 def model_error_px(obs: Observations, stereo: StereoCalibration) -> float:
     """σ (px, per axis) of the silhouette-centroid model error from the paired epochs' epipolar distances.
 
@@ -49,12 +58,9 @@ def model_error_px(obs: Observations, stereo: StereoCalibration) -> float:
     than the tracker's centroid noise. For isotropic per-view errors of σ the symmetric distance is N(0, 2σ²):
     σ² = median(d²) / (2 · 0.455). 0 with < 5 paired epochs.
     """
-    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
-    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
-    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
-    if len(pairs) < 5:
+    left, right, il, ir = paired_rows(obs, stereo)
+    if len(il) < 5:
         return 0.0
-    il, ir = np.array(pairs).T
     d = epipolar_distance_px(stereo, left.uv_px[il], right.uv_px[ir])
     return float(np.sqrt(np.median(d**2) / (2 * MEDIAN_CHI2_1)))
 
@@ -118,12 +124,9 @@ def drop_lone_non_persons(assoc: Association, left: CameraTracks, right: CameraT
 def centroid_offset(obs: Observations, stereo: StereoCalibration) -> CentroidOffset | None:
     """The offset process fitted to the paired epochs of ``obs`` (target rows of both cameras; a pair label
     is the target id's track part ``trkN``)."""
-    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
-    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
-    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
-    if len(pairs) < 5:
+    left, right, il, ir = paired_rows(obs, stereo)
+    if len(il) < 5:
         return None
-    il, ir = np.array(pairs).T
     xyz = rays_meet(stereo, stereo.left.camera.normalized_from_pixels(left.uv_px[il]),
                     stereo.right.camera.normalized_from_pixels(right.uv_px[ir]))
     track = np.array([p.split("@", 1)[0] for p in left.point_id[il].tolist()])
