@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from tracking.errors import InputError
-from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks, measure_blob
+from tracking.human.detections import (
+    BlobMask,
+    CentroidCovarianceModel,
+    Detections,
+    detections_from_masks,
+    measure_blob,
+    measure_head,
+)
 
 
 def _rect(h: int, w: int, pad: int = 2) -> np.ndarray:
@@ -66,3 +73,36 @@ def test_bad_detections_raise():
         CentroidCovarianceModel(edge_sigma_px=-1)
     with pytest.raises(InputError):
         detections_from_masks([BlobMask(_rect(3, 3), 0, 0)], [], [])
+
+
+def _person(shadow: int = 0) -> np.ndarray:
+    """A 90 px tall silhouette: a 12 px wide head disc centred on column 20.0 above a 24 px wide body, with an
+    optional ground shadow running ``shadow`` px to the right at the bottom."""
+    m = np.zeros((100, 40 + shadow), np.float32)
+    yy, xx = np.mgrid[0:100, 0:40 + shadow]
+    m[(xx - 20) ** 2 + (yy - 11) ** 2 <= 36] = 1.0
+    m[16:95, 8:33] = 1.0
+    if shadow:
+        m[88:95, 33:33 + shadow] = 1.0
+    return m
+
+
+def test_head_point_is_the_top_of_the_head_and_ignores_shadow_and_legs():
+    head, cov = measure_head(BlobMask(_person(), 300, 40))
+    assert head[0] == pytest.approx(320.0, abs=0.05) and head[1] == pytest.approx(40 + 5 - 0.5)
+    assert np.all(np.linalg.eigvalsh(cov) > 0)
+    # a ground shadow moves the centroid right and down; the head point stays
+    _, c0, *_ = measure_blob(BlobMask(_person(), 300, 40))
+    _, c1, *_ = measure_blob(BlobMask(_person(shadow=30), 300, 40))
+    shadowed, _ = measure_head(BlobMask(_person(shadow=30), 300, 40))
+    assert c1[0] - c0[0] > 2.0
+    assert np.allclose(shadowed, head, atol=0.05)
+
+
+def test_head_point_is_not_measured_when_the_head_is_cut():
+    assert np.all(np.isnan(measure_head(BlobMask(_person(), 0, 0), clip_top=True)[0]))
+    m = _person()[:, 14:]  # the head touches the left edge of a crop clipped on the left
+    assert np.all(np.isnan(measure_head(BlobMask(m, 0, 0), clip_left=True)[0]))
+    assert np.all(np.isfinite(measure_head(BlobMask(m, 0, 0))[0]))
+    det = detections_from_masks([BlobMask(_person(), 0, 0)], [1.0], [(False, True, False, False)])
+    assert det.head_px.shape == (1, 2) and np.all(np.isnan(det.head_px))

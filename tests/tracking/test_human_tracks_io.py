@@ -60,3 +60,14 @@ def test_bad_tables_raise():
         write_tracks_csv(TracksTable.from_rows(ROWS), "/nonexistent/dir/tracks.csv")
     with pytest.raises(InputError, match="empty"):
         parse_tracks_csv("# only a comment\n")
+
+
+def test_head_columns_round_trip_and_old_tables_read_with_nan_heads(tmp_path):
+    head = (12.5, 3.5, 1.1, 0.0, 1.2)
+    rows = [ROWS[0] + head, ROWS[1]]  # a measured head, and a predicted row without one
+    back = read_tracks_csv(write_tracks_csv(TracksTable.from_rows(rows), tmp_path / "t.csv"))
+    assert np.allclose(back.head_px[0], [12.5, 3.5]) and np.allclose(back.head_cov_px2[0], [[1.1, 0], [0, 1.2]])
+    assert np.all(np.isnan(back.head_px[1])) and np.all(np.isnan(back.head_cov_px2[1]))
+    old = "\n".join([",".join(COLUMNS[:13]), "0,0.0,1,10,20,5,6,10,30,0.04,0,0.09,confirmed"])
+    table = parse_tracks_csv(old)
+    assert len(table) == 1 and np.all(np.isnan(table.head_px))

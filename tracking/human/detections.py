@@ -9,6 +9,13 @@ over ``edge_corr_px`` of boundary, moves the centroid by
 
 (A = mask area), plus a floor, plus a term along each axis where the blob is clipped by the image
 border or the processing region (a clipped silhouette's centroid is biased towards the inside).
+
+A detection also measures its **head point** (``measure_head``): u the weighted centroid column of the
+silhouette's top ``HEAD_FRACTION`` of its height (the head), v the top edge of the silhouette (the pixel boundary
+above the top row). It is the image of the top of the head, the body part that no shadow on the ground, no foot
+spread of the gait and no lower occluder (a bench, a car, the crowd in front) changes: the silhouette's bottom
+and sides, and with them its centroid, move with all of those. NaN when the head is cut by the image or the
+processing region.
 """
 
 from __future__ import annotations
@@ -65,6 +72,8 @@ class Detections:
     cov_px2: (N, 2, 2) float64 symmetric positive-definite covariance of the centroid, px².
     clipped: (N,) bool, the blob touches the image border or the processing region.
     masks: N BlobMask crops (same order).
+    head_px: (N, 2) float64 head point (u, v), distorted px (``measure_head``; NaN where not measured).
+    head_cov_px2: (N, 2, 2) float64 its covariance, px² (NaN where not measured).
     """
 
     bbox_xywh_px: np.ndarray
@@ -75,9 +84,17 @@ class Detections:
     cov_px2: np.ndarray
     clipped: np.ndarray
     masks: tuple[BlobMask, ...] = field(default=())
+    head_px: np.ndarray | None = None
+    head_cov_px2: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.area_px)
+        for name, shape in (("head_px", (n, 2)), ("head_cov_px2", (n, 2, 2))):
+            value = getattr(self, name)
+            value = np.full(shape, np.nan) if value is None else np.asarray(value, dtype=np.float64)
+            if value.shape != shape:
+                raise InputError(f"Detections.{name} must have shape {shape}, got {value.shape}")
+            object.__setattr__(self, name, value)
         shapes = {"bbox_xywh_px": (n, 4), "centroid_px": (n, 2), "moments_px2": (n, 3), "area_px": (n,),
                   "score": (n,), "cov_px2": (n, 2, 2), "clipped": (n,)}
         for name, shape in shapes.items():
@@ -110,7 +127,8 @@ class Detections:
         idx = np.arange(len(self))[keep]
         return Detections(self.bbox_xywh_px[idx], self.centroid_px[idx], self.moments_px2[idx],
                           self.area_px[idx], self.score[idx], self.cov_px2[idx], self.clipped[idx],
-                          tuple(self.masks[i] for i in idx) if self.masks else ())
+                          tuple(self.masks[i] for i in idx) if self.masks else (), self.head_px[idx],
+                          self.head_cov_px2[idx])
 
 
 def measure_blob(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = False, clip_right: bool = False,
@@ -147,6 +165,45 @@ def measure_blob(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = Fa
     return bbox, centroid, moments, float(area), cov
 
 
+HEAD_FRACTION = 0.13
+"""Head height (vertex to chin) as a fraction of stature: 0.13 (about 1/7.5, the anthropometric canon; adult
+head height 21–24 cm at statures 1.60–1.85 m). The head point's column is the centroid of this top share of the
+silhouette's height."""
+
+
+def measure_head(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = False, clip_right: bool = False,
+                 model: CentroidCovarianceModel | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Head point (2,) (u, v) in distorted px and its covariance (2, 2) in px² (module docstring); NaN when the
+    silhouette is clipped at the top, or at a side its head slice touches.
+
+    u: weighted centroid column of the rows within ``HEAD_FRACTION`` × the silhouette height of its top row; its
+    variance is the boundary formula of the module docstring over the slice's side edges. v: the top row's upper
+    pixel boundary (OpenCV pixel centres are integers, so ``top − 0.5``); its variance is the boundary σ² plus the
+    quantisation 1/12 px². Both get the floor."""
+    model = model or CentroidCovarianceModel()
+    nan = (np.full(2, np.nan), np.full((2, 2), np.nan))
+    w = np.ascontiguousarray(mask.weights, dtype=np.float32)
+    binary = w >= 0.5
+    rows = np.flatnonzero(binary.any(axis=1))
+    if clip_top or len(rows) == 0:
+        return nan
+    top, bottom = int(rows[0]), int(rows[-1])
+    n = max(2, int(round(HEAD_FRACTION * (bottom - top + 1))))
+    head = np.where(binary[top:top + n], w[top:top + n], 0.0)
+    cols = np.flatnonzero(head.any(axis=0))
+    if (clip_left and cols[0] == 0) or (clip_right and cols[-1] == w.shape[1] - 1):
+        return nan
+    area = float(head.sum())
+    u_local = float(head.sum(axis=0) @ np.arange(w.shape[1])) / area
+    left = np.argmax(head > 0, axis=1)
+    right = w.shape[1] - 1 - np.argmax(head[:, ::-1] > 0, axis=1)
+    filled = head.any(axis=1)
+    d = np.concatenate([left[filled], right[filled]]) - u_local
+    var_u = model.edge_sigma_px**2 * model.edge_corr_px / area**2 * float(d @ d) + model.floor_px**2
+    var_v = model.edge_sigma_px**2 + 1.0 / 12.0 + model.floor_px**2
+    return (np.array([u_local + mask.x0, top - 0.5 + mask.y0]), np.diag([var_u, var_v]))
+
+
 def detections_from_masks(masks: list[BlobMask], scores: list[float], clips: list[tuple[bool, bool, bool, bool]],
                           model: CentroidCovarianceModel | None = None) -> Detections:
     """Detections of a frame from silhouette crops, their scores and (left, top, right, bottom) clip flags."""
@@ -156,6 +213,8 @@ def detections_from_masks(masks: list[BlobMask], scores: list[float], clips: lis
         return Detections.empty()
     rows = [measure_blob(mk, clip_left=c[0], clip_top=c[1], clip_right=c[2], clip_bottom=c[3], model=model)
             for mk, c in zip(masks, clips)]
+    heads = [measure_head(mk, clip_left=c[0], clip_top=c[1], clip_right=c[2], model=model)
+             for mk, c in zip(masks, clips)]
     return Detections(
         bbox_xywh_px=np.array([r[0] for r in rows]),
         centroid_px=np.array([r[1] for r in rows]),
@@ -165,4 +224,6 @@ def detections_from_masks(masks: list[BlobMask], scores: list[float], clips: lis
         cov_px2=np.array([r[4] for r in rows]),
         clipped=np.array([any(c) for c in clips]),
         masks=tuple(masks),
+        head_px=np.array([h[0] for h in heads]),
+        head_cov_px2=np.array([h[1] for h in heads]),
     )

@@ -51,6 +51,8 @@ from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, grou
 from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
 from tracking.video import Frame, VideoInfo, VideoReader
 
+_NO_HEAD, _NO_HEAD_COV = np.full(2, np.nan), np.full((2, 2), np.nan)  # a predicted row measures no head
+
 
 @dataclass(frozen=True)
 class HumanTrackerSettings:
@@ -477,8 +479,10 @@ class HumanTracker:
             bbox = tr.bbox_xywh_px
             state = tr.state if tr.state in (COASTING, LOST, TENTATIVE) else COASTING
         x, y, w, h = (float(v) for v in bbox)
+        head, hcov = (det.head_px[i], det.head_cov_px2[i]) if tr.detection_index >= 0 else (_NO_HEAD, _NO_HEAD_COV)
         return TrackRow(frame.index, frame.t_s, tr.track_id, float(uv[0]), float(uv[1]), x, y, w, h,
-                        float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state)
+                        float(cov[0, 0]), float(0.5 * (cov[0, 1] + cov[1, 0])), float(cov[1, 1]), state,
+                        float(head[0]), float(head[1]), float(hcov[0, 0]), float(hcov[0, 1]), float(hcov[1, 1]))
 
     def _hold_mask(self, tracks: list[Track]) -> np.ndarray | None:
         held = [t for t in tracks if self.targets.is_held(t)]

@@ -1,9 +1,12 @@
 """The tracks table of one camera (docs/formats.md) in memory and as CSV, written atomically.
 
-Columns: ``frame,t_s,track_id,u_px,v_px,x_px,y_px,w_px,h_px,cov_uu_px2,cov_uv_px2,cov_vv_px2,state``.
-(u, v) is the reference point (silhouette centroid, distorted px); (x, y, w, h) the bounding box; the
-covariance is that of (u, v) in px²; ``state`` is tentative, confirmed, coasting or lost. Lines starting
-with ``#`` are comments (the writer records the source video and frame size there).
+Columns: ``frame,t_s,track_id,u_px,v_px,x_px,y_px,w_px,h_px,cov_uu_px2,cov_uv_px2,cov_vv_px2,state``, then
+``head_u_px,head_v_px,cov_head_uu_px2,cov_head_uv_px2,cov_head_vv_px2``.
+(u, v) is the silhouette centroid (distorted px); (x, y, w, h) the bounding box; the covariance is that of
+(u, v) in px²; ``state`` is tentative, confirmed, coasting or lost; the head point (``tracking.human.detections.
+measure_head``: the top of the head) and its covariance are empty (NaN) where the head was not measured (a
+predicted row, a head cut by the image). Tables written before the head columns existed read with NaN heads.
+Lines starting with ``#`` are comments (the writer records the source video and frame size there).
 """
 
 from __future__ import annotations
@@ -22,8 +25,10 @@ import numpy as np
 from tracking.atomic import atomic_write_text
 from tracking.errors import InputError
 
-COLUMNS = ("frame", "t_s", "track_id", "u_px", "v_px", "x_px", "y_px", "w_px", "h_px",
-           "cov_uu_px2", "cov_uv_px2", "cov_vv_px2", "state")
+BASE_COLUMNS = ("frame", "t_s", "track_id", "u_px", "v_px", "x_px", "y_px", "w_px", "h_px",
+                "cov_uu_px2", "cov_uv_px2", "cov_vv_px2", "state")
+HEAD_COLUMNS = ("head_u_px", "head_v_px", "cov_head_uu_px2", "cov_head_uv_px2", "cov_head_vv_px2")
+COLUMNS = BASE_COLUMNS + HEAD_COLUMNS
 
 
 class TrackState(StrEnum):
@@ -37,7 +42,7 @@ class TrackState(StrEnum):
 
 
 STATES = tuple(s.value for s in TrackState)
-_FLOAT_COLS = COLUMNS[3:12]
+_NAN = float("nan")
 
 
 class TrackRow(NamedTuple):
@@ -56,6 +61,11 @@ class TrackRow(NamedTuple):
     cov_uv_px2: float
     cov_vv_px2: float
     state: TrackState
+    head_u_px: float = _NAN
+    head_v_px: float = _NAN
+    cov_head_uu_px2: float = _NAN
+    cov_head_uv_px2: float = _NAN
+    cov_head_vv_px2: float = _NAN
 
     @property
     def bbox_xywh_px(self) -> tuple[float, float, float, float]:
@@ -71,7 +81,8 @@ class TracksTable:
     """Long table of per-frame track states of one camera (N rows, parallel arrays).
 
     frame: (N,) int64; t_s: (N,) float64 s; track_id: (N,) int64; uv_px: (N, 2) float64 reference point;
-    bbox_xywh_px: (N, 4) float64; cov_px2: (N, 2, 2) float64 symmetric PSD, px²; state: (N,) str.
+    bbox_xywh_px: (N, 4) float64; cov_px2: (N, 2, 2) float64 symmetric PSD, px²; state: (N,) str;
+    head_px: (N, 2) float64 head point, px, and head_cov_px2: (N, 2, 2) px², NaN where not measured (None: all NaN).
     """
 
     frame: np.ndarray
@@ -81,9 +92,17 @@ class TracksTable:
     bbox_xywh_px: np.ndarray
     cov_px2: np.ndarray
     state: np.ndarray
+    head_px: np.ndarray | None = None
+    head_cov_px2: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.frame)
+        for name, shape in (("head_px", (n, 2)), ("head_cov_px2", (n, 2, 2))):
+            value = getattr(self, name)
+            value = np.full(shape, np.nan) if value is None else np.asarray(value, dtype=np.float64)
+            if value.shape != shape:
+                raise InputError(f"TracksTable.{name} must have shape {shape}, got {value.shape}")
+            object.__setattr__(self, name, value)
         spec = {"frame": ((n,), np.int64), "t_s": ((n,), np.float64), "track_id": ((n,), np.int64),
                 "uv_px": ((n, 2), np.float64), "bbox_xywh_px": ((n, 4), np.float64),
                 "cov_px2": ((n, 2, 2), np.float64)}
@@ -114,8 +133,8 @@ class TracksTable:
 
     @staticmethod
     def from_rows(rows: Iterable[Sequence]) -> TracksTable:
-        """Rows ordered as ``COLUMNS`` (13 values each)."""
-        rows = list(rows)
+        """Rows ordered as ``COLUMNS`` (18 values each, or the 13 of ``BASE_COLUMNS``: no head measured)."""
+        rows = [tuple(r) + (_NAN,) * len(HEAD_COLUMNS) if len(r) == len(BASE_COLUMNS) else tuple(r) for r in rows]
         for r in rows:
             if len(r) != len(COLUMNS):
                 raise InputError(f"TracksTable row needs {len(COLUMNS)} values {COLUMNS}, got {len(r)}")
@@ -125,8 +144,10 @@ class TracksTable:
         cols = list(zip(*rows))
         f = np.array(cols[3:12], dtype=np.float64).T
         cov = np.stack([f[:, 6], f[:, 7], f[:, 7], f[:, 8]], axis=1).reshape(-1, 2, 2)
+        h = np.array(cols[13:18], dtype=np.float64).T
+        hcov = np.stack([h[:, 2], h[:, 3], h[:, 3], h[:, 4]], axis=1).reshape(-1, 2, 2)
         return TracksTable(np.array(cols[0], np.int64), np.array(cols[1], np.float64), np.array(cols[2], np.int64),
-                           f[:, 0:2], f[:, 2:6], cov, np.array(cols[12], dtype=object))
+                           f[:, 0:2], f[:, 2:6], cov, np.array(cols[12], dtype=object), h[:, 0:2], hcov)
 
     @staticmethod
     def concat(tables: Sequence[TracksTable]) -> TracksTable:
@@ -137,15 +158,17 @@ class TracksTable:
         """The table as tuples ordered as ``COLUMNS``."""
         out = []
         for i in range(len(self)):
-            c = self.cov_px2[i]
+            c, hc = self.cov_px2[i], self.head_cov_px2[i]
             out.append((int(self.frame[i]), float(self.t_s[i]), int(self.track_id[i]), *map(float, self.uv_px[i]),
                         *map(float, self.bbox_xywh_px[i]), float(c[0, 0]), float(c[0, 1]), float(c[1, 1]),
-                        str(self.state[i])))
+                        str(self.state[i]), *map(float, self.head_px[i]), float(hc[0, 0]), float(hc[0, 1]),
+                        float(hc[1, 1])))
         return out
 
     def select(self, keep: np.ndarray) -> TracksTable:
         return TracksTable(self.frame[keep], self.t_s[keep], self.track_id[keep], self.uv_px[keep],
-                           self.bbox_xywh_px[keep], self.cov_px2[keep], self.state[keep])
+                           self.bbox_xywh_px[keep], self.cov_px2[keep], self.state[keep], self.head_px[keep],
+                           self.head_cov_px2[keep])
 
     def of_track(self, track_id: int) -> TracksTable:
         return self.select(self.track_id == track_id)
@@ -163,8 +186,14 @@ def format_tracks_csv(table: TracksTable, comments: Sequence[str] = ()) -> str:
     writer.writerow(COLUMNS)
     for r in table.rows():
         writer.writerow([r[0], f"{r[1]:.6f}", r[2], *(f"{v:.4f}" for v in r[3:9]),
-                         *(f"{v:.6g}" for v in r[9:12]), r[12]])
+                         *(f"{v:.6g}" for v in r[9:12]), r[12], *(_cell(v, ".4f") for v in r[13:15]),
+                         *(_cell(v, ".6g") for v in r[15:18])])
     return buf.getvalue()
+
+
+def _cell(value: float, fmt: str) -> str:
+    """A float cell; NaN (not measured) is an empty cell."""
+    return "" if not np.isfinite(value) else format(value, fmt)
 
 
 def write_tracks_csv(table: TracksTable, path: str | os.PathLike, comments: Sequence[str] = ()) -> Path:
@@ -182,15 +211,17 @@ def parse_tracks_csv(text: str, source: str = "<text>") -> TracksTable:
         raise InputError(f"{source}: empty tracks table (expected header {','.join(COLUMNS)})")
     reader = csv.reader(lines)
     header = [h.strip().lower() for h in next(reader)]
-    missing = [c for c in COLUMNS if c not in header]
+    missing = [c for c in BASE_COLUMNS if c not in header]
     if missing:
         raise InputError(f"{source}: tracks table lacks columns {missing} (header must be {','.join(COLUMNS)})")
-    idx = [header.index(c) for c in COLUMNS]
+    idx = [header.index(c) for c in BASE_COLUMNS]
+    head_idx = [header.index(c) for c in HEAD_COLUMNS] if all(c in header for c in HEAD_COLUMNS) else []
     rows = []
     for k, rec in enumerate(reader, start=2):
         try:
             v = [rec[i].strip() for i in idx]
-            rows.append((int(v[0]), float(v[1]), int(v[2]), *(float(x) for x in v[3:12]), v[12]))
+            head = tuple(float(rec[i]) if rec[i].strip() else _NAN for i in head_idx) or (_NAN,) * len(HEAD_COLUMNS)
+            rows.append((int(v[0]), float(v[1]), int(v[2]), *(float(x) for x in v[3:12]), v[12], *head))
         except (ValueError, IndexError) as exc:
             raise InputError(f"{source}: bad tracks row {k} ({exc}): {','.join(rec)}") from None
     try:
@@ -211,7 +242,7 @@ class RowBuffer:
     """Tracks-table rows in growing numpy blocks (about 100 bytes a row, no Python objects per row)."""
 
     def __init__(self) -> None:
-        self._num = np.zeros((1024, 12))
+        self._num = np.zeros((1024, 17))
         self._state = np.zeros(1024, np.int8)
         self.n = 0
 
@@ -220,7 +251,8 @@ class RowBuffer:
             if self.n == len(self._num):
                 self._num = np.concatenate([self._num, np.zeros_like(self._num)])
                 self._state = np.concatenate([self._state, np.zeros_like(self._state)])
-            self._num[self.n] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
+            self._num[self.n, :12] = r[:12]  # the numeric fields of a TrackRow, in COLUMNS order
+            self._num[self.n, 12:] = r[13:18]
             self._state[self.n] = STATES.index(r.state)
             self.n += 1
 
@@ -231,5 +263,6 @@ class RowBuffer:
         self._state[: self.n] = self._state[order]
         a = self._num[: self.n]
         cov = np.stack([a[:, 9], a[:, 10], a[:, 10], a[:, 11]], axis=1).reshape(-1, 2, 2)
+        hcov = np.stack([a[:, 14], a[:, 15], a[:, 15], a[:, 16]], axis=1).reshape(-1, 2, 2)
         return TracksTable(a[:, 0].astype(np.int64), a[:, 1], a[:, 2].astype(np.int64), a[:, 3:5], a[:, 5:9], cov,
-                           np.array(STATES, dtype=object)[self._state[: self.n]])
+                           np.array(STATES, dtype=object)[self._state[: self.n]], a[:, 12:14], hcov)
