@@ -249,3 +249,13 @@ def _one_person(left: CameraTracks, right: CameraTracks, stereo: StereoCalibrati
     ok[idx] = test.consistent
     names, counts = np.unique(test.reason[~test.consistent], return_counts=True)
     return ok, float(np.mean(test.consistent)), dict(zip(names.tolist(), counts.tolist()))
+
+
+def paired_rows(obs: Observations, stereo: StereoCalibration
+                ) -> tuple[Observations, Observations, np.ndarray, np.ndarray]:
+    """The left and right rows of ``obs`` and the indices (into each) of the epochs both cameras measured."""
+    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
+    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
+    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
+    il, ir = (np.array(pairs, dtype=np.int64).T if pairs else (np.zeros(0, np.int64), np.zeros(0, np.int64)))
+    return left, right, il, ir

@@ -106,6 +106,7 @@ class AdjustmentSection:
     single_view_max_sigma_m: float | None = None  # drop one-camera epochs whose horizontal σ exceeds this (m)
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
     intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
+    target_point: str = "head"  # "head" (the head centre, from the silhouette top) or "centroid" (silhouette)
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,7 @@ _CHOICES = {
     ("adjustment", "mode"): ("two-stage", "joint"),
     ("adjustment", "robust"): ("huber", "cauchy", "none"),
     ("adjustment", "intrinsics"): ("fixed", "prior"),
+    ("adjustment", "target_point"): ("head", "centroid"),
 }
 
 

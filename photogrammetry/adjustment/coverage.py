@@ -86,15 +86,26 @@ def add_height_systematic(trajectories: list[Trajectory], camera_of_epoch: dict[
     return out
 
 
-TRACKED_POINT = ("the point where the cameras' silhouette-centroid rays meet: near the body's centre, about half "
-                 "the body height above the ground (not the feet, not the head); heights are of this point")
+TRACKED_POINTS = {
+    "head": ("the centre of the head (the sphere that the silhouette tops seen by the cameras belong to, "
+             "photogrammetry.observe.head): about 0.1 m below the top of the head, above the body's centre when "
+             "the person stands upright; heights are of this point"),
+    "centroid": ("the point where the cameras' silhouette-centroid rays meet: near the body's centre, about half "
+                 "the body height above the ground (not the feet, not the head); heights are of this point"),
+}
+DEFAULT_HEIGHTS_M = {"head": (1.60, 0.12), "centroid": (BODY_CENTRE_HEIGHT_M, BODY_CENTRE_HEIGHT_SIGMA_M)}
+"""Height (m) of the tracked point above the ground, and its σ, when no two-camera epoch measures it: the head
+centre of adults 1.5–1.95 m tall (σ of adult stature about 0.09 m, plus children and hats), or the body model's
+centroid height (module docstring)."""
 
 
-def tracked_point_height(trajectories: list[Trajectory], plane: tuple[float, float, float] | None) -> dict:
-    """What the trajectory's point is and how high it lies above the ground surface ``u = a e + b n + c`` (local
-    ENU, m) of the control points: median and robust spread (1.4826 MAD) over the two-camera epochs, which
-    measure it (one-camera epochs are cut at a prior height). Heights in the exports are of this point."""
-    out: dict = {"definition": TRACKED_POINT}
+def tracked_point_height(trajectories: list[Trajectory], plane: tuple[float, float, float] | None,
+                         point: str = "centroid") -> dict:
+    """What the trajectory's point is (``point``: ``"head"`` or ``"centroid"``) and how high it lies above the
+    ground surface ``u = a e + b n + c`` (local ENU, m) of the control points: median and robust spread (1.4826
+    MAD) over the two-camera epochs, which measure it (one-camera epochs are cut at a prior height). Heights in
+    the exports are of this point."""
+    out: dict = {"point": point, "definition": TRACKED_POINTS[point]}
     if plane is None:
         return out
     xyz = np.concatenate([t.xyz_m[t.n_views >= 2] for t in trajectories] or [np.zeros((0, 3))])

@@ -8,6 +8,8 @@
 - Motion: a constant-velocity prior on consecutive target epochs, a linear ``JacobianFactor`` (exact for points)
   in a ``LinearContainerFactor``.
 - Height: a linear prior on the target's height above the fitted ground plane, also a ``JacobianFactor``.
+- Track height (the person's shape): one height variable per track under a prior; each epoch's point at that
+  height above the ground plane, linear factors on (point, height).
 All pixels are the working (Cal3DS2-equivalent) pixels of ``lens.remove_extra_terms``.
 """
 
@@ -205,3 +207,25 @@ def add_height_prior(graph: gtsam.NonlinearFactorGraph, point_keys: Sequence[int
     model = gtsam.noiseModel.Isotropic.Sigma(1, sigma_m)
     for k in point_keys:
         graph.add(_linear(gtsam.JacobianFactor(k, n[None, :], np.array([d]), model), (k,)))
+
+
+def add_track_heights(graph: gtsam.NonlinearFactorGraph, track_key: int, point_keys: Sequence[int],
+                      plane: tuple[float, float, float], prior_m: tuple[float, float], epoch_sigma_m: float) -> None:
+    """One track's height variable (``track_key``, a Vector1, m) under ``prior_m`` = (mean, σ), and for every
+    epoch ``n · p − h = c`` ± ``epoch_sigma_m`` (its point lies at the track's height above ``u = a e + b n + c``).
+
+    A person's stature does not change along a track: the height is estimated from all its epochs together,
+    then holds every epoch's point to it: an epoch seen by one camera is its ray cut at that height, an epoch
+    seen by two no longer rests on its disparity alone (at 17 m from a 1.3 m base a 1 px disparity error is
+    30 cm of depth, a 3 cm height error ~5 cm of it from a camera 14 m up)."""
+    n, c = height_row(plane, 0.0)
+    graph.add(gtsam.PriorFactorVector(track_key, np.array([prior_m[0]]),
+                                      gtsam.noiseModel.Isotropic.Sigma(1, prior_m[1])))
+    model = gtsam.noiseModel.Isotropic.Sigma(1, epoch_sigma_m)
+    lin = gtsam.Values()
+    lin.insert(track_key, np.zeros(1))
+    for k in point_keys:
+        jf = gtsam.JacobianFactor(k, n[None, :], track_key, -np.ones((1, 1)), np.array([c]), model)
+        lv = gtsam.Values(lin)
+        lv.insert(k, _ZERO)
+        graph.add(gtsam.LinearContainerFactor(jf, lv))

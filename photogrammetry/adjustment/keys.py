@@ -9,6 +9,7 @@ CALIBRATION = "k"  # gtsam.Cal3DS2 of camera i (self-calibration under priors)
 CONTROL = "c"  # gtsam.Point3 of control/check point j (local ENU, m)
 TIE = "l"  # gtsam.Point3 of static tie point j
 TARGET = "p"  # gtsam.Point3 of target epoch j (one per epoch and track)
+TRACK_HEIGHT = "h"  # Vector1: height (m) of track j's tracked point above the ground plane (its shape)
 
 
 def camera(i: int) -> int:
@@ -29,6 +30,10 @@ def tie(j: int) -> int:
 
 def target(j: int) -> int:
     return gtsam.symbol(TARGET, j)
+
+
+def track_height(j: int) -> int:
+    return gtsam.symbol(TRACK_HEIGHT, j)
 
 
 def describe(key: int) -> str:

@@ -42,6 +42,12 @@ class AdjustmentSettings:
             points (m); None disables the height prior.
         height_prior_sigma_m: σ of that height (m).
         height_prior_on: ``"single"`` (only epochs seen by one camera) or ``"all"``.
+        track_height_prior_m: ``(mean, σ)`` (m) of the tracked point's height above the ground plane as a
+            property of each person: one height variable per track under this prior, every epoch's point at
+            that height ± ``track_height_epoch_sigma_m`` (the person's shape in the graph, ``factors.
+            add_track_heights``); None: no such variables. Needs the ground plane.
+        track_height_epoch_sigma_m: how far (m) one epoch's point may sit from its track's height (the head
+            bobs by about ±2.5 cm in the gait cycle and posture changes: 0.03 m).
         stereo_baseline_prior: tie the two cameras' relative pose to the stereo calibration (needs ``stereo``).
         stereo_sigma_rad, stereo_sigma_m: σ of that prior when the calibration has no ``std``.
         max_iterations: Levenberg–Marquardt iteration limit.
@@ -63,6 +69,8 @@ class AdjustmentSettings:
     height_prior_m: float | None = None
     height_prior_sigma_m: float = 0.1
     height_prior_on: str = "single"
+    track_height_prior_m: tuple[float, float] | None = None
+    track_height_epoch_sigma_m: float = 0.03
     stereo_baseline_prior: bool = False
     stereo_sigma_rad: float = 1e-3
     stereo_sigma_m: float = 5e-3
@@ -79,12 +87,15 @@ class AdjustmentSettings:
             if getattr(self, name) not in allowed:
                 raise InputError(f"AdjustmentSettings.{name}: expected one of {allowed}, got {getattr(self, name)!r}")
         positive = ("robust_k", "height_prior_sigma_m", "stereo_sigma_rad", "stereo_sigma_m", "relative_tolerance",
-                    "motion_max_gap_s", "min_control_spread_m", "offset_tau_s")
+                    "motion_max_gap_s", "min_control_spread_m", "offset_tau_s", "track_height_epoch_sigma_m")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"AdjustmentSettings.{name} must be > 0, got {getattr(self, name)!r}")
         if self.motion_prior_sigma_a_m_s2 is not None and not self.motion_prior_sigma_a_m_s2 > 0:
             raise InputError("AdjustmentSettings.motion_prior_sigma_a_m_s2 must be > 0 or None")
+        if self.track_height_prior_m is not None and not (len(self.track_height_prior_m) == 2
+                                                          and self.track_height_prior_m[1] > 0):
+            raise InputError("AdjustmentSettings.track_height_prior_m must be (mean, sigma > 0) or None")
         if self.offset_sigma_m is not None and not self.offset_sigma_m >= 0:
             raise InputError("AdjustmentSettings.offset_sigma_m must be >= 0 or None")
         if not 0 < self.snooping_alpha < 1:

@@ -2,10 +2,15 @@
 
 A first solve takes the two-camera epochs and the one-camera epochs within ``FIRST_SOLVE_SINGLE_VIEW_S`` of one
 (they interpolate). When one-camera epochs exist and a ground plane is known, the height prior is a given height
-or measured on the two-camera epochs of that first solve (``measured_height``), else the body model's, and the
+or measured on the two-camera epochs of that first solve (``measured_height``), else the body model's
+(``coverage.DEFAULT_HEIGHTS_M`` of the tracked point), and the
 adjustment is repeated with it; the one-camera covariances then carry the prior's track-wide error
 (``coverage.add_height_systematic``) and epochs whose σ says they are useless are dropped
 (``coverage.drop_useless``).
+
+With track height variables (``AdjustmentSettings.track_height_prior_m``: the head-centre reference point) there
+is no such two-pass: one solve holds every epoch to its track's estimated height, and a one-camera epoch's
+covariance carries that height's error through the graph's marginals.
 """
 
 from __future__ import annotations
@@ -16,12 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
-from photogrammetry.adjustment.coverage import (
-    BODY_CENTRE_HEIGHT_M,
-    BODY_CENTRE_HEIGHT_SIGMA_M,
-    add_height_systematic,
-    drop_useless,
-)
+from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M, add_height_systematic, drop_useless
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.observations import Observations
@@ -47,9 +47,15 @@ class SingleViewSolution:
 def solve_with_single_views(obs: Observations, calibrations: dict, control: list[ControlPoint],
                             base: AdjustmentSettings, stereo, height_prior: bool, height_m: float | None,
                             single_view_max_s: float | None, single_view_max_sigma_m: float | None,
-                            log=None) -> SingleViewSolution:
+                            log=None, point: str = "centroid") -> SingleViewSolution:
     """The module docstring's procedure. ``single_view_max_s`` None keeps every one-camera epoch (then
-    ``single_view_max_sigma_m`` decides); ``height_m`` None measures the height."""
+    ``single_view_max_sigma_m`` decides); ``height_m`` None measures the height; ``point`` (``"head"`` or
+    ``"centroid"``) is what the targets are of, for the height when nothing measures it."""
+    if base.track_height_prior_m is not None:  # the track heights in the graph cut every one-camera ray
+        keep_obs, far_single = drop_far_single_view(obs, single_view_max_s)
+        result, caught = solve(keep_obs, calibrations, control, base, stereo, log)
+        trajectories, useless = drop_useless(list(result.trajectories), single_view_max_sigma_m)
+        return SingleViewSolution(result, trajectories, None, far_single, useless, caught)
     first_obs, far_single = drop_far_single_view(obs, single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
     result, caught = solve(first_obs, calibrations, control, base, stereo, log)
     height = None
@@ -60,7 +66,7 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
         height = ((height_m, 0.05) if height_m is not None
                   else measured_height(result, control, first_obs, calibrations))
         if height is None:  # no two-camera epoch to measure it on: the body model's height
-            height = (BODY_CENTRE_HEIGHT_M, BODY_CENTRE_HEIGHT_SIGMA_M)
+            height = DEFAULT_HEIGHTS_M[point]
         keep_obs = obs if single_view_max_s is None else first_obs
         far_single = [] if single_view_max_s is None else far_single
         if log:

@@ -130,6 +130,8 @@ def _result(problem: Problem, original: Observations, net: NetworkResult, sol: T
         check_rmse_m=_rmse(res[roles == "check"]), control_rmse_m=_rmse(res[roles == "control"]),
         timings_s=timings, warnings=warns,
     )
+    if sol.track_heights:
+        qc["track_heights_m"] = {str(t): {"height_m": h, "sigma_m": sg} for t, (h, sg) in sol.track_heights.items()}
     qc["cameras"] = {n: {"key": keys.describe(keys.camera(i)),
                          "sigma_rot_rad": np.sqrt(np.diag(pose_cov[i])[:3]).tolist(),
                          "sigma_pos_m": np.sqrt(np.diag(pose_cov[i])[3:]).tolist()}

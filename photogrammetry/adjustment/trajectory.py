@@ -65,6 +65,7 @@ class TrajectorySolution:
     pose_cov: np.ndarray
     values: gtsam.Values | None
     warnings: tuple[str, ...] = ()
+    track_heights: dict | None = None  # track id → (height m, σ m) of the track height variables
 
 
 def target_data(problem: Problem) -> TargetData:
@@ -80,12 +81,23 @@ def target_data(problem: Problem) -> TargetData:
     return TargetData(uv, cov, np.all(np.isfinite(uv), axis=2), rows, e)
 
 
+def track_heights_on(problem: Problem) -> bool:
+    """Whether each track has a height variable (``settings.track_height_prior_m`` and a ground plane)."""
+    return problem.settings.track_height_prior_m is not None and problem.ground_plane is not None
+
+
+def track_index(problem: Problem) -> dict[int, int]:
+    """Track id → index of its height variable (``keys.track_height``)."""
+    return {int(t): i for i, t in enumerate(np.unique(problem.epochs.track_id).tolist())}
+
+
 def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(E,) bool included and (E,) bool height-prior-applied per epoch.
 
-    Multi-view epochs are always solved; single-view epochs only with a height prior (and a ground plane), or
-    with a motion prior on a stretch of their track that holds >= 2 multi-view epochs, a stretch being epochs
-    linked by gaps of at most ``motion_max_gap_s`` (the prior's chain). One camera's rays along a stretch without
+    Multi-view epochs are always solved; single-view epochs only with a height prior or track heights (and a
+    ground plane: the ray is cut at a height), or with a motion prior on a stretch of their track that holds
+    >= 2 multi-view epochs, a stretch being epochs linked by gaps of at most ``motion_max_gap_s`` (the prior's
+    chain). One camera's rays along a stretch without
     two multi-view epochs fix the positions only up to a scale about that camera's centre (constant velocity is
     kept by scaling), and an epoch outside any chain has nothing along its ray at all. The rest are left out.
     """
@@ -103,9 +115,9 @@ def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
                 members = idx[stretch == k]
                 if np.sum(multi[members]) >= 2:
                     ok_motion[members] = True
-    included = multi | (single & (height_on | ok_motion))
+    included = multi | (single & (height_on | ok_motion | track_heights_on(problem)))
     height = np.zeros_like(included)
-    if height_on:
+    if height_on and not track_heights_on(problem):
         height = included & (single if s.height_prior_on == "single" else np.ones_like(single))
     return included, height
 
@@ -114,7 +126,7 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
     """(E, 3) initial positions: N-view refinement; single views on their ray (height plane or a neighbour's depth)."""
     ref = refine_points(problem.models, T, td.uv, td.cov)
     X = ref.xyz_m.copy()
-    ep, s = problem.epochs, problem.settings
+    ep = problem.epochs
     todo = np.flatnonzero(included & ~np.all(np.isfinite(X), axis=1))
     solved = np.flatnonzero(np.all(np.isfinite(ref.xyz_m), axis=1))
     for c, model in enumerate(problem.models):
@@ -126,8 +138,10 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
         origin = T_wc[:3, 3]
         ray = np.column_stack([xy, np.ones(len(js))]) @ T_wc[:3, :3].T
         depth = np.full(len(js), np.nan)
-        if s.height_prior_m is not None and problem.ground_plane is not None:
-            n, d = factors.height_row(problem.ground_plane, s.height_prior_m)
+        h0 = initial_heights(problem, ref.xyz_m)
+        if problem.ground_plane is not None and h0 is not None:
+            n, d = factors.height_row(problem.ground_plane, 0.0)
+            d = d + h0[js]
             denom = ray @ n
             with np.errstate(divide="ignore", invalid="ignore"):
                 lam = (d - n @ origin) / denom
@@ -139,6 +153,25 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
                 depth[k] = np.linalg.norm(ref.xyz_m[near] - origin) / np.linalg.norm(ray[k])
         X[js] = origin + np.where(np.isfinite(depth), depth, 10.0)[:, None] * ray
     return X
+
+
+def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
+    """(E,) height (m) above the ground plane at which a single view's ray starts: the height prior's, or with
+    track heights the median of the track's multi-view epochs (``X``) or else the prior mean; None: none."""
+    s, ep = problem.settings, problem.epochs
+    if problem.ground_plane is None:
+        return None
+    if not track_heights_on(problem):
+        return None if s.height_prior_m is None else np.full(len(ep.point_id), s.height_prior_m)
+    a, b, c = problem.ground_plane
+    h = X[:, 2] - (a * X[:, 0] + b * X[:, 1] + c)
+    out = np.full(len(ep.point_id), float(s.track_height_prior_m[0]))
+    for tr in np.unique(ep.track_id):
+        mine = ep.track_id == tr
+        ok = mine & np.isfinite(h)
+        if ok.any():
+            out[mine] = float(np.median(h[ok]))
+    return out
 
 
 def with_offset_marginal(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray) -> TargetData:
@@ -218,6 +251,37 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
     if height.any():
         factors.add_height_prior(graph, [keys.target(int(j)) for j in np.flatnonzero(height)],
                                  problem.ground_plane, s.height_prior_m, s.height_prior_sigma_m)
+    if track_heights_on(problem):
+        for tr, i in track_index(problem).items():
+            idx = np.flatnonzero((ep.track_id == tr) & included)
+            if len(idx):
+                factors.add_track_heights(graph, keys.track_height(i), [keys.target(int(j)) for j in idx],
+                                          problem.ground_plane, s.track_height_prior_m, s.track_height_epoch_sigma_m)
+
+
+def _insert_track_heights(problem: Problem, values: gtsam.Values, X0: np.ndarray, included: np.ndarray) -> None:
+    """Initial values of the track height variables (the median height of each track's initial points)."""
+    if not track_heights_on(problem):
+        return
+    ep = problem.epochs
+    h0 = initial_heights(problem, np.where(included[:, None], X0, np.nan))
+    for tr, i in track_index(problem).items():
+        mine = np.flatnonzero((ep.track_id == tr) & included)
+        if len(mine):
+            values.insert(keys.track_height(i), np.array([h0[mine[0]]]))
+
+
+def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=None) -> dict[int, tuple]:
+    """Track id → (height m, σ m or NaN) of the solved track height variables (empty without them)."""
+    if values is None or not track_heights_on(problem):
+        return {}
+    out = {}
+    for tr, i in track_index(problem).items():
+        k = keys.track_height(i)
+        if values.exists(k):
+            sig = float(np.sqrt(marg.marginalCovariance(k)[0, 0])) if marg is not None else float("nan")
+            out[tr] = (float(values.atVector(k)[0]), sig)
+    return out
 
 
 def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -234,8 +298,9 @@ def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray
 
 
 def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray, included: np.ndarray,
-                    height: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
-    """Per epoch Σ whitened residual², dof (2n − 3 + height) and per-camera (mask, J_p, reweighted W)."""
+                    height: np.ndarray, heights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, list]:
+    """Per epoch Σ whitened residual², dof (2n − 3 + height, + 1 for its track-height residual) and per-camera
+    (mask, J_p, reweighted W). ``heights``: (E,) the solved height of each epoch's track (track heights on)."""
     E = X.shape[0]
     wsq = np.zeros(E)
     parts = []
@@ -251,6 +316,11 @@ def _residual_tests(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarr
         parts.append((m, J, W * weight[:, None, None]))  # robustly reweighted, as the solution's information
     n = np.sum(td.seen & included[None], axis=0)
     dof = np.where(included, 2 * n - 3 + height.astype(int), 0)
+    if track_heights_on(problem) and heights is not None:  # each epoch's height residual: one more observation
+        a, b, c = problem.ground_plane
+        r = (Xs[:, 2] - (a * Xs[:, 0] + b * Xs[:, 1] + c) - heights) / problem.settings.track_height_epoch_sigma_m
+        wsq += np.where(included, r**2, 0.0)
+        dof = np.where(included, dof + 1, 0)
     return wsq, dof, parts
 
 
@@ -275,8 +345,9 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     T, td, included, height, X0 = _start(problem, net)
     td_marginal = with_offset_marginal(problem, T, td, X0)
     if vectorised is None:
-        vectorised = s.motion_prior_sigma_a_m_s2 is None
+        vectorised = s.motion_prior_sigma_a_m_s2 is None and not track_heights_on(problem)
     iters = 0
+    marg = None
     X = np.full_like(X0, np.nan)
     cov = np.full((len(X0), 3, 3), np.nan)
     values = None
@@ -294,6 +365,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
         values = gtsam.Values()
         for j in idx:
             values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+        _insert_track_heights(problem, values, X0, included)
         graph = gtsam.NonlinearFactorGraph()
         _graph(problem, T, td, included, height, s.robust, graph)
         values, iters = optimize(graph, values, problem, "trajectory", gauss_newton_first=True)
@@ -301,20 +373,30 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
         if s.covariances:
             marg = marginals(graph, values, "trajectory")
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
-    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
+    heights = track_height_estimates(problem, values, marg)
+    h_epoch = _epoch_heights(problem, heights)
+    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, h_epoch)
     pose_cov = _pose_cov(net, C)
     if s.covariances and included.any() and not vectorised and s.offset_sigma_m:
         Hpp = sum(np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx] @ J[idx], 0.0)
                   for m, J, W in parts)
         cov[idx] = cov[idx] + _offset_sandwich(problem, idx, parts, Hpp)
-        wsq, dof, _ = _residual_tests(problem, T, with_offset_marginal(problem, T, td, X), X, included, height)
+        wsq, dof, _ = _residual_tests(problem, T, with_offset_marginal(problem, T, td, X), X, included, height,
+                                      h_epoch)
     if s.covariances and included.any() and net.marginals is not None:
         cov = _propagate_cameras(problem, T, X, cov, included, parts, pose_cov)
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
     return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values,
-                              cheirality_warnings(problem, T, td, X, included))
+                              cheirality_warnings(problem, T, td, X, included), heights)
+
+
+def _epoch_heights(problem: Problem, heights: dict) -> np.ndarray | None:
+    """(E,) the solved height of each epoch's track (NaN where none), or None without track heights."""
+    if not heights:
+        return None
+    return np.array([heights.get(int(t), (np.nan,))[0] for t in problem.epochs.track_id])
 
 
 def cheirality_warnings(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray,
@@ -360,7 +442,7 @@ def _propagate_cameras(problem, T, X, cov, included, parts, pose_cov) -> np.ndar
         B[:, :, 6 * c:6 * c + 6] = JtW @ Jd
         Hpp += JtW @ J[idx]
     s = problem.settings
-    if s.motion_prior_sigma_a_m_s2 is None:
+    if s.motion_prior_sigma_a_m_s2 is None and not track_heights_on(problem):
         A = -cov[idx] @ B
     else:
         A = -_solve_coupled(problem, idx, Hpp, B).reshape(len(idx), 3, 6 * C)
@@ -370,7 +452,9 @@ def _propagate_cameras(problem, T, X, cov, included, parts, pose_cov) -> np.ndar
 
 
 def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """(3E', 6C) solution of ``H Y = B`` with H the sparse information of the included epochs ``idx``."""
+    """(3E', k) point rows of the solution of ``H Y = B`` with H the sparse information of the included epochs
+    ``idx`` (projections, height and motion priors, and the track height variables when on; B is zero in the
+    height variables' rows)."""
     s, ep = problem.settings, problem.epochs
     n = len(idx)
     pos = np.full(len(ep.point_id), -1)
@@ -391,6 +475,27 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
         nrow, _ = factors.height_row(problem.ground_plane, s.height_prior_m)
         hk = np.flatnonzero(height[idx])
         blocks(hk, hk, np.broadcast_to(np.outer(nrow, nrow) / s.height_prior_sigma_m**2, (len(hk), 3, 3)))
+    n_h = 0
+    if track_heights_on(problem):  # the track height variables follow the 3n point unknowns
+        nrow, _ = factors.height_row(problem.ground_plane, 0.0)
+        w_e = 1.0 / s.track_height_epoch_sigma_m**2
+        tracks = track_index(problem)
+        hcol = np.array([3 * n + tracks[int(t)] for t in ep.track_id[idx]])
+        n_h = len(tracks)
+        blocks(np.arange(n), np.arange(n), np.broadcast_to(np.outer(nrow, nrow) * w_e, (n, 3, 3)))
+        for u in range(3):
+            rows.append(3 * np.arange(n) + u)
+            cols.append(hcol)
+            vals.append(np.full(n, -nrow[u] * w_e))
+            rows.append(hcol)
+            cols.append(3 * np.arange(n) + u)
+            vals.append(np.full(n, -nrow[u] * w_e))
+        rows.append(hcol)
+        cols.append(hcol)
+        vals.append(np.full(n, w_e))
+        rows.append(3 * n + np.arange(n_h))
+        cols.append(3 * n + np.arange(n_h))
+        vals.append(np.full(n_h, 1.0 / s.track_height_prior_m[1] ** 2))
     triples, coefs = [], []
     for tr in np.unique(ep.track_id):
         sel = idx[ep.track_id[idx] == tr]
@@ -403,8 +508,12 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
         for u in range(3):
             for v in range(3):
                 blocks(K[:, u], K[:, v], (Cf[:, u] * Cf[:, v])[:, None, None] * np.eye(3))
-    H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
-    return splu(H.tocsc()).solve(B.reshape(3 * n, -1))
+    m = 3 * n + n_h
+    H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(m, m))
+    b = B.reshape(3 * n, -1)
+    rhs = np.zeros((m, b.shape[1]))
+    rhs[:3 * n] = b
+    return splu(H.tocsc()).solve(rhs)[:3 * n]
 
 
 def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
@@ -429,6 +538,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     _graph(problem, None, td, included, height, s.robust, graph, motion_xyz)
     for j in idx:
         values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+    _insert_track_heights(problem, values, X0, included)
     results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
     results["g"] = graph
     values = results["v"]
@@ -438,12 +548,13 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     cov = np.full((len(X0), 3, 3), np.nan)
     X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
     pose_cov = np.zeros((6 * C, 6 * C))
-    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height)
+    marg = marginals(results["g"], values, "joint adjustment") if s.covariances else None
+    heights = track_height_estimates(problem, values, marg)
+    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, _epoch_heights(problem, heights))
     if s.covariances:
-        marg = marginals(results["g"], values, "joint adjustment")
         pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,
                                            net.stats, net.iterations, marg), C)
-        if s.motion_prior_sigma_a_m_s2 is None and s.intrinsics == "fixed":
+        if s.motion_prior_sigma_a_m_s2 is None and s.intrinsics == "fixed" and not track_heights_on(problem):
             # a target connects only to the cameras: Σ_p = H_pp⁻¹ + A Σ_cam Aᵀ exactly (Schur complement)
             hrow = None
             if height.any():
@@ -458,7 +569,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
     return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values,
-                              moved + cheirality_warnings(problem, T, td, X, included))
+                              moved + cheirality_warnings(problem, T, td, X, included), heights)
 
 
 def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.Values) -> tuple[str, ...]:

@@ -13,13 +13,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
-from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px
+from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px, paired_rows
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.centroid_offset import MEDIAN_CHI2_1, CentroidOffset, estimate_offset
+from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, head_centre_observations
 from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.poses import invert
@@ -28,6 +31,7 @@ from photogrammetry.resection import MIN_POINTS, resect
 GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
 GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
 GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
+TARGET_POINTS = ("head", "centroid")  # what a target measurement is of (``associate_targets``)
 
 
 def person_geometry(left_camera: CameraModel, control_xyz_m: np.ndarray, marked_xyz_m: np.ndarray,
@@ -39,16 +43,6 @@ def person_geometry(left_camera: CameraModel, control_xyz_m: np.ndarray, marked_
         return PersonGeometry()
     T_cam_world, _ = resect(left_camera, marked_xyz_m, marked_uv_px)
     return PersonGeometry(invert(T_cam_world), plane)
-
-
-def paired_rows(obs: Observations, stereo: StereoCalibration
-                ) -> tuple[Observations, Observations, np.ndarray, np.ndarray]:
-    """The left and right rows of ``obs`` and the indices (into each) of the epochs both cameras measured."""
-    left, right = obs.of_camera(stereo.left.camera.name), obs.of_camera(stereo.right.camera.name)
-    index = {pid: k for k, pid in enumerate(right.point_id.tolist())}
-    pairs = [(k, index[pid]) for k, pid in enumerate(left.point_id.tolist()) if pid in index]
-    il, ir = (np.array(pairs, dtype=np.int64).T if pairs else (np.zeros(0, np.int64), np.zeros(0, np.int64)))
-    return left, right, il, ir
 
 
 def model_error_px(obs: Observations, stereo: StereoCalibration) -> float:
@@ -72,19 +66,31 @@ def with_model_error(obs: Observations, sigma_px: float) -> Observations:
 
 
 def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
-                      geometry: PersonGeometry | None = None) -> tuple[Observations, dict]:
-    """Both passes (module docstring); returns the target rows and the summary written to association.json."""
+                      geometry: PersonGeometry | None = None, point: str = "centroid") -> tuple[Observations, dict]:
+    """Both passes (module docstring); returns the target rows and the summary written to association.json.
+
+    ``point``: what the tracks' ``uv_px`` measure: ``"centroid"`` (the silhouette centroid) or ``"head"`` (the
+    top of the head; the rows returned are then the head centre's images, ``photogrammetry.observe.head``, and
+    the one-person tests expect the rays to meet at a head's height)."""
+    if point not in TARGET_POINTS:
+        raise ValueError(f"point must be one of {TARGET_POINTS}, got {point!r}")
+    if point == "head" and geometry is not None:
+        geometry = replace(geometry, centre_band_m=HEAD_CENTRE_BAND_M)
     loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
     first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
     sigma_px = model_error_px(first.observations, stereo)
     gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
-    sigma_px = model_error_px(assoc.observations, stereo)
-    offset = centroid_offset(assoc.observations, stereo)
+    obs, lone = drop_lone_non_persons(assoc, left, right, stereo, geometry)
+    head = None
+    if point == "head":
+        obs, head = head_centre_observations(obs, stereo, geometry)
+    sigma_px = model_error_px(obs, stereo)
+    offset = centroid_offset(obs, stereo)
     white_px = sigma_px if offset is None else offset.white_px
     out = summary(assoc, sigma_px, gate_px, geometry)
+    out.update(point=point, head=head, lone_tracks=lone)
     out["centroid_offset"] = None if offset is None else offset.to_dict()
-    obs, out["lone_tracks"] = drop_lone_non_persons(assoc, left, right, stereo, geometry)
     return with_model_error(obs, white_px), out
 
 

@@ -19,11 +19,12 @@ from georef.local_frame import LocalFrame
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.evaluation.estimates import GEOREF, read_estimates
-from photogrammetry.pipeline.evaluation.member import rtk_clock
+from photogrammetry.pipeline.evaluation.member import person_heights, rtk_clock, stated_point
 from photogrammetry.pipeline.evaluation.trajectory_score import (
     REFERENCE_POINT,
     epoch_errors,
     error_stats,
+    head_centre_paths,
     truth_paths,
 )
 from photogrammetry.pipeline.runner import RunSummary
@@ -61,9 +62,12 @@ def score_against_truth(scene_root: Path, output: Path) -> dict:
     est = read_estimates(output, LocalFrame(o.lat_deg, o.lon_deg, o.h_ell_m))
     if not len(est):
         return {"n_epochs": 0}
-    e = epoch_errors(est, truth_paths(truth.trajectory, REFERENCE_POINT))
+    point = stated_point(Path(output))
+    paths = (head_centre_paths(truth.trajectory, person_heights(Path(scene_root))) if point == "head"
+             else truth_paths(truth.trajectory, REFERENCE_POINT))
+    e = epoch_errors(est, paths)
     e = e.select(e.person >= 0)
-    out: dict = {"reference_point": REFERENCE_POINT, "n_epochs": len(est), "tracks": {}}
+    out: dict = {"reference_point": paths.point, "n_epochs": len(est), "tracks": {}}
     out["overall"] = _legacy(error_stats(e))
     for views in (1, 2):
         if np.any(e.n_views == views):

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
 from photogrammetry.adjustment.single_view import FIRST_SOLVE_SINGLE_VIEW_S, solve_with_single_views
 from photogrammetry.atomic import atomic_write_text
@@ -51,8 +52,12 @@ def build(ctx: StageContext, out: Path) -> dict:
     offset = stage_observe.load_centroid_offset(ctx)
     if offset is not None:  # the time-correlated share of the model error (the white share is in obs)
         base = replace(base, offset_sigma_m=offset["sigma_m"], offset_tau_s=offset["tau_s"])
+    point = stage_observe.load_target_point(ctx)
+    if point == "head" and section.height_prior:  # the person's height as a variable of each track
+        prior = DEFAULT_HEIGHTS_M["head"] if section.height_m is None else (section.height_m, 0.05)
+        base = replace(base, track_height_prior_m=prior)
     sol = solve_with_single_views(obs, calibrations, control, base, stereo, section.height_prior, section.height_m,
-                                  section.single_view_max_s, section.single_view_max_sigma_m, log)
+                                  section.single_view_max_s, section.single_view_max_sigma_m, log, point)
     result = sol.result
     if sol.far_single:
         log.info("%d single-camera epochs more than %.2f s from a two-camera epoch left out", len(sol.far_single),
@@ -69,7 +74,7 @@ def build(ctx: StageContext, out: Path) -> dict:
           "single_view_left_out": sol.far_single, "single_view_max_s": section.single_view_max_s,
           "single_view_useless": sol.useless, "single_view_max_sigma_m": section.single_view_max_sigma_m,
           "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]},
-          "centroid_offset": offset}
+          "centroid_offset": offset, "target_point": point}
     atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
     return {"epochs": int(sum(len(t) for t in sol.trajectories)), "tracks": len(sol.trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),

@@ -62,7 +62,8 @@ def build(ctx: StageContext, out: Path) -> dict:
         check_site_in_output_crs(config, frame)
     plane = fit_ground_plane(np.array([cp.coords for cp in control])) if len(control) >= 3 else None
     paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=video_start_utc(config),
-                       extra_metadata={"tracked_point": tracked_point_height(trajectories, plane)})
+                       extra_metadata={"tracked_point": tracked_point_height(
+                           trajectories, plane, stage_observe.load_target_point(ctx))})
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
     if config.gnss.log is not None:

@@ -1,7 +1,8 @@
 """Stage ``observe``: everything the adjustment measures, in one ``Observations`` table, plus the local frame.
 
 - control points → local ENU (``georef``; anchored at their mean), sanity-checked; their pixel marks;
-- tracks → target epochs, left/right associated by time and epipolar geometry (``association``);
+- tracks → target epochs, left/right associated by time and epipolar geometry (``association``), of the point
+  ``[adjustment] target_point`` names: the head centre (default; ``observe.head``) or the silhouette centroid;
 - static background → tie points matched left↔right and followed over several frames (``tiepoints``).
 
 Artifacts: ``observations.csv``, ``control_enu.csv`` (id, role, e, n, u, σ), ``frame.json`` (the local
@@ -52,7 +53,8 @@ def inputs(config: ProjectConfig) -> list[Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {"crs": config.control.crs if config.control else None, "tie_sigma_px": TIE_SIGMA_PX}
+    return {"crs": config.control.crs if config.control else None, "tie_sigma_px": TIE_SIGMA_PX,
+            "target_point": config.adjustment.target_point}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -123,16 +125,25 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
 def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration,
              geometry: PersonGeometry | None) -> tuple[Observations, dict]:
     tables = stage_track.load(ctx)
+    point = ctx.config.adjustment.target_point
+    if point == "head" and not any(np.isfinite(t.head_px).any() for t in tables.values()):
+        log.warning("the tracks tables measure no head (written before the head columns existed): using the "
+                    "silhouette centroids; re-run the track stage for head points")
+        point = "centroid"
     per_cam = []
     for name in names[:2]:
         table = tables[name]
         keep = np.isin(table.state.astype(str), MEASURED_STATES)
         info = stage_track.video_info(ctx, name)
         t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
+        uv, cov = table.uv_px, table.cov_px2
+        if point == "head":  # rows without a measured head (cut by the image border) measure no head centre
+            keep &= np.all(np.isfinite(table.head_px), axis=1)
+            uv, cov = table.head_px, table.head_cov_px2
         frames = table.frame[keep]
-        per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], table.uv_px[keep],
-                                    table.cov_px2[keep], table.bbox_xywh_px[keep]))
-    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry)
+        per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], uv[keep], cov[keep],
+                                    table.bbox_xywh_px[keep]))
+    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point)
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
     if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
@@ -183,6 +194,11 @@ def load(ctx: StageContext) -> tuple[Observations, list[ControlPoint], LocalFram
                                         r["role"]))
     frame_data = json.loads(ctx.artifact("observe", "frame.json").read_text())
     return obs, control, (LocalFrame.from_dict(frame_data) if frame_data else None)
+
+
+def load_target_point(ctx: StageContext) -> str:
+    """What the target observations are of: ``"head"`` (the head centre) or ``"centroid"`` (association.json)."""
+    return json.loads(ctx.artifact("observe", "association.json").read_text()).get("point", "centroid")
 
 
 def load_centroid_offset(ctx: StageContext) -> dict | None:

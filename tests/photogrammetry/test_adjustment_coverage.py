@@ -42,7 +42,7 @@ def test_drop_useless_only_one_camera_epochs_and_records_why():
 
 
 def test_tracked_point_height_is_measured_on_two_camera_epochs_above_the_ground_plane():
-    from photogrammetry.adjustment.coverage import TRACKED_POINT, tracked_point_height
+    from photogrammetry.adjustment.coverage import TRACKED_POINTS, tracked_point_height
     from photogrammetry.points import Trajectory
 
     rng = np.random.default_rng(2)
@@ -55,8 +55,8 @@ def test_tracked_point_height_is_measured_on_two_camera_epochs_above_the_ground_
     tr = Trajectory(track_id=1, t_s=np.arange(n) * 0.1, frame=np.arange(n), xyz_m=np.column_stack([e, nn, u]),
                     cov_m2=np.broadcast_to(np.eye(3) * 1e-4, (n, 3, 3)).copy(), n_views=views,
                     frame_label="local-enu")
-    out = tracked_point_height([tr], plane)
-    assert out["definition"] == TRACKED_POINT
+    out = tracked_point_height([tr], plane, "head")
+    assert out["point"] == "head" and out["definition"] == TRACKED_POINTS["head"]
     assert out["epochs"] == int(np.sum(views == 2))
     assert abs(out["height_above_ground_m"] - 0.9) < 0.02
     assert 0.015 < out["height_spread_m"] < 0.05

@@ -26,9 +26,11 @@ from photogrammetry.pipeline.evaluation.trajectory_score import (
     class_stats,
     epoch_errors,
     error_stats,
+    head_centre_paths,
     truth_paths,
 )
 from photogrammetry.scene import load_truth
+from photogrammetry.scene.presets import preset_spec
 from tracking.mot import BoxTrack, concat, mot_metrics
 
 RTK_COMPARISON = "georef/rtk/rtk_comparison.json"
@@ -99,8 +101,10 @@ def score_member(scene_root: Path | str, output: Path | str, baseline: bool = Tr
     scene_root, output = Path(scene_root), Path(output)
     truth = load_truth(scene_root)
     o = truth.origin
-    paths = truth_paths(truth.trajectory, REFERENCE_POINT)
-    summary: dict = {"reference_point": REFERENCE_POINT, "problems": []}
+    paths = truth_paths(truth.trajectory, REFERENCE_POINT)  # the OpenCV baseline triangulates mask centroids
+    point = stated_point(output)
+    ours = head_centre_paths(truth.trajectory, person_heights(scene_root)) if point == "head" else paths
+    summary: dict = {"reference_point": ours.point, "problems": []}
     score = MemberScore(summary)
     cameras = list(truth.cameras)
     tol = 0.5 / truth.fps
@@ -112,15 +116,18 @@ def score_member(scene_root: Path | str, output: Path | str, baseline: bool = Tr
         est = None
         summary["coverage"] = coverage(truth.masks, truth.fps, None)
     if est is not None:
-        e = epoch_errors(est, paths)
+        e = epoch_errors(est, ours)
         score.errors = e
+        if ours is not paths:  # the same epochs against the body centroid, for comparison with centroid runs
+            summary["overall_vs_centroid"] = error_stats(epoch_errors(est, paths))
         mid = camera_midpoint(truth)
         score.range_m = np.hypot(e.truth_enu_m[:, 0] - mid[0], e.truth_enu_m[:, 1] - mid[1])
         summary.update(source=est.source, n_epochs=len(est), n_unscored=int(np.sum(e.person < 0)),
                        overall=error_stats(e), classes=class_stats(e), coverage=coverage(truth.masks, truth.fps, e))
 
     try:
-        tracks = score_tracks(output, truth.masks, cameras)
+        crops = scene_root / "truth" / "masks.npz" if point == "head" else None
+        tracks = score_tracks(output, truth.masks, cameras, crops)
         px = np.concatenate([t["errors_px"] for t in tracks.values()])
         score.tracker_px, score.tracker_due = px, sum(t["due"] for t in tracks.values())
         score.boxes = [t["boxes"] for t in tracks.values()]
@@ -154,6 +161,26 @@ def score_member(scene_root: Path | str, output: Path | str, baseline: bool = Tr
         except Exception as exc:  # noqa: BLE001
             summary["problems"].append(f"opencv baseline: {exc}")
     return score
+
+
+def stated_point(output: Path) -> str:
+    """The point the run says its trajectory is of (``trajectory.meta.json``'s ``tracked_point.point``; runs
+    written before it was stated tracked the centroid)."""
+    meta = output / "georef" / "trajectory.meta.json"
+    if not meta.is_file():
+        return REFERENCE_POINT
+    point = (json.loads(meta.read_text(encoding="utf-8")).get("tracked_point") or {}).get("point", REFERENCE_POINT)
+    return "head" if point == "head" else REFERENCE_POINT
+
+
+def person_heights(scene_root: Path) -> dict[int, float]:
+    """Body height (m) of each person of a rendered scene (track id = index in the spec + 1)."""
+    data = json.loads((scene_root / "scene.json").read_text(encoding="utf-8"))
+    if "spec" in data:  # an ensemble member records its spec
+        return {i + 1: float(p["look"]["height_m"]) for i, p in enumerate(data["spec"]["people"])}
+    spec = preset_spec(data["preset"], data["seed"], data["seconds"], data.get("supersample", 2),
+                       data.get("codec", "mjpg"))  # a preset is rebuilt from its name and seed
+    return {i + 1: float(p.look.height_m) for i, p in enumerate(spec.people)}
 
 
 def tracker_summary(px: np.ndarray, due: int, boxes: list[tuple[BoxTrack, BoxTrack]]) -> dict:

@@ -1,10 +1,10 @@
 """Errors of estimated positions against a scene's true reference point, their statistics and NEES.
 
-All positions in the truth ENU frame (m). The truth of a person at time t is the reference point (default
-the body centroid, the point the pipeline reports today) linearly interpolated in time between the truth rows
-of every camera's frame epochs. Each estimated epoch is scored against the person whose true point is
-horizontally nearest at its time (an estimated track may change person; a false track is scored against
-whoever is nearest and shows as a gross error).
+All positions in the truth ENU frame (m). The truth of a person at time t is the reference point (the point
+the run states it tracks in ``georef/trajectory.meta.json``: the head centre or the body centroid) linearly
+interpolated in time between the truth rows of every camera's frame epochs. Each estimated epoch is scored
+against the person whose true point is horizontally nearest at its time (an estimated track may change
+person; a false track is scored against whoever is nearest and shows as a gross error).
 
 NEES (normalised estimation error squared) of an error e with covariance C is eᵀC⁻¹e; divided by the
 dimension (3 in 3D, 2 horizontally) its mean is 1 for honest covariances. Epoch classes: ``two_view`` /
@@ -19,8 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from photogrammetry.pipeline.evaluation.estimates import Estimates
+from photogrammetry.scene.body import REF_HEIGHT_M
 
 REFERENCE_POINT = "centroid"
+RENDER_HEAD_RADIUS_PER_M = 0.105 / REF_HEIGHT_M
+"""The renderer's head sphere radius per metre of body height (``photogrammetry.scene.body``: 0.105 m at the
+reference height, scaled with height): the true head centre lies this far times the height below the head top."""
 EDGE_S = 1.0  # "first / last second of a track"
 CLASSES = ("two_view", "one_view", "track_start", "track_end")
 
@@ -53,6 +57,14 @@ def truth_paths(trajectory: dict[str, np.ndarray], point: str = REFERENCE_POINT)
         ts[int(person)] = trajectory["t_s"][sel][order]
         xyzs[int(person)] = np.stack([trajectory[f"{point}_{a}"][sel][order] for a in "enu"], axis=1)
     return TruthPaths(point, ts, xyzs)
+
+
+def head_centre_paths(trajectory: dict[str, np.ndarray], heights_m: dict[int, float]) -> TruthPaths:
+    """:class:`TruthPaths` of the head centre (the head top less the renderer's head radius), ``heights_m`` the
+    body height of each person (track id → m, the scene spec's ``look.height_m``)."""
+    top = truth_paths(trajectory, "head_top")
+    down = {p: np.array([0.0, 0.0, RENDER_HEAD_RADIUS_PER_M * heights_m[p]]) for p in top.t_s}
+    return TruthPaths("head_centre", top.t_s, {p: xyz - down[p] for p, xyz in top.enu_m.items()})
 
 
 @dataclass(frozen=True)
