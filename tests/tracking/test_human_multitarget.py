@@ -306,3 +306,35 @@ def test_a_candidate_is_confirmed_only_on_a_frame_that_measures_it():
         else:
             tracks = mt.step(1.2, _det([]), [])
             assert tracks == [] and all(t.track_id < 0 for t in mt.tracks)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_larger_person_walking_into_a_tracked_persons_gate_is_born_while_that_person_is_measured(seed):
+    """A near person (larger silhouette) enters the gate of a tracked far one while both silhouettes stay separate:
+    the tracked person is measured by their own silhouette in every frame, so the larger one is no merge of them and
+    becomes a track of its own (randomised geometry and speeds)."""
+    rng = np.random.default_rng(seed)
+    mt = MultiTargetTracker()
+    u0, v0, vu = rng.uniform(150, 250), rng.uniform(150, 250), rng.uniform(-40, 40)
+    du = rng.choice([-1, 1]) * rng.uniform(15, 25)  # the near person's horizontal offset from the far one (px)
+    dv = rng.uniform(25, 35)  # ... and vertical offset (nearer: lower in the image)
+    wu = rng.uniform(60, 100) * rng.choice([-1, 1])  # the near person's speed
+    for k in range(60):
+        t = k * 0.1
+        pts, areas, flows = [(u0 + vu * t, v0)], [600.0], [_flow((vu * 0.1, 0))]
+        if k >= 20:
+            pts.append((u0 + vu * t + du + wu * (t - 2.0), v0 + dv))
+            areas.append(1000.0)
+            flows.append(_flow((wu * 0.1, 0)))
+        c = np.asarray(pts, float)
+        n = len(pts)
+        hgt = np.where(np.asarray(areas) > 700, 70.0, 45.0)
+        det = Detections(np.column_stack([c[:, 0] - 10, c[:, 1] - hgt / 2, np.full(n, 20.0), hgt]), c,
+                         np.tile([30.0, 0.0, 300.0], (n, 1)), np.asarray(areas), np.ones(n),
+                         np.tile(np.eye(2) * 0.09, (n, 1, 1)), np.zeros(n, bool))
+        tracks = mt.step(t, det, flows)
+        far = [tr for tr in tracks if tr.track_id == 1]
+        if k >= 15:  # confirmed by then, and measured by its own silhouette throughout
+            assert far and far[0].detection_index == 0 and not far[0].merged
+    near = [tr for tr in mt.tracks if tr.track_id == 2]
+    assert near and near[0].state == CONFIRMED and near[0].detection_index == 1

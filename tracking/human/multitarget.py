@@ -13,7 +13,9 @@ innovation covariance (filter covariance + detection covariance + a gait term), 
 ``gate_chi2``; a detection smaller than the person must also lie within half their unoccluded box (plus 3σ of the
 prediction) of the predicted position: a partial view's large covariance would otherwise admit a flag nearby.
 A detection gated by established tracks and larger than ``merge_area_ratio`` times each of their areas is a
-merged blob (people crossing): it updates none of them (they coast).
+merged blob (people crossing): it updates none of them (they coast). A merged blob is the union of the people it
+covers, so it is no merge when each of those tracks is measured by a silhouette of its own in the same frame (a
+person walking into the gate of a tracked one, whose own silhouette is separate): it is then assigned or born.
 """
 
 from __future__ import annotations
@@ -251,6 +253,7 @@ class MultiTargetTracker:
         # merged blobs: a detection in the gate of an established track and much larger than it (two people,
         # a person and a distractor), or whose box holds the predicted positions of several established tracks (a
         # camouflaged person adds little area), updates no track; its tracks coast and it gives birth to nothing
+        claims: dict[int, list[int]] = {}
         for j in range(nd):
             owners = [i for i in range(nt) if cost[i, j] < _BIG and self.tracks[i].established]
             bx, by, bw, bh = det.bbox_xywh_px[j]
@@ -261,12 +264,29 @@ class MultiTargetTracker:
                          for i in owners)
             if owners and not det.clipped[j] and all(self.tracks[i].full_hits >= 5 for i in owners) and (
                     covers_all or larger):
-                cost[:, j] = _BIG
-                self._merge_claims.add(j)
-                for i in owners:
-                    self.tracks[i].merged = True
+                claims[j] = owners
+        full = cost.copy()
+        cost[:, list(claims)] = _BIG
         rows, cols = linear_sum_assignment(cost)
-        return [(int(i), int(j)) for i, j in zip(rows, cols) if cost[i, j] < _BIG]
+        pairs = [(int(i), int(j)) for i, j in zip(rows, cols) if cost[i, j] < _BIG]
+        # a merged blob is the union of the people it covers: when every one of its owners is measured by a
+        # silhouette of its own in this frame, the blob holds none of them (it is someone else: a person walking
+        # into the gate of a tracked one), so it is no merge; it is assigned among the tracks left unassigned
+        measured = {i for i, _ in pairs}
+        free = [j for j, owners in claims.items() if all(i in measured for i in owners)]
+        for j in claims:
+            if j not in free:
+                self._merge_claims.add(j)
+                for i in claims[j]:
+                    self.tracks[i].merged = True
+        if free:
+            left = [i for i in range(nt) if i not in measured]
+            if left:
+                sub = full[np.ix_(left, free)]
+                for a, b in zip(*linear_sum_assignment(sub)):
+                    if sub[a, b] < _BIG:
+                        pairs.append((left[a], free[b]))
+        return pairs
 
     def _claimed_by_merge(self, di: int) -> bool:
         return di in self._merge_claims
