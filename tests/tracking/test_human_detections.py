@@ -106,3 +106,33 @@ def test_head_point_is_not_measured_when_the_head_is_cut():
     assert np.all(np.isfinite(measure_head(BlobMask(m, 0, 0))[0]))
     det = detections_from_masks([BlobMask(_person(), 0, 0)], [1.0], [(False, True, False, False)])
     assert det.head_px.shape == (1, 2) and np.all(np.isnan(det.head_px))
+
+
+def _soft_disc_person(stature: float, cu: float, side: int, rng) -> np.ndarray:
+    """A supersampled (coverage-weighted) silhouette ``stature`` px tall: a head disc of diameter 0.13 stature centred
+    on column ``cu`` above a body, and a hand (a phone at the ear) beside the lower half of the head on ``side``."""
+    s = 8
+    h, w = int(stature) + 4, int(stature)
+    yy, xx = (np.mgrid[0:h * s, 0:w * s] + 0.5) / s - 0.5
+    r = 0.065 * stature
+    top = 1.3
+    m = (xx - cu) ** 2 + (yy - (top + r)) ** 2 <= r**2
+    m |= (yy >= top + 2 * r) & (yy <= top + stature) & (np.abs(xx - cu) <= 0.13 * stature)
+    hand = rng.uniform(0.6, 0.9) * r
+    m |= (np.abs(yy - (top + 1.5 * r)) <= 0.4 * r) & (side * (xx - cu) >= 0.8 * r) & (side * (xx - cu) <= r + hand)
+    return m.reshape(h, s, w, s).mean(axis=(1, 3)).astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_head_column_is_the_crowns_axis_whatever_is_beside_the_lower_head(seed):
+    """Randomised statures, sub-pixel head positions and a hand on either side of the lower half of the head: the head
+    point's column stays on the head's axis (the crown), within 0.25 px; its row is the silhouette's top edge (the
+    first row at least half covered lies up to a pixel below the vertex of a round head)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        stature = rng.uniform(60, 160)
+        cu = rng.uniform(0.4, 0.6) * stature
+        m = _soft_disc_person(stature, cu, int(rng.choice([-1, 1])), rng)
+        head, cov = measure_head(BlobMask(m, 100, 50))
+        assert head[0] == pytest.approx(100 + cu, abs=0.25)
+        assert 50 + 1.3 - 0.5 <= head[1] <= 50 + 1.3 + 0.5 + 1e-9 and np.all(np.linalg.eigvalsh(cov) > 0)

@@ -11,11 +11,11 @@ over ``edge_corr_px`` of boundary, moves the centroid by
 border or the processing region (a clipped silhouette's centroid is biased towards the inside).
 
 A detection also measures its **head point** (``measure_head``): u the weighted centroid column of the
-silhouette's top ``HEAD_FRACTION`` of its height (the head), v the top edge of the silhouette (the pixel boundary
-above the top row). It is the image of the top of the head, the body part that no shadow on the ground, no foot
-spread of the gait and no lower occluder (a bench, a car, the crowd in front) changes: the silhouette's bottom
-and sides, and with them its centroid, move with all of those. NaN when the head is cut by the image or the
-processing region.
+silhouette's crown (the top half of the head, ``CROWN_FRACTION`` of its height), v the top edge of the silhouette
+(the pixel boundary above the top row). It is the image of the top of the head, the body part that no shadow on the
+ground, no foot spread of the gait and no lower occluder (a bench, a car, the crowd in front) changes: the
+silhouette's bottom and sides, and with them its centroid, move with all of those. NaN when the head is cut by the
+image or the processing region.
 """
 
 from __future__ import annotations
@@ -171,15 +171,24 @@ head height 21–24 cm at statures 1.60–1.85 m). The head point's column is th
 silhouette's height."""
 
 
+CROWN_FRACTION = HEAD_FRACTION / 2
+"""The crown, the top half of the head (vertex to about the brow and the top of the ears, 11-12 cm of an adult): the
+part of a silhouette that is head and nothing else, symmetric about the head's vertical axis. Below it the slice
+widens asymmetrically with what the body and clothing add beside the head: ears and hair, a ponytail or a hood at the
+back, the neck and collar, a hand with a phone, the shoulders of a stooping walker; so the head point's column is
+the centroid of the crown's rows (train split reduced, tracker only at 8a91adf: |u error| median 1.07 -> 0.78 px,
+p95 10.1 -> 8.3 px against the head slice of ``HEAD_FRACTION``)."""
+
+
 def measure_head(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = False, clip_right: bool = False,
                  model: CentroidCovarianceModel | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Head point (2,) (u, v) in distorted px and its covariance (2, 2) in px² (module docstring); NaN when the
-    silhouette is clipped at the top, or at a side its head slice touches.
+    silhouette is clipped at the top, or at a side its head slice (``HEAD_FRACTION`` of its height) touches.
 
-    u: weighted centroid column of the rows within ``HEAD_FRACTION`` × the silhouette height of its top row; its
-    variance is the boundary formula of the module docstring over the slice's side edges. v: the top row's upper
-    pixel boundary (OpenCV pixel centres are integers, so ``top − 0.5``); its variance is the boundary σ² plus the
-    quantisation 1/12 px². Both get the floor."""
+    u: weighted centroid column of the rows within ``CROWN_FRACTION`` × the silhouette height of its top row (at
+    least two rows); its variance is the boundary formula of the module docstring over the crown's side edges. v: the
+    top row's upper pixel boundary (OpenCV pixel centres are integers, so ``top − 0.5``); its variance is the boundary
+    σ² plus the quantisation 1/12 px². Both get the floor."""
     model = model or CentroidCovarianceModel()
     nan = (np.full(2, np.nan), np.full((2, 2), np.nan))
     w = np.ascontiguousarray(mask.weights, dtype=np.float32)
@@ -188,11 +197,12 @@ def measure_head(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = Fa
     if clip_top or len(rows) == 0:
         return nan
     top, bottom = int(rows[0]), int(rows[-1])
-    n = max(2, int(round(HEAD_FRACTION * (bottom - top + 1))))
-    head = np.where(binary[top:top + n], w[top:top + n], 0.0)
-    cols = np.flatnonzero(head.any(axis=0))
+    n_head = max(2, int(round(HEAD_FRACTION * (bottom - top + 1))))
+    cols = np.flatnonzero(binary[top:top + n_head].any(axis=0))
     if (clip_left and cols[0] == 0) or (clip_right and cols[-1] == w.shape[1] - 1):
-        return nan
+        return nan  # the head is cut (its column would be biased inwards), even where its crown is not
+    n = max(2, int(round(CROWN_FRACTION * (bottom - top + 1))))
+    head = np.where(binary[top:top + n], w[top:top + n], 0.0)
     area = float(head.sum())
     u_local = float(head.sum(axis=0) @ np.arange(w.shape[1])) / area
     left = np.argmax(head > 0, axis=1)
