@@ -145,3 +145,35 @@ def test_a_box_that_is_no_whole_person_widens_its_centroid_covariance_by_half_th
     wide = model.shape_cov_px2((0, 200 - h, 2 * w, h))  # two people not split
     assert wide[1, 1] == 0.0 and wide[0, 0] == pytest.approx(((w - 3 * model.width_ratio_sigma * h) / 2) ** 2)
     assert np.allclose(PersonSizeModel().shape_cov_px2((0, 0, 10, 30)), 0.0)
+
+
+def _pinhole_box(hc_m, tilt_rad, d_m, stature_m, f_px=900.0, cy_px=480.0):
+    """(foot row, image height) of a person standing d_m ahead of a camera hc_m up, pitched down by tilt_rad."""
+    def row(y_m):
+        z = -(y_m - hc_m) * np.sin(tilt_rad) + d_m * np.cos(tilt_rad)
+        return cy_px + f_px * (-(y_m - hc_m) * np.cos(tilt_rad) - d_m * np.sin(tilt_rad)) / z
+    return row(0.0), row(0.0) - row(stature_m)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_prediction_interval_splits_people_nearer_than_those_it_learned_from(seed):
+    """Randomised camera heights and tilts: four people walk 14-22 m away and teach the line; at 8 m (rows the
+    range-limited ``height_px`` refuses) a whole person fits one, two side by side do not, and the prediction's σ
+    there is wider than at the samples' rows."""
+    rng = np.random.default_rng(seed)
+    hc, tilt, rho = rng.uniform(3, 10), np.radians(rng.uniform(10, 30)), rng.uniform(0.3, 0.45)
+    model = PersonSizeModel(PersonSizeSettings(min_samples=30, refit_every=10))
+    for key in range(4):
+        stature = rng.normal(1.72, 0.07)
+        for d in np.linspace(14, 22, 40) + rng.uniform(-1, 1):
+            v, h = _pinhole_box(hc, tilt, d, stature)
+            model.add((0.0, v - h, rho * h * rng.normal(1, 0.05), h), source=key)
+    assert model.ready
+    v, h = _pinhole_box(hc, tilt, 8.0, 1.72)
+    assert model.height_px(v) is None  # beyond the rows where the line is as certain as a person's size
+    he, sh = model.predicted_px(v)
+    assert abs(he - h) <= 3 * sh and sh > model.predicted_px(float(np.mean(model.rows_px)))[1]
+    w = rho * h
+    assert model.fits_one((100.0, v - h, w, h))
+    assert not model.fits_one((100.0, v - h, 2 * w + 0.2 * w, h))  # two people side by side
+    assert model.parts((100.0, v - h, 2 * w + 0.2 * w, h)) == 2

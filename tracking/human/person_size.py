@@ -12,8 +12,13 @@ scale from the median absolute deviation) to the boxes of confirmed, isolated, u
 Where the line may be used (statistic): the fitted line is uncertain, and more so away from the rows its samples
 cover. With n_eff independent sources (distinct tracks: one person's boxes over many frames are one draw of a
 stature), residual scale s and foot rows of mean v̄ and spread σ_v, the variance of the predicted height at row v
-is s² (1 + (v - v̄)² / σ_v²) / n_eff. The model predicts where that is at most s², the spread of people's own
-heights (the line is then no less certain than a person's size is): |v - v̄| ≤ σ_v √(n_eff - 1).
+is s² (1 + (v - v̄)² / σ_v²) / n_eff. ``height_px`` (the area floor, the centroid's shape term) answers where that
+is at most s², the spread of people's own heights (the line is then no less certain than a person's size is):
+|v - v̄| ≤ σ_v √(n_eff - 1). The tests of one person's box (``fits_one``, ``parts``: grouping fragments, splitting
+merges) answer at every row with the prediction interval of a new person there, σ_h² = s² + that variance (the
+line itself follows from the camera geometry over the whole ground; only its uncertainty grows away from the
+samples): people nearer the camera than any the model learned from (entering at the bottom of the image, the
+warm-up seeing only far walkers) are still split from each other, with a tolerance as wide as the line is uncertain.
 
 A silhouette's area a is compared with ρ h(v)² (the expected box) as the ratio a / (ρ h²), whose median m and
 robust σ_a the samples give: a whole person at row v has an area of at least (m - k σ_a) ρ h(v)² (``min_area_px``),
@@ -82,6 +87,7 @@ class PersonSizeModel:
         self.area_ratio: float | None = None  # median area / (ρ h²) of the samples with an area
         self.area_ratio_sigma = 0.0
         self.rows_px = (np.inf, -np.inf)  # foot rows where the line's own σ is at most s (module docstring)
+        self._line: tuple[float, float, float] | None = None  # the samples' mean foot row, its spread, n_eff
 
     @property
     def ready(self) -> bool:
@@ -143,8 +149,10 @@ class PersonSizeModel:
             vi = v[inl]
             reach = float(np.std(vi)) * np.sqrt(n_eff - 1.0)
             self.rows_px = (float(vi.mean() - reach), float(vi.mean() + reach))
+            self._line = (float(vi.mean()), max(float(np.std(vi)), 1e-6), float(n_eff))
         else:
             self.rows_px = (np.inf, -np.inf)
+            self._line = None
         self._since_fit = 0
 
     def height_px(self, v_foot_px: float) -> float | None:
@@ -155,13 +163,31 @@ class PersonSizeModel:
         h = self.coef[0] + self.coef[1] * float(v_foot_px)
         return h if h > 0 else None
 
+    def predicted_px(self, v_foot_px: float) -> tuple[float, float] | None:
+        """The line's height at foot row v and the σ of a new person's height there, the prediction interval of the
+        fit: s² (1 + (1 + z²) / n_eff), z = (v - v̄) / σ_v, s the people's own spread about the line and the rest the
+        line's own uncertainty at that row (module docstring); None before the model is ready, where fewer than two
+        sources were sampled or where the line predicts <= 0. Unlike ``height_px`` it answers at any row: the line
+        follows from the camera geometry everywhere on the ground, and its uncertainty grows away from the samples."""
+        if self.coef is None or self._line is None:
+            return None
+        he = self.coef[0] + self.coef[1] * float(v_foot_px)
+        if he <= 0:
+            return None
+        vm, sv, n_eff = self._line
+        z = (float(v_foot_px) - vm) / sv
+        return he, self.height_sigma_px * float(np.sqrt(1.0 + (1.0 + z * z) / n_eff))
+
     def fits_one(self, bbox_xywh_px) -> bool | None:
-        """Whether a box fits one person at its foot row (module docstring); None where the model cannot say."""
+        """Whether a box fits one person at its foot row (module docstring): width at most ρ h + k σ_w and height at
+        most h + k σ_h, h and σ_h the prediction at that row (``predicted_px``), σ_w² = (σ_ρ h)² + (ρ σ_line)²;
+        None where the model cannot say."""
         x, y, w, h = (float(v) for v in bbox_xywh_px)
         w_max = self._max_width_px(y + h)
         if w_max is None:
             return None
-        return w <= w_max and h <= self.height_px(y + h) + self.settings.fit_k_sigma * self.height_sigma_px
+        he, sh = self.predicted_px(y + h)
+        return w <= w_max and h <= he + self.settings.fit_k_sigma * sh
 
     def shape_cov_px2(self, bbox_xywh_px) -> np.ndarray:
         """(2, 2) px² covariance a box's departure from one whole person at its foot row adds to its centroid: a
@@ -186,10 +212,13 @@ class PersonSizeModel:
         return max(0.0, self.area_ratio - self.settings.fit_k_sigma * self.area_ratio_sigma) * self.width_ratio * he**2
 
     def _max_width_px(self, v_foot_px: float) -> float | None:
-        he = self.height_px(v_foot_px)
-        if he is None or self.width_ratio is None:
+        p = self.predicted_px(v_foot_px)
+        if p is None or self.width_ratio is None:
             return None
-        return (self.width_ratio + self.settings.fit_k_sigma * self.width_ratio_sigma) * he
+        he, sh = p
+        s_line = float(np.sqrt(max(sh**2 - self.height_sigma_px**2, 0.0)))  # the line's own σ at this row
+        s_w = float(np.hypot(self.width_ratio_sigma * he, self.width_ratio * s_line))
+        return self.width_ratio * he + self.settings.fit_k_sigma * s_w
 
     def parts(self, bbox_xywh_px) -> int:
         """How many people side by side a silhouette box holds (1: no split; module docstring): a box wider than one
@@ -198,7 +227,7 @@ class PersonSizeModel:
         w_max = self._max_width_px(y + h)
         if w_max is None or w <= w_max:
             return 1
-        we = self.width_ratio * self.height_px(y + h)
+        we = self.width_ratio * self.predicted_px(y + h)[0]
         return int(min(self.settings.max_parts, max(2, round(w / max(we, 1.0)))))
 
 

@@ -405,7 +405,7 @@ class HumanTracker:
         n = self.person_size.parts(bbox)
         if n < 2:
             return [(mask, score, clips)]
-        we = self.person_size.width_ratio * self.person_size.height_px(bbox[1] + bbox[3])
+        we = self.person_size.width_ratio * self.person_size.predicted_px(bbox[1] + bbox[3])[0]
         parts = split_columns(mask, n, we)
         return [(p, score, (clips[0] and k == 0, clips[1], clips[2] and k == len(parts) - 1, clips[3]))
                 for k, p in enumerate(parts)]
