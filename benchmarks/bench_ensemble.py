@@ -9,16 +9,19 @@ arguments: the test split's first two members when the ensemble API exists, else
 
 Per member: ``stereotrack run`` in a fresh process (``python -m photogrammetry run PROJECT --out``, at most
 ``--timeout`` s; a failed run is recorded and whatever it left is still scored), then
-``photogrammetry.pipeline.evaluation.member.score_member``: horizontal RMSE / p95 / max and 3D RMSE of the body
-centroid, coverage, NEES/dof per epoch class, tracker recall / px / MOTA / IDF1 / HOTA, RTK clock error and σ,
+``photogrammetry.pipeline.evaluation.member.score_member``: horizontal RMSE / p95 / max and 3D RMSE of the point
+the run states it tracks (the head centre by default, else the body centroid), coverage, NEES/dof per epoch
+class, tracker recall / px / MOTA / IDF1 / HOTA, RTK clock error and σ,
 and the OpenCV-only baseline (perfect tracker: true mask centroids) measured in the same run, with our RMSE on
 exactly its epochs and the ratio. Writes ``ensemble.md``, ``ensemble.json`` and ``ensemble.png`` to ``--out``
-and each run to ``--out/runs/NAME``.
+and each run to ``--out/runs/NAME``. ``--adjustment 'mode="joint"'`` (repeatable) runs every member with that
+``[adjustment]`` setting (a project copy beside the member's).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import subprocess
 import sys
@@ -86,11 +89,30 @@ def members_from_args(args) -> list[tuple[str, callable]]:
             for p in (args.presets or DEFAULT_PRESETS).split(",")]
 
 
-def run_member(root: Path, out: Path, timeout_s: float) -> tuple[float, str | None]:
-    """``stereotrack run`` of ``root`` into ``out``: (wall s, error text or None)."""
+def project_with(root: Path, adjustment: list[str]) -> Path:
+    """The member's project file, or a copy beside it (paths resolve from its folder) whose ``[adjustment]``
+    section holds the ``key = value`` lines given (TOML values); refused when the project has that section."""
+    project = root / "project.toml"
+    if not adjustment:
+        return project
+    text = project.read_text(encoding="utf-8")
+    if "[adjustment]" in text:
+        raise SystemExit(f"{project}: has an [adjustment] section already; --adjustment cannot override it")
+    lines = "\n".join(adjustment)
+    tag = hashlib.sha1(lines.encode()).hexdigest()[:10]
+    copy = root / f"project_bench_{tag}.toml"
+    copy.write_text(text.rstrip("\n") + "\n\n[adjustment]\n" + lines + "\n", encoding="utf-8")
+    return copy
+
+
+def run_member(root: Path, out: Path, timeout_s: float, adjustment: list[str] | None = None
+               ) -> tuple[float, str | None]:
+    """``stereotrack run`` of ``root`` (its project, with ``adjustment`` lines) into ``out``: (wall s, error
+    text or None)."""
     started = time.perf_counter()
+    project = project_with(root, adjustment or [])
     try:
-        proc = subprocess.run([sys.executable, "-m", "photogrammetry", "run", str(root / "project.toml"), "--out",
+        proc = subprocess.run([sys.executable, "-m", "photogrammetry", "run", str(project), "--out",
                                str(out)], capture_output=True, text=True, timeout=timeout_s)
     except subprocess.TimeoutExpired:
         return time.perf_counter() - started, f"timed out after {timeout_s:g} s"
@@ -118,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=900.0, help="s allowed to one member's run")
     ap.add_argument("--no-baseline", action="store_true", help="skip the OpenCV baseline")
     ap.add_argument("--out", default=None, help="output folder (default: a new temporary folder)")
+    ap.add_argument("--adjustment", action="append", default=[], metavar="KEY=VALUE",
+                    help='an [adjustment] setting for every member (TOML value), e.g. mode="joint"; repeatable')
     args = ap.parse_args(argv)
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_ensemble_"))
     out.mkdir(parents=True, exist_ok=True)
@@ -138,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         call_s = time.perf_counter() - t0
         row.update(scene=str(root), render_call_s=call_s, render_s=_recorded_render_s(root) or call_s)
         run_out = out / "runs" / name
-        row["run_s"], error = run_member(root, run_out, args.timeout)
+        row["run_s"], error = run_member(root, run_out, args.timeout, args.adjustment)
         if error:
             row["status"] = f"run failed: {error}"
         t0 = time.perf_counter()
@@ -162,8 +186,10 @@ def main(argv: list[str] | None = None) -> int:
     pool = pooled(scores)
     total_s = time.perf_counter() - started
     table = markdown_table(rows, pool)
-    notes = (f"\nReference point: body centroid; horizontal errors in cm; NEES/dof horizontal per class "
-             f"(two-view / one-view / first second / last second of a track); tracker on confirmed rows; "
+    points = sorted({r.get("summary", {}).get("reference_point", "?") for r in rows if "summary" in r})
+    notes = (f"\nReference point: the point each run states ({', '.join(points)}); horizontal errors in cm; "
+             f"NEES/dof horizontal per class (two-view / one-view / first second / last second of a track); "
+             f"tracker on confirmed rows; "
              f"OpenCV = calibrateCamera + stereoCalibrate + solvePnP + triangulatePoints of the true mask centroids "
              f"on epochs wholly inside both images; 'ours same epochs' = our RMSE on exactly those epochs. "
              f"Total wall time {total_s:.0f} s for {len(rows)} members.\n")

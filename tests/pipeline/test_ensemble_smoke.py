@@ -11,6 +11,7 @@ import json
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -50,3 +51,17 @@ def test_bench_ensemble_scores_two_reduced_test_members(tmp_path: Path) -> None:
     table = (out / "ensemble.md").read_text()
     assert "**pooled**" in table and all(n in table for n in names)
     assert (out / "ensemble.png").stat().st_size > 10_000
+
+
+def test_adjustment_overrides_go_to_a_project_copy_beside_the_members(tmp_path: Path) -> None:
+    sys.path.insert(0, str(REPO))
+    from benchmarks.bench_ensemble import project_with
+
+    (tmp_path / "project.toml").write_text('[project]\nname = "m"\n', encoding="utf-8")
+    assert project_with(tmp_path, []) == tmp_path / "project.toml"
+    copy = project_with(tmp_path, ['mode = "joint"'])
+    assert copy.parent == tmp_path and copy != tmp_path / "project.toml"
+    assert tomllib.loads(copy.read_text(encoding="utf-8"))["adjustment"] == {"mode": "joint"}
+    (tmp_path / "project.toml").write_text('[adjustment]\nmode = "two-stage"\n', encoding="utf-8")
+    with pytest.raises(SystemExit, match="already"):
+        project_with(tmp_path, ['mode = "joint"'])
