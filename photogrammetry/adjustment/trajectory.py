@@ -546,7 +546,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
     X = np.full_like(X0, np.nan)
     cov = np.full((len(X0), 3, 3), np.nan)
-    X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx])
+    X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx]).reshape(-1, 3)
     pose_cov = np.zeros((6 * C, 6 * C))
     marg = marginals(results["g"], values, "joint adjustment") if s.covariances else None
     heights = track_height_estimates(problem, values, marg)
@@ -563,7 +563,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
             cov[idx] = np.linalg.inv(information(problem.models, T, td.uv[:, idx], td.cov[:, idx], td.seen[:, idx],
                                                  X[idx], hrow, height[idx], s.robust, s.robust_k))
             cov = _propagate_cameras(problem, T, X, cov, included, parts, pose_cov)
-        else:
+        elif len(idx):
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     good = dof > 0
     red = int(dof[good].sum())

@@ -126,7 +126,8 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
              geometry: PersonGeometry | None) -> tuple[Observations, dict]:
     tables = stage_track.load(ctx)
     point = ctx.config.adjustment.target_point
-    if point == "head" and not any(np.isfinite(t.head_px).any() for t in tables.values()):
+    if point == "head" and any(len(t) for t in tables.values()) and not any(
+            np.isfinite(t.head_px).any() for t in tables.values()):
         log.warning("the tracks tables measure no head (written before the head columns existed): using the "
                     "silhouette centroids; re-run the track stage for head points")
         point = "centroid"

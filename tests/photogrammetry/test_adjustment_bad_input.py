@@ -129,3 +129,12 @@ def test_trajectory_variance_factor_test_warns_only_beyond_the_chi_square_limit(
     limit = np.sqrt(chi2.ppf(0.999, 50) / 50)
     assert trajectory_variance_warning(0.99 * limit, 50, 0.001) is None
     assert trajectory_variance_warning(1.01 * limit, 50, 0.001) is not None
+
+
+@pytest.mark.parametrize("mode", ["two-stage", "joint"])
+def test_no_target_at_all_solves_the_network_and_no_epoch(setup, mode):
+    rig, obs, cps = setup
+    no_targets = obs.select(obs.kind != "target")
+    res = adjust(no_targets, rig.calibrations, cps, AdjustmentSettings(mode=mode, motion_prior_sigma_a_m_s2=0.5,
+                                                                       track_height_prior_m=(1.6, 0.1)))
+    assert res.trajectories == () and len(res.point_ids) > 0
