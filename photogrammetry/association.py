@@ -13,6 +13,14 @@ person (``photogrammetry.observe.one_person``: the rays meet at a body-centre he
 two boxes give one body height at the triangulated range). A pair failing that is rejected before the
 matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it is split
 into two single-camera epochs (an identity switch, a hidden or clipped body), counted by reason.
+
+Cameras that are not genlocked expose at different times (a timestamps file with ``t_right ≠ t_left``): a
+person walking 1.3 m/s moves 5 cm in 40 ms, and triangulating two exposures 40 ms apart as one point puts it
+5 cm × range / base off (25 cm at 10 m from 2 m). A paired epoch's right measurement is therefore the right
+track's reference point at the **left** exposure time: interpolated linearly between the right track's two rows
+nearest in time, one on each side (at the track's ends, the two nearest), when they lie within
+``INTERPOLATE_MAX_FRAMES`` frame intervals of it; the pixel covariance is kept (conservative: interpolating
+averages two rows' noise).
 """
 
 from __future__ import annotations
@@ -28,6 +36,8 @@ from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 from photogrammetry.observe.one_person import PersonGeometry, one_person_test
 from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
+
+INTERPOLATE_MAX_FRAMES = 2.5  # rows further from the left exposure than this (frame intervals) are not used
 
 
 def target_id(track_id: int, t_s: float) -> str:
@@ -218,18 +228,45 @@ def associate(
         for reason, count in reasons_of.get((la, rb), {}).items():
             epoch_reasons[reason] = epoch_reasons.get(reason, 0) + count
     names = (left.camera, right.camera)
+    uv_right, t_right = right.uv_px.copy(), right.t_s.copy()
+    frame_s = float(np.median(np.diff(np.unique(right.t_s)))) if len(np.unique(right.t_s)) > 1 else 0.0
+    for la, rb, _ in pairs:
+        pl, pr, d = dist_of[(la, rb)]
+        use = d <= gate_px
+        uv_right[pr[use]], moved = right_at_times(right, rb, left.t_s[pl[use]], INTERPOLATE_MAX_FRAMES * frame_s)
+        t_right[pr[use][moved]] = left.t_s[pl[use][moved]]
     obs = Observations(
         names,
         np.concatenate([np.zeros(len(left.t_s), np.int64), np.ones(len(right.t_s), np.int64)]),
         np.concatenate([left.frame, right.frame]),
-        np.concatenate([left.t_s, right.t_s]),
+        np.concatenate([left.t_s, t_right]),
         np.array(pid_left + pid_right, dtype=str),
         np.full(len(pid_left) + len(pid_right), "target"),
-        np.concatenate([left.uv_px, right.uv_px]),
+        np.concatenate([left.uv_px, uv_right]),
         np.concatenate([left.cov_px2, right.cov_px2]),
     )
     return Association(obs, tuple(pairs), right_map, n_paired, n_gated, tuple(rejected), n_inconsistent,
                        epoch_reasons)
+
+
+def right_at_times(right: CameraTracks, track_id: int, t_s: np.ndarray, max_gap_s: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) reference point of ``right``'s track at times ``t_s`` (module docstring: linear between the two
+    rows nearest in time, one on each side where there are both) and (N,) whether it was interpolated (False:
+    the nearest row's own value, when no two rows lie within ``max_gap_s``)."""
+    rows = np.flatnonzero(right.track_id == track_id)
+    rows = rows[np.argsort(right.t_s[rows], kind="stable")]
+    t, uv = right.t_s[rows], right.uv_px[rows]
+    out = uv[_nearest(t, t_s)] if len(t) else np.full((len(t_s), 2), np.nan)
+    moved = np.zeros(len(t_s), bool)
+    if len(t) < 2:
+        return out, moved
+    hi = np.clip(np.searchsorted(t, t_s), 1, len(t) - 1)
+    lo = hi - 1
+    ok = (np.abs(t[lo] - t_s) <= max_gap_s) & (np.abs(t[hi] - t_s) <= max_gap_s) & (t[hi] > t[lo])
+    w = np.where(ok, (t_s - t[lo]) / np.where(t[hi] > t[lo], t[hi] - t[lo], 1.0), 0.0)
+    out = np.where(ok[:, None], (1 - w)[:, None] * uv[lo] + w[:, None] * uv[hi], out)
+    return out, ok
 
 
 def _one_person(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration, pl: list, pr: list,

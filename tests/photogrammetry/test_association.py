@@ -88,3 +88,36 @@ def test_associate_bad_input():
         associate(left, _tracks(rig, "right", (1, 2), rng), rig.stereo, gate_px=0)
     with pytest.raises(InputError, match="same frame"):
         CameraTracks("left", [0, 0], [0.0, 0.0], [1, 1], np.zeros((2, 2)), np.broadcast_to(np.eye(2), (2, 2, 2)))
+
+
+def test_right_measurements_are_taken_at_the_left_exposure_time():
+    """A right camera exposing 40 ms late sees a walker 5 cm further along; the association's right rows are
+    the right track interpolated to the left times (the projection there), not the late exposures."""
+    rig = make_rig(n_epochs=120, seed=2, smooth_turns=True)
+    late = 0.04
+    rows_l, rows_r = [], []
+    for tr in rig.tracks[:1]:  # one walker: every frame of a camera shares one exposure time
+        xyz_late = np.column_stack([np.interp(tr.t_s + late, tr.t_s, tr.xyz_m[:, k]) for k in range(3)])
+        for cam, pts, dt, out in (("left", tr.xyz_m, 0.0, rows_l), ("right", xyz_late, late, rows_r)):
+            uv, ok = rig.project(cam, pts)
+            keep = ok & (tr.t_s + late <= tr.t_s[-1])
+            out.append((tr.frame[keep], tr.t_s[keep] + dt, np.full(keep.sum(), tr.track_id), uv[keep]))
+    cams = []
+    for cam, rows in (("left", rows_l), ("right", rows_r)):
+        f, t, i, uv = (np.concatenate(c) for c in zip(*rows))
+        cams.append(CameraTracks(cam, f, t, i, uv, np.broadcast_to(0.25 * np.eye(2), (len(uv), 2, 2))))
+    assoc = associate(cams[0], cams[1], rig.stereo, gate_px=3.0, tolerance_s=0.05)
+    obs = assoc.observations
+    left, right = obs.of_camera("left"), obs.of_camera("right")
+    shared = sorted(set(left.point_id) & set(right.point_id))
+    assert len(shared) > 30
+    raw_gap, errors = [], []
+    for pid in shared:
+        tr = next(t for t in rig.tracks if pid.startswith(f"trk{t.track_id}@"))
+        t_left = float(left.t_s[left.point_id == pid][0])
+        truth = rig.project("right", np.array([[np.interp(t_left, tr.t_s, tr.xyz_m[:, k]) for k in range(3)]]))[0][0]
+        errors.append(np.linalg.norm(right.uv_px[right.point_id == pid][0] - truth))
+        raw = rig.project("right", np.array([[np.interp(t_left + late, tr.t_s, tr.xyz_m[:, k]) for k in range(3)]]))
+        raw_gap.append(np.linalg.norm(raw[0][0] - truth))
+    assert np.median(raw_gap) > 3.0  # the late exposure is pixels away
+    assert np.percentile(errors, 95) < 0.3  # the interpolated measurement is at the left time
