@@ -38,6 +38,8 @@ class AdjustmentSettings:
         offset_sigma_m: σ per axis (m) of the time-correlated silhouette-centroid offset of each camera (a
             first-order Gauss–Markov process, ``photogrammetry.observe.centroid_offset``); None: no offset.
         offset_tau_s: its correlation time (s).
+        reference_bias_sigma_m: σ per horizontal axis (m) of a constant offset of each camera's measured point over
+            a track (the reference point's asymmetry, seen from each camera's side); None: none.
         height_prior_m: height of the tracked reference point above the ground surface fitted to the control
             points (m); None disables the height prior.
         height_prior_sigma_m: σ of that height (m).
@@ -66,6 +68,7 @@ class AdjustmentSettings:
     motion_max_gap_s: float = 1.0
     offset_sigma_m: float | None = None
     offset_tau_s: float = 1.0
+    reference_bias_sigma_m: float | None = None
     height_prior_m: float | None = None
     height_prior_sigma_m: float = 0.1
     height_prior_on: str = "single"
@@ -96,6 +99,8 @@ class AdjustmentSettings:
         if self.track_height_prior_m is not None and not (len(self.track_height_prior_m) == 2
                                                           and self.track_height_prior_m[1] > 0):
             raise InputError("AdjustmentSettings.track_height_prior_m must be (mean, sigma > 0) or None")
+        if self.reference_bias_sigma_m is not None and not self.reference_bias_sigma_m >= 0:
+            raise InputError("AdjustmentSettings.reference_bias_sigma_m must be >= 0 or None")
         if self.offset_sigma_m is not None and not self.offset_sigma_m >= 0:
             raise InputError("AdjustmentSettings.offset_sigma_m must be >= 0 or None")
         if not 0 < self.snooping_alpha < 1:

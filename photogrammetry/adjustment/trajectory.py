@@ -16,6 +16,12 @@ the white-noise one (states for the offsets would let a slowly varying offset an
 Monte Carlo over ``OFFSET_DRAWS`` simulated offset sequences (one sparse solve with that many right-hand sides).
 Without it the prior averages a correlated error as if it were white and the stated σ shrinks far below the
 error. Joint mode with a motion prior uses the marginal form (it treats the offset as white).
+
+Reference-point bias (``settings.reference_bias_sigma_m``): a horizontal offset of each camera's measured point,
+constant over a track (for the head: hair and head shape are not symmetric front to back, and each camera sees
+the asymmetry from its own side). The epipolar disagreement that fits the offset process sees only its component
+across the epipolar lines, so this share is stated, not fitted; it enters the marginal and the sandwich like
+the offset, as one draw per track.
 """
 
 from __future__ import annotations
@@ -177,17 +183,28 @@ def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
 def with_offset_marginal(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray) -> TargetData:
     """``td`` with the centroid offset's marginal ``σ² J Jᵀ`` (px², J = ∂uv/∂X at ``X``) added to every seen
     epoch's covariance; ``td`` itself without offsets."""
-    sigma = problem.settings.offset_sigma_m
-    if not sigma:
+    sigma = problem.settings.offset_sigma_m or 0.0
+    bias = problem.settings.reference_bias_sigma_m or 0.0
+    if not (sigma or bias):
         return td
     cov = td.cov.copy()
     finite = np.all(np.isfinite(X), axis=1)
     Xs = np.where(finite[:, None], X, 0.0)
+    S = np.diag([sigma**2 + bias**2, sigma**2 + bias**2, sigma**2])  # the bias is horizontal
     for c, model in enumerate(problem.models):
         _, J = project_with_jacobian(model, T[c], Xs)
         m = td.seen[c] & finite
-        cov[c, m] += sigma**2 * (J[m] @ np.swapaxes(J[m], 1, 2))
+        cov[c, m] += J[m] @ S @ np.swapaxes(J[m], 1, 2)
     return TargetData(td.uv, cov, td.seen, td.rows, td.epoch_of_row)
+
+
+def bias_draws(track_id: np.ndarray, sigma_m: float, draws: int, rng: np.random.Generator) -> np.ndarray:
+    """(E, 3, draws) simulated reference-point biases (m) of one camera: per track one horizontal offset, constant
+    over its epochs, N(0, σ²) per horizontal axis (``AdjustmentSettings.reference_bias_sigma_m``)."""
+    out = np.zeros((len(track_id), 3, draws))
+    for tr in np.unique(track_id):
+        out[track_id == tr, :2] = sigma_m * rng.standard_normal((2, draws))
+    return out
 
 
 def offset_sequences(t_s: np.ndarray, track_id: np.ndarray, sigma_m: float, tau_s: float, draws: int,
@@ -218,7 +235,12 @@ def _offset_sandwich(problem: Problem, idx: np.ndarray, parts: list, Hpp: np.nda
     rhs = np.zeros((len(idx), 3, OFFSET_DRAWS))
     for m, J, W in parts:
         G = np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx] @ J[idx], 0.0)
-        delta = offset_sequences(ep.t_s[idx], ep.track_id[idx], s.offset_sigma_m, s.offset_tau_s, OFFSET_DRAWS, rng)
+        delta = np.zeros((len(idx), 3, OFFSET_DRAWS))
+        if s.offset_sigma_m:
+            delta += offset_sequences(ep.t_s[idx], ep.track_id[idx], s.offset_sigma_m, s.offset_tau_s, OFFSET_DRAWS,
+                                      rng)
+        if s.reference_bias_sigma_m:
+            delta += bias_draws(ep.track_id[idx], s.reference_bias_sigma_m, OFFSET_DRAWS, rng)
         rhs += G @ delta
     dx = _solve_coupled(problem, idx, Hpp, rhs).reshape(len(idx), 3, OFFSET_DRAWS)
     return dx @ np.swapaxes(dx, 1, 2) / OFFSET_DRAWS
@@ -377,7 +399,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     h_epoch = _epoch_heights(problem, heights)
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, h_epoch)
     pose_cov = _pose_cov(net, C)
-    if s.covariances and included.any() and not vectorised and s.offset_sigma_m:
+    if s.covariances and included.any() and not vectorised and (s.offset_sigma_m or s.reference_bias_sigma_m):
         Hpp = sum(np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx] @ J[idx], 0.0)
                   for m, J, W in parts)
         cov[idx] = cov[idx] + _offset_sandwich(problem, idx, parts, Hpp)

@@ -42,6 +42,11 @@ WALK_SPEED_MPS = 1.4
 """Typical walking speed (m/s): how far the person may have moved between an epoch and the paired epoch whose
 depth it borrows."""
 
+HEAD_ASYMMETRY_SIGMA_M = 0.015
+"""σ (m, per horizontal axis) of the offset between the head centre and the centre found from the crown of the
+silhouette, constant for a person and a camera: hair is fuller at the back or the front, a ponytail, a cap's
+peak; each camera sees that asymmetry from its own side (``AdjustmentSettings.reference_bias_sigma_m``)."""
+
 HEAD_CENTRE_BAND_M = (0.9, 2.2)
 """Plausible height (m) of the head centre above the ground, for the one-person tests: the body heights those
 tests accept (1.0–2.3 m) less the head radius."""

@@ -27,6 +27,7 @@ from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettin
 from photogrammetry.adjustment.single_view import FIRST_SOLVE_SINGLE_VIEW_S, solve_with_single_views
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.config import AdjustmentSection, ProjectConfig
+from photogrammetry.observe.head import HEAD_ASYMMETRY_SIGMA_M
 from photogrammetry.pipeline import stage_calibrate, stage_observe
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.poses import camera_centre_m
@@ -56,6 +57,8 @@ def build(ctx: StageContext, out: Path) -> dict:
     if point == "head" and section.height_prior:  # the person's height as a variable of each track
         prior = DEFAULT_HEIGHTS_M["head"] if section.height_m is None else (section.height_m, 0.05)
         base = replace(base, track_height_prior_m=prior)
+    if point == "head":
+        base = replace(base, reference_bias_sigma_m=HEAD_ASYMMETRY_SIGMA_M)
     sol = solve_with_single_views(obs, calibrations, control, base, stereo, section.height_prior, section.height_m,
                                   section.single_view_max_s, section.single_view_max_sigma_m, log, point)
     result = sol.result

@@ -81,3 +81,28 @@ def test_independent_epochs_take_the_offset_marginal(offset_scene):
     res = solve(rig, obs, cps, offset_sigma_m=sigma, offset_tau_s=tau)
     s = score(rig, res, 1, min_views=2)
     assert 0.4 < s["nees"] < 2.0, s
+
+
+def test_a_constant_horizontal_bias_per_camera_and_track_is_in_the_sigma():
+    """Each camera's measured point off the body point by a constant horizontal offset over a track (the head's
+    asymmetry seen from that camera's side): without the bias model the motion prior averages the white noise
+    away and the stated σ ignores the bias; with it (one draw per track in the sandwich) the NEES is honest over
+    many tracks, the estimate unchanged."""
+    sigma = 0.02
+    white, honest = [], []
+    for seed in range(6):
+        rig = make_rig(n_epochs=80, seed=40 + seed, smooth_turns=True)
+        rng = np.random.default_rng(seed)
+        bias = {(cam, tr.track_id): np.broadcast_to(np.r_[sigma * rng.standard_normal(2), 0.0], tr.xyz_m.shape)
+                for tr in rig.tracks for cam in CAMERAS}
+        obs = observe(rig, rng, sigma_target_px=0.3, target_offsets_m=bias)
+        cps = rig.control_points(rng)
+        w = solve(rig, obs, cps, motion_prior_sigma_a_m_s2=0.5)
+        h = solve(rig, obs, cps, motion_prior_sigma_a_m_s2=0.5, reference_bias_sigma_m=sigma)
+        for track_id in (1, 2):
+            sw, sh = score(rig, w, track_id, min_views=2), score(rig, h, track_id, min_views=2)
+            assert sh["rmse"] == pytest.approx(sw["rmse"], rel=1e-6)
+            white.append(sw["nees"])
+            honest.append(sh["nees"])
+    assert np.mean(white) > 3.0, white
+    assert 0.4 < np.mean(honest) < 2.0, honest
