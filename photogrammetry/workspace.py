@@ -2,7 +2,7 @@
 
 Each stage writes one folder ``<output>/<stage>/``. The folder is built under a temporary name and
 renamed into place only when complete, together with ``stage.json`` recording the fingerprint (hash of
-the stage's input files, config and upstream fingerprints). A stage whose ``stage.json`` matches the
+the stage's input files' contents, config, upstream fingerprints and code). A stage whose ``stage.json`` matches the
 current fingerprint is *current* and is skipped; ``force=True`` redoes it. An interrupted write leaves
 no partial folder behind (at worst a ``.tmp-*`` folder that the next run removes).
 """
@@ -16,7 +16,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,21 +28,42 @@ _TMP_PREFIX = ".tmp-"
 _DISK_FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}  # out of space, over the file-size limit, over quota
 
 
-def fingerprint(files: Iterable[Path] = (), settings: Any = None, upstream: Iterable[str] = ()) -> str:
-    """SHA-256 over input files (path, size, content), a JSON-able ``settings`` value and upstream hashes."""
+def fingerprint(files: Mapping[str, Path | Sequence[Path]] | Iterable[Path] = (), settings: Any = None,
+                upstream: Iterable[str] = (), code: str = "") -> str:
+    """SHA-256 over the input files' contents, a JSON-able ``settings`` value, upstream hashes and a code digest.
+
+    Principle: a stage is current when what it computes from is unchanged, wherever that lies on disk. A file
+    enters by its *role* (the key of ``files``: ``video:left``; for a plain list its position) and its
+    content, never by its path: moving or copying a project folder keeps every stage current, while giving a
+    camera's video to another camera does not. A ``Path`` inside ``settings`` enters by its file name only.
+    ``code`` is the digest of the program that builds the stage (``photogrammetry.code_digest``).
+    """
     digest = hashlib.sha256()
-    for path in sorted(Path(p) for p in files):
-        digest.update(str(path).encode())
-        if path.is_file():
-            with path.open("rb") as handle:
-                for block in iter(lambda h=handle: h.read(1 << 20), b""):
-                    digest.update(block)
-        else:
-            digest.update(b"<missing>")
-    digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
+    items = files.items() if isinstance(files, Mapping) else enumerate(files)
+    for role, value in sorted(((str(k), v) for k, v in items), key=lambda kv: kv[0]):
+        paths = [value] if isinstance(value, (str, os.PathLike)) else list(value)
+        digest.update(f"{role}\0{len(paths)}\0".encode())
+        for path in map(Path, paths):
+            digest.update(_file_digest(path))
+    digest.update(json.dumps(settings, sort_keys=True, default=_settings_default).encode())
     for item in upstream:
         digest.update(item.encode())
+    digest.update(code.encode())
     return digest.hexdigest()
+
+
+def _file_digest(path: Path) -> bytes:
+    if not path.is_file():
+        return b"<missing>"
+    inner = hashlib.sha256()
+    with path.open("rb") as handle:
+        for block in iter(lambda h=handle: h.read(1 << 20), b""):
+            inner.update(block)
+    return inner.digest()
+
+
+def _settings_default(value: Any) -> str:
+    return value.name if isinstance(value, Path) else str(value)
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """Run the stages of a job in order through the workspace: skip what is current, resume after interruption.
 
-A stage is a :class:`Stage`: its input files and settings (from the project config) plus the upstream
-stages' fingerprints make its fingerprint; ``build(ctx, out_dir)`` fills its artifact folder and returns
-a JSON-able summary. Stages never pass Python objects to each other: each reads its upstream artifacts
-from disk, so a resumed run behaves exactly like an uninterrupted one.
+A stage is a :class:`Stage`: its input files (by role and content) and settings (from the project config),
+the upstream stages' fingerprints and the digest of its code make its fingerprint; ``build(ctx, out_dir)``
+fills its artifact folder and returns a JSON-able summary. Stages never pass Python objects to each other:
+each reads its upstream artifacts from disk, so a resumed run behaves exactly like an uninterrupted one.
 
 A stage marked ``side`` is built in a side process while the stages after it that do not need it run
 (calibration while the cameras are tracked); it is waited for before the first stage that needs it, and
@@ -24,6 +24,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from photogrammetry.code_digest import code_digest
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.workspace import StageRecord, Workspace, fingerprint
@@ -58,6 +59,7 @@ class Stage:
     settings: Callable[[ProjectConfig], object] = lambda config: None
     upstream: tuple[str, ...] = ()
     side: bool = False  # may be built in a side process while later stages that do not need it run
+    module: str | None = None  # the module whose import closure is the stage's code (its digest is fingerprinted)
 
 
 @dataclass
@@ -109,10 +111,7 @@ def run_stages(
                 if name in side:
                     summary.records[name] = side.pop(name).wait()
             redo = redo or stage.name == from_stage
-            fp = fingerprint(  # a stage's inputs and settings are read only when the run gets to it
-                stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
-                [fingerprints[u] for u in stage.upstream],
-            )
+            fp = stage_fingerprint(config, stage, fingerprints)  # inputs are read when the run gets to it
             fingerprints[stage.name] = fp
             if not redo and workspace.is_current(stage.name, fp):
                 summary.actions[stage.name] = "skipped"
@@ -139,6 +138,20 @@ def run_stages(
     summary.records = {s.name: summary.records[s.name] for s in stages}
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def stage_fingerprint(config: ProjectConfig, stage: Stage, upstream: dict[str, str]) -> str:
+    """The fingerprint of ``stage`` under ``config`` given its upstream stages' fingerprints (``upstream``)."""
+    return fingerprint(stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
+                       [upstream[u] for u in stage.upstream], code_digest(stage.module) if stage.module else "")
+
+
+def stage_fingerprints(config: ProjectConfig, stages: Sequence[Stage]) -> dict[str, str]:
+    """Every stage's fingerprint, in order (what a run compares with each ``stage.json``)."""
+    out: dict[str, str] = {}
+    for stage in stages:
+        out[stage.name] = stage_fingerprint(config, stage, out)
+    return out
 
 
 def _build(ctx: StageContext, stage: Stage, fp: str) -> StageRecord:

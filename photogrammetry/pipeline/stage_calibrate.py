@@ -27,13 +27,14 @@ log = logging.getLogger("stereotrack.calibrate")
 STEREO_FILE = "stereo.json"
 
 
-def inputs(config: ProjectConfig) -> list[Path]:
-    files: list[Path] = []
-    for cam in config.cameras.values():
-        files += cam.calibration_images() if cam.calibration_kind() == "images" else [Path(cam.calibration)]
-    for pattern in (config.stereo.pairs_left, config.stereo.pairs_right):
+def inputs(config: ProjectConfig) -> dict[str, list[Path]]:
+    files: dict[str, list[Path]] = {}
+    for name, cam in config.cameras.items():
+        files[f"calibration:{name}"] = (cam.calibration_images() if cam.calibration_kind() == "images"
+                                        else [Path(cam.calibration)])
+    for key, pattern in (("pairs_left", config.stereo.pairs_left), ("pairs_right", config.stereo.pairs_right)):
         if pattern:
-            files += sorted(Path(p) for p in glob.glob(pattern))
+            files[key] = sorted(Path(p) for p in glob.glob(pattern))
     return files
 
 

@@ -32,8 +32,8 @@ from photogrammetry.pipeline.site import check_site_in_output_crs
 log = logging.getLogger("stereotrack.georef")
 
 
-def inputs(config: ProjectConfig) -> list[Path]:
-    return [config.gnss.log] if config.gnss.log is not None else []
+def inputs(config: ProjectConfig) -> dict[str, Path]:
+    return {"gnss_log": config.gnss.log} if config.gnss.log is not None else {}
 
 
 def settings(config: ProjectConfig) -> dict:

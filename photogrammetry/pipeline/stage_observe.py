@@ -44,10 +44,10 @@ TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence er
 MEASURED_STATES = ("confirmed",)
 
 
-def inputs(config: ProjectConfig) -> list[Path]:
-    files = [p for p in (config.stereo.timestamps,) if p is not None]
+def inputs(config: ProjectConfig) -> dict[str, Path]:
+    files = {"timestamps": config.stereo.timestamps} if config.stereo.timestamps is not None else {}
     if config.control is not None:
-        files += [config.control.points, config.control.marks]
+        files |= {"control_points": config.control.points, "control_marks": config.control.marks}
     return files
 
 

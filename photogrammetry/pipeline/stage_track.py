@@ -34,8 +34,8 @@ TIE_FRAMES = 8  # frames kept per camera for the observe stage's tie points
 TIE_DETECTOR = "sift"
 
 
-def inputs(config: ProjectConfig) -> list[Path]:
-    return [cam.video for cam in config.cameras.values()]
+def inputs(config: ProjectConfig) -> dict[str, Path]:
+    return {f"video:{name}": cam.video for name, cam in config.cameras.items()}
 
 
 def settings(config: ProjectConfig) -> dict:

@@ -59,16 +59,20 @@ def warm_up() -> None:
         _module(name)
 
 
+def _stage(name: str, *, inputs: bool = True, settings: bool = True, upstream: tuple[str, ...] = (),
+           side: bool = False) -> Stage:
+    return Stage(name, _part(name, "build"), _part(name, "inputs") if inputs else (lambda config: ()),
+                 _part(name, "settings") if settings else (lambda config: None), upstream, side,
+                 module=f"photogrammetry.pipeline.stage_{name}")
+
+
 STAGES = (
-    Stage("calibrate", _part("calibrate", "build"), _part("calibrate", "inputs"), _part("calibrate", "settings"),
-          side=True),
-    Stage("track", _part("track", "build"), _part("track", "inputs"), _part("track", "settings")),
-    Stage("observe", _part("observe", "build"), _part("observe", "inputs"), _part("observe", "settings"),
-          ("calibrate", "track")),
-    Stage("adjust", _part("adjust", "build"), settings=_part("adjust", "settings"), upstream=("observe", "calibrate")),
-    Stage("georef", _part("georef", "build"), _part("georef", "inputs"), _part("georef", "settings"),
-          ("adjust", "observe")),
-    Stage("report", _part("report", "build"), upstream=("calibrate", "adjust", "georef")),
+    _stage("calibrate", side=True),
+    _stage("track"),
+    _stage("observe", upstream=("calibrate", "track")),
+    _stage("adjust", inputs=False, upstream=("observe", "calibrate")),
+    _stage("georef", upstream=("adjust", "observe")),
+    _stage("report", inputs=False, settings=False, upstream=("calibrate", "adjust", "georef")),
 )
 if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a programming error, caught by any test
     raise RuntimeError("photogrammetry.pipeline.STAGE_NAMES is out of date")
