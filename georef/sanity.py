@@ -169,3 +169,156 @@ def _is_geographic(crs: str) -> bool:
         return False
     c = parse_crs(crs)
     return (c.sub_crs_list[0] if c.is_compound else c).is_geographic
+
+
+# --- the site against independent evidence: a GNSS log, the heights' datum, the cameras ----------------------
+
+SITE_FAR_M = 2000.0  # a walk logged this far from every control point is not of this site
+ANTENNA_MAX_M = 3.0  # a carried GNSS antenna is at most this far above the ground it walks on
+HEIGHT_SLACK_M = 3.0  # terrain between control points, antenna height and GNSS height noise together
+
+
+def _lonlat_of(points: Sequence[ControlPoint], crs: str) -> np.ndarray | None:
+    """(N, 3) WGS84 lon, lat, h of the points' coordinates read as ``crs``; None when they are invalid there."""
+    try:
+        xyz = np.array([p.coords for p in points], dtype=float)
+        out = make_transform(parse_crs(crs), WGS84_3D).forward(xyz)
+    except InputError:
+        return None
+    return out if np.all(np.isfinite(out)) else None
+
+
+def _utm_alternatives(crs: str) -> list[tuple[str, str]]:
+    """(EPSG name, why) of the UTM zones next to ``crs`` and of the other hemisphere, when ``crs`` is UTM/WGS84."""
+    code = crs.upper().removeprefix("EPSG:")
+    if not code.isdigit() or not (32601 <= int(code) <= 32660 or 32701 <= int(code) <= 32760):
+        return []
+    n = int(code)
+    zone, south = n % 100, n >= 32701
+    base = 32700 if south else 32600
+    out = [(f"EPSG:{base + z}", f"UTM zone {z}{'S' if south else 'N'} (the zone next to the declared one)")
+           for z in (zone - 1, zone + 1) if 1 <= z <= 60]
+    out.append((f"EPSG:{(32600 if south else 32700) + zone}",
+                f"UTM zone {zone}{'N' if south else 'S'} (the other hemisphere)"))
+    return out
+
+
+def _distance_m(lonlat_a: np.ndarray, lonlat_b: np.ndarray) -> float:
+    """Great-circle distance (m) between two (lon, lat) in degrees (spherical Earth: enough to say 'far')."""
+    lon1, lat1, lon2, lat2 = np.radians([lonlat_a[0], lonlat_a[1], lonlat_b[0], lonlat_b[1]])
+    a = np.sin((lat2 - lat1) / 2) ** 2 + np.cos(lat1) * np.cos(lat2) * np.sin((lon2 - lon1) / 2) ** 2
+    return float(2 * 6371000.0 * np.arcsin(np.sqrt(min(1.0, a))))
+
+
+def check_gnss_near_site(points: Sequence[ControlPoint], log_lonlath: np.ndarray, log_name: str, *,
+                         alternatives: Sequence[str] = (), far_m: float = SITE_FAR_M) -> list[Finding]:
+    """The GNSS log must have been recorded at the site of the control points.
+
+    Principle: the log and the control points are independent measurements of one place; a log whose median
+    position is more than ``far_m`` (2 km, thousands of times any control σ) from the control points means
+    one of the two is in the wrong CRS. The likely cause is named by reading the control coordinates in the
+    alternatives (the neighbouring UTM zones, the other hemisphere, the ``alternatives`` given, e.g. the
+    [output] crs) and naming the one that brings them to the log. Error ``gnss-far``.
+    """
+    lonlath = np.asarray(log_lonlath, dtype=float).reshape(-1, 3)
+    lonlath = lonlath[np.all(np.isfinite(lonlath[:, :2]), axis=1)]
+    if not len(points) or not len(lonlath):
+        return []
+    declared = points[0].crs
+    if declared == LOCAL_ENU:
+        return []
+    site = _lonlat_of(points, declared)
+    if site is None:
+        return []
+    log_centre = np.median(lonlath[:, :2], axis=0)
+    dist = _distance_m(np.median(site[:, :2], axis=0), log_centre)
+    if dist <= far_m:
+        return []
+    cause = "a wrong [control] crs, or a log of another place or day"
+    for alt, why in [*_utm_alternatives(declared), *((a, "the [output] crs") for a in alternatives if a != declared)]:
+        other = _lonlat_of(points, alt)
+        if other is not None and _distance_m(np.median(other[:, :2], axis=0), log_centre) <= far_m:
+            cause = f"the coordinates fit the log when read as {alt}, {why}: is [control] crs {declared} wrong?"
+            break
+    return [Finding("error", "gnss-far", f"the GNSS log {log_name} was recorded {dist / 1000:.1f} km from the "
+                                         f"control points (lat {site[:, 1].mean():.4f}, lon {site[:, 0].mean():.4f}"
+                                         f" in {declared}); {cause}")]
+
+
+def check_height_datum(points: Sequence[ControlPoint], log_lonlath: np.ndarray, log_name: str,
+                       geoid_separation_m: float | None) -> list[Finding]:
+    """The GNSS log's ellipsoidal heights against the control points' heights: the same vertical datum?
+
+    Principle: a carried antenna is 0 to ``ANTENNA_MAX_M`` above the ground that the control points survey
+    (the ground is the plane fitted to them, evaluated under each logged position within the site). When the
+    log sits ``N`` (the geoid separation) above that band, the control heights are orthometric (above the
+    geoid) although the [control] crs says ellipsoidal: error ``height-datum``. Any other offset beyond
+    ``HEIGHT_SLACK_M`` of the band is a warning ``height-offset``. ``N`` comes from the log's own GGA
+    separation field or from pyproj's geoid grid when installed; without it only the warning is possible.
+    """
+    lonlath = np.asarray(log_lonlath, dtype=float).reshape(-1, 3)
+    lonlath = lonlath[np.all(np.isfinite(lonlath), axis=1)]
+    if len(points) < 3 or not len(lonlath) or points[0].crs == LOCAL_ENU:
+        return []
+    site = _lonlat_of(points, points[0].crs)
+    if site is None:
+        return []
+    frame = LocalFrame.from_geodetic_points(site)
+    ctrl = frame.enu_from_crs(WGS84_3D, site, "control points")
+    walk = frame.enu_from_crs(WGS84_3D, lonlath, log_name)
+    radius = max(float(np.max(np.linalg.norm(ctrl[:, :2] - ctrl[:, :2].mean(0), axis=1))), 50.0)
+    near = np.linalg.norm(walk[:, :2] - ctrl[:, :2].mean(0), axis=1) <= 2 * radius
+    if not near.any():
+        return []
+    a = np.column_stack([ctrl[:, 0], ctrl[:, 1], np.ones(len(ctrl))])
+    coef = np.linalg.lstsq(a, ctrl[:, 2], rcond=None)[0]
+    above = float(np.median(walk[near, 2] - (walk[near, 0] * coef[0] + walk[near, 1] * coef[1] + coef[2])))
+    if -HEIGHT_SLACK_M <= above <= ANTENNA_MAX_M + HEIGHT_SLACK_M:
+        return []
+    n = geoid_separation_m
+    if n is not None and abs(n) > 2 * HEIGHT_SLACK_M and abs(above - n) <= ANTENNA_MAX_M + HEIGHT_SLACK_M:
+        return [Finding("error", "height-datum", f"the GNSS log {log_name} (ellipsoidal heights) runs {above:.1f} m "
+                        f"above the control points' ground, about the geoid separation N = {n:.1f} m there: the "
+                        "control heights look orthometric (above sea level) but [control] crs "
+                        f"{points[0].crs} says ellipsoidal; convert them (h = H + N) or declare the height datum")]
+    return [Finding("warning", "height-offset", f"the GNSS log {log_name} runs {above:.1f} m above the control "
+                    f"points' ground (a carried antenna is 0-{ANTENNA_MAX_M:g} m): heights in another datum?")]
+
+
+def check_camera_geometry(centres_enu: np.ndarray, names: Sequence[str], control_enu: np.ndarray, *,
+                          max_distance_m: float = 2000.0, min_height_m: float = 0.3,
+                          max_height_m: float = 500.0) -> list[Finding]:
+    """Resected cameras must stand where surveillance cameras stand: above the ground, near the points.
+
+    Principle: a fixed camera that sees the control points is above the ground they lie on (not below it: a
+    mirrored solution, or heights with the wrong sign/datum mix) and within ``max_distance_m`` of them (a
+    unit or CRS error scales or moves the network); the height above the control points' fitted ground
+    plane outside ``min_height_m``..``max_height_m`` or a distance beyond ``max_distance_m`` is an error
+    ``camera-geometry`` shown on the report's first screen.
+    """
+    c = np.asarray(control_enu, dtype=float).reshape(-1, 3)
+    if len(c) < 3:
+        return []
+    a = np.column_stack([c[:, 0], c[:, 1], np.ones(len(c))])
+    coef = np.linalg.lstsq(a, c[:, 2], rcond=None)[0]
+    out = []
+    for name, x in zip(names, np.asarray(centres_enu, dtype=float).reshape(-1, 3)):
+        height = float(x[2] - (coef[0] * x[0] + coef[1] * x[1] + coef[2]))
+        dist = float(np.min(np.linalg.norm(c - x, axis=1)))
+        if not min_height_m <= height <= max_height_m or dist > max_distance_m:
+            out.append(Finding("error", "camera-geometry", f"camera {name} resected {height:.1f} m above the control "
+                               f"points' ground and {dist:.0f} m from the nearest point (expected "
+                               f"{min_height_m:g}-{max_height_m:g} m up, within {max_distance_m:g} m): check the "
+                               "control heights' sign and datum, the units and the marks", (name,)))
+    return out
+
+
+def geoid_separation_m(lon_deg: float, lat_deg: float) -> float | None:
+    """Geoid height N (m) at a point from pyproj's EGM2008 grid (WGS84 → WGS84 + EGM2008 height), or None when
+    the grid is not installed (offline: no guess is made)."""
+    try:
+        tr = make_transform(WGS84_3D, "EPSG:9518")  # WGS 84 + EGM2008 height
+    except InputError:
+        return None
+    out = tr.forward(np.array([[lon_deg, lat_deg, 0.0]]))
+    return float(-out[0, 2]) if np.isfinite(out[0, 2]) else None

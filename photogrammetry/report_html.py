@@ -72,6 +72,10 @@ table{border-collapse:collapse;margin:8px 0 14px;font-size:13px}caption{text-ali
 padding:4px 0}th,td{border:1px solid #d6dce4;padding:3px 8px;text-align:right}th{background:#f0f3f7}
 td:first-child,th:first-child{text-align:left}figure{margin:10px 0}figure img{max-width:100%;height:auto;
 border:1px solid #e4e8ee}figcaption{font-size:13px;color:#4a5663}.scroll{max-height:420px;overflow:auto}
+section#attention{border:2px solid #b3261e;background:#fff6f5}section#attention h2{color:#b3261e}
+@media print{body{background:#fff}nav{display:none}.scroll{max-height:none;overflow:visible}
+section{break-inside:auto;border:none}tr,figure,caption{break-inside:avoid}thead{display:table-header-group}
+main{max-width:none}}
 """
 
 _SCRIPT = """

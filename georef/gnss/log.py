@@ -33,6 +33,7 @@ class GnssLog:
         sigma_enu_m: (N, 3) 1-σ east/north/up the receiver reports (NaN unknown).
         line: (N,) file line of each epoch.
         skipped: counts of lines not used, by reason (``checksum``, ``malformed``, ``no-fix``, ...).
+        geoid_sep_m: (N,) geoid separation N (m) the receiver reports (NMEA GGA), or None when unknown.
     """
 
     source: str
@@ -44,6 +45,7 @@ class GnssLog:
     sigma_enu_m: np.ndarray
     line: np.ndarray
     skipped: dict = field(default_factory=dict)
+    geoid_sep_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = as_float_array(np.ravel(self.t_s), f"{self.source}: t_s", (None,))
@@ -64,6 +66,16 @@ class GnssLog:
         object.__setattr__(self, "sigma_enu_m", as_float_array(self.sigma_enu_m, f"{self.source}: sigma", (n, 3),
                                                                allow_nan=True))
         object.__setattr__(self, "line", as_int_array(self.line, f"{self.source}: line", n))
+        if self.geoid_sep_m is not None:
+            object.__setattr__(self, "geoid_sep_m", as_float_array(np.ravel(self.geoid_sep_m),
+                                                                   f"{self.source}: geoid separation", (n,),
+                                                                   allow_nan=True))
+
+    def geoid_separation_m(self) -> float | None:
+        """The median geoid separation the receiver reported (m), None when it reported none."""
+        if self.geoid_sep_m is None or not np.isfinite(self.geoid_sep_m).any():
+            return None
+        return float(np.nanmedian(self.geoid_sep_m))
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -82,5 +94,6 @@ def select_quality(log: GnssLog, qualities: tuple[str, ...]) -> GnssLog:
     keep = np.isin(log.quality, qualities)
     return GnssLog(source=log.source, t_s=log.t_s[keep], time_scale=log.time_scale, lonlath=log.lonlath[keep],
                    quality=log.quality[keep], n_sats=log.n_sats[keep], sigma_enu_m=log.sigma_enu_m[keep],
-                   line=log.line[keep], skipped={**log.skipped, "quality-filter": int((~keep).sum())})
+                   line=log.line[keep], skipped={**log.skipped, "quality-filter": int((~keep).sum())},
+                   geoid_sep_m=None if log.geoid_sep_m is None else log.geoid_sep_m[keep])
 

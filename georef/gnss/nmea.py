@@ -8,6 +8,7 @@ the separation field is empty). GGA carries only the time of day: the date comes
 from __future__ import annotations
 
 import datetime as dt
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,8 @@ def read_nmea(path: str | Path) -> GnssLog:
     """Read the GGA fixes of an NMEA log (all qualities > 0; use ``select_quality`` to filter).
 
     Returns a GnssLog whose ``skipped`` counts ``checksum`` (bad checksum), ``malformed`` (not parseable,
-    or not text), ``no-fix`` (GGA quality 0 or empty position), ``other-sentence`` (valid, not GGA/RMC),
+    or not text), ``no-fix`` (GGA quality 0 or empty position), ``other-sentence`` (valid, not GGA/RMC; also
+    sentences pynmea2 does not know, such as ``$GNTHS``, and gpsd's JSON reports),
     ``no-date`` (GGAs timed by time of day only) and ``repeated-time`` (a GGA with the previous time).
     Raises InputError naming the file when no line holds a GGA fix (empty, binary or non-NMEA file).
     """
@@ -42,6 +44,10 @@ def read_nmea(path: str | Path) -> GnssLog:
         line = raw_line.strip()
         if not line or line.startswith(b"#"):
             continue
+        if _is_gpsd_json(line):  # gpsd logs interleave its JSON reports ({"class":"TPV",...}) with NMEA
+            skipped["other-sentence"] += 1
+            n_text += 1
+            continue
         start = line.find(b"$")
         try:
             text = line[start:].decode("ascii") if start >= 0 else None
@@ -55,6 +61,9 @@ def read_nmea(path: str | Path) -> GnssLog:
             msg = pynmea2.parse(text, check=True)
         except pynmea2.ChecksumError:
             skipped["checksum"] += 1
+            continue
+        except pynmea2.SentenceTypeError:  # well-formed, of a type pynmea2 does not know ($GNTHS heading, ...)
+            skipped["other-sentence"] += 1
             continue
         except _PARSE_ERRORS:
             skipped["malformed"] += 1
@@ -78,7 +87,7 @@ def read_nmea(path: str | Path) -> GnssLog:
             lat, lon = float(msg.latitude), float(msg.longitude)
             if not (abs(lat) <= 90 and abs(lon) <= 180 and np.isfinite(lat) and np.isfinite(lon)):
                 raise ValueError("position out of range")
-            gga.append((lineno, _seconds_of_day(msg.timestamp), lon, lat, alt + sep, quality, n_sats, len(rmc)))
+            gga.append((lineno, _seconds_of_day(msg.timestamp), lon, lat, alt + sep, quality, n_sats, len(rmc), sep))
         except _PARSE_ERRORS:
             skipped["malformed"] += 1
     if not gga:
@@ -102,7 +111,7 @@ def read_nmea(path: str | Path) -> GnssLog:
         lonlath=np.array([[r[2], r[3], r[4]] for r in rows]),
         quality=np.array([GGA_QUALITY.get(r[5], "unknown") for r in rows]),
         n_sats=np.array([r[6] for r in rows]), sigma_enu_m=np.full((len(rows), 3), np.nan),
-        line=np.array([r[0] for r in rows]), skipped=skipped,
+        line=np.array([r[0] for r in rows]), skipped=skipped, geoid_sep_m=np.array([r[8] for r in rows]),
     )
 
 
@@ -124,6 +133,17 @@ def _absolute_times(gga: list, rmc: list[tuple[dt.date, float]]) -> tuple[np.nda
             date = date + dt.timedelta(days=1)
         out[k] = dt.datetime(date.year, date.month, date.day, tzinfo=dt.UTC).timestamp() + tod[k]
     return out, "UTC"
+
+
+def _is_gpsd_json(line: bytes) -> bool:
+    """A gpsd JSON report (``{"class": "TPV", ...}``): a JSON object with a ``class`` member."""
+    if not line.startswith(b"{"):
+        return False
+    try:
+        obj = json.loads(line)
+    except ValueError:
+        return False
+    return isinstance(obj, dict) and "class" in obj
 
 
 def _seconds_of_day(t: dt.time) -> float:

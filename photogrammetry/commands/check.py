@@ -7,7 +7,8 @@ from pathlib import Path
 from photogrammetry.config import load_config
 
 NAME = "check"
-HELP = "validate a project file (keys, types, files) without running anything"
+HELP = ("validate a project file and read every input file it names (control points, marks, timestamps, GNSS "
+        "log, CRS plausibility) without running anything")
 EXAMPLE = "stereotrack check courtyard/project.toml"
 
 
@@ -26,5 +27,10 @@ def run(args) -> int:
         print(f"  control points {config.control.points} [{config.control.crs}], marks {config.control.marks}")
     if config.gnss.log is not None:
         print(f"  GNSS log {config.gnss.log}")
-    print("ok")
+    from photogrammetry.pipeline.preflight import preflight
+
+    findings = preflight(config)
+    for f in findings:
+        print(f"  {f.severity}: {f.message}")
+    print("ok" if not findings else f"ok, {len(findings)} warning(s)")
     return 0

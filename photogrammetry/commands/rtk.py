@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import math
 from pathlib import Path
 
 from photogrammetry.errors import InputError
@@ -97,13 +98,24 @@ def run(args) -> int:
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):
         print(f"  antenna offset fitted with the clock (not applied): forward {fwd:+.3f} m, left {left:+.3f} m")
-    for q, (hq, vq) in cmp.by_quality.items():
-        print(f"  {q:10s} n={hq.n:5d}  horizontal RMSE {hq.rmse_m:.3f} median {hq.median_m:.3f} p95 {hq.p95_m:.3f} "
-              f"max {hq.max_m:.3f} m | vertical RMSE {vq.rmse_m:.3f} median {vq.median_m:.3f} p95 {vq.p95_m:.3f} m")
-    print(f"  {'all':10s} n={h.n:5d}  horizontal RMSE {h.rmse_m:.3f} median {h.median_m:.3f} p95 {h.p95_m:.3f} "
-          f"max {h.max_m:.3f} m | vertical RMSE {v.rmse_m:.3f} median {v.median_m:.3f} p95 {v.p95_m:.3f} m")
+    for q, (hq, vq) in [*cmp.by_quality.items(), ("all", (h, v))]:
+        print(f"  {q:10s} n={hq.n:5d}  {error_row(hq, vq)}")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
+
+
+def error_row(h, v) -> str:
+    """One row of error statistics in the unit that shows them: mm (0.1 mm) when every value is below 1 cm
+    (an RTK-against-RTK check), else m with mm resolution."""
+    values = [h.rmse_m, h.median_m, h.p95_m, h.max_m, v.rmse_m, v.median_m, v.p95_m]
+    finite = [abs(x) for x in values if math.isfinite(x)]
+    scale, unit, fmt = (1e3, "mm", ".1f") if finite and max(finite) < 0.01 else (1.0, "m", ".3f")
+
+    def f(x: float) -> str:
+        return format(x * scale, fmt)
+
+    return (f"horizontal RMSE {f(h.rmse_m)} median {f(h.median_m)} p95 {f(h.p95_m)} max {f(h.max_m)} {unit} | "
+            f"vertical RMSE {f(v.rmse_m)} median {f(v.median_m)} p95 {f(v.p95_m)} {unit}")
 
 
 def _utc_seconds(text: str) -> float:

@@ -21,7 +21,9 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import chi2
 
+from georef.sanity import check_camera_geometry
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
 from photogrammetry.adjustment.single_view import FIRST_SOLVE_SINGLE_VIEW_S, solve_with_single_views
 from photogrammetry.atomic import atomic_write_text
@@ -60,7 +62,13 @@ def build(ctx: StageContext, out: Path) -> dict:
     if sol.useless:
         log.info("%d one-camera epochs left out: horizontal sigma > %s m", len(sol.useless),
                  section.single_view_max_sigma_m)
-    write_trajectories(out / "trajectory_local.csv", sol.trajectories)
+    variance = variance_factor_test(result.qc.get("trajectory") or {}, base.snooping_alpha, section.scale_by_sigma0)
+    trajectories = sol.trajectories
+    if variance["applied"]:
+        log.warning("trajectory sigma0 = %.2f fails its chi-square test: covariances scaled by sigma0^2 "
+                    "([adjustment] scale_by_sigma0 = true)", variance["sigma0"])
+        trajectories = [replace(t, cov_m2=t.cov_m2 * variance["factor"] ** 2) for t in trajectories]
+    write_trajectories(out / "trajectory_local.csv", trajectories)
     _write_poses(out / "poses.json", result)
     _write_points(out / "points.csv", result)
     height = sol.height
@@ -69,11 +77,45 @@ def build(ctx: StageContext, out: Path) -> dict:
           "single_view_left_out": sol.far_single, "single_view_max_s": section.single_view_max_s,
           "single_view_useless": sol.useless, "single_view_max_sigma_m": section.single_view_max_sigma_m,
           "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]},
-          "centroid_offset": offset}
+          "centroid_offset": offset, "variance_factor": variance}
     atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
-    return {"epochs": int(sum(len(t) for t in sol.trajectories)), "tracks": len(sol.trajectories),
+    findings = []
+    if result.frame_label == "local-enu" and len(control) >= 3:
+        centres = np.array([camera_centre_m(T) for T in result.T_cam_world])
+        findings = check_camera_geometry(centres, result.camera_names, np.array([cp.coords for cp in control]))
+        for f in findings:
+            log.warning("%s", f.message)
+    stage_observe.write_findings(out / "sanity.json", findings)
+    return {"epochs": int(sum(len(t) for t in trajectories)), "tracks": len(trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),
             "frame": result.frame_label}
+
+
+def variance_factor_test(trajectory_qc: dict, alpha: float, scale: bool) -> dict:
+    """The global test of the trajectory's a-posteriori variance factor, and the covariance scaling it implies.
+
+    Principle: under the stated σ, ``σ0² r`` is χ²_r (r the redundancy). Beyond its α or (1 − α) quantile
+    (each side at the adjustment's ``snooping_alpha``, as the warning of the solve) the stated σ are wrong by
+    about σ0, so the honest covariance is the a-posteriori one, ``σ0² Σ``
+    (scaled only when σ0 is too large: a σ0 below the interval is reported, never used to shrink σ). The
+    scaling is opt-in (``[adjustment] scale_by_sigma0``): measured on the demo presets (20 s), σ0 = 1.7 and
+    2.5 fail the test while the horizontal NEES/dof against the truth is already 0.29 and 0.39 (the stated
+    σ are conservative: the centroid-offset model is in the covariance, not in σ0's weights); scaled, NEES/dof
+    fell to 0.10 and 0.06 and the RTK clock offset of paper-track1 became undetermined. With ``scale`` False
+    the covariances stay as solved and the failure is still reported on the first screen. Returns a JSON-able dict:
+    sigma0, redundancy, the interval of σ0, status (passed/failed/untested), applied and factor.
+    """
+    sigma0, r = trajectory_qc.get("sigma0"), int(trajectory_qc.get("redundancy") or 0)
+    out = {"sigma0": sigma0, "redundancy": r, "alpha": alpha, "interval": None, "status": "untested",
+           "applied": False, "factor": 1.0, "opted_out": not scale}
+    if sigma0 is None or not np.isfinite(sigma0) or r <= 0:
+        return out
+    lo, hi = (float(np.sqrt(chi2.ppf(q, r) / r)) for q in (alpha, 1 - alpha))  # each side tested at alpha
+    out["interval"] = [lo, hi]
+    out["status"] = "passed" if lo <= sigma0 <= hi else ("too large" if sigma0 > hi else "too small")
+    if out["status"] == "too large" and scale:
+        out["applied"], out["factor"] = True, float(sigma0)
+    return out
 
 
 def _write_poses(path: Path, result: AdjustmentResult) -> None:

@@ -134,8 +134,12 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
         return {"status": "failed", "reason": str(exc)}
     if log_data.time_scale in ("UTC", "GPST"):
         extra[f"video_start_{log_data.time_scale.lower()}"] = _iso(comparison.clock_offset_s)
+    if start is not None:  # the video's own clock, as [gnss] video_start_utc says, against the log's
+        extra["video_clock_start_utc"] = _iso(start.timestamp())
+        extra["video_clock_error_s"] = comparison.clock_offset_s - start.timestamp()
+        extra["video_clock_error_scale"] = f"{log_data.time_scale} - UTC"
     write_comparison(out, comparison, extra=extra)
-    return {**comparison.summary(), **{k: v for k, v in extra.items() if k.startswith("video_start")}}
+    return {**comparison.summary(), **{k: v for k, v in extra.items() if k.startswith("video_")}}
 
 
 def _iso(seconds: float) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 from georef.control_io import read_control_csv, read_marks_csv
 from georef.crs import LOCAL_ENU
 from georef.local_frame import LocalFrame, local_control_points
-from georef.sanity import check_control_points, enu_of_points, raise_on_errors
+from georef.sanity import Finding, check_control_points, enu_of_points, raise_on_errors
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.camera import StereoCalibration
@@ -63,8 +63,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     summary: dict = {}
     control: list[ControlPoint] = []
     frame: LocalFrame | None = None
+    findings: list[Finding] = []
     if config.control is not None:
-        control, frame = _control_points(config)
+        control, frame, findings = _control_points(config)
         if frame is not None:  # swapped lat/lon columns put the site elsewhere: say so before adjusting
             check_site_in_output_crs(config, frame)
         marks = _control_marks(config, names, {cp.id for cp in control})
@@ -87,22 +88,28 @@ def build(ctx: StageContext, out: Path) -> dict:
     _write_control(out / "control_enu.csv", control)
     (out / "frame.json").write_text(json.dumps(frame.to_dict() if frame else None))
     (out / "association.json").write_text(json.dumps(assoc, indent=1))
+    write_findings(out / "sanity.json", findings)
     summary["observations"] = len(obs)
     return summary
 
 
-def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None]:
+def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None, list[Finding]]:
     section = config.control
     points = read_control_csv(section.points, section.crs)
     if section.crs == LOCAL_ENU:
-        return points, None
+        return points, None, []
     findings = check_control_points(points)
     for f in findings:
         if f.severity != "error":
             log.warning("%s: %s", section.points, f.message)
-    raise_on_errors([f for f in findings if f.code != "geometry"], str(section.points))
+    raise_on_errors(findings, str(section.points))
     _, frame = enu_of_points(points)
-    return local_control_points(points, frame), frame
+    return local_control_points(points, frame), frame, [f for f in findings if f.severity != "error"]
+
+
+def write_findings(path: Path, findings: list[Finding]) -> None:
+    """``sanity.json``: the stage's sanity findings (shown on the report's first screen)."""
+    atomic_write_text(path, json.dumps({"findings": [f.__dict__ for f in findings]}, indent=1))
 
 
 def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str]) -> Observations:

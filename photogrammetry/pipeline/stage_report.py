@@ -24,6 +24,7 @@ from photogrammetry.calibration.photogrammetric import photogrammetric_parameter
 from photogrammetry.camera import DISTORTION_NAMES  # noqa: E402
 from photogrammetry.pipeline import stage_adjust, stage_calibrate  # noqa: E402
 from photogrammetry.pipeline.runner import StageContext  # noqa: E402
+from photogrammetry.pipeline.summary import clock_text, epoch_counts, variance_text  # noqa: E402
 from photogrammetry.report_html import Figure, Section, Table, Text, render_html  # noqa: E402
 
 MAX_EPOCH_ROWS = 400
@@ -36,11 +37,49 @@ def build(ctx: StageContext, out: Path) -> dict:
         _adjustment(ctx, numbers),
         *_georef(ctx, numbers),
     ]
+    attention = attention_items(ctx.workspace.root)
+    numbers["attention"] = attention
+    if attention:
+        sections.insert(0, Section("attention", "Read this first", [Text(a) for a in attention]))
     subtitle = f"{ctx.config.source} · stereotrack {__version__}"
     atomic_write_text(out / "report.html", render_html(f"stereotrack report: {ctx.config.project.name}",
                                                       subtitle, sections))
     atomic_write_text(out / "report.json", json.dumps(numbers, indent=1, default=float))
     return {"sections": [s.anchor for s in sections]}
+
+
+def attention_items(output: Path) -> list[str]:
+    """What the report's first screen must say, each read from a stage file.
+
+    Principle: a result whose stated precision or frame cannot be trusted says so before any table: a failed
+    σ0 test (and whether the covariances were scaled), the sanity findings on the control points, the
+    cameras and the GNSS log (``observe/sanity.json``, ``adjust/sanity.json``), a failed RTK comparison, a
+    trajectory that is not georeferenced, and the epochs left out.
+    """
+    items = []
+    qc = _read_json(output / "adjust" / "qc.json") or {}
+    variance = qc.get("variance_factor") or {}
+    if variance.get("status") in ("too large", "too small"):
+        items.append(variance_text(variance) + " (adjust/qc.json).")
+    for stage in ("observe", "adjust"):
+        for f in (_read_json(output / stage / "sanity.json") or {}).get("findings", []):
+            items.append(f"{f['severity'].capitalize()}: {f['message']} ({stage}/sanity.json).")
+    geo = _read_json(output / "georef" / "georef.json") or {}
+    if geo and not geo.get("georeferenced"):
+        items.append(f"Not georeferenced: {geo.get('reason', '')} (georef/georef.json).")
+    rtk = geo.get("rtk") or {}
+    if rtk.get("status") == "failed":
+        items.append(f"The comparison with the GNSS/RTK log failed: {rtk.get('reason')} (georef/georef.json).")
+    counts = epoch_counts(output)
+    if counts and counts["left_out"]:
+        why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())
+        items.append(f"{counts['left_out']} epochs were left out ({why}); {counts['solved']} solved "
+                     "(adjust/qc.json, adjust/trajectory_local.csv).")
+    return items
+
+
+def _read_json(path: Path) -> dict | None:
+    return json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
 
 
 def _calibration(ctx: StageContext, numbers: dict) -> Section:
@@ -87,9 +126,15 @@ def _adjustment(ctx: StageContext, numbers: dict) -> Section:
     numbers["adjustment"] = qc
     network = qc.get("network") or {}
     traj = qc.get("trajectory") or {}
+    counts = epoch_counts(ctx.workspace.root) or {}
+    numbers["epoch_counts"] = counts
+    variance = qc.get("variance_factor") or {}
+    scaled = f" (covariances scaled by σ0² = {variance['factor'] ** 2:.3g})" if variance.get("applied") else ""
     rows = [["network σ0", network.get("sigma0")], ["network redundancy", network.get("redundancy")],
-            ["trajectory σ0", traj.get("sigma0")], ["epochs solved", traj.get("epochs")],
-            ["epochs left out", traj.get("epochs_left_out")], ["single-camera epochs", traj.get("epochs_single_view")],
+            ["trajectory σ0", f"{_fmt(traj.get('sigma0'))} ({variance.get('status', 'untested')}){scaled}"],
+            ["epochs solved (adjust/trajectory_local.csv)", counts.get("solved")],
+            ["epochs left out", counts.get("left_out")],
+            ["single-camera epochs", counts.get("single_view")],
             ["flagged observations", len(qc.get("flagged", []))], ["frame", qc.get("frame_label")]]
     blocks: list = [Table("Bundle adjustment quality control — adjust/qc.json", ["quantity", "value"],
                           [[k, _fmt(v)] for k, v in rows])]
@@ -186,10 +231,7 @@ def _rtk(rdir: Path, summary: dict) -> Section:
     blocks: list = [
         Table("Trajectory minus GPS RTK — georef/rtk/rtk_comparison.json",
               ["component", "n", "RMSE (m)", "median (m)", "95th pct (m)", "max (m)"], rows),
-        Text(f"Clock offset log − video: {summary['clock_offset_s']:.3f} ± "
-             f"{summary['clock_offset_sigma_s']:.3f} s ({summary.get('clock_offset_source', 'estimated')}, track "
-             f"{summary.get('track_id')}; video t = 0 at "
-             f"{summary.get('video_start_utc') or summary.get('video_start_gpst') or '?'} on the log's clock); "
+        Text(f"Clock: {clock_text(summary)} ({summary.get('clock_offset_source', 'estimated')}); "
              f"vertical lever arm {summary['lever_arm_up_m']:.3f} m; "
              "horizontal antenna offset fitted (forward, left) "
              f"{_pair(summary['lever_forward_left_estimate_m'])} m."),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import logging
 import signal
 import sys
 from collections.abc import Callable
@@ -13,6 +14,8 @@ from pathlib import Path
 from photogrammetry.config import ProjectConfig, load_config
 from photogrammetry.pipeline import STAGE_NAMES
 from photogrammetry.pipeline.runner import RunSummary, Stage, run_stages
+
+log = logging.getLogger("stereotrack.pipeline")
 
 
 def _module(stage: str):
@@ -80,9 +83,14 @@ if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a program
 
 def run_project(config: ProjectConfig, *, from_stage: str | None = None, force: bool = False,
                 output: Path | None = None, show_progress: bool = True) -> RunSummary:
-    """Run every stage of ``config`` (optionally into another ``output`` folder)."""
+    """Run every stage of ``config`` (optionally into another ``output`` folder), after reading and validating
+    every input file (``preflight``: a wrong CRS is refused in seconds, not after the tracking)."""
     if output is not None:
         config = replace(config, project=replace(config.project, output=Path(output).resolve()))
+    from photogrammetry.pipeline.preflight import preflight
+
+    for finding in preflight(config):
+        log.warning("%s", finding.message)
     return run_stages(config, STAGES, from_stage=from_stage, force=force, show_progress=show_progress,
                       warm_up=warm_up)
 

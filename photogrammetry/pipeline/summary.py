@@ -2,20 +2,50 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
 from photogrammetry.pipeline.runner import RunSummary
 
 
+def epoch_counts(output: Path) -> dict | None:
+    """The epoch counts shown to the user, each read from the file that holds those epochs (None before adjust).
+
+    Principle: a count on screen is a count of rows in an artifact, never a counter kept beside it (a counter
+    of one of the solves said "0 left out" while 71 one-camera epochs had been dropped before it).
+    ``solved``/``single_view``: rows of ``adjust/trajectory_local.csv`` (all / seen by one camera);
+    ``left_out``: the epochs named in ``adjust/qc.json``'s three lists (one camera, no prior:
+    ``epochs_left_out``; too far from a two-camera epoch: ``single_view_left_out``; σ above the limit:
+    ``single_view_useless``), with the per-reason counts in ``left_out_by_reason``.
+    """
+    output = Path(output)
+    qc = _json(output / "adjust" / "qc.json")
+    traj = output / "adjust" / "trajectory_local.csv"
+    if qc is None or not traj.exists():
+        return None
+    with traj.open(encoding="utf-8") as handle:
+        rows = list(csv.DictReader(line for line in handle if not line.startswith("#")))
+    reasons = {"no prior (one camera)": len(qc.get("epochs_left_out") or []),
+               "far from a two-camera epoch": len(qc.get("single_view_left_out") or []),
+               "sigma above single_view_max_sigma_m": len(qc.get("single_view_useless") or [])}
+    return {"solved": len(rows), "single_view": sum(r.get("n_views") == "1" for r in rows),
+            "left_out": sum(reasons.values()), "left_out_by_reason": {k: v for k, v in reasons.items() if v},
+            "tracks": len({r["track_id"] for r in rows})}
+
+
 def summary_lines(output: Path, run: RunSummary) -> list[str]:
     output = Path(output)
     lines = ["stages: " + ", ".join(f"{k} {v}" for k, v in run.actions.items()) + f" ({run.seconds:.1f} s)"]
     qc = _json(output / "adjust" / "qc.json")
-    if qc:
-        traj = qc.get("trajectory") or {}
-        lines.append(f"epochs solved: {traj.get('epochs')} ({traj.get('epochs_single_view')} seen by one camera, "
-                     f"{traj.get('epochs_left_out')} left out); frame: {qc.get('frame_label')}")
+    counts = epoch_counts(output)
+    if qc and counts:
+        why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())
+        lines.append(f"epochs solved: {counts['solved']} ({counts['single_view']} seen by one camera, "
+                     f"{counts['left_out']} left out{': ' + why if why else ''}); frame: {qc.get('frame_label')}")
+        variance = qc.get("variance_factor") or {}
+        if variance.get("status") in ("too large", "too small"):
+            lines.append("ATTENTION: " + variance_text(variance))
     geo = _json(output / "georef" / "georef.json")
     if geo:
         acc = geo.get("accuracy") or {}
@@ -29,14 +59,8 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
             lines.append(f"vs RTK: NOT compared: {rtk.get('reason')}")
         elif rtk:
             h = rtk["horizontal"]
-            sigma = rtk.get("clock_offset_sigma_s")
-            estimated = sigma is not None and sigma == sigma
-            how = f"± {sigma:.3f} s, estimated from track {rtk.get('track_id')}" if estimated else "given"
-            start = rtk.get("video_start_utc") or rtk.get("video_start_gpst")
-            clock = (f"video t = 0 at {start} on the log's clock ({how})" if start
-                     else f"clock offset log - video {rtk['clock_offset_s']:.3f} s ({how})")
-            lines.append(f"vs RTK: horizontal RMSE {1e3 * h['rmse_m']:.1f} mm, median {1e3 * h['median_m']:.1f} mm "
-                         f"(n={h['n']}); {clock}")
+            lines.append(f"vs RTK: horizontal RMSE {length_text(h['rmse_m'])}, median {length_text(h['median_m'])} "
+                         f"(n={h['n']}); {clock_text(rtk)}")
         if not geo.get("georeferenced"):
             lines.append("NOT georeferenced: " + geo.get("reason", ""))
     report = output / "report" / "report.html"
@@ -46,6 +70,49 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
     if traj_csv.exists():
         lines.append(f"trajectory: {traj_csv}")
     return lines
+
+
+def variance_text(variance: dict) -> str:
+    """One sentence on the trajectory's σ0 test (``qc.json`` ``variance_factor``)."""
+    lo, hi = variance["interval"]
+    text = (f"trajectory sigma0 = {variance['sigma0']:.2f} is outside its chi-square interval {lo:.2f}..{hi:.2f} "
+            f"(r = {variance['redundancy']}, alpha = {variance['alpha']:g}): the stated sigma do not fit the residuals")
+    if variance.get("applied"):
+        return text + f"; every position covariance was scaled by sigma0^2 (sigma x {variance['factor']:.2f})"
+    if variance["status"] == "too large":
+        return text + (f"; the covariances are as solved (set [adjustment] scale_by_sigma0 = true to scale them by "
+                       f"sigma0^2, i.e. sigma x {variance['sigma0']:.2f}); compare with an independent check")
+    return text + "; sigma are likely too large (not scaled down)"
+
+
+def clock_text(rtk: dict) -> str:
+    """The video's clock against the log's: the time of video t = 0 on the log's time scale with its σ, and
+    the video clock's own error when ``[gnss] video_start_utc`` gave one (never raw POSIX seconds)."""
+    sigma = rtk.get("clock_offset_sigma_s")
+    estimated = sigma is not None and sigma == sigma
+    how = f"± {sigma:.3f} s, estimated from track {rtk.get('track_id')}" if estimated else "given"
+    if rtk.get("video_start_utc"):
+        text = f"video t = 0 at {rtk['video_start_utc']} UTC ({how})"
+    elif rtk.get("video_start_gpst"):
+        text = f"video t = 0 at {rtk['video_start_gpst']} GPST ({how})"
+    else:
+        text = f"video t = 0 at {rtk['clock_offset_s']:.3f} s on the log's time of day ({how})"
+    if rtk.get("video_clock_error_s") is not None:
+        err = rtk["video_clock_error_s"]
+        text += (f"; the video clock (t = 0 at {rtk['video_clock_start_utc']}) is {abs(err):.3f} s "
+                 f"{'behind' if err >= 0 else 'ahead of'} the log ({rtk.get('video_clock_error_scale')})")
+    return text
+
+
+def length_text(metres: float) -> str:
+    """A length with the unit that shows it: mm below 1 cm (with 0.1 mm), cm below 1 m, else m."""
+    if metres is None or metres != metres:
+        return "n/a"
+    if abs(metres) < 0.01:
+        return f"{1e3 * metres:.1f} mm"
+    if abs(metres) < 1.0:
+        return f"{1e2 * metres:.1f} cm"
+    return f"{metres:.3f} m"
 
 
 def print_summary(output: Path, run: RunSummary) -> None:

@@ -48,11 +48,21 @@ FILES = (
 )
 
 
+VALID_TEXT = {  # `check` reads these: a small valid site near Athens
+    "gcp/gcp_wgs84.csv": "id,lat,lon,h,sigma_xy,sigma_z,role\nT01,37.97811,23.78302,236.0,0.005,0.008,control\n"
+                         "T02,37.97809,23.78306,236.0,0.005,0.008,control\nT03,37.97815,23.78309,236.2,0.005,0.008,"
+                         "control\nT04,37.97803,23.78300,236.1,0.005,0.008,check\n",
+    "gcp/gcp_pixels.csv": "id,camera,u,v\nT01,left,10,20\nT02,right,30,40\n",
+    "video/timestamps.csv": "frame,t_left,t_right\n0,0.0,0.002\n1,0.04,0.042\n",
+    "rtk/rtk.nmea": "$GPGGA,100000.00,3758.68702923,N,02346.97956958,E,4,14,0.7,201.7910,M,36.0000,M,1.0,0001*44\n",
+}
+
+
 @pytest.fixture
 def job(tmp_path: Path) -> Path:
     for rel in FILES:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_bytes(b"x")
+        (tmp_path / rel).write_bytes(VALID_TEXT.get(rel, "x").encode())
     (tmp_path / "project.toml").write_text(REFERENCE)
     return tmp_path
 

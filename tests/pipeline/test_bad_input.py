@@ -232,6 +232,18 @@ def _two_points(job: Job) -> None:
     job.project["control"]["marks"] = job.rows("gcp/gcp_pixels.csv", keep)
 
 
+def _greek_grid_as(crs: str) -> Callable[[Job], None]:
+    def change(job: Job) -> None:
+        job.project["control"]["points"] = str(job.scene / "gcp" / "gcp_egsa87.csv")
+        job.project["control"]["crs"] = crs
+    return change
+
+
+def _orthometric(row: list[str]) -> list[str]:
+    """The height as a levelling survey gives it: 36 m (the scene's geoid separation) below the ellipsoidal."""
+    return [*row[:3], f"{float(row[3]) - 36.0:.5f}", *row[4:]]
+
+
 def _nan_control(row: list[str]) -> list[str]:
     return [row[0], "nan", *row[2:]] if row[0] == "T02" else row
 
@@ -342,6 +354,12 @@ CASES = [
     Case("bad-video-start-time", _set("gnss", "video_start_utc", "yesterday"), "video_start_utc", r"ISO time"),
     Case("unknown-output-crs", _set("output", "crs", "EPSG:999999"), r"\[output\] crs", r"give an EPSG code"),
     Case("site-outside-output-crs", _set("output", "crs", "EPSG:32633"), "gcp_wgs84.csv", r"is a CRS wrong"),
+    # the control points against the GNSS log (preflight: refused before the tracking)
+    Case("greek-grid-declared-as-utm-34n", _greek_grid_as("EPSG:32634"), "gcp_egsa87.csv",
+         r"read as EPSG:2100.*is \[control\] crs EPSG:32634 wrong"),
+    Case("orthometric-heights-declared-ellipsoidal",
+         _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv", _orthometric)), "gcp_wgs84.csv",
+         r"look orthometric.*convert them"),
 ]
 
 

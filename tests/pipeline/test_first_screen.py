@@ -1,0 +1,105 @@
+"""What the summary and the report's first screen say: counts read from the stage files, the σ0 test and the
+covariance scaling it implies, the units of small errors, the clock as times rather than POSIX seconds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from photogrammetry.commands.rtk import error_row
+from photogrammetry.pipeline.runner import RunSummary
+from photogrammetry.pipeline.stage_adjust import variance_factor_test
+from photogrammetry.pipeline.stage_report import attention_items
+from photogrammetry.pipeline.summary import clock_text, epoch_counts, length_text, summary_lines
+from photogrammetry.points import Trajectory
+from photogrammetry.table_io import write_trajectories
+
+
+def _adjust_folder(out: Path, qc: dict, n_two: int = 5, n_one: int = 2) -> None:
+    (out / "adjust").mkdir(parents=True)
+    n = n_two + n_one
+    traj = Trajectory(1, np.arange(n) * 0.1, np.arange(n), np.zeros((n, 3)), np.tile(np.eye(3) * 1e-4, (n, 1, 1)),
+                      np.array([2] * n_two + [1] * n_one))
+    write_trajectories(out / "adjust" / "trajectory_local.csv", [traj])
+    (out / "adjust" / "qc.json").write_text(json.dumps(qc))
+
+
+def test_left_out_counts_every_list_of_the_stage_files_not_the_last_solve_counter(tmp_path: Path):
+    qc = {"trajectory": {"epochs": 7, "epochs_left_out": 0, "epochs_single_view": 0, "sigma0": 1.0},
+          "epochs_left_out": [], "single_view_left_out": [f"trk1@{k}" for k in range(71)],
+          "single_view_useless": [{"id": "trk1@99"}], "frame_label": "local-enu"}
+    _adjust_folder(tmp_path, qc)
+    counts = epoch_counts(tmp_path)
+    assert counts["solved"] == 7 and counts["single_view"] == 2 and counts["left_out"] == 72
+    line = [s for s in summary_lines(tmp_path, RunSummary()) if s.startswith("epochs solved")][0]
+    assert "72 left out: 71 far from a two-camera epoch, 1 sigma above" in line
+    assert any("72 epochs were left out" in a for a in attention_items(tmp_path))
+
+
+def test_sigma0_outside_its_interval_scales_the_covariances_and_says_so():
+    too_large = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, True)
+    assert too_large["status"] == "too large" and too_large["applied"] and too_large["factor"] == 4.13
+    lo, hi = too_large["interval"]
+    assert 0.8 < lo < 1.0 < hi < 1.2
+    kept = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, False)
+    assert kept["status"] == "too large" and not kept["applied"] and kept["factor"] == 1.0
+    assert variance_factor_test({"sigma0": 1.02, "redundancy": 200}, 0.001, True)["status"] == "passed"
+    small = variance_factor_test({"sigma0": 0.5, "redundancy": 200}, 0.001, True)
+    assert small["status"] == "too small" and not small["applied"]  # never shrinks the stated σ
+    assert variance_factor_test({"sigma0": None, "redundancy": 0}, 0.001, True)["status"] == "untested"
+
+
+def test_the_sigma0_failure_is_on_the_first_screen(tmp_path: Path):
+    variance = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, True)
+    _adjust_folder(tmp_path, {"variance_factor": variance, "frame_label": "local-enu"})
+    first = attention_items(tmp_path)[0]
+    assert "sigma0 = 4.13" in first and "scaled by sigma0^2" in first
+    assert any(s.startswith("ATTENTION: trajectory sigma0 = 4.13") for s in summary_lines(tmp_path, RunSummary()))
+
+
+def test_by_default_the_failed_sigma0_test_is_flagged_and_the_covariances_kept(tmp_path: Path):
+    from photogrammetry.config import AdjustmentSection
+
+    variance = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, AdjustmentSection().scale_by_sigma0)
+    assert not variance["applied"]
+    _adjust_folder(tmp_path, {"variance_factor": variance, "frame_label": "local-enu"})
+    first = attention_items(tmp_path)[0]
+    assert "sigma0 = 4.13" in first and "as solved" in first and "scale_by_sigma0 = true" in first
+
+
+def test_the_adjust_stage_writes_scaled_covariances(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """End of the adjust stage with a solve whose σ0 fails: the written covariances are σ0² × the solved ones."""
+    from photogrammetry.pipeline import stage_adjust
+    from tests.pipeline._stage_fakes import fake_adjust_context
+
+    ctx, solved = fake_adjust_context(tmp_path, monkeypatch, sigma0=3.0, redundancy=100, scale=True)
+    stage_adjust.build(ctx, tmp_path / "out")
+    written = stage_adjust.read_trajectories(tmp_path / "out" / "trajectory_local.csv")[0]
+    np.testing.assert_allclose(written.cov_m2, 9.0 * solved.cov_m2, rtol=1e-9)
+    ctx, solved = fake_adjust_context(tmp_path, monkeypatch, sigma0=3.0, redundancy=100, scale=False)
+    stage_adjust.build(ctx, tmp_path / "out2")
+    written = stage_adjust.read_trajectories(tmp_path / "out2" / "trajectory_local.csv")[0]
+    np.testing.assert_allclose(written.cov_m2, solved.cov_m2, rtol=1e-9)
+
+
+def test_small_errors_are_shown_in_mm():
+    class S:
+        def __init__(self, x):
+            self.rmse_m = self.median_m = self.p95_m = self.max_m = x
+
+    assert "4.2 mm" in length_text(0.0042) and length_text(0.25) == "25.0 cm" and length_text(2.5) == "2.500 m"
+    row = error_row(S(0.0042), S(0.0061))
+    assert "RMSE 4.2 median 4.2 p95 4.2 max 4.2 mm" in row and row.endswith("6.1 mm")
+    assert error_row(S(0.042), S(0.0061)).endswith(" m")
+
+
+def test_the_clock_is_shown_as_times_with_sigma_never_as_posix_seconds():
+    rtk = {"clock_offset_s": 1402567200.123, "clock_offset_sigma_s": 0.021, "track_id": 3,
+           "video_start_utc": "2014-06-12T10:00:00.123Z", "video_clock_start_utc": "2014-06-12T10:00:00.000Z",
+           "video_clock_error_s": 0.123, "video_clock_error_scale": "UTC - UTC"}
+    text = clock_text(rtk)
+    assert "video t = 0 at 2014-06-12T10:00:00.123Z UTC (± 0.021 s" in text
+    assert "0.123 s behind the log" in text and "1402567200" not in text
