@@ -43,9 +43,23 @@ def read_lines(path: str | Path, what: str) -> list[tuple[int, str]]:
     return lines
 
 
-def split_csv(text: str) -> list[str]:
+DELIMITERS = (",", ";", "\t")
+
+
+def split_csv(text: str, delimiter: str = ",") -> list[str]:
     """Split one CSV line (quotes honoured) into stripped fields."""
-    return [f.strip() for f in next(csv.reader(io.StringIO(text)))] if text else []
+    return [f.strip() for f in next(csv.reader(io.StringIO(text), delimiter=delimiter))] if text else []
+
+
+def split_header(text: str) -> tuple[list[str], str]:
+    """The fields of a CSV header line and the file's delimiter, sniffed from it.
+
+    Principle: a header names its columns, so it holds at least one delimiter and no decimal numbers; the
+    delimiter is whichever of comma, semicolon and tab the header holds most often (a spreadsheet's
+    semicolon or tab export reads like a comma one; a tie keeps the comma)."""
+    counts = {d: text.count(d) for d in DELIMITERS}
+    delimiter = max(DELIMITERS, key=lambda d: (counts[d], d == ","))
+    return split_csv(text, delimiter), delimiter
 
 
 def find_column(header: Sequence[str], names: Sequence[str]) -> int | None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from georef._text import find_column, read_lines, split_csv, to_float
+from georef._text import find_column, read_lines, split_csv, split_header, to_float
 from georef.crs import LOCAL_ENU, WGS84_3D, check_plausible, parse_crs
 from photogrammetry.errors import InputError
 from photogrammetry.points import ROLES, ControlPoint
@@ -66,7 +66,7 @@ def read_control_csv(path: str | Path, crs: str, default_sigma_m: tuple[float, f
     """
     lines = read_lines(path, "control points")
     header_line, header_text = lines[0]
-    header = split_csv(header_text)
+    header, delimiter = split_header(header_text)
     local = crs.strip().lower() == LOCAL_ENU
     pcrs = None if local else parse_crs(crs, f"{path}: [control] crs")
     geographic = pcrs is not None and (pcrs.sub_crs_list[0] if pcrs.is_compound else pcrs).is_geographic
@@ -94,7 +94,7 @@ def read_control_csv(path: str | Path, crs: str, default_sigma_m: tuple[float, f
 
     rows, ids, sig, roles, line_nos = [], [], [], [], []
     for line, text in lines[1:]:
-        f = split_csv(text)
+        f = split_csv(text, delimiter)
         if len(f) < len(header):
             raise InputError(f"{path}, line {line}: expected {len(header)} fields, got {len(f)}")
         rows.append([to_float(f[i], path, line, header[i]) for i in (i_x, i_y, i_h)])
@@ -203,7 +203,7 @@ def read_marks_csv(path: str | Path, default_sigma_px: float = 0.5) -> list[Pixe
     """Read pixel marks ``id,camera,u,v[,frame][,sigma_px]`` (frame -1 or empty = every frame)."""
     lines = read_lines(path, "pixel marks")
     header_line, header_text = lines[0]
-    header = split_csv(header_text)
+    header, delimiter = split_header(header_text)
     idx = {}
     for key, names in (("id", ID_NAMES), ("camera", ("camera", "cam", "view")), ("u", ("u", "u_px", "x_px")),
                        ("v", ("v", "v_px", "y_px"))):
@@ -213,7 +213,7 @@ def read_marks_csv(path: str | Path, default_sigma_px: float = 0.5) -> list[Pixe
     i_frame, i_sig = find_column(header, ("frame",)), find_column(header, ("sigma_px", "sigma"))
     marks = []
     for line, text in lines[1:]:
-        f = split_csv(text)
+        f = split_csv(text, delimiter)
         if len(f) < len(header):
             raise InputError(f"{path}, line {line}: expected {len(header)} fields, got {len(f)}")
         uv = np.array([to_float(f[idx["u"]], path, line, "u"), to_float(f[idx["v"]], path, line, "v")])

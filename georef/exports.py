@@ -21,7 +21,7 @@ import numpy as np
 import pyproj
 import simplekml
 
-from georef._text import find_column, read_lines, split_csv, to_float
+from georef._text import find_column, read_lines, split_csv, split_header, to_float
 from georef.accuracy import precision_summary
 from georef.crs import WGS84_3D, make_transform, parse_crs, vertical_datum
 from georef.local_frame import LocalFrame
@@ -77,14 +77,14 @@ def read_trajectory_csv(path: str | Path, frame: LocalFrame | None = None) -> tu
     optional off-diagonal columns. Returns (trajectories, frame)."""
     p = Path(path)
     lines = read_lines(p, "trajectory")
-    header = split_csv(lines[0][1])
+    header, delimiter = split_header(lines[0][1])
     idx = {c: find_column(header, (c,)) for c in BASE_COLUMNS + COV_COLUMNS}
     missing = [c for c in BASE_COLUMNS if idx[c] is None]
     if missing:
         raise InputError(f"{p}, line {lines[0][0]}: missing column(s) {', '.join(missing)}")
     rows = []
     for n, text in lines[1:]:
-        f = split_csv(text)
+        f = split_csv(text, delimiter)
         if len(f) < len(header):
             raise InputError(f"{p}, line {n}: expected {len(header)} fields, got {len(f)}")
         rows.append([to_float(f[idx[c]], p, n, c) if idx[c] is not None else 0.0 for c in BASE_COLUMNS + COV_COLUMNS])

@@ -17,6 +17,7 @@ import argparse  # noqa: E402
 import importlib  # noqa: E402
 import logging  # noqa: E402
 import pkgutil  # noqa: E402
+import re  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
@@ -69,8 +70,22 @@ def _command_modules() -> list:
     return sorted(modules, key=lambda m: m.NAME)
 
 
+def join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--origin -25.6,-49.3,900`` → ``--origin=-25.6,-49.3,900``: a value that starts with a minus sign and a
+    digit after a long option is that option's value, as written (argparse takes it for an option unless it is
+    one plain negative number). Principle: coordinates west and south are negative; they must work as typed."""
+    out: list[str] = []
+    for token in argv:
+        prev = out[-1] if out else ""
+        if (re.match(r"^-\.?\d", token) and prev.startswith("--") and "=" not in prev and prev != "--"):
+            out[-1] = f"{prev}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = join_negative_values(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
         parser = build_parser()

@@ -15,7 +15,7 @@ import gpxpy
 import gpxpy.gpx
 import numpy as np
 
-from georef._text import find_column, read_lines, split_csv, to_float
+from georef._text import find_column, read_lines, split_csv, split_header, to_float
 from georef.gnss.log import GPS_EPOCH_POSIX_S, GnssLog
 from georef.gnss.rtklib import POS_QUALITY
 from photogrammetry.errors import InputError
@@ -30,7 +30,8 @@ def read_csv_log(path: str | Path) -> GnssLog:
     p = Path(path)
     lines = read_lines(p, "GNSS CSV log")
     header_line, header_text = lines[0]
-    header = [re.sub(r"\(.*?\)", "", h).strip() for h in split_csv(header_text)]
+    header = [re.sub(r"\(.*?\)", "", h).strip() for h in split_header(header_text)[0]]
+    delimiter = split_header(header_text)[1]
     i_lat, i_lon, i_h = find_column(header, _LAT), find_column(header, _LON), find_column(header, _H)
     i_t, i_tow, i_week = find_column(header, ("t_s", "time", "t")), find_column(header, ("gps tow", "tow")), \
         find_column(header, ("gps week", "week"))
@@ -42,7 +43,7 @@ def read_csv_log(path: str | Path) -> GnssLog:
     t, pos, q, nums = [], [], [], []
     scale = "GPST" if i_t is None else "UTC"
     for n, text in lines[1:]:
-        f = split_csv(text)
+        f = split_csv(text, delimiter)
         if len(f) < len(header):
             raise InputError(f"{p}, line {n}: expected {len(header)} fields, got {len(f)}")
         if i_t is not None:

@@ -1,6 +1,7 @@
 """Calibration boards: the compact spec string, its parsed form and the board's object points.
 
-Spec grammar (sizes accept ``mm``, ``cm`` or ``m``; a bare number is millimetres):
+Spec grammar (sizes need a unit, ``mm``, ``cm`` or ``m``: a bare ``0.05`` could be metres or millimetres, a
+factor 1000 in every length the job measures, so it is refused):
 
 - ``chessboard:COLSxROWS:SQUARE`` — COLS x ROWS *inner* corners (OpenCV's ``patternSize``), e.g.
   ``chessboard:9x6:25mm``.
@@ -25,7 +26,7 @@ import numpy as np
 from photogrammetry.errors import InputError
 
 BOARD_KINDS = ("chessboard", "charuco", "circles", "acircles")
-_UNITS_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "": 1e-3}
+_UNITS_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 _SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|m|)\s*$")
 _GRID = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
 _EXAMPLES = "chessboard:9x6:25mm, charuco:5x7:40mm:30mm:DICT_5X5_100, circles:4x11:20mm, acircles:4x11:20mm"
@@ -143,6 +144,10 @@ def _size_m(text: str, spec: str) -> float:
     match = _SIZE.match(text)
     if not match:
         raise InputError(f"board spec {spec!r}: size {text!r} must be a number with mm, cm or m, e.g. 25mm")
+    if not match.group(2):
+        value = float(match.group(1))
+        raise InputError(f"board spec {spec!r}: size {text!r} has no unit; write it with mm, cm or m (e.g. "
+                         f"{value:g}m or {value:g}mm)")
     return float(match.group(1)) * _UNITS_M[match.group(2)]
 
 

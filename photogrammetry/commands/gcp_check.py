@@ -47,6 +47,8 @@ def run(args) -> int:
     roles = [p.role for p in points]
     print(f"{args.file}: {len(points)} points ({roles.count('control')} control, {roles.count('check')} check), "
           f"CRS {points[0].crs}")
+    if points[0].crs != "local-enu":
+        _print_wgs84(points)
     findings = check_control_points(points, frame)
     if local:
         enu, frame = enu_of_points(points, frame)
@@ -56,3 +58,27 @@ def run(args) -> int:
     raise_on_errors(findings, str(args.file))
     print("ok" if not findings else "ok (with warnings)")
     return 0
+
+
+def _print_wgs84(points) -> None:
+    """Each point's WGS84 position, and whether they lie in the CRS's area of use (the first look at a CRS)."""
+    import numpy as np
+
+    from georef.crs import WGS84_3D, make_transform, parse_crs
+
+    crs = parse_crs(points[0].crs)
+    lonlath = make_transform(crs, WGS84_3D).forward(np.array([p.coords for p in points]))
+    print("  WGS84 (lat, lon, h_ell):")
+    for p, (lon, lat, h) in zip(points, lonlath):
+        print(f"    {p.id}: {lat:.7f}, {lon:.7f}, {h:.3f} m")
+    area = crs.area_of_use
+    if area is None:
+        print(f"  area of use: {crs.name} states none")
+        return
+    inside = ((area.south <= lonlath[:, 1]) & (lonlath[:, 1] <= area.north) & (area.west <= lonlath[:, 0])
+              & (lonlath[:, 0] <= area.east)) if area.west <= area.east else (
+        (area.south <= lonlath[:, 1]) & (lonlath[:, 1] <= area.north)
+        & ((lonlath[:, 0] >= area.west) | (lonlath[:, 0] <= area.east)))
+    verdict = "all inside" if inside.all() else f"{int((~inside).sum())} of {len(points)} OUTSIDE"
+    print(f"  area of use of {crs.name}: {area.name} (lat {area.south:g}..{area.north:g}, lon {area.west:g}.."
+          f"{area.east:g}): {verdict}")

@@ -6,6 +6,7 @@ import csv
 
 import numpy as np
 
+from georef._text import split_header
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 
@@ -26,7 +27,9 @@ def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float) -
         return np.arange(n_frames) / fps
     column = f"t_{camera}"
     with path.open(encoding="utf-8", newline="") as handle:
-        rows = [r for r in csv.reader(handle) if r and not r[0].startswith("#")]
+        lines = [line for line in handle if line.strip() and not line.startswith("#")]
+    delimiter = split_header(lines[0])[1] if lines else ","  # a semicolon or tab export reads the same
+    rows = [[f.strip() for f in r] for r in csv.reader(lines, delimiter=delimiter) if r]
     if not rows or "frame" not in rows[0] or column not in rows[0]:
         raise InputError(f"{path}: needs a header with 'frame' and '{column}' (frame,t_left,t_right in seconds)")
     i_frame, i_t = rows[0].index("frame"), rows[0].index(column)

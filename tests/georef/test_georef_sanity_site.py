@@ -83,3 +83,19 @@ def test_gnths_and_gpsd_json_lines_are_other_sentences_not_malformed(tmp_path):
     log = read_nmea(path)
     assert log.skipped["other-sentence"] == 3 and log.skipped["malformed"] == 1
     assert log.geoid_separation_m() == pytest.approx(36.0)
+
+
+@pytest.mark.parametrize("delimiter", [";", "\t"])
+def test_semicolon_and_tab_delimited_files_read_like_comma_ones(tmp_path, delimiter):
+    from georef.control_io import read_control_csv, read_marks_csv
+
+    rows = ["id,lat,lon,h,sigma_xy,sigma_z,role", "T01,37.97811,23.78302,236.0,0.005,0.008,control",
+            "T02,37.97809,23.78306,236.0,0.005,0.008,check"]
+    comma, other = tmp_path / "comma.csv", tmp_path / "other.csv"
+    comma.write_text("\n".join(rows) + "\n")
+    other.write_text("\n".join(r.replace(",", delimiter) for r in rows) + "\n")
+    a, b = read_control_csv(comma, "EPSG:4979"), read_control_csv(other, "EPSG:4979")
+    assert [(p.id, p.role, p.coords.tolist()) for p in a] == [(p.id, p.role, p.coords.tolist()) for p in b]
+    marks = tmp_path / "marks.csv"
+    marks.write_text(delimiter.join(["id", "camera", "u", "v"]) + "\n" + delimiter.join(["T01", "left", "1.5", "2"]))
+    assert read_marks_csv(marks)[0].camera == "left"

@@ -67,6 +67,8 @@ def test_board_specs_round_trip_and_object_points():
     ("chess:9x6:25mm", "not understood"), ("chessboard:9-6:25mm", "COLSxROWS"), ("chessboard:9x6:25in", "mm, cm"),
     ("chessboard:2x6:25mm", "at least 3x3"), ("charuco:5x7:40mm:50mm:DICT_5X5_100", "smaller than the square"),
     ("charuco:5x7:40mm:30mm:DICT_NOPE", "unknown ArUco"), ("", "board spec must be"),
+    ("chessboard:9x6:0.05", r"size '0.05' has no unit; write it with mm, cm or m \(e.g. 0.05m or 0.05mm\)"),
+    ("charuco:5x7:40mm:30:DICT_5X5_100", "'30' has no unit"),
 ])
 def test_bad_board_specs(spec, match):
     with pytest.raises(InputError, match=match):

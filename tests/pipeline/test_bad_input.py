@@ -274,6 +274,8 @@ CASES = [
     Case("empty-calibration-image", lambda job: _calib_copy(job, "left", {"left_05.png": b""}), "left_05.png",
          r"remove it"),
     Case("malformed-board-spec", _set("board", "spec", "chessboard:13by9:50mm"), r"\[board\] spec", r"e\.g\."),
+    Case("board-square-without-unit", _set("board", "spec", "chessboard:13x9:0.05"), r"\[board\] spec",
+         r"has no unit; write it with mm, cm or m"),
     Case("wrong-board-size", _set("board", "spec", "chessboard:15x11:50mm"), r"\[board\] spec",
          r"check", slow=True),
     Case("corrupt-calibration-file", _camera("left", "calibration", lambda job: str(job.put("left.json", "{oops"))),

@@ -1,0 +1,35 @@
+"""Command-line values as a user types them: negative coordinates, and what gcp-check shows of a CRS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from photogrammetry.cli import join_negative_values, main
+
+POINTS = ("id,e,n,h,sigma_xy,sigma_z\nA,673000,7185000,900,0.01,0.02\nB,673020,7185000,900,0.01,0.02\n"
+          "C,673000,7185030,901,0.01,0.02\nD,673025,7185020,900,0.01,0.02\n")
+
+
+def test_negative_origin_is_accepted_as_written(tmp_path: Path, capsys):
+    path = tmp_path / "gcp.csv"
+    path.write_text(POINTS)
+    assert main(["gcp-check", str(path), "--crs", "EPSG:32722", "--origin", "-25.43,-49.27,935"]) == 0
+    out = capsys.readouterr().out
+    assert "A: -25.4419342, -49.2795549, 900.000 m" in out  # each point's WGS84 position
+    assert "area of use of WGS 84 / UTM zone 22S" in out and out.rstrip().endswith("ok")
+
+
+def test_a_site_outside_the_crs_area_is_said_by_gcp_check(tmp_path: Path, capsys):
+    path = tmp_path / "gcp.csv"
+    path.write_text(POINTS)
+    main(["gcp-check", str(path), "--crs", "EPSG:32622"])  # the southern site read in the north: Greenland
+    out = capsys.readouterr().out
+    assert "A: 64.7449808, -47.3644338" in out
+    assert "area of use of WGS 84 / UTM zone 22N" in out and "4 of 4 OUTSIDE" in out
+
+
+def test_join_negative_values_only_joins_values_of_long_options():
+    assert join_negative_values(["--origin", "-25.6,-49.3,900", "x"]) == ["--origin=-25.6,-49.3,900", "x"]
+    assert join_negative_values(["--clock-offset", "-.5"]) == ["--clock-offset=-.5"]
+    assert join_negative_values(["--force", "--from", "adjust"]) == ["--force", "--from", "adjust"]
+    assert join_negative_values(["--origin=-1,2,3", "-v"]) == ["--origin=-1,2,3", "-v"]
