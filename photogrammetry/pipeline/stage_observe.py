@@ -24,6 +24,7 @@ from georef.local_frame import LocalFrame, local_control_points
 from georef.sanity import Finding, check_control_points, enu_of_points, raise_on_errors
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
+from photogrammetry.calibration.swap import swap_test
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
@@ -76,11 +77,12 @@ def build(ctx: StageContext, out: Path) -> dict:
     if stereo is None:
         raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
                          "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
+    ties = _tie_points(ctx, names)
+    _check_not_swapped(config, stereo, ties, names)  # before the targets: a swap pairs no person
     geometry = marked_person_geometry(control, marks, stereo) if control else PersonGeometry()
     targets, assoc = _targets(ctx, names, stereo, geometry)
     parts.append(targets)
     summary["targets"] = assoc
-    ties = _tie_points(ctx, names)
     parts.append(ties)
     summary["tie_points"] = int(len(ties.point_ids()))
     obs = Observations.concat([p for p in parts if len(p)] or [Observations.empty(names)])
@@ -168,6 +170,24 @@ def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
         log.warning("no tie points: %s", exc)
         return Observations.empty(names)
     return ties if ties.camera_names == names else _rename(ties, names)
+
+
+def _check_not_swapped(config: ProjectConfig, stereo: StereoCalibration, ties: Observations,
+                       names: tuple[str, ...]) -> None:
+    """Refuse videos that are the wrong way round for the stereo geometry (``calibration.swap``)."""
+    first = ties.select(ties.frame == ties.frame.min()) if len(ties) else ties
+    uv: list[dict[str, np.ndarray]] = [{}, {}]
+    for cam, pid, xy in zip(first.camera.tolist(), first.point_id.tolist(), first.uv_px):
+        if cam < 2:
+            uv[cam][pid] = xy
+    common = sorted(set(uv[0]) & set(uv[1]))
+    if not common:
+        return
+    test = swap_test(stereo, np.array([uv[0][p] for p in common]), np.array([uv[1][p] for p in common]))
+    log.info("swap test: epipolar median %.2f px as given, %.2f px exchanged; in front %.0f %% / %.0f %% (%d ties)",
+             test.given_px, test.exchanged_px, 100 * test.front_given, 100 * test.front_exchanged, test.n)
+    if test.swapped:
+        raise InputError(f"{config.source}: {test.message(names[0], names[1])}")
 
 
 def _write_control(path: Path, control: list[ControlPoint]) -> None:

@@ -194,6 +194,11 @@ def _del(section: str, key: str | None = None) -> Callable[[Job], None]:
     return change
 
 
+def _swap_videos(job: Job) -> None:
+    cams = job.project["cameras"]
+    cams["left"]["video"], cams["right"]["video"] = cams["right"]["video"], cams["left"]["video"]
+
+
 def _folder_as_video(job: Job) -> str:
     (job.folder / "v.avi").mkdir()
     return str(job.folder / "v.avi")
@@ -293,6 +298,9 @@ CASES = [
     Case("video-too-short-to-track",
          _camera("left", "video", lambda job: str(job.put("left.avi", _half(job.scene / "video" / "left.avi")))),
          "trajectory_local.csv", r"check that the videos overlap", reruns=("track", "observe", "adjust")),
+    Case("left-right-videos-swapped", lambda job: _swap_videos(job), "project.toml",
+         r"videos look swapped.*exchange the video paths of \[cameras.left\] and \[cameras.right\]",
+         reruns=("track",)),
     # timestamps
     Case("timestamps-missing-frames",
          _input("stereo", "timestamps", lambda job: job.rows("video/timestamps.csv",
