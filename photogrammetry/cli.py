@@ -70,6 +70,20 @@ def _command_modules() -> list:
     return sorted(modules, key=lambda m: m.NAME)
 
 
+OWN_LOGGERS = ("stereotrack", "photogrammetry", "tracking", "georef")
+
+
+def configure_logging(verbose: bool) -> None:
+    """INFO on the console; ``-v`` adds DEBUG of this program's own loggers only.
+
+    Principle: ``-v`` is for reading what stereotrack does; the libraries it uses (matplotlib, PIL, numba,
+    ...) log hundreds of DEBUG lines about fonts and plugins that drown it (363 matplotlib lines in one run),
+    so they stay at INFO."""
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    for name in OWN_LOGGERS:
+        logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.NOTSET)
+
+
 def join_negative_values(argv: Sequence[str]) -> list[str]:
     """``--origin -25.6,-49.3,900`` → ``--origin=-25.6,-49.3,900``: a value that starts with a minus sign and a
     digit after a long option is that option's value, as written (argparse takes it for an option unless it is
@@ -90,10 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        logging.basicConfig(
-            level=logging.DEBUG if args.verbose else logging.INFO,
-            format="%(levelname)s %(name)s: %(message)s",
-        )
+        configure_logging(args.verbose)
         if not getattr(args, "_run", None):
             parser.print_help()
             return EXIT_USER_ERROR

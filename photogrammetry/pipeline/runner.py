@@ -51,6 +51,15 @@ class StageContext:
         return path
 
 
+def progress_bar(ctx: StageContext, stage: str, total: int | None, unit: str):
+    """A tqdm bar with rate and ETA on the terminal (stderr); nothing when stderr is no terminal (a log file, a
+    test capturing the one error line) or when ``ctx.show_progress`` is False."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=stage, unit=unit, leave=False, dynamic_ncols=True, mininterval=0.5,
+                disable=None if ctx.show_progress else True)
+
+
 @dataclass(frozen=True)
 class Stage:
     name: str

@@ -22,7 +22,7 @@ import numpy as np
 
 from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
-from photogrammetry.pipeline.runner import StageContext, opencv_one_thread_for_fork
+from photogrammetry.pipeline.runner import StageContext, opencv_one_thread_for_fork, progress_bar
 from photogrammetry.tiepoints import Features, detect_features
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
@@ -53,25 +53,34 @@ def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
 class _TieFrames:
     """``on_frame`` hook keeping the gray images of frames 0, step, ..., (TIE_FRAMES - 1) * step."""
 
-    def __init__(self, frame_count: int):
+    def __init__(self, frame_count: int, slot: int | None = None):
         self.step = max(1, frame_count // TIE_FRAMES) if frame_count > 0 else 1
         self.images: list[np.ndarray] = []
+        self.slot = slot
 
     def __call__(self, frame: Frame, _result) -> None:
         if frame.index % self.step == 0 and len(self.images) < TIE_FRAMES:
             self.images.append(frame.gray)
+        if self.slot is not None and _PROGRESS is not None:
+            _PROGRESS[self.slot] = frame.index + 1  # frames done, read by the progress bar of the main process
 
 
-def _worker_init() -> None:
+_PROGRESS = None  # in a worker: the shared array of frames done per camera
+
+
+def _worker_init(progress=None) -> None:
     """Workers ignore SIGINT: Ctrl-C reaches the main process, which stops them at once (terminate), so an
-    interrupted stage leaves nothing behind and no worker prints a traceback."""
+    interrupted stage leaves nothing behind and no worker prints a traceback. ``progress``: the shared
+    frames-done counters."""
+    global _PROGRESS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _PROGRESS = progress
 
 
-def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) -> dict:
+def _track_one(name: str, video: str, section: TrackingSection, out_dir: str, slot: int | None = None) -> dict:
     probe = VideoReader(video)
     probe.close()
-    keep = _TieFrames(probe.info.frame_count)
+    keep = _TieFrames(probe.info.frame_count, slot)
     table, reader = track_video(video, tracker_settings(section), on_frame=keep)
     write_tracks_csv(table, Path(out_dir) / f"tracks_{name}.csv", comments=[f"camera: {name}", f"video: {video}"])
     np.save(Path(out_dir) / f"tieframes_{name}.npy", np.array(keep.images, dtype=np.uint8).reshape(
@@ -89,21 +98,26 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str) ->
 
 def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
-    jobs = [(name, str(cam.video), ctx.config.tracking, str(out)) for name, cam in cams.items()]
+    jobs = [(name, str(cam.video), ctx.config.tracking, str(out), k) for k, (name, cam) in enumerate(cams.items())]
+    done = multiprocessing.get_context("fork").Array("l", len(jobs), lock=False)
+    bar = progress_bar(ctx, "track", _frames_announced(cams), "frames")
     # The workers run OpenCV on one thread: the cameras already fill the cores, and OpenCV's own threads only
     # added ~12 % CPU (measured on the 60 s demo, tracks identical).
     with opencv_one_thread_for_fork():
-        pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init)
+        pool = multiprocessing.Pool(min(2, len(jobs)), initializer=_worker_init, initargs=(done,))
     try:
         pending = pool.starmap_async(_track_one, jobs)
         while not pending.ready():  # the workers decode and track; meanwhile the later stages' libraries load
             ctx.idle()             # and a failed side stage (calibration) stops the run
             pending.wait(0.1)
+            bar.update(sum(done) - bar.n)
         results = pending.get()
+        bar.update(sum(done) - bar.n)
         pool.close()
     except TrackingInputError as exc:
         raise InputError(str(exc)) from exc
     finally:
+        bar.close()
         pool.terminate()
         pool.join()
     for res in results:
@@ -116,6 +130,21 @@ def build(ctx: StageContext, out: Path) -> dict:
         log.warning("cameras read different frame counts %s; epochs are paired by time", counts)
     return {"videos": {r["camera"]: {k: r[k] for k in ("frames", "fps", "rows", "tracks", "truncated")}
                        for r in results}}
+
+
+def _frames_announced(cams) -> int | None:
+    """Frames the containers announce, all cameras together (None when one does not say)."""
+    total = 0
+    for cam in cams.values():
+        try:
+            probe = VideoReader(str(cam.video))
+        except (TrackingInputError, InputError):
+            return None  # the worker reports the damaged video with its message
+        probe.close()
+        if probe.info.frame_count <= 0:
+            return None
+        total += probe.info.frame_count
+    return total
 
 
 def load(ctx: StageContext) -> dict[str, TracksTable]:

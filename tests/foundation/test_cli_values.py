@@ -33,3 +33,19 @@ def test_join_negative_values_only_joins_values_of_long_options():
     assert join_negative_values(["--clock-offset", "-.5"]) == ["--clock-offset=-.5"]
     assert join_negative_values(["--force", "--from", "adjust"]) == ["--force", "--from", "adjust"]
     assert join_negative_values(["--origin=-1,2,3", "-v"]) == ["--origin=-1,2,3", "-v"]
+
+
+def test_verbose_shows_our_debug_lines_and_not_the_libraries(tmp_path: Path):
+    import subprocess
+    import sys
+
+    code = ("import logging; from photogrammetry.cli import configure_logging; configure_logging(True); "
+            "logging.getLogger('matplotlib.font_manager').debug('font cache'); "
+            "logging.getLogger('PIL.PngImagePlugin').debug('STREAM b\\'IHDR\\''); "
+            "logging.getLogger('stereotrack.track').debug('frame 12: 3 blobs'); "
+            "logging.getLogger('tracking.human.tracker').debug('gate 4.1'); "
+            "logging.getLogger('matplotlib').info('kept: info')")
+    err = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         env={"PYTHONPATH": str(Path(__file__).resolve().parents[2])}).stderr
+    assert "frame 12: 3 blobs" in err and "gate 4.1" in err and "kept: info" in err
+    assert "font cache" not in err and "IHDR" not in err

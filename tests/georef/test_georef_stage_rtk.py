@@ -68,7 +68,7 @@ def test_a_known_clock_offset_is_used_as_given(job):
     geo = out.parent
     (geo / "georef.json").write_text(json.dumps({"georeferenced": True, "rtk": info}))
     line = next(x for x in summary_lines(geo.parent, RunSummary(actions={}, seconds=0.0)) if x.startswith("vs RTK"))
-    assert "video t = 0 at 2023-11-14T22:13:20.700Z on the log's clock (given)" in line
+    assert "video t = 0 at 2023-11-14T22:13:20.700Z UTC (given)" in line
 
 
 def test_clock_offset_s_and_position_bias_sigma_m_are_read_from_the_project(tmp_path):
