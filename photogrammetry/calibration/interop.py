@@ -296,7 +296,9 @@ def read_calibration_file(path: str | os.PathLike, name: str = "camera") -> Cali
             return load_calibration(path)
         if isinstance(doc, dict) and "camera_matrix" in doc:
             return read_thesis_camera(path, name)
-        raise InputError(f"{path}: JSON is neither a stereotrack calibration nor a thesis camera file")
+        if isinstance(doc, dict) and "rotation_matrix" in doc and "translation_vector" in doc:
+            return _thesis_stereo_with_cameras(path)
+        raise InputError(f"{path}: JSON is neither a stereotrack calibration nor a thesis camera or stereo file")
     if suffix in (".yml", ".yaml", ".xml"):
         return read_opencv_yaml(path, name)
     if suffix == ".toml":
@@ -305,6 +307,17 @@ def read_calibration_file(path: str | os.PathLike, name: str = "camera") -> Cali
         cams = read_colmap_cameras(path, [name])
         return cams[0]
     raise InputError(f"{path}: unknown calibration file type {suffix!r}; use .json, .yml, .toml or COLMAP .txt")
+
+
+def _thesis_stereo_with_cameras(path: Path) -> StereoCalibration:
+    """A thesis stereo JSON (R, T, E, F only) with its cameras from the thesis layout: ``<dir>/stereo_calib_results/
+    <id>.json`` beside ``<dir>/1/<id>.json`` (left) and ``<dir>/2/<id>.json`` (right)."""
+    cams = [path.parent.parent / side / path.name for side in ("1", "2")]
+    missing = [str(c) for c in cams if not c.is_file()]
+    if missing:
+        raise InputError(f"{path}: a thesis stereo JSON holds no intrinsics and its camera files {missing} are "
+                         "missing (the thesis layout: ../1/<id>.json left, ../2/<id>.json right)")
+    return read_thesis_stereo(path, read_thesis_camera(cams[0], "left"), read_thesis_camera(cams[1], "right"))
 
 
 def _read_json(path) -> dict:

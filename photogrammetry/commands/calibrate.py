@@ -45,10 +45,57 @@ def add_arguments(parser) -> None:
     parser.add_argument("--free-intrinsics", action="store_true", help="refine intrinsics in the stereo fit")
     parser.add_argument("--rectify", type=float, metavar="ALPHA", help="also store stereo rectification")
     parser.add_argument("--figure", type=Path, help="write per-view residuals + coverage map PNG here")
+    parser.add_argument("--export", help="also write other formats beside --out, comma-separated: "
+                                         + ", ".join(EXPORTS) + " (e.g. --export opencv-yaml,colmap)")
+
+
+EXPORTS = ("opencv-yaml", "colmap", "anipose", "thesis")
+
+
+def export_names(text: str | None) -> list[str]:
+    """The formats of ``--export`` (comma-separated), each one of ``EXPORTS``; raises InputError naming a bad one."""
+    names = [t.strip().lower() for t in (text or "").split(",") if t.strip()]
+    bad = [n for n in names if n not in EXPORTS]
+    if bad:
+        raise InputError(f"--export {text}: unknown format(s) {bad}; expected some of {', '.join(EXPORTS)}")
+    return names
+
+
+def write_exports(out: Path, result: Calibration | StereoCalibration, names: list[str]) -> list[Path]:
+    """Write ``result`` in each format of ``names`` beside ``out`` (``<stem>.yml``, ``<stem>_cameras.txt``,
+    ``<stem>_anipose.toml``, ``<stem>_thesis_<camera>.json`` + ``<stem>_thesis_stereo.json``); returns the paths.
+    anipose needs a stereo pair (InputError otherwise)."""
+    from photogrammetry.calibration import interop
+
+    stereo = isinstance(result, StereoCalibration)
+    cams = [result.left, result.right] if stereo else [result]
+    base = out.with_suffix("")
+    written: list[Path] = []
+    for name in names:
+        if name == "opencv-yaml":
+            written.append(base.with_name(base.name + ".yml"))
+            interop.write_opencv_yaml(written[-1], result)
+        elif name == "colmap":
+            written.append(base.with_name(base.name + "_cameras.txt"))
+            interop.write_colmap_cameras(written[-1], cams)
+        elif name == "anipose":
+            if not stereo:
+                raise InputError("--export anipose: an anipose camera group needs a stereo pair (give --right)")
+            written.append(base.with_name(base.name + "_anipose.toml"))
+            interop.write_anipose_toml(written[-1], result)
+        elif name == "thesis":
+            for cal in cams:
+                written.append(base.with_name(f"{base.name}_thesis_{cal.camera.name}.json"))
+                interop.write_thesis_camera(written[-1], cal)
+            if stereo:
+                written.append(base.with_name(base.name + "_thesis_stereo.json"))
+                interop.write_thesis_stereo(written[-1], result)
+    return written
 
 
 def run(args) -> int:
     board = parse_board(args.board)
+    exports = export_names(args.export)
     if args.frames < 3:
         raise InputError(f"--frames {args.frames}: need at least 3")
     if not args.out.parent.is_dir():
@@ -63,6 +110,8 @@ def run(args) -> int:
                                    require_board_everywhere=not args.skip_missing)
     result = calibrate_sources(board, args.left, args.right, args.stereo_left, args.stereo_right, options,
                                stereo_options, n_frames=args.frames)
+    if "anipose" in exports and not isinstance(result, StereoCalibration):  # before anything is written
+        raise InputError("--export anipose: an anipose camera group needs a stereo pair (give --right)")
     rect = None
     if args.rectify is not None:
         if not isinstance(result, StereoCalibration):
@@ -74,8 +123,10 @@ def run(args) -> int:
         from photogrammetry.calibration.figures import save_calibration_figure
 
         save_calibration_figure(args.figure, cams)
+    extra = write_exports(args.out, result, exports)
     print(summary(result, args.pixel_pitch_mm, args.sensor_width_mm))
-    print(f"wrote {args.out}" + (f" and {args.figure}" if args.figure else ""))
+    print(f"wrote {args.out}" + (f" and {args.figure}" if args.figure else "")
+          + "".join(f", {p}" for p in extra))
     return 0
 
 
