@@ -80,6 +80,7 @@ class GnssSection:
     clock_offset_s: float | None = None  # known t_log - t_video (s): used as is, no estimation; None = estimate
     position_bias_sigma_m: float | None = None  # horizontal agreement of trajectory and log apart from the lever
     #   arm (georeferencing), 1-σ m; None = unknown (the clock then rests on changes of speed and direction only)
+    gpx_track: str | None = None  # the <trk> name of a GPX log holding several loggers
 
 
 @dataclass(frozen=True)

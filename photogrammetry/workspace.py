@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from photogrammetry.atomic import public_mode
 from photogrammetry.errors import InputError
 
 STAGE_FILE = "stage.json"
@@ -124,6 +125,7 @@ class Workspace:
         tmp = None
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{stage}-", dir=self.root))
+            os.chmod(tmp, public_mode(directory=True))  # mkdtemp's folder is private (700)
             summary = build(tmp) or {}
             rec = StageRecord(stage, stage_fingerprint, time.time(), time.perf_counter() - start, summary)
             (tmp / STAGE_FILE).write_text(json.dumps(rec.__dict__, indent=2, default=str))

@@ -13,8 +13,9 @@ from photogrammetry.errors import InputError
 READERS = {"nmea": read_nmea, "pos": read_pos, "csv": read_csv_log, "gpx": read_gpx}
 
 
-def read_log(path: str | Path, fmt: str | None = None) -> GnssLog:
-    """Read a GNSS log; ``fmt`` in {nmea, pos, csv, gpx} or None to decide by suffix, then by content.
+def read_log(path: str | Path, fmt: str | None = None, gpx_track: str | None = None) -> GnssLog:
+    """Read a GNSS log; ``fmt`` in {nmea, pos, csv, gpx} or None to decide by suffix, then by content;
+    ``gpx_track`` names the track of a GPX file holding several (see ``read_gpx``).
 
     Raises InputError naming the file (and line) for unreadable, empty or binary logs.
     """
@@ -22,6 +23,10 @@ def read_log(path: str | Path, fmt: str | None = None) -> GnssLog:
     kind = fmt or sniff_format(p)
     if kind not in READERS:
         raise InputError(f"{p}: unknown GNSS log format {kind!r}; expected one of {', '.join(READERS)}")
+    if kind == "gpx":
+        return read_gpx(p, gpx_track)
+    if gpx_track is not None:
+        raise InputError(f"{p}: a GPX track ({gpx_track!r}) is given but the log is {kind}, not GPX")
     return READERS[kind](p)
 
 

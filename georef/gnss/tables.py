@@ -63,26 +63,52 @@ def read_csv_log(path: str | Path) -> GnssLog:
                    line=np.asarray(nums), skipped={})
 
 
-def read_gpx(path: str | Path) -> GnssLog:
-    """Read the track points of a GPX file (gpxpy). GPX elevations are taken as ellipsoidal heights (the
-    format does not state a datum); points without time are skipped with a count."""
+def gpx_track_names(gpx) -> list[str]:
+    """The names of a parsed GPX's tracks (``track <k>`` for an unnamed one), then its routes'."""
+    names = [trk.name or f"track {k + 1}" for k, trk in enumerate(gpx.tracks)]
+    return names + [rte.name or f"route {k + 1}" for k, rte in enumerate(gpx.routes)]
+
+
+def read_gpx(path: str | Path, track: str | None = None) -> GnssLog:
+    """Read the points of one track of a GPX file (gpxpy). GPX elevations are taken as ellipsoidal heights (the
+    format does not state a datum); points without time are skipped with a count.
+
+    Principle: each ``<trk>`` (or ``<rte>``) is one logger; a file holding several (a MEVA file holds 4-87) is
+    several logs, never one merged in time. ``track`` names the one to read; with several and none named,
+    InputError lists them. A point whose time does not increase is named by its track and point number.
+    """
     p = Path(path)
     lines = read_lines(p, "GPX")
     try:
         gpx = gpxpy.parse("\n".join(t for _, t in lines))
     except (gpxpy.gpx.GPXException, ValueError) as exc:
         raise InputError(f"{p}: not a readable GPX file ({' '.join(str(exc).split())})") from exc
-    pts = [pt for trk in gpx.tracks for seg in trk.segments for pt in seg.points]
-    pts += [pt for rte in gpx.routes for pt in rte.points]
-    timed = [pt for pt in pts if pt.time is not None]
+    names = gpx_track_names(gpx)
+    groups = [[pt for seg in trk.segments for pt in seg.points] for trk in gpx.tracks]
+    groups += [list(rte.points) for rte in gpx.routes]
+    if track is None and len(groups) > 1:
+        listed = ", ".join(repr(n) for n in names[:12]) + (f" and {len(names) - 12} more" if len(names) > 12 else "")
+        raise InputError(f"{p}: {len(groups)} GPX tracks (one per logger: {listed}); choose one with --gpx-track "
+                         "NAME ([gnss] gpx_track)")
+    if track is not None and track not in names:
+        raise InputError(f"{p}: no GPX track {track!r}; the tracks are {names}")
+    k_track = names.index(track) if track is not None else 0
+    pts = groups[k_track] if groups else []
+    label = names[k_track] if names else "track"
+    timed = [(k + 1, pt) for k, pt in enumerate(pts) if pt.time is not None]
     if not timed:
         raise InputError(f"{p}: no GPX track points with time")
-    timed.sort(key=lambda pt: pt.time)
+    for (_, a), (n, b) in zip(timed, timed[1:]):
+        if _as_utc(b.time) <= _as_utc(a.time):
+            raise InputError(f"{p}: GPX track {label!r}, point {n}: time {b.time.isoformat()} does not increase; "
+                             "fix the logger's clock or remove the point")
+    number = np.array([n for n, _ in timed])
+    timed = [pt for _, pt in timed]
     t = np.array([_as_utc(pt.time).timestamp() for pt in timed])
     pos = np.array([(pt.longitude, pt.latitude, np.nan if pt.elevation is None else pt.elevation) for pt in timed])
     return GnssLog(source=str(p), t_s=t, time_scale="UTC", lonlath=pos, quality=np.full(len(t), "unknown"),
                    n_sats=np.array([pt.satellites if pt.satellites is not None else -1 for pt in timed]),
-                   sigma_enu_m=np.full((len(t), 3), np.nan), line=np.arange(1, len(t) + 1),
+                   sigma_enu_m=np.full((len(t), 3), np.nan), line=number,
                    skipped={"no-time": len(pts) - len(timed)})
 
 

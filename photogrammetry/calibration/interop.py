@@ -28,7 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from photogrammetry.atomic import atomic_write_text
+from photogrammetry.atomic import atomic_write_text, public_mode
 from photogrammetry.calibration.io_json import FORMAT, load_calibration
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.errors import InputError
@@ -41,6 +41,7 @@ def write_opencv_yaml(path: str | os.PathLike, calibration: Calibration | Stereo
     """Write OpenCV FileStorage YAML (atomically, via a temp file in the same folder)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".yml", dir=path.parent)
+    os.fchmod(fd, public_mode())
     os.close(fd)
     try:
         fs = cv2.FileStorage(tmp, cv2.FILE_STORAGE_WRITE)

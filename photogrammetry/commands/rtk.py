@@ -15,6 +15,7 @@ EXAMPLE = "stereotrack rtk-compare --trajectory out/trajectory.csv --log rtk/rtk
 
 def add_arguments(parser) -> None:
     parser.add_argument("--log", type=Path, required=True, help="GNSS log (NMEA, RTKLIB .pos, CSV or GPX)")
+    parser.add_argument("--gpx-track", help="the <trk> name to read from a GPX --log holding several loggers")
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--trajectory", type=Path, help="trajectory.csv to test against --log (video clock)")
     src.add_argument("--reference", type=Path, help="reference GNSS log to test --log against (same clock)")
@@ -57,7 +58,7 @@ def run(args) -> int:
         raise InputError(f"--antenna-horizontal-sigma {args.antenna_horizontal_sigma}: must be positive (metres)")
     if args.position_bias_sigma is not None and args.position_bias_sigma <= 0:
         raise InputError(f"--position-bias-sigma {args.position_bias_sigma}: must be positive (metres)")
-    log = read_log(args.log)
+    log = read_log(args.log, gpx_track=args.gpx_track)
     print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
           + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))
     if args.quality:

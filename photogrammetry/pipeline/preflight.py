@@ -54,7 +54,7 @@ def preflight(config: ProjectConfig) -> list[Finding]:
 def read_gnss_log(config: ProjectConfig) -> GnssLog:
     """The project's GNSS log; an unreadable one raises the georef stage's message."""
     try:
-        return read_log(config.gnss.log)
+        return read_log(config.gnss.log, gpx_track=config.gnss.gpx_track)
     except InputError as exc:
         raise InputError(f"{exc}; give a valid NMEA, RTKLIB .pos, CSV or GPX log as [gnss] log, or remove the key"
                          ) from exc

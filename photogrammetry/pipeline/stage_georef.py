@@ -61,14 +61,29 @@ def build(ctx: StageContext, out: Path) -> dict:
     if config.output.crs:
         check_site_in_output_crs(config, frame)
     plane = fit_ground_plane(np.array([cp.coords for cp in control])) if len(control) >= 3 else None
-    paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=video_start_utc(config),
-                       extra_metadata={"tracked_point": tracked_point_height(trajectories, plane)})
+    if config.gnss.log is not None:  # first: its clock estimate times the exports when none is given
+        info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
+    t0, t0_source = export_start_time(config, info.get("rtk"))
+    paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=t0,
+                       extra_metadata={"tracked_point": tracked_point_height(trajectories, plane),
+                                       "t0_utc_source": t0_source})
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
-    if config.gnss.log is not None:
-        info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
     (out / "georef.json").write_text(json.dumps(info, indent=1))
     return info
+
+
+def export_start_time(config: ProjectConfig, rtk: dict | None) -> tuple[dt.datetime | None, str | None]:
+    """UTC of video t = 0 for the exports' times (GPX, KML, CSV): ``[gnss] video_start_utc`` when given, else
+    the RTK comparison's estimate on a UTC log (its σ is in georef/rtk), else None (the exports carry video
+    seconds only). Returns the time and where it came from."""
+    given = video_start_utc(config)
+    if given is not None:
+        return given, "[gnss] video_start_utc"
+    if rtk and rtk.get("status") != "failed" and rtk.get("video_start_utc"):
+        stamp = dt.datetime.fromisoformat(rtk["video_start_utc"].replace("Z", "+00:00"))
+        return stamp, f"estimated from the GNSS log (sigma {rtk.get('clock_offset_sigma_s', float('nan')):.3f} s)"
+    return None, None
 
 
 def video_start_utc(config: ProjectConfig) -> dt.datetime | None:
@@ -108,7 +123,7 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
     summary and the report (``rtk/rtk_comparison.json`` with ``status: failed``)."""
     gnss = config.gnss
     try:
-        log_data = read_log(gnss.log)
+        log_data = read_log(gnss.log, gpx_track=gnss.gpx_track)
     except InputError as exc:
         raise InputError(f"{exc}; give a valid NMEA, RTKLIB .pos, CSV or GPX log as [gnss] log, or remove the key"
                          ) from exc

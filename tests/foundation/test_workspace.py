@@ -101,3 +101,25 @@ def test_atomic_write_replaces_whole_file(tmp_path: Path):
     atomic_write_text(path, "second")
     assert path.read_text() == "second"
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_outputs_honour_the_umask(tmp_path: Path):
+    from photogrammetry.calibration.interop import write_opencv_yaml
+    from tests.photogrammetry._synthetic_rig import make_rig
+    from tracking.atomic import atomic_write_text as tracking_write
+
+    old = os.umask(0o022)
+    try:
+        a = atomic_write_text(tmp_path / "a.json", "{}")
+        b = tracking_write(tmp_path / "b.csv", "x")
+        write_opencv_yaml(tmp_path / "c.yml", make_rig(n_epochs=2).calibrations["left"])
+        ws = Workspace(tmp_path / "out")
+        ws.write_stage("report", "fp", lambda d: atomic_write_text(d / "r.html", "<html>") and None)
+        os.umask(0o077)
+        d = atomic_write_text(tmp_path / "private.txt", "x")
+    finally:
+        os.umask(old)
+    for path in (a, b, tmp_path / "c.yml", ws.stage_dir("report") / "r.html"):
+        assert path.stat().st_mode & 0o777 == 0o644, path
+    assert ws.stage_dir("report").stat().st_mode & 0o777 == 0o755
+    assert d.stat().st_mode & 0o777 == 0o600

@@ -99,3 +99,29 @@ def test_semicolon_and_tab_delimited_files_read_like_comma_ones(tmp_path, delimi
     marks = tmp_path / "marks.csv"
     marks.write_text(delimiter.join(["id", "camera", "u", "v"]) + "\n" + delimiter.join(["T01", "left", "1.5", "2"]))
     assert read_marks_csv(marks)[0].camera == "left"
+
+
+def _gpx(tracks: dict[str, list[tuple[float, str]]]) -> str:
+    body = "".join(f"<trk><name>{name}</name><trkseg>" + "".join(
+        f'<trkpt lat="{37.978 + 1e-5 * k}" lon="{23.783}"><ele>237.8</ele><time>{t}</time></trkpt>'
+        for k, (_, t) in enumerate(points)) + "</trkseg></trk>" for name, points in tracks.items())
+    return f'<?xml version="1.0"?><gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1">{body}</gpx>'
+
+
+def test_a_gpx_of_several_loggers_is_read_one_track_at_a_time(tmp_path):
+    from georef.gnss.dispatch import read_log
+    from photogrammetry.errors import InputError
+
+    times = [(0, f"2018-03-07T10:00:0{k}Z") for k in range(5)]
+    path = tmp_path / "meva.gpx"
+    path.write_text(_gpx({"G301": times, "G302": times[1:], "G303": times[:3]}))  # same times: merged, they repeat
+    with pytest.raises(InputError, match=r"3 GPX tracks \(one per logger: 'G301', 'G302', 'G303'\); choose one "
+                                         r"with --gpx-track NAME \(\[gnss\] gpx_track\)"):
+        read_log(path)
+    assert len(read_log(path, gpx_track="G302")) == 4 and len(read_log(path, gpx_track="G303")) == 3
+    with pytest.raises(InputError, match=r"no GPX track 'G9'; the tracks are \['G301', 'G302', 'G303'\]"):
+        read_log(path, gpx_track="G9")
+    bad = tmp_path / "bad.gpx"
+    bad.write_text(_gpx({"G301": [times[0], times[2], times[1]]}))
+    with pytest.raises(InputError, match=r"GPX track 'G301', point 3: time .* does not increase"):
+        read_log(bad)

@@ -44,7 +44,8 @@ def test_export_of_an_unknown_format_or_anipose_of_one_camera_is_one_line(tmp_pa
     base = ["calibrate", "--board", "chessboard:9x6:25mm", "--left", str(tmp_path / "left.json"), "--out",
             str(tmp_path / "o.json")]
     assert main(base + ["--export", "opencv-yaml,kalibr"]) == 2
-    assert "unknown format(s) ['kalibr']; expected some of opencv-yaml, colmap, anipose, thesis" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "unknown format(s) ['kalibr']; expected some of opencv-yaml, colmap, anipose, thesis" in err
     assert main(base + ["--export", "anipose"]) == 2
     assert "needs a stereo pair" in capsys.readouterr().err and not (tmp_path / "o.json").exists()
 
