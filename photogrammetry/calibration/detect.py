@@ -68,7 +68,7 @@ def detect_board(image: np.ndarray, board: BoardSpec, detector: str = "auto",
     ``detector`` (chessboards only): ``"auto"`` = classic, then sector-based, then classic on a 2x upscaled
     image (narrow squares of steeply tilted boards), ``"sb"`` = sector-based
     only, ``"classic"`` = ``findChessboardCorners`` + ``cornerSubPix`` only (OpenCV's calibration sample);
-    ``subpix_half_window`` is cornerSubPix's half window (None = from the corner spacing, at most 5).
+    ``subpix_half_window`` is cornerSubPix's half window (None = a fifth of the corner spacing, 2-8 px).
     """
     gray = to_gray(image)
     if board.kind == "chessboard":
@@ -107,11 +107,27 @@ def _detect_chessboard(gray: np.ndarray, board: BoardSpec, detector: str,
     return Detection(ids, board.object_points(), corners, method)
 
 
+SUBPIX_SPACING_FRACTION = 0.2  # cornerSubPix half window as a fraction of the corner spacing in the image
+SUBPIX_MAX_HALF = 8  # measured against ray-traced truth (docstring); OpenCV's recipe uses 11
+
+
 def _subpix_half_window(corners: np.ndarray, cols: int) -> int:
-    """OpenCV's sample uses an 11x11 window (half 5); shrink it when corners are closer than ~12 px."""
+    """cornerSubPix's half window from the board's scale in this image: a fifth of the corner spacing (the
+    smaller of the median spacings along the rows and down the columns), 2 to 8 px.
+
+    Principle: the window should hold as much of the corner's gradient field as possible without reaching
+    into the neighbouring corners' (blur and perspective spread them), which pull the estimate. Measured on
+    OpenCV's real 640x480 9x6 sets (spacing 32-46 px, this rule: 6-9 px), mono RMS left / right: fixed 5 px
+    (the former cap) 0.196 / 0.207 px, this rule 0.182 / 0.189 px; a quarter of the spacing 0.178 / 0.221 px,
+    a fixed 11 px 0.234 px with a view rejected (left). Against the truth of the demo scene's ray-traced views
+    (5 seeds, paper-track1, 1024x768), worst principal-point error / worst |error/σ|: former rule 1.02 px /
+    3.35, this rule capped at 8 px 0.93 px / 2.84, capped at 11 px (OpenCV's recipe) 1.05 px / 2.88; hence
+    the cap of 8 (a 1280x720 board with 40 px squares gets it; #21 found 11 px better than 5 px there by RMS,
+    which the truth here does not confirm beyond 8)."""
     grid = corners.reshape(-1, cols, 2)
-    spacing = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
-    return int(np.clip(spacing * 0.4, 2, 5))
+    along = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
+    down = float(np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2))) if grid.shape[0] > 1 else along
+    return int(np.clip(round(SUBPIX_SPACING_FRACTION * min(along, down)), 2, SUBPIX_MAX_HALF))
 
 
 def _canonical_chessboard_order(gray: np.ndarray, corners: np.ndarray, cols: int) -> np.ndarray:

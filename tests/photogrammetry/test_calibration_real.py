@@ -50,3 +50,16 @@ def test_default_options_on_real_images(data):
     assert stereo.rms_px < 0.35 and stereo.epipolar_error_px < 0.25
     assert abs(stereo.baseline_m - 0.0834) < 0.001
     assert stereo.std["tx"] < 0.001
+
+
+def test_the_corner_window_follows_the_board_scale_and_lowers_the_rms(data):
+    from photogrammetry.calibration.detect import _subpix_half_window
+
+    def grid(spacing: float) -> np.ndarray:
+        x, y = np.meshgrid(np.arange(9) * spacing, np.arange(6) * spacing * 1.3)
+        return np.column_stack([x.ravel(), y.ravel()])
+
+    assert [_subpix_half_window(grid(s), 9) for s in (8.0, 34.0, 38.0, 46.0, 200.0)] == [2, 7, 8, 8, 8]
+    left = calibrate_camera(data[0], BOARD, CalibrationOptions(), "left")
+    right = calibrate_camera(data[1], BOARD, CalibrationOptions(), "right")
+    assert left.rms_px < 0.186 and right.rms_px < 0.193  # a fixed half window of 5 px: 0.196 / 0.207
