@@ -71,12 +71,23 @@ def find_column(header: Sequence[str], names: Sequence[str]) -> int | None:
     return None
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def to_float(text: str, path: str | Path, line: int, column: str) -> float:
     """Parse a finite float; raises InputError naming file, line and column otherwise."""
     try:
         value = float(text)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{path}, line {line}: column {column!r} is not a number: {text!r}") from exc
+        hint = ""
+        if isinstance(text, str) and text.count(",") == 1 and _is_float(text.replace(",", ".")):
+            hint = f"; a decimal comma? write {text.replace(',', '.')}"  # a spreadsheet's semicolon export
+        raise InputError(f"{path}, line {line}: column {column!r} is not a number: {text!r}{hint}") from exc
     if not math.isfinite(value):
         raise InputError(f"{path}, line {line}: column {column!r} is {text!r}; expected a finite number")
     return value

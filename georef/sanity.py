@@ -217,8 +217,9 @@ def check_gnss_near_site(points: Sequence[ControlPoint], log_lonlath: np.ndarray
     Principle: the log and the control points are independent measurements of one place; a log whose median
     position is more than ``far_m`` (2 km, thousands of times any control σ) from the control points means
     one of the two is in the wrong CRS. The likely cause is named by reading the control coordinates in the
-    alternatives (the neighbouring UTM zones, the other hemisphere, the ``alternatives`` given, e.g. the
-    [output] crs) and naming the one that brings them to the log. Error ``gnss-far``.
+    alternatives (their two horizontal columns exchanged, the neighbouring UTM zones, the other hemisphere, the
+    ``alternatives`` given, e.g. the [output] crs) and naming the one that brings them to the log. Error
+    ``gnss-far``.
     """
     lonlath = np.asarray(log_lonlath, dtype=float).reshape(-1, 3)
     lonlath = lonlath[np.all(np.isfinite(lonlath[:, :2]), axis=1)]
@@ -234,11 +235,17 @@ def check_gnss_near_site(points: Sequence[ControlPoint], log_lonlath: np.ndarray
     dist = _distance_m(np.median(site[:, :2], axis=0), log_centre)
     if dist <= far_m:
         return []
-    cause = "a wrong [control] crs, or a log of another place or day"
+    swapped = [ControlPoint(p.id, [p.coords[1], p.coords[0], p.coords[2]], p.crs, p.sigma_m, p.role) for p in points]
+    readings = [(swapped, declared, "the coordinates fit the log with their first two columns exchanged: are the "
+                                    "lat/lon (E/N) columns swapped?")]
     for alt, why in [*_utm_alternatives(declared), *((a, "the [output] crs") for a in alternatives if a != declared)]:
-        other = _lonlat_of(points, alt)
+        readings.append((points, alt, f"the coordinates fit the log when read as {alt}, {why}: is [control] crs "
+                                      f"{declared} wrong?"))
+    cause = "a wrong [control] crs, or a log of another place or day"
+    for pts, crs, why in readings:
+        other = _lonlat_of(pts, crs)
         if other is not None and _distance_m(np.median(other[:, :2], axis=0), log_centre) <= far_m:
-            cause = f"the coordinates fit the log when read as {alt}, {why}: is [control] crs {declared} wrong?"
+            cause = why
             break
     return [Finding("error", "gnss-far", f"the GNSS log {log_name} was recorded {dist / 1000:.1f} km from the "
                                          f"control points (lat {site[:, 1].mean():.4f}, lon {site[:, 0].mean():.4f}"

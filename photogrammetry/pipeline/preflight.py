@@ -44,10 +44,12 @@ def preflight(config: ProjectConfig) -> list[Finding]:
     if config.stereo.timestamps is not None:
         for name in config.camera_names[:2]:
             frame_times(config, name, 0, 0.0)  # header and numbers (the frame count is the track stage's)
-    if config.gnss.log is not None:
+    if config.gnss.log is not None:  # before the output CRS: the log names the likely cause
         log = read_gnss_log(config)
         if points and points[0].crs != LOCAL_ENU:
             findings += gnss_findings(config, points, log)
+    if points and points[0].crs != LOCAL_ENU:
+        check_site_in_output_crs(config, enu_of_points(points)[1])
     return findings
 
 
@@ -84,8 +86,6 @@ def _control(config: ProjectConfig, findings: list[Finding]) -> list[ControlPoin
         found = check_control_points(points)
         raise_on_errors(found, str(section.points))
         findings += [f for f in found if f.severity != "error"]
-        _, frame = enu_of_points(points)
-        check_site_in_output_crs(config, frame)
     names = config.camera_names
     marks = read_marks_csv(section.marks)
     unknown_cams = sorted({m.camera for m in marks} - set(names))

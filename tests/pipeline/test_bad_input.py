@@ -244,6 +244,56 @@ def _greek_grid_as(crs: str) -> Callable[[Job], None]:
     return change
 
 
+def _projected_as(true_crs: str, declared: str) -> Callable[[Job], None]:
+    """The control points converted to ``true_crs`` (E, N, h) but declared as ``declared``."""
+    def change(job: Job) -> None:
+        from georef.crs import make_transform
+
+        lines = [r for r in job.scene_text("gcp/gcp_wgs84.csv").splitlines() if r and not r.startswith("#")]
+        rows = [r.split(",") for r in lines[1:]]
+        enh = make_transform("EPSG:4979", true_crs).forward(np.array([[float(r[2]), float(r[1]), float(r[3])]
+                                                                      for r in rows]))
+        text = "id,e,n,h,sigma_xy,sigma_z,role\n" + "".join(
+            f"{r[0]},{x:.4f},{y:.4f},{h:.4f},{','.join(r[4:])}\n" for r, (x, y, h) in zip(rows, enh))
+        job.project["control"]["points"] = str(job.put("gcp/gcp_utm.csv", text))
+        job.project["control"]["crs"] = declared
+    return change
+
+
+def _nmea_checksum(body: str) -> str:
+    value = 0
+    for ch in body:
+        value ^= ord(ch)
+    return f"{value:02X}"
+
+
+def _nmea_moved(job: Job, dlat_deg: float) -> str:
+    """The scene's NMEA log with every position ``dlat_deg`` further north (checksums recomputed)."""
+    out = []
+    for line in job.scene_text("rtk/rtk.nmea").splitlines():
+        body = line[1:].split("*")[0]
+        f = body.split(",")
+        k = 2 if f[0].endswith("GGA") else 3 if f[0].endswith("RMC") else None
+        if k is not None and f[k]:
+            f[k] = f"{int(f[k][:2]) + int(dlat_deg):02d}{f[k][2:]}"
+        body = ",".join(f)
+        out.append(f"${body}*{_nmea_checksum(body)}")
+    return str(job.put("rtk/rtk.nmea", "\n".join(out) + "\n"))
+
+
+def _gpx_loggers(job: Job) -> str:
+    pts = "".join(f'<trkpt lat="37.9781" lon="23.7830"><ele>237.8</ele><time>2014-06-12T10:00:0{k}Z</time></trkpt>'
+                  for k in range(5))
+    tracks = "".join(f"<trk><name>{n}</name><trkseg>{pts}</trkseg></trk>" for n in ("G301", "G302", "G303"))
+    return str(job.put("rtk/walk.gpx", '<?xml version="1.0"?><gpx version="1.1" creator="t" '
+                                       f'xmlns="http://www.topografix.com/GPX/1/1">{tracks}</gpx>'))
+
+
+def _semicolon_decimal_comma(text: str) -> str:
+    lines = [line for line in text.splitlines() if not line.startswith("#")]
+    return "\n".join(line.replace(",", ";").replace(".", ",") for line in lines) + "\n"
+
+
 def _orthometric(row: list[str]) -> list[str]:
     """The height as a levelling survey gives it: 36 m (the scene's geoid separation) below the ellipsoidal."""
     return [*row[:3], f"{float(row[3]) - 36.0:.5f}", *row[4:]]
@@ -322,7 +372,7 @@ CASES = [
     Case("swapped-lat-lon-columns",
          _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv",
                                                          lambda t: t.replace("id,lat,lon", "id,lon,lat"))),
-         "gcp_wgs84.csv", r"lat/lon columns swapped"),
+         "gcp_wgs84.csv", r"lat/lon (\(E/N\) )?columns (are )?swapped"),
     Case("control-role-invalid",
          _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv",
                                                          lambda r: [*r[:-1], "maybe"] if r[0] == "T02" else r)),
@@ -367,6 +417,39 @@ CASES = [
     # the control points against the GNSS log (preflight: refused before the tracking)
     Case("greek-grid-declared-as-utm-34n", _greek_grid_as("EPSG:32634"), "gcp_egsa87.csv",
          r"read as EPSG:2100.*is \[control\] crs EPSG:32634 wrong"),
+    Case("utm-zone-off-by-one", _projected_as("EPSG:32634", "EPSG:32635"), "gcp_utm.csv",
+         r"read as EPSG:32634, UTM zone 34N \(the zone next to the declared one\)"),
+    Case("utm-wrong-hemisphere", _projected_as("EPSG:32634", "EPSG:32734"), "gcp_utm.csv",
+         r"read as EPSG:32634, UTM zone 34N \(the other hemisphere\)"),
+    Case("gnss-log-of-another-site", _input("gnss", "log", lambda job: _nmea_moved(job, 1.0)), "rtk.nmea",
+         r"recorded 111\.\d km from the control points.*a log of another place or day"),
+    Case("gpx-of-several-loggers-without-track", _input("gnss", "log", lambda job: _gpx_loggers(job)), "walk.gpx",
+         r"3 GPX tracks .*choose one with --gpx-track NAME \(\[gnss\] gpx_track\)"),
+    Case("gpx-track-unknown", lambda job: (_input("gnss", "log", _gpx_loggers)(job),
+                                          _set("gnss", "gpx_track", "G9")(job)), "walk.gpx",
+         r"no GPX track 'G9'; the tracks are \['G301', 'G302', 'G303'\]"),
+    Case("gpx-track-for-an-nmea-log", _set("gnss", "gpx_track", "G301"), "rtk.nmea", r"not GPX"),
+    Case("control-points-without-sigma",
+         _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv", lambda t: t.replace(
+             "sigma_xy,sigma_z", "sxy,sz", 1))), "gcp_wgs84.csv",
+         r"no sigma column; add 'sigma' or 'sigma_xy,sigma_z'"),
+    Case("control-point-id-twice",
+         _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv",
+                                                         lambda r: ["T01", *r[1:]] if r[0] == "T02" else r)),
+         "gcp_wgs84.csv", r"used more than once: T01"),
+    Case("decimal-comma-in-a-semicolon-file",
+         _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv", _semicolon_decimal_comma)),
+         "gcp_wgs84.csv", r"a decimal comma\? write"),
+    Case("timestamps-without-a-camera-column",
+         _input("stereo", "timestamps", lambda job: job.edit("video/timestamps.csv",
+                                                            lambda t: t.replace("t_right", "t_cam2", 1))),
+         "timestamps.csv", r"needs a header with 'frame' and 't_right'"),
+    Case("charuco-unknown-dictionary", _set("board", "spec", "charuco:5x7:40mm:30mm:DICT_NOPE"), r"\[board\] spec",
+         r"unknown ArUco"),
+    Case("unknown-gnss-key", _set("gnss", "clok_offset_s", 3.0), "clok_offset_s", r"expected one of"),
+    Case("clock-offset-not-a-number", _set("gnss", "clock_offset_s", "12 s"), "clock_offset_s", r"must be a number"),
+    Case("scale-by-sigma0-not-a-bool", _set("adjustment", "scale_by_sigma0", "yes"), "scale_by_sigma0",
+         r"true or false"),
     Case("orthometric-heights-declared-ellipsoidal",
          _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv", _orthometric)), "gcp_wgs84.csv",
          r"look orthometric.*convert them"),
@@ -420,8 +503,8 @@ def test_bad_input_is_one_line_exit_2_and_keeps_artifacts(case: Case, scene, goo
     run_case(case, scene, good, tmp_path, capsys)
 
 
-def test_the_matrix_has_at_least_30_cases_and_20_fast_ones():
-    assert len(CASES) >= 30 and sum(not c.slow and not c.xfail for c in CASES) >= 20
+def test_the_matrix_has_at_least_60_cases_and_50_fast_ones():
+    assert len(CASES) >= 60 and sum(not c.slow and not c.xfail for c in CASES) >= 50
 
 
 # --- decided behaviour: damaged or unequal videos are used up to where they hold ----------------------------
