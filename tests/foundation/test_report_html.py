@@ -67,3 +67,13 @@ def test_browser_check_catches_console_errors(tmp_path: Path, chromium):
     path.write_text("<html><head><script>missingFunction()</script></head><body></body></html>")
     _, console = chromium(path)
     assert any("Uncaught" in line for line in console)
+
+
+def test_the_report_prints_without_cutting_tables_and_leads_with_what_to_read_first():
+    from photogrammetry.report_html import Section, Table, Text, render_html
+
+    page = render_html("t", "s", [Section("attention", "Read this first", [Text("sigma0 = 4.13 fails")]),
+                                  Section("calibration", "Calibration", [Table("c", ["a"], [[1]])])])
+    assert "@media print" in page and "tr,figure,caption{break-inside:avoid}" in page
+    assert ".scroll{max-height:none;overflow:visible}" in page  # a long table prints whole, not its scroll box
+    assert page.index('id="attention"') < page.index('id="calibration"')
