@@ -2,10 +2,11 @@
 
 Principle: a mistake that a few seconds of reading can find must not cost the minutes of tracking before the
 stage that would find it. Checked here, each as the stage itself would check it (same messages): the board
-spec; the control points (columns, values, CRS area of use, duplicates, swapped axes, geometry) and their
-marks (camera names, ids); the timestamps file (header, numbers); the GNSS log (readable, recorded at the
-site, heights in the control points' datum); the output CRS covering the site. Errors raise one InputError
-line naming the file and the fix; warnings are returned as :class:`georef.sanity.Finding`.
+spec; each video opens and decodes a frame; the control points (columns, values, CRS area of use,
+duplicates, swapped axes, geometry) and their marks (camera names, ids); the timestamps file (header,
+numbers); the GNSS log (readable, recorded at the site, heights in the control points' datum); the output
+CRS covering the site. Errors raise one InputError line naming the file and the fix; warnings are returned
+as :class:`georef.sanity.Finding`.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ def preflight(config: ProjectConfig) -> list[Finding]:
         parse_board(config.board.spec)
     except InputError as exc:
         raise InputError(f"{config.source}: [board] spec: {exc}") from exc
+    for cam in config.cameras.values():
+        _probe_video(cam.video)
     findings: list[Finding] = []
     points = _control(config, findings)
     if config.stereo.timestamps is not None:
@@ -51,6 +54,17 @@ def preflight(config: ProjectConfig) -> list[Finding]:
     if points and points[0].crs != LOCAL_ENU:
         check_site_in_output_crs(config, enu_of_points(points)[1])
     return findings
+
+
+def _probe_video(path) -> None:
+    """Open the video and decode its first frame (the track stage's reader and messages)."""
+    from tracking.errors import InputError as TrackingInputError
+    from tracking.video import VideoReader
+
+    try:
+        VideoReader(str(path)).close()
+    except TrackingInputError as exc:
+        raise InputError(str(exc)) from exc
 
 
 def read_gnss_log(config: ProjectConfig) -> GnssLog:
