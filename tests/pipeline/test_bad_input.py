@@ -311,6 +311,9 @@ CASES = [
     Case("missing-section", _del("board"), r"\[board\]", r"add it"),
     Case("missing-key", _del("control", "marks"), "marks", r"add it"),
     Case("one-camera", _del("cameras", "right"), r"\[cameras\]", r"add a \[cameras\."),
+    Case("camera-name-typo", lambda job: job.project.__setitem__("cameras", {
+        ("lfet" if k == "left" else k): v for k, v in job.project["cameras"].items()}), "gcp_pixels.csv",
+         r"camera\(s\) \['left'\] are not in \[cameras\] \(\['lfet', 'right'\]\); rename them"),
     Case("invalid-toml", lambda job: job.args.append("--broken-toml"), "project.toml", r"fix the syntax"),
     Case("relative-path-missing", _camera("left", "video", "video/nope.avi"), "nope.avi", r"check the path"),
     Case("calibration-glob-empty", _camera("left", "calibration", "calib/left/*.jpg"), r"\*\.jpg",
