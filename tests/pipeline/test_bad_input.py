@@ -2,10 +2,9 @@
 traceback, and every earlier artifact intact (no ``.tmp-*`` folder left behind).
 
 A small scene is rendered once (cached) and run once successfully; each case copies that output folder,
-writes a project file whose inputs are the scene's own files (absolute paths, so the stages before the
-broken input stay current and are skipped) except the one it breaks, reruns and checks the artifacts.
-(Copying the whole scene per case would change every input path, hence every fingerprint, and redo the
-calibration in each case.)
+writes a project file whose inputs are the scene's own files (absolute paths: nothing is copied but the
+file it breaks; the stages before the broken input stay current, fingerprinted by content, and are
+skipped), reruns and checks the artifacts. Most cases are refused by the preflight before any stage.
 """
 
 from __future__ import annotations
