@@ -15,6 +15,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("file", type=Path, help="control points: .csv, gcp_list.txt or .json/.geojson")
     parser.add_argument("--crs", help="CRS of a CSV file (e.g. EPSG:4979, EPSG:2100, local-enu)")
     parser.add_argument("--origin", help="lat,lon,h_ell of the local frame (GeoJSON local 'location' check)")
+    parser.add_argument("--log", type=Path, help="a GNSS log of the site: is it at the points, in their height datum?")
+    parser.add_argument("--gpx-track", help="the <trk> of a GPX --log holding several loggers")
+    parser.add_argument("--output-crs", help="a CRS the points might be in (named when it fits the --log)")
 
 
 def run(args) -> int:
@@ -50,6 +53,18 @@ def run(args) -> int:
     if points[0].crs != "local-enu":
         _print_wgs84(points)
     findings = check_control_points(points, frame)
+    if args.log is not None and points[0].crs != "local-enu":
+        from georef.gnss.dispatch import read_log
+        from georef.sanity import check_gnss_near_site, check_height_datum, geoid_separation_m
+
+        log = read_log(args.log, gpx_track=args.gpx_track)
+        findings += check_gnss_near_site(points, log.lonlath, args.log.name,
+                                         alternatives=[args.output_crs] if args.output_crs else [])
+        sep = log.geoid_separation_m()
+        if sep is None:
+            sep = geoid_separation_m(*(float(v) for v in np.nanmedian(log.lonlath[:, :2], axis=0)))
+        if not any(f.code == "gnss-far" for f in findings):
+            findings += check_height_datum(points, log.lonlath, args.log.name, sep)
     if local:
         enu, frame = enu_of_points(points, frame)
         findings += check_agreement(points, enu, np.array([p.coords for p in local]))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from photogrammetry.cli import join_negative_values, main
 
 POINTS = ("id,e,n,h,sigma_xy,sigma_z\nA,673000,7185000,900,0.01,0.02\nB,673020,7185000,900,0.01,0.02\n"
@@ -49,3 +51,19 @@ def test_verbose_shows_our_debug_lines_and_not_the_libraries(tmp_path: Path):
                          env={"PYTHONPATH": str(Path(__file__).resolve().parents[2])}).stderr
     assert "frame 12: 3 blobs" in err and "gate 4.1" in err and "kept: info" in err
     assert "font cache" not in err and "IHDR" not in err
+
+
+def test_gcp_check_against_a_gnss_log_names_the_crs_that_fits(tmp_path: Path, capsys):
+    from georef.crs import make_transform
+
+    lonlath = np.array([[23.78300, 37.97805, 236.0], [23.78310, 37.97805, 236.0], [23.78300, 37.97815, 236.2],
+                        [23.78312, 37.97813, 236.1]])
+    egsa = make_transform("EPSG:4979", "EPSG:2100").forward(lonlath)
+    path = tmp_path / "gcp.csv"
+    path.write_text("id,e,n,h,sigma\n" + "".join(f"P{k},{x:.3f},{y:.3f},{h:.3f},0.01\n"
+                                                  for k, (x, y, h) in enumerate(egsa)))
+    log = tmp_path / "walk.csv"
+    log.write_text("t_s,lat,lon,h\n" + "".join(f"{k},{37.97808 + 1e-6 * k},23.78305,237.8\n" for k in range(20)))
+    assert main(["gcp-check", str(path), "--crs", "EPSG:32634", "--log", str(log), "--output-crs", "EPSG:2100"]) == 2
+    assert "read as EPSG:2100, the [output] crs" in capsys.readouterr().err
+    assert main(["gcp-check", str(path), "--crs", "EPSG:2100", "--log", str(log)]) == 0
