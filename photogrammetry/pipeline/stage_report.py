@@ -53,8 +53,9 @@ def attention_items(output: Path) -> list[str]:
 
     Principle: a result whose stated precision or frame cannot be trusted says so before any table: a failed
     σ0 test (and whether the covariances were scaled), the sanity findings on the control points, the
-    cameras and the GNSS log (``observe/sanity.json``, ``adjust/sanity.json``), a failed RTK comparison, a
-    trajectory that is not georeferenced, and the epochs left out.
+    cameras and the GNSS log (``observe/sanity.json``, ``adjust/sanity.json``), a failed RTK comparison or
+    one whose RMSE exceeds 10× the trajectory's stated horizontal σ, a trajectory that is not georeferenced,
+    and the epochs left out.
     """
     items = []
     qc = _read_json(output / "adjust" / "qc.json") or {}
@@ -70,6 +71,15 @@ def attention_items(output: Path) -> list[str]:
     rtk = geo.get("rtk") or {}
     if rtk.get("status") == "failed":
         items.append(f"The comparison with the GNSS/RTK log failed: {rtk.get('reason')} (georef/georef.json).")
+    elif rtk.get("horizontal"):
+        epochs = _read_csv(output / "georef" / "trajectory.csv")
+        sigma_h = [np.hypot(float(r["sigma_e_m"]), float(r["sigma_n_m"])) for r in epochs]
+        rmse = rtk["horizontal"].get("rmse_m")
+        if sigma_h and rmse is not None and rmse > 10 * float(np.median(sigma_h)):
+            items.append(f"The trajectory and the GNSS/RTK log disagree by {rmse:.3g} m RMS horizontally, "
+                         f"{rmse / float(np.median(sigma_h)):.0f}x the trajectory's median stated horizontal sigma "
+                         f"({float(np.median(sigma_h)):.3g} m): a wrong CRS, clock or track, or sigma far too small "
+                         "(georef/rtk/rtk_comparison.json).")
     counts = epoch_counts(output)
     if counts and counts["left_out"]:
         why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())

@@ -103,3 +103,16 @@ def test_the_clock_is_shown_as_times_with_sigma_never_as_posix_seconds():
     text = clock_text(rtk)
     assert "video t = 0 at 2014-06-12T10:00:00.123Z UTC (± 0.021 s" in text
     assert "0.123 s behind the log" in text and "1402567200" not in text
+
+
+def test_an_rtk_disagreement_beyond_ten_sigma_is_on_the_first_screen(tmp_path: Path):
+    (tmp_path / "georef").mkdir()
+    header = "track_id,frame,t_s,e_m,n_m,u_m,sigma_e_m,sigma_n_m,sigma_u_m\n"
+    (tmp_path / "georef" / "trajectory.csv").write_text(header + "1,0,0.0,0,0,0,0.03,0.04,0.1\n" * 3)
+    geo = {"georeferenced": True, "rtk": {"status": "compared", "horizontal": {"rmse_m": 2.6e5, "n": 40}}}
+    (tmp_path / "georef" / "georef.json").write_text(json.dumps(geo))
+    items = attention_items(tmp_path)
+    assert any("disagree by 2.6e+05 m RMS" in a and "5200000x" in a for a in items)
+    geo["rtk"]["horizontal"]["rmse_m"] = 0.3  # 6 sigma: shown in its table, not on the first screen
+    (tmp_path / "georef" / "georef.json").write_text(json.dumps(geo))
+    assert not any("disagree" in a for a in attention_items(tmp_path))
