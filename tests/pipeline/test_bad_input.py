@@ -193,6 +193,11 @@ def _del(section: str, key: str | None = None) -> Callable[[Job], None]:
     return change
 
 
+def _swap_pairs(job: Job) -> None:
+    st = job.project["stereo"]
+    st["pairs_left"], st["pairs_right"] = st["pairs_right"], st["pairs_left"]
+
+
 def _swap_videos(job: Job) -> None:
     cams = job.project["cameras"]
     cams["left"]["video"], cams["right"]["video"] = cams["right"]["video"], cams["left"]["video"]
@@ -350,6 +355,8 @@ CASES = [
     Case("video-too-short-to-track",
          _camera("left", "video", lambda job: str(job.put("left.avi", _half(job.scene / "video" / "left.avi")))),
          "trajectory_local.csv", r"check that the videos overlap", reruns=("track", "observe", "adjust")),
+    Case("stereo-pairs-swapped", lambda job: _swap_pairs(job), "project.toml",
+         r"look swapped \(or the \[stereo\] pairs_left/pairs_right\)", reruns=("calibrate",)),
     Case("left-right-videos-swapped", lambda job: _swap_videos(job), "project.toml",
          r"videos look swapped.*exchange the video paths of \[cameras.left\] and \[cameras.right\]",
          reruns=("track",)),
