@@ -60,6 +60,38 @@ def progress_bar(ctx: StageContext, stage: str, total: int | None, unit: str):
                 disable=None if ctx.show_progress else True)
 
 
+@contextmanager
+def timed_progress(ctx: StageContext, stage: str, expected_s: float | None) -> Iterator[None]:
+    """A bar of the seconds spent against ``expected_s`` (the stage's duration in its last finished run, from
+    its ``stage.json``), so a stage whose work cannot be counted from outside (one adjustment solve) still
+    shows an ETA; nothing without a previous run of more than 2 s, or off a terminal."""
+    if expected_s is None or expected_s < 2.0:
+        yield
+        return
+    import threading
+
+    bar = progress_bar(ctx, stage, round(expected_s, 1), "s")
+    if bar.disable:
+        yield
+        return
+    done = threading.Event()
+    start = time.perf_counter()
+
+    def tick() -> None:
+        while not done.wait(0.5):
+            bar.n = min(round(time.perf_counter() - start, 1), bar.total)
+            bar.refresh()
+
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+        bar.close()
+
+
 @dataclass(frozen=True)
 class Stage:
     name: str
@@ -69,6 +101,7 @@ class Stage:
     upstream: tuple[str, ...] = ()
     side: bool = False  # may be built in a side process while later stages that do not need it run
     module: str | None = None  # the module whose import closure is the stage's code (its digest is fingerprinted)
+    timed_progress: bool = False  # show a bar against the stage's previous duration (no counted progress inside)
 
 
 @dataclass
@@ -165,7 +198,10 @@ def stage_fingerprints(config: ProjectConfig, stages: Sequence[Stage]) -> dict[s
 
 def _build(ctx: StageContext, stage: Stage, fp: str) -> StageRecord:
     log.info("stage %s: running", stage.name)
-    record = ctx.workspace.write_stage(stage.name, fp, lambda out: stage.build(ctx, out))
+    previous = ctx.workspace.record(stage.name)
+    expected = previous.seconds if previous is not None and stage.timed_progress else None
+    with timed_progress(ctx, stage.name, expected):
+        record = ctx.workspace.write_stage(stage.name, fp, lambda out: stage.build(ctx, out))
     log.info("stage %s: done in %.1f s", stage.name, record.seconds)
     return record
 

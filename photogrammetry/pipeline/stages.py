@@ -63,17 +63,17 @@ def warm_up() -> None:
 
 
 def _stage(name: str, *, inputs: bool = True, settings: bool = True, upstream: tuple[str, ...] = (),
-           side: bool = False) -> Stage:
+           side: bool = False, timed: bool = False) -> Stage:
     return Stage(name, _part(name, "build"), _part(name, "inputs") if inputs else (lambda config: ()),
                  _part(name, "settings") if settings else (lambda config: None), upstream, side,
-                 module=f"photogrammetry.pipeline.stage_{name}")
+                 module=f"photogrammetry.pipeline.stage_{name}", timed_progress=timed)
 
 
 STAGES = (
     _stage("calibrate", side=True),
     _stage("track"),
-    _stage("observe", upstream=("calibrate", "track")),
-    _stage("adjust", inputs=False, upstream=("observe", "calibrate")),
+    _stage("observe", upstream=("calibrate", "track"), timed=True),
+    _stage("adjust", inputs=False, upstream=("observe", "calibrate"), timed=True),
     _stage("georef", upstream=("adjust", "observe")),
     _stage("report", inputs=False, settings=False, upstream=("calibrate", "adjust", "georef")),
 )

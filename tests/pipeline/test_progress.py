@@ -65,3 +65,29 @@ def test_the_track_stage_counts_every_frame_of_both_videos(tmp_path: Path, monke
     stage_track.build(ctx, out)
     assert bars[0].total == 80 and bars[0].closed
     assert bars[0].n == 80
+
+
+def test_observe_and_adjust_show_a_bar_against_their_last_duration(tmp_path, monkeypatch):
+    import time
+
+    from photogrammetry.pipeline.runner import Stage, run_stages
+    from photogrammetry.pipeline.stages import STAGES
+
+    assert {s.name for s in STAGES if s.timed_progress} == {"observe", "adjust"}
+    monkeypatch.setattr("sys.stderr", _Tty())
+    seen = []
+    real = progress_bar
+
+    def spy(ctx, stage, total, unit):
+        bar = real(ctx, stage, total, unit)
+        seen.append((stage, total, unit, bar))
+        return bar
+
+    monkeypatch.setattr("photogrammetry.pipeline.runner.progress_bar", spy)
+    config = SimpleNamespace(project=SimpleNamespace(output=tmp_path / "out"))
+    stages = [Stage("adjust", lambda ctx, out: time.sleep(2.2), timed_progress=True)]
+    run_stages(config, stages)  # the first run has no previous duration: no bar
+    assert seen == []
+    run_stages(config, stages, force=True)
+    (stage, total, unit, bar), = seen
+    assert stage == "adjust" and unit == "s" and 2.2 <= total < 4 and bar.n >= 1.5
