@@ -93,9 +93,10 @@ def run(args) -> int:
     h, v = cmp.horizontal, cmp.vertical
     sigma = f" ± {cmp.clock_offset_sigma_s:.4f}" if np.isfinite(cmp.clock_offset_sigma_s) else ""
     track = f" (track {cmp.track_id})" if cmp.track_id >= 0 else ""
-    when = f" ({offset_text(cmp.clock_offset_s)} on the log's clock)" if abs(cmp.clock_offset_s) > 1e8 else ""
-    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s{when}{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, "
-          f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
+    clock = (f"{offset_text(cmp.clock_offset_s)} on the log's clock{sigma} s" if abs(cmp.clock_offset_s) > 1e8
+             else f"clock offset log - video {cmp.clock_offset_s:.4f}{sigma} s")  # a time, never POSIX seconds
+    print(f"{clock}{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, {h.n} epochs compared ({cmp.n_unmatched} "
+          "unmatched)")
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):
         print(f"  antenna offset fitted with the clock (not applied): forward {fwd:+.3f} m, left {left:+.3f} m")

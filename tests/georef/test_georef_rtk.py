@@ -100,7 +100,10 @@ def test_cli_rtk_compare_end_to_end(tmp_path, capsys):
     summary = json.loads((tmp_path / "rtk" / "rtk_comparison.json").read_text())
     assert abs(summary["clock_offset_s"] - OFFSET_S) < 0.02 and abs(summary["lever_arm_up_m"] - LEVER_UP_M) < 0.01
     assert (tmp_path / "rtk" / "rtk_errors.png").stat().st_size > 10_000
-    assert "clock offset" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    first = out.splitlines()[1]  # after the log's summary line
+    assert first.startswith("video t = 0 at ") and " on the log's clock ± " in first  # a time, not POSIX seconds
+    assert str(int(summary["clock_offset_s"])) not in first
 
 
 def test_cli_log_vs_reference(shared_data, tmp_path, capsys):
