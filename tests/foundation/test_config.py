@@ -58,11 +58,24 @@ VALID_TEXT = {  # `check` reads these: a small valid site near Athens
 }
 
 
+def _video(path: Path) -> None:
+    """A 3-frame MJPG video (`check` opens each video and decodes a frame)."""
+    import cv2
+    import numpy as np
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (64, 48))
+    for k in range(3):
+        writer.write(np.full((48, 64, 3), 40 * k, np.uint8))
+    writer.release()
+
+
 @pytest.fixture
 def job(tmp_path: Path) -> Path:
     for rel in FILES:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_bytes(VALID_TEXT.get(rel, "x").encode())
+        if rel.endswith(".avi"):
+            _video(tmp_path / rel)
     (tmp_path / "project.toml").write_text(REFERENCE)
     return tmp_path
 
