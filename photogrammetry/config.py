@@ -108,6 +108,7 @@ class AdjustmentSection:
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
     intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
     scale_by_sigma0: bool = False  # true: a σ0 failing its χ² test scales the trajectory covariances by σ0²
+    target_point: str = "head"  # "head" (the head centre, from the silhouette top) or "centroid" (silhouette)
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,7 @@ _CHOICES = {
     ("adjustment", "mode"): ("two-stage", "joint"),
     ("adjustment", "robust"): ("huber", "cauchy", "none"),
     ("adjustment", "intrinsics"): ("fixed", "prior"),
+    ("adjustment", "target_point"): ("head", "centroid"),
 }
 
 

@@ -65,8 +65,8 @@ def build(ctx: StageContext, out: Path) -> dict:
         info["rtk"] = _rtk(config, out / "rtk", trajectories, frame)
     t0, t0_source = export_start_time(config, info.get("rtk"))
     paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=t0,
-                       extra_metadata={"tracked_point": tracked_point_height(trajectories, plane),
-                                       "t0_utc_source": t0_source})
+                       extra_metadata={"tracked_point": tracked_point_height(
+                           trajectories, plane, stage_observe.load_target_point(ctx)), "t0_utc_source": t0_source})
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
     (out / "georef.json").write_text(json.dumps(info, indent=1))

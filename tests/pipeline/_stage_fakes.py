@@ -29,6 +29,7 @@ def fake_adjust_context(tmp_path: Path, monkeypatch, *, sigma0: float, redundanc
     sol = SingleViewSolution(result, [solved], None)
     monkeypatch.setattr(stage_adjust.stage_observe, "load", lambda ctx: (None, [], None))
     monkeypatch.setattr(stage_adjust.stage_observe, "load_centroid_offset", lambda ctx: None)
+    monkeypatch.setattr(stage_adjust.stage_observe, "load_target_point", lambda ctx: "centroid")
     monkeypatch.setattr(stage_adjust.stage_calibrate, "load", lambda ctx: ({}, None))
     monkeypatch.setattr(stage_adjust, "solve_with_single_views", lambda *a, **k: sol)
     config = SimpleNamespace(adjustment=AdjustmentSection(scale_by_sigma0=scale))
