@@ -43,9 +43,23 @@ def read_lines(path: str | Path, what: str) -> list[tuple[int, str]]:
     return lines
 
 
-def split_csv(text: str) -> list[str]:
+DELIMITERS = (",", ";", "\t")
+
+
+def split_csv(text: str, delimiter: str = ",") -> list[str]:
     """Split one CSV line (quotes honoured) into stripped fields."""
-    return [f.strip() for f in next(csv.reader(io.StringIO(text)))] if text else []
+    return [f.strip() for f in next(csv.reader(io.StringIO(text), delimiter=delimiter))] if text else []
+
+
+def split_header(text: str) -> tuple[list[str], str]:
+    """The fields of a CSV header line and the file's delimiter, sniffed from it.
+
+    Principle: a header names its columns, so it holds at least one delimiter and no decimal numbers; the
+    delimiter is whichever of comma, semicolon and tab the header holds most often (a spreadsheet's
+    semicolon or tab export reads like a comma one; a tie keeps the comma)."""
+    counts = {d: text.count(d) for d in DELIMITERS}
+    delimiter = max(DELIMITERS, key=lambda d: (counts[d], d == ","))
+    return split_csv(text, delimiter), delimiter
 
 
 def find_column(header: Sequence[str], names: Sequence[str]) -> int | None:
@@ -57,12 +71,23 @@ def find_column(header: Sequence[str], names: Sequence[str]) -> int | None:
     return None
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def to_float(text: str, path: str | Path, line: int, column: str) -> float:
     """Parse a finite float; raises InputError naming file, line and column otherwise."""
     try:
         value = float(text)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{path}, line {line}: column {column!r} is not a number: {text!r}") from exc
+        hint = ""
+        if isinstance(text, str) and text.count(",") == 1 and _is_float(text.replace(",", ".")):
+            hint = f"; a decimal comma? write {text.replace(',', '.')}"  # a spreadsheet's semicolon export
+        raise InputError(f"{path}, line {line}: column {column!r} is not a number: {text!r}{hint}") from exc
     if not math.isfinite(value):
         raise InputError(f"{path}, line {line}: column {column!r} is {text!r}; expected a finite number")
     return value

@@ -80,6 +80,7 @@ class GnssSection:
     clock_offset_s: float | None = None  # known t_log - t_video (s): used as is, no estimation; None = estimate
     position_bias_sigma_m: float | None = None  # horizontal agreement of trajectory and log apart from the lever
     #   arm (georeferencing), 1-σ m; None = unknown (the clock then rests on changes of speed and direction only)
+    gpx_track: str | None = None  # the <trk> name of a GPX log holding several loggers
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ class AdjustmentSection:
     single_view_max_sigma_m: float | None = None  # drop one-camera epochs whose horizontal σ exceeds this (m)
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
     intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
+    scale_by_sigma0: bool = False  # true: a σ0 failing its χ² test scales the trajectory covariances by σ0²
     target_point: str = "head"  # "head" (the head centre, from the silhouette top) or "centroid" (silhouette)
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from photogrammetry.atomic import atomic_write_text
+from photogrammetry.atomic import atomic_write_text, public_mode
 from photogrammetry.calibration.io_json import FORMAT, load_calibration
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.errors import InputError
@@ -41,6 +41,7 @@ def write_opencv_yaml(path: str | os.PathLike, calibration: Calibration | Stereo
     """Write OpenCV FileStorage YAML (atomically, via a temp file in the same folder)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".yml", dir=path.parent)
+    os.fchmod(fd, public_mode())
     os.close(fd)
     try:
         fs = cv2.FileStorage(tmp, cv2.FILE_STORAGE_WRITE)
@@ -296,7 +297,9 @@ def read_calibration_file(path: str | os.PathLike, name: str = "camera") -> Cali
             return load_calibration(path)
         if isinstance(doc, dict) and "camera_matrix" in doc:
             return read_thesis_camera(path, name)
-        raise InputError(f"{path}: JSON is neither a stereotrack calibration nor a thesis camera file")
+        if isinstance(doc, dict) and "rotation_matrix" in doc and "translation_vector" in doc:
+            return _thesis_stereo_with_cameras(path)
+        raise InputError(f"{path}: JSON is neither a stereotrack calibration nor a thesis camera or stereo file")
     if suffix in (".yml", ".yaml", ".xml"):
         return read_opencv_yaml(path, name)
     if suffix == ".toml":
@@ -305,6 +308,17 @@ def read_calibration_file(path: str | os.PathLike, name: str = "camera") -> Cali
         cams = read_colmap_cameras(path, [name])
         return cams[0]
     raise InputError(f"{path}: unknown calibration file type {suffix!r}; use .json, .yml, .toml or COLMAP .txt")
+
+
+def _thesis_stereo_with_cameras(path: Path) -> StereoCalibration:
+    """A thesis stereo JSON (R, T, E, F only) with its cameras from the thesis layout: ``<dir>/stereo_calib_results/
+    <id>.json`` beside ``<dir>/1/<id>.json`` (left) and ``<dir>/2/<id>.json`` (right)."""
+    cams = [path.parent.parent / side / path.name for side in ("1", "2")]
+    missing = [str(c) for c in cams if not c.is_file()]
+    if missing:
+        raise InputError(f"{path}: a thesis stereo JSON holds no intrinsics and its camera files {missing} are "
+                         "missing (the thesis layout: ../1/<id>.json left, ../2/<id>.json right)")
+    return read_thesis_stereo(path, read_thesis_camera(cams[0], "left"), read_thesis_camera(cams[1], "right"))
 
 
 def _read_json(path) -> dict:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import math
 from pathlib import Path
 
 from photogrammetry.errors import InputError
@@ -14,6 +15,7 @@ EXAMPLE = "stereotrack rtk-compare --trajectory out/trajectory.csv --log rtk/rtk
 
 def add_arguments(parser) -> None:
     parser.add_argument("--log", type=Path, required=True, help="GNSS log (NMEA, RTKLIB .pos, CSV or GPX)")
+    parser.add_argument("--gpx-track", help="the <trk> name to read from a GPX --log holding several loggers")
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--trajectory", type=Path, help="trajectory.csv to test against --log (video clock)")
     src.add_argument("--reference", type=Path, help="reference GNSS log to test --log against (same clock)")
@@ -56,7 +58,7 @@ def run(args) -> int:
         raise InputError(f"--antenna-horizontal-sigma {args.antenna_horizontal_sigma}: must be positive (metres)")
     if args.position_bias_sigma is not None and args.position_bias_sigma <= 0:
         raise InputError(f"--position-bias-sigma {args.position_bias_sigma}: must be positive (metres)")
-    log = read_log(args.log)
+    log = read_log(args.log, gpx_track=args.gpx_track)
     print(f"{args.log}: {len(log)} epochs {log.counts()} ({log.time_scale}); skipped "
           + (", ".join(f"{k} {v}" for k, v in log.skipped.items() if v) or "none"))
     if args.quality:
@@ -91,19 +93,31 @@ def run(args) -> int:
     h, v = cmp.horizontal, cmp.vertical
     sigma = f" ± {cmp.clock_offset_sigma_s:.4f}" if np.isfinite(cmp.clock_offset_sigma_s) else ""
     track = f" (track {cmp.track_id})" if cmp.track_id >= 0 else ""
-    when = f" ({offset_text(cmp.clock_offset_s)} on the log's clock)" if abs(cmp.clock_offset_s) > 1e8 else ""
-    print(f"clock offset {cmp.clock_offset_s:.4f}{sigma} s{when}{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, "
-          f"{h.n} epochs compared ({cmp.n_unmatched} unmatched)")
+    clock = (f"{offset_text(cmp.clock_offset_s)} on the log's clock{sigma} s" if abs(cmp.clock_offset_s) > 1e8
+             else f"clock offset log - video {cmp.clock_offset_s:.4f}{sigma} s")  # a time, never POSIX seconds
+    print(f"{clock}{track}, lever arm up {cmp.lever_arm_up_m:.3f} m, {h.n} epochs compared ({cmp.n_unmatched} "
+          "unmatched)")
     fwd, left = cmp.lever_forward_left_estimate_m
     if np.isfinite(fwd):
         print(f"  antenna offset fitted with the clock (not applied): forward {fwd:+.3f} m, left {left:+.3f} m")
-    for q, (hq, vq) in cmp.by_quality.items():
-        print(f"  {q:10s} n={hq.n:5d}  horizontal RMSE {hq.rmse_m:.3f} median {hq.median_m:.3f} p95 {hq.p95_m:.3f} "
-              f"max {hq.max_m:.3f} m | vertical RMSE {vq.rmse_m:.3f} median {vq.median_m:.3f} p95 {vq.p95_m:.3f} m")
-    print(f"  {'all':10s} n={h.n:5d}  horizontal RMSE {h.rmse_m:.3f} median {h.median_m:.3f} p95 {h.p95_m:.3f} "
-          f"max {h.max_m:.3f} m | vertical RMSE {v.rmse_m:.3f} median {v.median_m:.3f} p95 {v.p95_m:.3f} m")
+    for q, (hq, vq) in [*cmp.by_quality.items(), ("all", (h, v))]:
+        print(f"  {q:10s} n={hq.n:5d}  {error_row(hq, vq)}")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
+
+
+def error_row(h, v) -> str:
+    """One row of error statistics in the unit that shows them: mm (0.1 mm) when every value is below 1 cm
+    (an RTK-against-RTK check), else m with mm resolution."""
+    values = [h.rmse_m, h.median_m, h.p95_m, h.max_m, v.rmse_m, v.median_m, v.p95_m]
+    finite = [abs(x) for x in values if math.isfinite(x)]
+    scale, unit, fmt = (1e3, "mm", ".1f") if finite and max(finite) < 0.01 else (1.0, "m", ".3f")
+
+    def f(x: float) -> str:
+        return format(x * scale, fmt)
+
+    return (f"horizontal RMSE {f(h.rmse_m)} median {f(h.median_m)} p95 {f(h.p95_m)} max {f(h.max_m)} {unit} | "
+            f"vertical RMSE {f(v.rmse_m)} median {f(v.median_m)} p95 {f(v.p95_m)} {unit}")
 
 
 def _utc_seconds(text: str) -> float:

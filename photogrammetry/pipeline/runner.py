@@ -1,9 +1,9 @@
 """Run the stages of a job in order through the workspace: skip what is current, resume after interruption.
 
-A stage is a :class:`Stage`: its input files and settings (from the project config) plus the upstream
-stages' fingerprints make its fingerprint; ``build(ctx, out_dir)`` fills its artifact folder and returns
-a JSON-able summary. Stages never pass Python objects to each other: each reads its upstream artifacts
-from disk, so a resumed run behaves exactly like an uninterrupted one.
+A stage is a :class:`Stage`: its input files (by role and content) and settings (from the project config),
+the upstream stages' fingerprints and the digest of its code make its fingerprint; ``build(ctx, out_dir)``
+fills its artifact folder and returns a JSON-able summary. Stages never pass Python objects to each other:
+each reads its upstream artifacts from disk, so a resumed run behaves exactly like an uninterrupted one.
 
 A stage marked ``side`` is built in a side process while the stages after it that do not need it run
 (calibration while the cameras are tracked); it is waited for before the first stage that needs it, and
@@ -24,6 +24,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from photogrammetry.code_digest import code_digest
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.workspace import StageRecord, Workspace, fingerprint
@@ -50,6 +51,47 @@ class StageContext:
         return path
 
 
+def progress_bar(ctx: StageContext, stage: str, total: int | None, unit: str):
+    """A tqdm bar with rate and ETA on the terminal (stderr); nothing when stderr is no terminal (a log file, a
+    test capturing the one error line) or when ``ctx.show_progress`` is False."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=stage, unit=unit, leave=False, dynamic_ncols=True, mininterval=0.5,
+                disable=None if ctx.show_progress else True)
+
+
+@contextmanager
+def timed_progress(ctx: StageContext, stage: str, expected_s: float | None) -> Iterator[None]:
+    """A bar of the seconds spent against ``expected_s`` (the stage's duration in its last finished run, from
+    its ``stage.json``), so a stage whose work cannot be counted from outside (one adjustment solve) still
+    shows an ETA; nothing without a previous run of more than 2 s, or off a terminal."""
+    if expected_s is None or expected_s < 2.0:
+        yield
+        return
+    import threading
+
+    bar = progress_bar(ctx, stage, round(expected_s, 1), "s")
+    if bar.disable:
+        yield
+        return
+    done = threading.Event()
+    start = time.perf_counter()
+
+    def tick() -> None:
+        while not done.wait(0.5):
+            bar.n = min(round(time.perf_counter() - start, 1), bar.total)
+            bar.refresh()
+
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+        bar.close()
+
+
 @dataclass(frozen=True)
 class Stage:
     name: str
@@ -58,6 +100,8 @@ class Stage:
     settings: Callable[[ProjectConfig], object] = lambda config: None
     upstream: tuple[str, ...] = ()
     side: bool = False  # may be built in a side process while later stages that do not need it run
+    module: str | None = None  # the module whose import closure is the stage's code (its digest is fingerprinted)
+    timed_progress: bool = False  # show a bar against the stage's previous duration (no counted progress inside)
 
 
 @dataclass
@@ -109,10 +153,7 @@ def run_stages(
                 if name in side:
                     summary.records[name] = side.pop(name).wait()
             redo = redo or stage.name == from_stage
-            fp = fingerprint(  # a stage's inputs and settings are read only when the run gets to it
-                stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
-                [fingerprints[u] for u in stage.upstream],
-            )
+            fp = stage_fingerprint(config, stage, fingerprints)  # inputs are read when the run gets to it
             fingerprints[stage.name] = fp
             if not redo and workspace.is_current(stage.name, fp):
                 summary.actions[stage.name] = "skipped"
@@ -141,9 +182,26 @@ def run_stages(
     return summary
 
 
+def stage_fingerprint(config: ProjectConfig, stage: Stage, upstream: dict[str, str]) -> str:
+    """The fingerprint of ``stage`` under ``config`` given its upstream stages' fingerprints (``upstream``)."""
+    return fingerprint(stage.inputs(config), {"stage": stage.name, "settings": stage.settings(config)},
+                       [upstream[u] for u in stage.upstream], code_digest(stage.module) if stage.module else "")
+
+
+def stage_fingerprints(config: ProjectConfig, stages: Sequence[Stage]) -> dict[str, str]:
+    """Every stage's fingerprint, in order (what a run compares with each ``stage.json``)."""
+    out: dict[str, str] = {}
+    for stage in stages:
+        out[stage.name] = stage_fingerprint(config, stage, out)
+    return out
+
+
 def _build(ctx: StageContext, stage: Stage, fp: str) -> StageRecord:
     log.info("stage %s: running", stage.name)
-    record = ctx.workspace.write_stage(stage.name, fp, lambda out: stage.build(ctx, out))
+    previous = ctx.workspace.record(stage.name)
+    expected = previous.seconds if previous is not None and stage.timed_progress else None
+    with timed_progress(ctx, stage.name, expected):
+        record = ctx.workspace.write_stage(stage.name, fp, lambda out: stage.build(ctx, out))
     log.info("stage %s: done in %.1f s", stage.name, record.seconds)
     return record
 

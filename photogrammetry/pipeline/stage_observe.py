@@ -22,9 +22,10 @@ import numpy as np
 from georef.control_io import read_control_csv, read_marks_csv
 from georef.crs import LOCAL_ENU
 from georef.local_frame import LocalFrame, local_control_points
-from georef.sanity import check_control_points, enu_of_points, raise_on_errors
+from georef.sanity import Finding, check_control_points, enu_of_points, raise_on_errors
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
+from photogrammetry.calibration.swap import swap_test
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
@@ -45,10 +46,10 @@ TIE_SIGMA_PX = 1.0  # floor of a tie point σ: left-right SIFT correspondence er
 MEASURED_STATES = ("confirmed",)
 
 
-def inputs(config: ProjectConfig) -> list[Path]:
-    files = [p for p in (config.stereo.timestamps,) if p is not None]
+def inputs(config: ProjectConfig) -> dict[str, Path]:
+    files = {"timestamps": config.stereo.timestamps} if config.stereo.timestamps is not None else {}
     if config.control is not None:
-        files += [config.control.points, config.control.marks]
+        files |= {"control_points": config.control.points, "control_marks": config.control.marks}
     return files
 
 
@@ -65,8 +66,9 @@ def build(ctx: StageContext, out: Path) -> dict:
     summary: dict = {}
     control: list[ControlPoint] = []
     frame: LocalFrame | None = None
+    findings: list[Finding] = []
     if config.control is not None:
-        control, frame = _control_points(config)
+        control, frame, findings = _control_points(config)
         if frame is not None:  # swapped lat/lon columns put the site elsewhere: say so before adjusting
             check_site_in_output_crs(config, frame)
         marks = _control_marks(config, names, {cp.id for cp in control})
@@ -77,11 +79,12 @@ def build(ctx: StageContext, out: Path) -> dict:
     if stereo is None:
         raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
                          "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
+    ties = _tie_points(ctx, names)
+    _check_not_swapped(config, stereo, ties, names)  # before the targets: a swap pairs no person
     geometry = marked_person_geometry(control, marks, stereo) if control else PersonGeometry()
     targets, assoc = _targets(ctx, names, stereo, geometry)
     parts.append(targets)
     summary["targets"] = assoc
-    ties = _tie_points(ctx, names)
     parts.append(ties)
     summary["tie_points"] = int(len(ties.point_ids()))
     obs = Observations.concat([p for p in parts if len(p)] or [Observations.empty(names)])
@@ -89,22 +92,28 @@ def build(ctx: StageContext, out: Path) -> dict:
     _write_control(out / "control_enu.csv", control)
     (out / "frame.json").write_text(json.dumps(frame.to_dict() if frame else None))
     (out / "association.json").write_text(json.dumps(assoc, indent=1))
+    write_findings(out / "sanity.json", findings)
     summary["observations"] = len(obs)
     return summary
 
 
-def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None]:
+def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None, list[Finding]]:
     section = config.control
     points = read_control_csv(section.points, section.crs)
     if section.crs == LOCAL_ENU:
-        return points, None
+        return points, None, []
     findings = check_control_points(points)
     for f in findings:
         if f.severity != "error":
             log.warning("%s: %s", section.points, f.message)
-    raise_on_errors([f for f in findings if f.code != "geometry"], str(section.points))
+    raise_on_errors(findings, str(section.points))
     _, frame = enu_of_points(points)
-    return local_control_points(points, frame), frame
+    return local_control_points(points, frame), frame, [f for f in findings if f.severity != "error"]
+
+
+def write_findings(path: Path, findings: list[Finding]) -> None:
+    """``sanity.json``: the stage's sanity findings (shown on the report's first screen)."""
+    atomic_write_text(path, json.dumps({"findings": [f.__dict__ for f in findings]}, indent=1))
 
 
 def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str]) -> Observations:
@@ -173,6 +182,24 @@ def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
         log.warning("no tie points: %s", exc)
         return Observations.empty(names)
     return ties if ties.camera_names == names else _rename(ties, names)
+
+
+def _check_not_swapped(config: ProjectConfig, stereo: StereoCalibration, ties: Observations,
+                       names: tuple[str, ...]) -> None:
+    """Refuse videos that are the wrong way round for the stereo geometry (``calibration.swap``)."""
+    first = ties.select(ties.frame == ties.frame.min()) if len(ties) else ties
+    uv: list[dict[str, np.ndarray]] = [{}, {}]
+    for cam, pid, xy in zip(first.camera.tolist(), first.point_id.tolist(), first.uv_px):
+        if cam < 2:
+            uv[cam][pid] = xy
+    common = sorted(set(uv[0]) & set(uv[1]))
+    if not common:
+        return
+    test = swap_test(stereo, np.array([uv[0][p] for p in common]), np.array([uv[1][p] for p in common]))
+    log.info("swap test: epipolar median %.2f px as given, %.2f px exchanged; in front %.0f %% / %.0f %% (%d ties)",
+             test.given_px, test.exchanged_px, 100 * test.front_given, 100 * test.front_exchanged, test.n)
+    if test.swapped:
+        raise InputError(f"{config.source}: {test.message(names[0], names[1])}")
 
 
 def _write_control(path: Path, control: list[ControlPoint]) -> None:

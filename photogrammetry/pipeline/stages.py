@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import logging
 import signal
 import sys
 from collections.abc import Callable
@@ -13,6 +14,8 @@ from pathlib import Path
 from photogrammetry.config import ProjectConfig, load_config
 from photogrammetry.pipeline import STAGE_NAMES
 from photogrammetry.pipeline.runner import RunSummary, Stage, run_stages
+
+log = logging.getLogger("stereotrack.pipeline")
 
 
 def _module(stage: str):
@@ -59,16 +62,20 @@ def warm_up() -> None:
         _module(name)
 
 
+def _stage(name: str, *, inputs: bool = True, settings: bool = True, upstream: tuple[str, ...] = (),
+           side: bool = False, timed: bool = False) -> Stage:
+    return Stage(name, _part(name, "build"), _part(name, "inputs") if inputs else (lambda config: ()),
+                 _part(name, "settings") if settings else (lambda config: None), upstream, side,
+                 module=f"photogrammetry.pipeline.stage_{name}", timed_progress=timed)
+
+
 STAGES = (
-    Stage("calibrate", _part("calibrate", "build"), _part("calibrate", "inputs"), _part("calibrate", "settings"),
-          side=True),
-    Stage("track", _part("track", "build"), _part("track", "inputs"), _part("track", "settings")),
-    Stage("observe", _part("observe", "build"), _part("observe", "inputs"), _part("observe", "settings"),
-          ("calibrate", "track")),
-    Stage("adjust", _part("adjust", "build"), settings=_part("adjust", "settings"), upstream=("observe", "calibrate")),
-    Stage("georef", _part("georef", "build"), _part("georef", "inputs"), _part("georef", "settings"),
-          ("adjust", "observe")),
-    Stage("report", _part("report", "build"), upstream=("calibrate", "adjust", "georef")),
+    _stage("calibrate", side=True),
+    _stage("track"),
+    _stage("observe", upstream=("calibrate", "track"), timed=True),
+    _stage("adjust", inputs=False, upstream=("observe", "calibrate"), timed=True),
+    _stage("georef", upstream=("adjust", "observe")),
+    _stage("report", inputs=False, settings=False, upstream=("calibrate", "adjust", "georef")),
 )
 if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a programming error, caught by any test
     raise RuntimeError("photogrammetry.pipeline.STAGE_NAMES is out of date")
@@ -76,9 +83,14 @@ if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a program
 
 def run_project(config: ProjectConfig, *, from_stage: str | None = None, force: bool = False,
                 output: Path | None = None, show_progress: bool = True) -> RunSummary:
-    """Run every stage of ``config`` (optionally into another ``output`` folder)."""
+    """Run every stage of ``config`` (optionally into another ``output`` folder), after reading and validating
+    every input file (``preflight``: a wrong CRS is refused in seconds, not after the tracking)."""
     if output is not None:
         config = replace(config, project=replace(config.project, output=Path(output).resolve()))
+    from photogrammetry.pipeline.preflight import preflight
+
+    for finding in preflight(config):
+        log.warning("%s", finding.message)
     return run_stages(config, STAGES, from_stage=from_stage, force=force, show_progress=show_progress,
                       warm_up=warm_up)
 

@@ -2,10 +2,9 @@
 traceback, and every earlier artifact intact (no ``.tmp-*`` folder left behind).
 
 A small scene is rendered once (cached) and run once successfully; each case copies that output folder,
-writes a project file whose inputs are the scene's own files (absolute paths, so the stages before the
-broken input stay current and are skipped) except the one it breaks, reruns and checks the artifacts.
-(Copying the whole scene per case would change every input path, hence every fingerprint, and redo the
-calibration in each case.)
+writes a project file whose inputs are the scene's own files (absolute paths: nothing is copied but the
+file it breaks; the stages before the broken input stay current, fingerprinted by content, and are
+skipped), reruns and checks the artifacts. Most cases are refused by the preflight before any stage.
 """
 
 from __future__ import annotations
@@ -194,6 +193,16 @@ def _del(section: str, key: str | None = None) -> Callable[[Job], None]:
     return change
 
 
+def _swap_pairs(job: Job) -> None:
+    st = job.project["stereo"]
+    st["pairs_left"], st["pairs_right"] = st["pairs_right"], st["pairs_left"]
+
+
+def _swap_videos(job: Job) -> None:
+    cams = job.project["cameras"]
+    cams["left"]["video"], cams["right"]["video"] = cams["right"]["video"], cams["left"]["video"]
+
+
 def _folder_as_video(job: Job) -> str:
     (job.folder / "v.avi").mkdir()
     return str(job.folder / "v.avi")
@@ -232,6 +241,68 @@ def _two_points(job: Job) -> None:
     job.project["control"]["marks"] = job.rows("gcp/gcp_pixels.csv", keep)
 
 
+def _greek_grid_as(crs: str) -> Callable[[Job], None]:
+    def change(job: Job) -> None:
+        job.project["control"]["points"] = str(job.scene / "gcp" / "gcp_egsa87.csv")
+        job.project["control"]["crs"] = crs
+    return change
+
+
+def _projected_as(true_crs: str, declared: str) -> Callable[[Job], None]:
+    """The control points converted to ``true_crs`` (E, N, h) but declared as ``declared``."""
+    def change(job: Job) -> None:
+        from georef.crs import make_transform
+
+        lines = [r for r in job.scene_text("gcp/gcp_wgs84.csv").splitlines() if r and not r.startswith("#")]
+        rows = [r.split(",") for r in lines[1:]]
+        enh = make_transform("EPSG:4979", true_crs).forward(np.array([[float(r[2]), float(r[1]), float(r[3])]
+                                                                      for r in rows]))
+        text = "id,e,n,h,sigma_xy,sigma_z,role\n" + "".join(
+            f"{r[0]},{x:.4f},{y:.4f},{h:.4f},{','.join(r[4:])}\n" for r, (x, y, h) in zip(rows, enh))
+        job.project["control"]["points"] = str(job.put("gcp/gcp_utm.csv", text))
+        job.project["control"]["crs"] = declared
+    return change
+
+
+def _nmea_checksum(body: str) -> str:
+    value = 0
+    for ch in body:
+        value ^= ord(ch)
+    return f"{value:02X}"
+
+
+def _nmea_moved(job: Job, dlat_deg: float) -> str:
+    """The scene's NMEA log with every position ``dlat_deg`` further north (checksums recomputed)."""
+    out = []
+    for line in job.scene_text("rtk/rtk.nmea").splitlines():
+        body = line[1:].split("*")[0]
+        f = body.split(",")
+        k = 2 if f[0].endswith("GGA") else 3 if f[0].endswith("RMC") else None
+        if k is not None and f[k]:
+            f[k] = f"{int(f[k][:2]) + int(dlat_deg):02d}{f[k][2:]}"
+        body = ",".join(f)
+        out.append(f"${body}*{_nmea_checksum(body)}")
+    return str(job.put("rtk/rtk.nmea", "\n".join(out) + "\n"))
+
+
+def _gpx_loggers(job: Job) -> str:
+    pts = "".join(f'<trkpt lat="37.9781" lon="23.7830"><ele>237.8</ele><time>2014-06-12T10:00:0{k}Z</time></trkpt>'
+                  for k in range(5))
+    tracks = "".join(f"<trk><name>{n}</name><trkseg>{pts}</trkseg></trk>" for n in ("G301", "G302", "G303"))
+    return str(job.put("rtk/walk.gpx", '<?xml version="1.0"?><gpx version="1.1" creator="t" '
+                                       f'xmlns="http://www.topografix.com/GPX/1/1">{tracks}</gpx>'))
+
+
+def _semicolon_decimal_comma(text: str) -> str:
+    lines = [line for line in text.splitlines() if not line.startswith("#")]
+    return "\n".join(line.replace(",", ";").replace(".", ",") for line in lines) + "\n"
+
+
+def _orthometric(row: list[str]) -> list[str]:
+    """The height as a levelling survey gives it: 36 m (the scene's geoid separation) below the ellipsoidal."""
+    return [*row[:3], f"{float(row[3]) - 36.0:.5f}", *row[4:]]
+
+
 def _nan_control(row: list[str]) -> list[str]:
     return [row[0], "nan", *row[2:]] if row[0] == "T02" else row
 
@@ -244,6 +315,9 @@ CASES = [
     Case("missing-section", _del("board"), r"\[board\]", r"add it"),
     Case("missing-key", _del("control", "marks"), "marks", r"add it"),
     Case("one-camera", _del("cameras", "right"), r"\[cameras\]", r"add a \[cameras\."),
+    Case("camera-name-typo", lambda job: job.project.__setitem__("cameras", {
+        ("lfet" if k == "left" else k): v for k, v in job.project["cameras"].items()}), "gcp_pixels.csv",
+         r"camera\(s\) \['left'\] are not in \[cameras\] \(\['lfet', 'right'\]\); rename them"),
     Case("invalid-toml", lambda job: job.args.append("--broken-toml"), "project.toml", r"fix the syntax"),
     Case("relative-path-missing", _camera("left", "video", "video/nope.avi"), "nope.avi", r"check the path"),
     Case("calibration-glob-empty", _camera("left", "calibration", "calib/left/*.jpg"), r"\*\.jpg",
@@ -262,6 +336,8 @@ CASES = [
     Case("empty-calibration-image", lambda job: _calib_copy(job, "left", {"left_05.png": b""}), "left_05.png",
          r"remove it"),
     Case("malformed-board-spec", _set("board", "spec", "chessboard:13by9:50mm"), r"\[board\] spec", r"e\.g\."),
+    Case("board-square-without-unit", _set("board", "spec", "chessboard:13x9:0.05"), r"\[board\] spec",
+         r"has no unit; write it with mm, cm or m"),
     Case("wrong-board-size", _set("board", "spec", "chessboard:15x11:50mm"), r"\[board\] spec",
          r"check", slow=True),
     Case("corrupt-calibration-file", _camera("left", "calibration", lambda job: str(job.put("left.json", "{oops"))),
@@ -279,6 +355,11 @@ CASES = [
     Case("video-too-short-to-track",
          _camera("left", "video", lambda job: str(job.put("left.avi", _half(job.scene / "video" / "left.avi")))),
          "trajectory_local.csv", r"check that the videos overlap", reruns=("track", "observe", "adjust")),
+    Case("stereo-pairs-swapped", lambda job: _swap_pairs(job), "project.toml",
+         r"look swapped \(or the \[stereo\] pairs_left/pairs_right\)", reruns=("calibrate",)),
+    Case("left-right-videos-swapped", lambda job: _swap_videos(job), "project.toml",
+         r"videos look swapped.*exchange the video paths of \[cameras.left\] and \[cameras.right\]",
+         reruns=("track",)),
     # timestamps
     Case("timestamps-missing-frames",
          _input("stereo", "timestamps", lambda job: job.rows("video/timestamps.csv",
@@ -300,7 +381,7 @@ CASES = [
     Case("swapped-lat-lon-columns",
          _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv",
                                                          lambda t: t.replace("id,lat,lon", "id,lon,lat"))),
-         "gcp_wgs84.csv", r"lat/lon columns swapped"),
+         "gcp_wgs84.csv", r"lat/lon (\(E/N\) )?columns (are )?swapped"),
     Case("control-role-invalid",
          _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv",
                                                          lambda r: [*r[:-1], "maybe"] if r[0] == "T02" else r)),
@@ -342,6 +423,45 @@ CASES = [
     Case("bad-video-start-time", _set("gnss", "video_start_utc", "yesterday"), "video_start_utc", r"ISO time"),
     Case("unknown-output-crs", _set("output", "crs", "EPSG:999999"), r"\[output\] crs", r"give an EPSG code"),
     Case("site-outside-output-crs", _set("output", "crs", "EPSG:32633"), "gcp_wgs84.csv", r"is a CRS wrong"),
+    # the control points against the GNSS log (preflight: refused before the tracking)
+    Case("greek-grid-declared-as-utm-34n", _greek_grid_as("EPSG:32634"), "gcp_egsa87.csv",
+         r"read as EPSG:2100.*is \[control\] crs EPSG:32634 wrong"),
+    Case("utm-zone-off-by-one", _projected_as("EPSG:32634", "EPSG:32635"), "gcp_utm.csv",
+         r"read as EPSG:32634, UTM zone 34N \(the zone next to the declared one\)"),
+    Case("utm-wrong-hemisphere", _projected_as("EPSG:32634", "EPSG:32734"), "gcp_utm.csv",
+         r"read as EPSG:32634, UTM zone 34N \(the other hemisphere\)"),
+    Case("gnss-log-of-another-site", _input("gnss", "log", lambda job: _nmea_moved(job, 1.0)), "rtk.nmea",
+         r"recorded 111\.\d km from the control points.*a log of another place or day"),
+    Case("gpx-of-several-loggers-without-track", _input("gnss", "log", lambda job: _gpx_loggers(job)), "walk.gpx",
+         r"3 GPX tracks .*choose one with --gpx-track NAME \(\[gnss\] gpx_track\)"),
+    Case("gpx-track-unknown", lambda job: (_input("gnss", "log", _gpx_loggers)(job),
+                                          _set("gnss", "gpx_track", "G9")(job)), "walk.gpx",
+         r"no GPX track 'G9'; the tracks are \['G301', 'G302', 'G303'\]"),
+    Case("gpx-track-for-an-nmea-log", _set("gnss", "gpx_track", "G301"), "rtk.nmea", r"not GPX"),
+    Case("control-points-without-sigma",
+         _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv", lambda t: t.replace(
+             "sigma_xy,sigma_z", "sxy,sz", 1))), "gcp_wgs84.csv",
+         r"no sigma column; add 'sigma' or 'sigma_xy,sigma_z'"),
+    Case("control-point-id-twice",
+         _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv",
+                                                         lambda r: ["T01", *r[1:]] if r[0] == "T02" else r)),
+         "gcp_wgs84.csv", r"used more than once: T01"),
+    Case("decimal-comma-in-a-semicolon-file",
+         _input("control", "points", lambda job: job.edit("gcp/gcp_wgs84.csv", _semicolon_decimal_comma)),
+         "gcp_wgs84.csv", r"a decimal comma\? write"),
+    Case("timestamps-without-a-camera-column",
+         _input("stereo", "timestamps", lambda job: job.edit("video/timestamps.csv",
+                                                            lambda t: t.replace("t_right", "t_cam2", 1))),
+         "timestamps.csv", r"needs a header with 'frame' and 't_right'"),
+    Case("charuco-unknown-dictionary", _set("board", "spec", "charuco:5x7:40mm:30mm:DICT_NOPE"), r"\[board\] spec",
+         r"unknown ArUco"),
+    Case("unknown-gnss-key", _set("gnss", "clok_offset_s", 3.0), "clok_offset_s", r"expected one of"),
+    Case("clock-offset-not-a-number", _set("gnss", "clock_offset_s", "12 s"), "clock_offset_s", r"must be a number"),
+    Case("scale-by-sigma0-not-a-bool", _set("adjustment", "scale_by_sigma0", "yes"), "scale_by_sigma0",
+         r"true or false"),
+    Case("orthometric-heights-declared-ellipsoidal",
+         _input("control", "points", lambda job: job.rows("gcp/gcp_wgs84.csv", _orthometric)), "gcp_wgs84.csv",
+         r"look orthometric.*convert them"),
 ]
 
 
@@ -392,8 +512,8 @@ def test_bad_input_is_one_line_exit_2_and_keeps_artifacts(case: Case, scene, goo
     run_case(case, scene, good, tmp_path, capsys)
 
 
-def test_the_matrix_has_at_least_30_cases_and_20_fast_ones():
-    assert len(CASES) >= 30 and sum(not c.slow and not c.xfail for c in CASES) >= 20
+def test_the_matrix_has_at_least_60_cases_and_50_fast_ones():
+    assert len(CASES) >= 60 and sum(not c.slow and not c.xfail for c in CASES) >= 50
 
 
 # --- decided behaviour: damaged or unequal videos are used up to where they hold ----------------------------
