@@ -2,8 +2,9 @@
 
 Three methods:
 - ``triangulate_dlt``: the linear (DLT) method after undistortion, the thesis's method. Pixels are undistorted
-  back into pixel units (``cv2.undistortPoints(..., P=K)``) and triangulated with ``P = K [R | t]``; for two
-  views this is exactly ``cv2.triangulatePoints`` but for any number of views and NaN for missing views.
+  back into pixel units (``cv2.undistortPoints(..., P=K)``) and triangulated with ``P = K [R | t]``, on
+  Hartley-normalised coordinates (unit-independent); the plain system (``normalised=False``) is, for two views,
+  exactly ``cv2.triangulatePoints``, for any number of views and NaN for missing views.
 - ``triangulate_optimal_two_view``: Hartley–Sturm optimal correction (``cv2.correctMatches``) of the
   undistorted pixels to the epipolar constraint, then DLT.
 - ``refine_points``: N-view nonlinear refinement (Gauss–Newton on the Mahalanobis reprojection error with the
@@ -68,12 +69,20 @@ def projection_matrices(cameras: Sequence[CameraModel], T_cam_world: Sequence[np
     return np.stack([c.K @ np.asarray(T, dtype=float)[:3, :] for c, T in zip(cameras, T_cam_world)])
 
 
-def dlt_from_ideal(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
+def dlt_from_ideal(P: np.ndarray, uv: np.ndarray, normalised: bool = True) -> np.ndarray:
     """Linear N-view triangulation: (C, 3, 4) matrices and (C, N, 2) ideal points (NaN = missing) → (N, 3).
 
     Solves the homogeneous system of ``cv2.triangulatePoints`` (rows ``u P3 − P1``, ``v P3 − P2`` per view) by
     SVD for every point at once. Points with fewer than 2 views come back NaN.
+
+    ``normalised`` (Hartley & Zisserman §4.4): the SVD minimises an algebraic error whose weights depend on the
+    coordinates' scale, so the plain DLT's points change with the units (a 63 cm grid moves by 0.14 mm between
+    m and mm). Each camera's points are moved to zero mean and √2 RMS distance, and the world to the cameras'
+    centroid with their mean distance from it as unit; the answer is mapped back, the same in any unit.
+    ``False``: the plain system (the thesis's own computation).
     """
+    if normalised:
+        return _dlt_normalised(P, uv)
     seen = np.all(np.isfinite(uv), axis=2)  # (C, N)
     u = np.where(seen, uv[..., 0], 0.0)
     v = np.where(seen, uv[..., 1], 0.0)
@@ -88,14 +97,38 @@ def dlt_from_ideal(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return out
 
 
-def triangulate_dlt(cameras: Sequence[CameraModel], T_cam_world: Sequence[np.ndarray], uv_px: np.ndarray) -> np.ndarray:
-    """DLT after undistortion (the thesis's method): (C, N, 2) distorted px → (N, 3) world points (m).
+def _dlt_normalised(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``dlt_from_ideal`` on Hartley-normalised image and world coordinates (see there)."""
+    Pn = np.empty_like(P)
+    uvn = np.full_like(uv, np.nan)
+    for c in range(len(P)):
+        pts = uv[c][np.all(np.isfinite(uv[c]), axis=1)]
+        mean = pts.mean(axis=0) if len(pts) else np.zeros(2)
+        rms = float(np.sqrt(np.mean(np.sum((pts - mean) ** 2, axis=1)))) if len(pts) else 0.0
+        k = np.sqrt(2.0) / rms if rms > 0 else 1.0
+        Ti = np.array([[k, 0.0, -k * mean[0]], [0.0, k, -k * mean[1]], [0.0, 0.0, 1.0]])
+        Pn[c] = Ti @ P[c]
+        uvn[c] = (uv[c] - mean) * k
+    centres = np.array([-np.linalg.solve(p[:, :3], p[:, 3]) for p in P])  # camera centres, world frame
+    origin = centres.mean(axis=0)
+    scale = float(np.mean(np.linalg.norm(centres - origin, axis=1))) or 1.0
+    S_inv = np.eye(4)
+    S_inv[:3, :3] *= scale
+    S_inv[:3, 3] = origin  # X = S⁻¹ X'
+    X = dlt_from_ideal(Pn @ S_inv, uvn, normalised=False)
+    return X * scale + origin
+
+
+def triangulate_dlt(cameras: Sequence[CameraModel], T_cam_world: Sequence[np.ndarray], uv_px: np.ndarray,
+                    normalised: bool = True) -> np.ndarray:
+    """DLT after undistortion (the thesis's method, Hartley-normalised unless ``normalised=False``; see
+    ``dlt_from_ideal``): (C, N, 2) distorted px → (N, 3) world points (m).
 
     NaN pixels mark missing views; points seen by fewer than two cameras are NaN.
     """
     uv = _check_views(cameras, T_cam_world, uv_px)
     ideal = np.stack([undistort_to_pixels(c, uv[i]) for i, c in enumerate(cameras)])
-    return dlt_from_ideal(projection_matrices(cameras, T_cam_world), ideal)
+    return dlt_from_ideal(projection_matrices(cameras, T_cam_world), ideal, normalised)
 
 
 def fundamental_from_poses(cam0: CameraModel, cam1: CameraModel, T0: np.ndarray, T1: np.ndarray) -> np.ndarray:

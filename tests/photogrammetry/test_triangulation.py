@@ -38,11 +38,13 @@ def _rig_views(n=200, sigma=0.5, seed=0):
 
 def test_dlt_equals_cv2_triangulate_points():
     cams, Ts, uv, _ = _rig_views(sigma=0.5)
-    X = triangulate_dlt(cams, Ts, uv)
+    X = triangulate_dlt(cams, Ts, uv, normalised=False)
     ideal = [undistort_to_pixels(c, uv[i]) for i, c in enumerate(cams)]
     P = [c.K @ T[:3] for c, T in zip(cams, Ts)]
     Xh = cv2.triangulatePoints(P[0], P[1], ideal[0].T, ideal[1].T)
-    np.testing.assert_allclose(X, (Xh[:3] / Xh[3]).T, atol=1e-9)
+    np.testing.assert_allclose(X, (Xh[:3] / Xh[3]).T, atol=1e-9)  # the plain system is cv2's
+    # the normalised system minimises a differently weighted algebraic error: a little apart, not far
+    assert np.abs(triangulate_dlt(cams, Ts, uv) - X).max() < 0.01
 
 
 def test_exact_pixels_give_exact_points_for_all_methods():
@@ -111,7 +113,7 @@ def _thesis(shared: Path):
 
 def test_thesis_grid_dlt_reproduces_thesis_output(shared_data):
     root, cams, Ts, ids, uv, _ = _thesis(shared_data)
-    X = triangulate_dlt(cams, Ts, uv)  # mm, camera-1 frame
+    X = triangulate_dlt(cams, Ts, uv, normalised=False)  # mm, camera-1 frame; the thesis's own plain DLT
     for j, pid in enumerate(ids):
         line = (root / "localization_output" / "grid" / f"2018-05-07-at-18-10-{pid}.txt").read_text().split("\n")[0]
         thesis = np.array([float(v) for v in line.split()[1:4]])

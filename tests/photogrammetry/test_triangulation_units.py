@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from photogrammetry.camera import CameraModel
 from photogrammetry.poses import matrix_from_rotation_translation
@@ -21,19 +20,22 @@ def _rig(unit: float):
     return cams, T
 
 
-@pytest.mark.xfail(strict=True, reason="owner #18 (photogrammetry/triangulation.py): dlt_from_ideal has no Hartley "
-                   "normalisation; a normalised DLT must keep a plain path for test_thesis_grid_dlt_reproduces_thesis"
-                   "_output (it moves that grid's points by 0.2 mm against the thesis's own output)")
+def _pixels(unit: float, grid_m: np.ndarray) -> np.ndarray:
+    """(2, N, 2) projections of the grid with the same pixel noise in any unit."""
+    P = projection_matrices(*_rig(unit))
+    Xh = np.c_[grid_m * unit, np.ones(len(grid_m))]
+    uv = np.stack([(Xh @ p.T)[:, :2] / (Xh @ p.T)[:, 2:] for p in P])
+    return uv + np.random.default_rng(4).normal(0, 0.5, uv.shape)
+
+
 def test_dlt_gives_the_same_points_in_mm_and_in_m():
     g = np.arange(0, 0.64, 0.09) - 0.315
     grid_m = np.array([[x, y, 1.2] for x in g for y in g])
     out = {}
     for unit in (1.0, 1000.0):
-        cams, T = _rig(unit)
-        P = projection_matrices(cams, T)
-        Xh = np.c_[grid_m * unit, np.ones(len(grid_m))]
-        uv = np.stack([(Xh @ p.T)[:, :2] / (Xh @ p.T)[:, 2:] for p in P])
-        uv = uv + np.random.default_rng(4).normal(0, 0.5, uv.shape)  # the same pixel noise in both units
-        out[unit] = dlt_from_ideal(P, uv) / unit
+        out[unit] = dlt_from_ideal(projection_matrices(*_rig(unit)), _pixels(unit, grid_m)) / unit
     assert np.abs(out[1.0] - out[1000.0]).max() < 1e-9  # metres; the plain DLT moved points by 0.14 mm here
+    plain = {unit: dlt_from_ideal(projection_matrices(*_rig(unit)), _pixels(unit, grid_m), normalised=False) / unit
+             for unit in (1.0, 1000.0)}
+    assert np.abs(plain[1.0] - plain[1000.0]).max() > 1e-5  # what the normalisation removes
     assert np.sqrt(np.mean((out[1.0] - grid_m) ** 2)) < 0.01
