@@ -22,6 +22,15 @@ def _det(points, area=1000.0, sigma=0.3):
                       np.tile(np.eye(2) * sigma**2, (n, 1, 1)), np.zeros(n, bool))
 
 
+def _sized(points, areas, width: float, heights: np.ndarray) -> Detections:
+    """Detections at ``points`` with their own areas and box heights (boxes ``width`` wide, centred)."""
+    c = np.asarray(points, float)
+    n = len(c)
+    return Detections(np.column_stack([c[:, 0] - width / 2, c[:, 1] - heights / 2, np.full(n, width), heights]), c,
+                      np.tile([30.0, 0.0, 300.0], (n, 1)), np.asarray(areas, float), np.ones(n),
+                      np.tile(np.eye(2) * 0.09, (n, 1, 1)), np.zeros(n, bool))
+
+
 def _flow(v):
     return BlobMotion(np.asarray(v, float), 20, 0.1)
 
@@ -223,12 +232,8 @@ def test_blob_over_two_predicted_people_is_a_merge_even_when_barely_larger():
             pts, areas = [((a[0] + b[0]) / 2, 185.0)], [1050.0]  # barely larger than the near walker alone
         else:
             pts, areas = [a, b], [1000.0, 300.0]
-        c = np.asarray(pts, float)
         n = len(pts)
-        h = np.where(np.asarray(areas) > 1000.0, 120.0, 60.0)
-        det = Detections(np.column_stack([c[:, 0] - 30, c[:, 1] - h / 2, np.full(n, 60.0), h]), c,
-                         np.tile([30.0, 0.0, 300.0], (n, 1)), np.asarray(areas), np.ones(n),
-                         np.tile(np.eye(2) * 0.09, (n, 1, 1)), np.zeros(n, bool))
+        det = _sized(pts, areas, 60.0, np.where(np.asarray(areas) > 1000.0, 120.0, 60.0))
         tracks = mt.step(k * 0.1, det, [NO_MOTION if close else _flow((10 * (1 - 2 * i), 0)) for i in range(n)])
         if close and all(t.established for t in tracks):
             assert all(t.detection_index < 0 for t in tracks)  # both coast through the merge
@@ -326,12 +331,7 @@ def test_a_larger_person_walking_into_a_tracked_persons_gate_is_born_while_that_
             pts.append((u0 + vu * t + du + wu * (t - 2.0), v0 + dv))
             areas.append(1000.0)
             flows.append(_flow((wu * 0.1, 0)))
-        c = np.asarray(pts, float)
-        n = len(pts)
-        hgt = np.where(np.asarray(areas) > 700, 70.0, 45.0)
-        det = Detections(np.column_stack([c[:, 0] - 10, c[:, 1] - hgt / 2, np.full(n, 20.0), hgt]), c,
-                         np.tile([30.0, 0.0, 300.0], (n, 1)), np.asarray(areas), np.ones(n),
-                         np.tile(np.eye(2) * 0.09, (n, 1, 1)), np.zeros(n, bool))
+        det = _sized(pts, areas, 20.0, np.where(np.asarray(areas) > 700, 70.0, 45.0))
         tracks = mt.step(t, det, flows)
         far = [tr for tr in tracks if tr.track_id == 1]
         if k >= 15:  # confirmed by then, and measured by its own silhouette throughout

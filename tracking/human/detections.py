@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
+from tracking.human.arrays import optional_rows
 
 
 @dataclass(frozen=True)
@@ -90,11 +91,7 @@ class Detections:
     def __post_init__(self) -> None:
         n = len(self.area_px)
         for name, shape in (("head_px", (n, 2)), ("head_cov_px2", (n, 2, 2))):
-            value = getattr(self, name)
-            value = np.full(shape, np.nan) if value is None else np.asarray(value, dtype=np.float64)
-            if value.shape != shape:
-                raise InputError(f"Detections.{name} must have shape {shape}, got {value.shape}")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, optional_rows(getattr(self, name), shape, f"Detections.{name}"))
         shapes = {"bbox_xywh_px": (n, 4), "centroid_px": (n, 2), "moments_px2": (n, 3), "area_px": (n,),
                   "score": (n,), "cov_px2": (n, 2, 2), "clipped": (n,)}
         for name, shape in shapes.items():

@@ -24,6 +24,7 @@ import numpy as np
 
 from tracking.atomic import atomic_write_text
 from tracking.errors import InputError
+from tracking.human.arrays import optional_rows
 
 BASE_COLUMNS = ("frame", "t_s", "track_id", "u_px", "v_px", "x_px", "y_px", "w_px", "h_px",
                 "cov_uu_px2", "cov_uv_px2", "cov_vv_px2", "state")
@@ -98,11 +99,7 @@ class TracksTable:
     def __post_init__(self) -> None:
         n = len(self.frame)
         for name, shape in (("head_px", (n, 2)), ("head_cov_px2", (n, 2, 2))):
-            value = getattr(self, name)
-            value = np.full(shape, np.nan) if value is None else np.asarray(value, dtype=np.float64)
-            if value.shape != shape:
-                raise InputError(f"TracksTable.{name} must have shape {shape}, got {value.shape}")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, optional_rows(getattr(self, name), shape, f"TracksTable.{name}"))
         spec = {"frame": ((n,), np.int64), "t_s": ((n,), np.float64), "track_id": ((n,), np.int64),
                 "uv_px": ((n, 2), np.float64), "bbox_xywh_px": ((n, 4), np.float64),
                 "cov_px2": ((n, 2, 2), np.float64)}
