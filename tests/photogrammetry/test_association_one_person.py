@@ -15,6 +15,7 @@ import numpy as np
 
 from photogrammetry.association import CameraTracks, associate, epipolar_distance_px
 from photogrammetry.observe.one_person import PersonGeometry, one_person_test
+from photogrammetry.observe.targets import associate_targets
 from photogrammetry.poses import invert
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -91,3 +92,24 @@ def test_associate_rejects_the_swapped_pair_and_says_why():
     reasons = dict(both.rejected_pairs[[(p[0], p[1]) for p in both.rejected_pairs].index((1, 5))][4])
     assert reasons.get("height", 0) + reasons.get("size", 0) > 30
     assert both.n_inconsistent_epochs <= 2
+
+
+def test_head_points_pair_at_a_heads_height_and_centroid_rules_would_refuse_them():
+    """Measured at the top of the head the true pair's rays meet 1.8 m up: the head band (body heights less the
+    head radius) accepts it; the centroid band (0.2–1.5 m) would call it two people."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(5)
+    t, a, _ = _walkers()
+    tops = a + [0.0, 0.0, BODY_M - 1.0]  # the top of the head of a body whose centre is at 1 m
+
+    def head_tracks(cam):
+        uv, ok = rig.project(cam, tops)
+        _, box, _ = _view(rig, cam, a, rng)
+        return CameraTracks(cam, np.arange(len(t)), t, np.ones(len(t), int), uv + rng.normal(0, 0.3, uv.shape),
+                            np.broadcast_to(0.09 * np.eye(2), (len(t), 2, 2)), box)
+
+    left, right = head_tracks("left"), head_tracks("right")
+    _, head = associate_targets(left, right, rig.stereo, _geometry(rig), point="head")
+    _, centroid = associate_targets(left, right, rig.stereo, _geometry(rig), point="centroid")
+    assert head["pairs"] and head["point"] == "head" and head["head"]["depth_from"]["pair"] > 0
+    assert not centroid["pairs"] and centroid["one_person"]["rejected_pairs"][0]["reasons"].get("height")
