@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from photogrammetry.atomic import atomic_write_text
@@ -107,6 +108,7 @@ def test_outputs_honour_the_umask(tmp_path: Path):
     from photogrammetry.calibration.interop import write_opencv_yaml
     from tests.photogrammetry._synthetic_rig import make_rig
     from tracking.atomic import atomic_write_text as tracking_write
+    from tracking.human.overlay import ContactSheet, OverlayWriter
 
     old = os.umask(0o022)
     try:
@@ -115,11 +117,17 @@ def test_outputs_honour_the_umask(tmp_path: Path):
         write_opencv_yaml(tmp_path / "c.yml", make_rig(n_epochs=2).calibrations["left"])
         ws = Workspace(tmp_path / "out")
         ws.write_stage("report", "fp", lambda d: atomic_write_text(d / "r.html", "<html>") and None)
+        with OverlayWriter(tmp_path / "o.avi", 10.0, 64, 48) as video:
+            video.write(np.zeros((48, 64, 3), np.uint8), [])
+        sheet = ContactSheet(1, n_tiles=1, tile_width_px=32)
+        sheet.offer(0, np.zeros((48, 64, 3), np.uint8), [])
+        sheet.write(tmp_path / "s.png")
         os.umask(0o077)
         d = atomic_write_text(tmp_path / "private.txt", "x")
     finally:
         os.umask(old)
-    for path in (a, b, tmp_path / "c.yml", ws.stage_dir("report") / "r.html"):
+    for path in (a, b, tmp_path / "c.yml", ws.stage_dir("report") / "r.html", tmp_path / "o.avi",
+                 tmp_path / "s.png"):
         assert path.stat().st_mode & 0o777 == 0o644, path
     assert ws.stage_dir("report").stat().st_mode & 0o777 == 0o755
     assert d.stat().st_mode & 0o777 == 0o600

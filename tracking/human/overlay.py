@@ -15,6 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tracking.atomic import public_mode
 from tracking.errors import InputError
 
 _COLOURS = [(0, 200, 255), (255, 120, 0), (0, 220, 0), (220, 0, 220), (0, 0, 255), (255, 255, 0)]
@@ -66,6 +67,7 @@ class OverlayWriter:
         if self._writer is not None:
             self._writer.release()
             self._writer = None
+            os.chmod(self._tmp, public_mode())
             os.replace(self._tmp, self.path)
         return self.path
 
@@ -125,6 +127,7 @@ class ContactSheet:
         if not ok:
             raise InputError(f"{path}: could not encode the contact sheet")
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.fchmod(fd, public_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data.tobytes())
         os.replace(tmp, path)

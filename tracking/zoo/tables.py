@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tracking.atomic import atomic_write_text
+from tracking.atomic import atomic_write_text, public_mode
 from tracking.zoo.evaluation import MultiObjectScore, TrackerRun, TrackerScore
 
 DISPLAY_NAMES = {
@@ -153,6 +153,7 @@ def plot_inaccuracy(runs: Sequence[TrackerRun], reference_centre_px: Mapping[int
     os.close(fd)
     try:
         fig.savefig(tmp, format="png")
+        os.chmod(tmp, public_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
