@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-dev
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test test-all bench lint install clean browser
+.PHONY: demo test test-all bench lint install clean browser notebooks
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -34,6 +34,11 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
+
+# Execute the notebooks with nbclient and store them with their outputs (the `notebooks` extra).
+notebooks: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[notebooks]'
+	$(BIN)/python notebooks/execute.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check photogrammetry tracking georef tests benchmarks
