@@ -3,6 +3,7 @@ PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-dev
+NB_STAMP := $(VENV)/.installed-notebooks
 DEMO_OUT ?= demo_out
 
 .PHONY: demo test test-all bench lint install clean browser notebooks
@@ -15,6 +16,10 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+$(NB_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev,notebooks]'
+	touch $(NB_STAMP)
+
 install: $(STAMP)
 
 # Headless Chromium for the report test: Debian's package, installed when absent and we may (root + apt).
@@ -26,7 +31,8 @@ browser:
 test: $(STAMP) browser
 	$(BIN)/python -m pytest -m "not slow"
 
-test-all: $(STAMP) browser
+# the slow suite executes the notebooks with nbclient: it installs the `notebooks` extra
+test-all: $(NB_STAMP) browser
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
@@ -36,8 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 
 # Execute the notebooks with nbclient and store them with their outputs (the `notebooks` extra).
-notebooks: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[notebooks]'
+notebooks: $(NB_STAMP)
 	$(BIN)/python notebooks/execute.py
 
 lint: $(STAMP)
