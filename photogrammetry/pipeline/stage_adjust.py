@@ -30,10 +30,10 @@ from photogrammetry.adjustment.single_view import FIRST_SOLVE_SINGLE_VIEW_S, sol
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.config import AdjustmentSection, ProjectConfig
 from photogrammetry.observe.head import HEAD_ASYMMETRY_SIGMA_M
-from photogrammetry.pipeline import stage_calibrate, stage_observe
+from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.poses import camera_centre_m
-from photogrammetry.table_io import read_trajectories, write_trajectories
+from photogrammetry.table_io import write_trajectories
 
 log = logging.getLogger("stereotrack.adjust")
 
@@ -48,14 +48,14 @@ def adjustment_settings(section: AdjustmentSection) -> AdjustmentSettings:
 
 
 def build(ctx: StageContext, out: Path) -> dict:
-    obs, control, _ = stage_observe.load(ctx)
-    calibrations, stereo = stage_calibrate.load(ctx)
+    obs, control, _ = artifacts.observations(ctx)
+    calibrations, stereo = artifacts.calibrations(ctx)
     section = ctx.config.adjustment
     base = adjustment_settings(section)
-    offset = stage_observe.load_centroid_offset(ctx)
+    offset = artifacts.centroid_offset(ctx)
     if offset is not None:  # the time-correlated share of the model error (the white share is in obs)
         base = replace(base, offset_sigma_m=offset["sigma_m"], offset_tau_s=offset["tau_s"])
-    point = stage_observe.load_target_point(ctx)
+    point = artifacts.target_point(ctx)
     if point == "head" and section.height_prior:  # the person's height as a variable of each track
         prior = DEFAULT_HEIGHTS_M["head"] if section.height_m is None else (section.height_m, 0.05)
         base = replace(base, track_height_prior_m=prior)
@@ -76,9 +76,9 @@ def build(ctx: StageContext, out: Path) -> dict:
         log.warning("trajectory sigma0 = %.2f fails its chi-square test: covariances scaled by sigma0^2 "
                     "([adjustment] scale_by_sigma0 = true)", variance["sigma0"])
         trajectories = [replace(t, cov_m2=t.cov_m2 * variance["factor"] ** 2) for t in trajectories]
-    write_trajectories(out / "trajectory_local.csv", trajectories)
-    _write_poses(out / "poses.json", result)
-    _write_points(out / "points.csv", result)
+    write_trajectories(out / artifacts.TRAJECTORY_LOCAL, trajectories)
+    _write_poses(out / artifacts.POSES, result)
+    _write_points(out / artifacts.POINTS, result)
     height = sol.height
     qc = {**result.qc, "warnings": list(result.warnings) + sol.caught, "flagged": list(result.flagged),
           "epochs_left_out": list(result.epochs_left_out), "frame_label": result.frame_label,
@@ -86,14 +86,14 @@ def build(ctx: StageContext, out: Path) -> dict:
           "single_view_useless": sol.useless, "single_view_max_sigma_m": section.single_view_max_sigma_m,
           "height_prior_m": None if height is None else {"height_m": height[0], "sigma_m": height[1]},
           "centroid_offset": offset, "target_point": point, "variance_factor": variance}
-    atomic_write_text(out / "qc.json", json.dumps(qc, indent=1, default=_json_default))
+    atomic_write_text(out / artifacts.QC, json.dumps(qc, indent=1, default=_json_default))
     findings = []
     if result.frame_label == "local-enu" and len(control) >= 3:
         centres = np.array([camera_centre_m(T) for T in result.T_cam_world])
         findings = check_camera_geometry(centres, result.camera_names, np.array([cp.coords for cp in control]))
         for f in findings:
             log.warning("%s", f.message)
-    stage_observe.write_findings(out / "sanity.json", findings)
+    artifacts.write_findings(out / artifacts.SANITY, findings)
     return {"epochs": int(sum(len(t) for t in trajectories)), "tracks": len(trajectories),
             "left_out": len(result.epochs_left_out), "flagged": len(result.flagged),
             "frame": result.frame_label}
@@ -150,16 +150,3 @@ def _json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     return str(value)
-
-
-def load_trajectories(ctx: StageContext):
-    return read_trajectories(ctx.artifact("adjust", "trajectory_local.csv"))
-
-
-def load_points(ctx: StageContext) -> list[dict]:
-    with ctx.artifact("adjust", "points.csv").open(encoding="utf-8") as handle:
-        return list(csv.DictReader(handle))
-
-
-def load_qc(ctx: StageContext) -> dict:
-    return json.loads(ctx.artifact("adjust", "qc.json").read_text())

@@ -13,7 +13,7 @@ from pathlib import Path
 from photogrammetry.calibration.boards import parse_board
 from photogrammetry.calibration.figures import save_calibration_figure
 from photogrammetry.calibration.interop import read_calibration_file
-from photogrammetry.calibration.io_json import load_calibration, save_calibration
+from photogrammetry.calibration.io_json import save_calibration
 from photogrammetry.calibration.mono import CalibrationOptions, calibrate_camera
 from photogrammetry.calibration.photogrammetric import format_table1, photogrammetric_parameters
 from photogrammetry.calibration.stereo import StereoOptions, calibrate_stereo
@@ -21,10 +21,10 @@ from photogrammetry.calibration.views import load_pairs, load_views
 from photogrammetry.camera import Calibration, StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
+from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 
 log = logging.getLogger("stereotrack.calibrate")
-STEREO_FILE = "stereo.json"
 
 
 def inputs(config: ProjectConfig) -> dict[str, list[Path]]:
@@ -70,13 +70,13 @@ def build(ctx: StageContext, out: Path) -> dict:
             except InputError as exc:
                 raise InputError(f"{config.source}: [cameras.{name}] calibration with [board] spec "
                                  f"{config.board.spec!r}: {exc}") from exc
-        save_calibration(out / f"{name}.json", calibrations[name])
+        save_calibration(out / artifacts.CALIBRATION.format(camera=name), calibrations[name])
     summary: dict = {"cameras": {n: {"rms_px": c.rms_px, "fx_px": c.camera.fx, "fy_px": c.camera.fy,
                                      "views": len(c.views), "rejected": len(c.rejected_views)}
                                  for n, c in calibrations.items()}}
     stereo = _stereo(config, board, calibrations)
     if stereo is not None:
-        save_calibration(out / STEREO_FILE, stereo)
+        save_calibration(out / artifacts.STEREO, stereo)
         summary["stereo"] = {"rms_px": stereo.rms_px, "baseline_m": stereo.baseline_m,
                              "epipolar_error_px": stereo.epipolar_error_px, "pairs": len(stereo.pairs)}
     with_views = [c for c in calibrations.values() if c.per_view_rms_px]
@@ -102,14 +102,3 @@ def _stereo(config: ProjectConfig, board, calibrations: dict[str, Calibration]) 
         return calibrate_stereo(calibrations[left_name], calibrations[right_name], pairs, board, options)
     except InputError as exc:
         raise InputError(f"{config.source}: [stereo] pairs with [board] spec {config.board.spec!r}: {exc}") from exc
-
-
-def load(ctx: StageContext) -> tuple[dict[str, Calibration], StereoCalibration | None]:
-    """The finished stage's calibrations per camera and the stereo calibration (None without pairs)."""
-    cals = {}
-    for name in ctx.config.camera_names:
-        cal = load_calibration(ctx.artifact("calibrate", f"{name}.json"))
-        cals[name] = cal
-    stereo_path = ctx.workspace.stage_dir("calibrate") / STEREO_FILE
-    stereo = load_calibration(stereo_path) if stereo_path.exists() else None
-    return cals, stereo

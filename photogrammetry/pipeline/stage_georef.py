@@ -25,7 +25,7 @@ from photogrammetry.adjustment.build import fit_ground_plane
 from photogrammetry.adjustment.coverage import tracked_point_height
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
-from photogrammetry.pipeline import stage_adjust, stage_observe
+from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.site import check_site_in_output_crs
 
@@ -42,9 +42,9 @@ def settings(config: ProjectConfig) -> dict:
 
 def build(ctx: StageContext, out: Path) -> dict:
     config = ctx.config
-    trajectories = stage_adjust.load_trajectories(ctx)
-    _, control, frame = stage_observe.load(ctx)
-    local = ctx.artifact("adjust", "trajectory_local.csv")
+    trajectories = artifacts.trajectories(ctx)
+    _, control, frame = artifacts.observations(ctx)
+    local = ctx.artifact("adjust", artifacts.TRAJECTORY_LOCAL)
     shutil.copyfile(local, out / "trajectory_local.csv")
     georeferenced = frame is not None and all(t.frame_label == "local-enu" for t in trajectories)
     info = {"georeferenced": georeferenced, "frame_origin": frame.to_dict() if frame else None}
@@ -66,7 +66,7 @@ def build(ctx: StageContext, out: Path) -> dict:
     t0, t0_source = export_start_time(config, info.get("rtk"))
     paths = export_all(out, trajectories, frame, config.output.crs, t0_utc=t0,
                        extra_metadata={"tracked_point": tracked_point_height(
-                           trajectories, plane, stage_observe.load_target_point(ctx)), "t0_utc_source": t0_source})
+                           trajectories, plane, artifacts.target_point(ctx)), "t0_utc_source": t0_source})
     info["files"] = sorted(p.name for p in paths.values())
     info["accuracy"] = _accuracy(ctx, out, control, trajectories)
     (out / "georef.json").write_text(json.dumps(info, indent=1))
@@ -103,7 +103,7 @@ def video_start_utc(config: ProjectConfig) -> dt.datetime | None:
 
 def _accuracy(ctx: StageContext, out: Path, control, trajectories) -> dict:
     surveyed = {cp.id: cp for cp in control}
-    rows = [r for r in stage_adjust.load_points(ctx) if r["role"] in ("control", "check") and r["id"] in surveyed]
+    rows = [r for r in artifacts.points(ctx) if r["role"] in ("control", "check") and r["id"] in surveyed]
     if not rows:
         return {"n": 0}
     est = np.array([[float(r["e_m"]), float(r["n_m"]), float(r["u_m"])] for r in rows])

@@ -33,12 +33,12 @@ from photogrammetry.observations import Observations
 from photogrammetry.observe.control import marked_person_geometry, stereo_from_resection
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import associate_targets
-from photogrammetry.pipeline import stage_calibrate, stage_track
+from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.site import check_site_in_output_crs
 from photogrammetry.pipeline.timestamps import frame_times
 from photogrammetry.points import ControlPoint
-from photogrammetry.table_io import read_observations, write_observations
+from photogrammetry.table_io import write_observations
 from photogrammetry.tiepoints import tie_observations
 
 log = logging.getLogger("stereotrack.observe")
@@ -60,7 +60,7 @@ def settings(config: ProjectConfig) -> dict:
 
 def build(ctx: StageContext, out: Path) -> dict:
     config = ctx.config
-    calibrations, stereo = stage_calibrate.load(ctx)
+    calibrations, stereo = artifacts.calibrations(ctx)
     names = config.camera_names
     parts: list[Observations] = []
     summary: dict = {}
@@ -88,11 +88,11 @@ def build(ctx: StageContext, out: Path) -> dict:
     parts.append(ties)
     summary["tie_points"] = int(len(ties.point_ids()))
     obs = Observations.concat([p for p in parts if len(p)] or [Observations.empty(names)])
-    write_observations(out / "observations.csv", obs)
-    _write_control(out / "control_enu.csv", control)
-    (out / "frame.json").write_text(json.dumps(frame.to_dict() if frame else None))
-    (out / "association.json").write_text(json.dumps(assoc, indent=1))
-    write_findings(out / "sanity.json", findings)
+    write_observations(out / artifacts.OBSERVATIONS, obs)
+    _write_control(out / artifacts.CONTROL, control)
+    (out / artifacts.FRAME).write_text(json.dumps(frame.to_dict() if frame else None))
+    (out / artifacts.ASSOCIATION).write_text(json.dumps(assoc, indent=1))
+    artifacts.write_findings(out / artifacts.SANITY, findings)
     summary["observations"] = len(obs)
     return summary
 
@@ -109,11 +109,6 @@ def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFra
     raise_on_errors(findings, str(section.points))
     _, frame = enu_of_points(points)
     return local_control_points(points, frame), frame, [f for f in findings if f.severity != "error"]
-
-
-def write_findings(path: Path, findings: list[Finding]) -> None:
-    """``sanity.json``: the stage's sanity findings (shown on the report's first screen)."""
-    atomic_write_text(path, json.dumps({"findings": [f.__dict__ for f in findings]}, indent=1))
 
 
 def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str]) -> Observations:
@@ -133,7 +128,7 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
 
 def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration,
              geometry: PersonGeometry | None) -> tuple[Observations, dict]:
-    tables = stage_track.load(ctx)
+    tables = artifacts.tracks(ctx)
     point = ctx.config.adjustment.target_point
     if point == "head" and any(len(t) for t in tables.values()) and not any(
             np.isfinite(t.head_px).any() for t in tables.values()):
@@ -144,7 +139,7 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
     for name in names[:2]:
         table = tables[name]
         keep = np.isin(table.state.astype(str), MEASURED_STATES)
-        info = stage_track.video_info(ctx, name)
+        info = artifacts.video_info(ctx, name)
         t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
         uv, cov = table.uv_px, table.cov_px2
         if point == "head":  # rows without a measured head (cut by the image border) measure no head centre
@@ -170,11 +165,11 @@ def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
 
 
 def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
-    frames = [stage_track.tie_frames(ctx, name) for name in names[:2]]  # sampled by the track stage
+    frames = [artifacts.tie_frames(ctx, name) for name in names[:2]]  # sampled by the track stage
     n = min(len(frames[0]), len(frames[1]))
     if n == 0:
         return Observations.empty(names)
-    features = (stage_track.tie_features(ctx, names[0]), stage_track.tie_features(ctx, names[1]))
+    features = (artifacts.tie_features(ctx, names[0]), artifacts.tie_features(ctx, names[1]))
     try:
         ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]),
                                 min_sigma_px=TIE_SIGMA_PX, id_prefix="tie", features=features)
@@ -209,27 +204,3 @@ def _write_control(path: Path, control: list[ControlPoint]) -> None:
     for cp in control:
         w.writerow([cp.id, cp.role, *(repr(float(v)) for v in cp.coords), *(repr(float(v)) for v in cp.sigma_m)])
     atomic_write_text(path, buf.getvalue())
-
-
-def load(ctx: StageContext) -> tuple[Observations, list[ControlPoint], LocalFrame | None]:
-    """The observations, the control points in local ENU and the local frame (None when the CRS was local)."""
-    obs = read_observations(ctx.artifact("observe", "observations.csv"))
-    control = []
-    with ctx.artifact("observe", "control_enu.csv").open(encoding="utf-8") as handle:
-        for r in csv.DictReader(handle):
-            control.append(ControlPoint(r["id"], [float(r["e_m"]), float(r["n_m"]), float(r["u_m"])], LOCAL_ENU,
-                                        [float(r["sigma_e_m"]), float(r["sigma_n_m"]), float(r["sigma_u_m"])],
-                                        r["role"]))
-    frame_data = json.loads(ctx.artifact("observe", "frame.json").read_text())
-    return obs, control, (LocalFrame.from_dict(frame_data) if frame_data else None)
-
-
-def load_target_point(ctx: StageContext) -> str:
-    """What the target observations are of: ``"head"`` (the head centre) or ``"centroid"`` (association.json)."""
-    return json.loads(ctx.artifact("observe", "association.json").read_text()).get("point", "centroid")
-
-
-def load_centroid_offset(ctx: StageContext) -> dict | None:
-    """The silhouette-centroid offset process fitted by this stage (``centroid_offset.CentroidOffset`` as a
-    dict), or None when too few epochs were paired to fit one."""
-    return json.loads(ctx.artifact("observe", "association.json").read_text()).get("centroid_offset")

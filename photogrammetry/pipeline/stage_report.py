@@ -22,7 +22,7 @@ from photogrammetry import __version__  # noqa: E402
 from photogrammetry.atomic import atomic_write_text  # noqa: E402
 from photogrammetry.calibration.photogrammetric import photogrammetric_parameters  # noqa: E402
 from photogrammetry.camera import DISTORTION_NAMES  # noqa: E402
-from photogrammetry.pipeline import stage_adjust, stage_calibrate  # noqa: E402
+from photogrammetry.pipeline import artifacts  # noqa: E402
 from photogrammetry.pipeline.runner import StageContext  # noqa: E402
 from photogrammetry.pipeline.summary import clock_text, epoch_counts, variance_text  # noqa: E402
 from photogrammetry.report_html import Figure, Section, Table, Text, render_html  # noqa: E402
@@ -93,7 +93,7 @@ def _read_json(path: Path) -> dict | None:
 
 
 def _calibration(ctx: StageContext, numbers: dict) -> Section:
-    cals, stereo = stage_calibrate.load(ctx)
+    cals, stereo = artifacts.calibrations(ctx)
     params = ("fx", "fy", "cx", "cy") + DISTORTION_NAMES[:5]
     rows, num = [], {}
     for name, cal in cals.items():
@@ -132,7 +132,7 @@ def _calibration(ctx: StageContext, numbers: dict) -> Section:
 
 
 def _adjustment(ctx: StageContext, numbers: dict) -> Section:
-    qc = stage_adjust.load_qc(ctx)
+    qc = artifacts.qc(ctx)
     numbers["adjustment"] = qc
     network = qc.get("network") or {}
     traj = qc.get("trajectory") or {}

@@ -22,16 +22,16 @@ import numpy as np
 
 from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
+from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext, opencv_one_thread_for_fork, progress_bar
-from photogrammetry.tiepoints import Features, detect_features
+from photogrammetry.tiepoints import detect_features
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
-from tracking.human.tracks_io import TracksTable, read_tracks_csv, write_tracks_csv
+from tracking.human.tracks_io import write_tracks_csv
 from tracking.video import Frame, VideoReader
 
 log = logging.getLogger("stereotrack.track")
 TIE_FRAMES = 8  # frames kept per camera for the observe stage's tie points
-TIE_DETECTOR = "sift"
 
 
 def inputs(config: ProjectConfig) -> dict[str, Path]:
@@ -39,7 +39,7 @@ def inputs(config: ProjectConfig) -> dict[str, Path]:
 
 
 def settings(config: ProjectConfig) -> dict:
-    return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES, "tie_detector": TIE_DETECTOR}
+    return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES, "tie_detector": artifacts.TIE_DETECTOR}
 
 
 def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
@@ -82,13 +82,15 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str, sl
     probe.close()
     keep = _TieFrames(probe.info.frame_count, slot)
     table, reader = track_video(video, tracker_settings(section), on_frame=keep)
-    write_tracks_csv(table, Path(out_dir) / f"tracks_{name}.csv", comments=[f"camera: {name}", f"video: {video}"])
-    np.save(Path(out_dir) / f"tieframes_{name}.npy", np.array(keep.images, dtype=np.uint8).reshape(
+    write_tracks_csv(table, Path(out_dir) / artifacts.TRACKS.format(camera=name),
+                     comments=[f"camera: {name}", f"video: {video}"])
+    np.save(Path(out_dir) / artifacts.TIE_FRAMES.format(camera=name), np.array(keep.images, dtype=np.uint8).reshape(
         len(keep.images), reader.info.height_px, reader.info.width_px))
     if keep.images:
-        features = detect_features(keep.images[0], TIE_DETECTOR)
+        features = detect_features(keep.images[0], artifacts.TIE_DETECTOR)
         descriptors = features.descriptors if features.descriptors is not None else np.zeros((0, 128), np.float32)
-        np.savez(Path(out_dir) / f"tiefeatures_{name}.npz", uv_px=features.uv_px, descriptors=descriptors)
+        np.savez(Path(out_dir) / artifacts.TIE_FEATURES.format(camera=name), uv_px=features.uv_px,
+                 descriptors=descriptors)
     info = reader.info
     return {"camera": name, "video": video, "frames": int(reader.frames_read), "fps": info.fps,
             "width_px": info.width_px, "height_px": info.height_px, "truncated": bool(reader.truncated),
@@ -121,7 +123,7 @@ def build(ctx: StageContext, out: Path) -> dict:
         pool.terminate()
         pool.join()
     for res in results:
-        (out / f"video_{res['camera']}.json").write_text(json.dumps(res, indent=1))
+        (out / artifacts.VIDEO.format(camera=res["camera"])).write_text(json.dumps(res, indent=1))
         if res["truncated"]:
             log.warning("%s: video damaged after frame %d (%s); tracks kept up to there",
                         res["video"], res["frames"], res["damage"])
@@ -145,24 +147,3 @@ def _frames_announced(cams) -> int | None:
             return None
         total += probe.info.frame_count
     return total
-
-
-def load(ctx: StageContext) -> dict[str, TracksTable]:
-    """Tracks table per camera."""
-    return {name: read_tracks_csv(ctx.artifact("track", f"tracks_{name}.csv")) for name in ctx.config.camera_names}
-
-
-def video_info(ctx: StageContext, name: str) -> dict:
-    return json.loads(ctx.artifact("track", f"video_{name}.json").read_text())
-
-
-def tie_frames(ctx: StageContext, name: str) -> np.ndarray:
-    """(n, H, W) uint8 grayscale frames of camera ``name`` for tie points (n <= TIE_FRAMES; 0 for no frame)."""
-    return np.load(ctx.artifact("track", f"tieframes_{name}.npy"))
-
-
-def tie_features(ctx: StageContext, name: str) -> Features:
-    """The features of camera ``name``'s first tie frame (only when it has one)."""
-    with np.load(ctx.artifact("track", f"tiefeatures_{name}.npz")) as data:
-        descriptors = data["descriptors"]
-        return Features(data["uv_px"], descriptors if len(descriptors) else None, TIE_DETECTOR)

@@ -15,7 +15,7 @@ from photogrammetry.pipeline.stage_adjust import variance_factor_test
 from photogrammetry.pipeline.stage_report import attention_items
 from photogrammetry.pipeline.summary import clock_text, epoch_counts, length_text, summary_lines
 from photogrammetry.points import Trajectory
-from photogrammetry.table_io import write_trajectories
+from photogrammetry.table_io import read_trajectories, write_trajectories
 
 
 def _adjust_folder(out: Path, qc: dict, n_two: int = 5, n_one: int = 2) -> None:
@@ -77,11 +77,11 @@ def test_the_adjust_stage_writes_scaled_covariances(tmp_path: Path, monkeypatch:
 
     ctx, solved = fake_adjust_context(tmp_path, monkeypatch, sigma0=3.0, redundancy=100, scale=True)
     stage_adjust.build(ctx, tmp_path / "out")
-    written = stage_adjust.read_trajectories(tmp_path / "out" / "trajectory_local.csv")[0]
+    written = read_trajectories(tmp_path / "out" / "trajectory_local.csv")[0]
     np.testing.assert_allclose(written.cov_m2, 9.0 * solved.cov_m2, rtol=1e-9)
     ctx, solved = fake_adjust_context(tmp_path, monkeypatch, sigma0=3.0, redundancy=100, scale=False)
     stage_adjust.build(ctx, tmp_path / "out2")
-    written = stage_adjust.read_trajectories(tmp_path / "out2" / "trajectory_local.csv")[0]
+    written = read_trajectories(tmp_path / "out2" / "trajectory_local.csv")[0]
     np.testing.assert_allclose(written.cov_m2, solved.cov_m2, rtol=1e-9)
 
 
