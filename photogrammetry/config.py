@@ -107,7 +107,7 @@ class AdjustmentSection:
     single_view_max_sigma_m: float | None = None  # drop one-camera epochs whose horizontal σ exceeds this (m)
     height_m: float | None = None  # reference-point height above the ground; None = measured from 2-view epochs
     intrinsics: str = "fixed"  # "fixed" or "prior" (self-calibration under priors from the calibration σ)
-    scale_by_sigma0: bool = False  # true: a σ0 failing its χ² test scales the trajectory covariances by σ0²
+    scale_by_sigma0: bool = True  # a σ0 above its χ² interval scales the trajectory covariances by σ0²; false: kept
     target_point: str = "head"  # "head" (the head centre, from the silhouette top) or "centroid" (silhouette)
 
 

@@ -106,11 +106,11 @@ def variance_factor_test(trajectory_qc: dict, alpha: float, scale: bool) -> dict
     (each side at the adjustment's ``snooping_alpha``, as the warning of the solve) the stated σ are wrong by
     about σ0, so the honest covariance is the a-posteriori one, ``σ0² Σ``
     (scaled only when σ0 is too large: a σ0 below the interval is reported, never used to shrink σ). The
-    scaling is opt-in (``[adjustment] scale_by_sigma0``): measured on the demo presets (20 s), σ0 = 1.7 and
-    2.5 fail the test while the horizontal NEES/dof against the truth is already 0.29 and 0.39 (the stated
-    σ are conservative: the centroid-offset model is in the covariance, not in σ0's weights); scaled, NEES/dof
-    fell to 0.10 and 0.06 and the RTK clock offset of paper-track1 became undetermined. With ``scale`` False
-    the covariances stay as solved and the failure is still reported on the first screen. Returns a JSON-able dict:
+    scaling is on by default; ``[adjustment] scale_by_sigma0 = false`` keeps the covariances as solved, the
+    failure still reported on the first screen. Measured: with the centroid model the demo presets failed the
+    test (σ0 1.7, 2.5) while their NEES/dof was already 0.29 / 0.39, and scaling took it to 0.10 / 0.06; with
+    the head model both pass (σ0 1.01, 0.88: nothing is scaled), while test-split members fail with σ0 1.4–3.3
+    where their stated σ are too small (two-view NEES/dof up to 37, docs/accuracy.md). Returns a JSON-able dict:
     sigma0, redundancy, the interval of σ0, status (passed/failed/untested), applied and factor.
     """
     sigma0, r = trajectory_qc.get("sigma0"), int(trajectory_qc.get("redundancy") or 0)

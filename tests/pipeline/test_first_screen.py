@@ -60,10 +60,13 @@ def test_the_sigma0_failure_is_on_the_first_screen(tmp_path: Path):
     assert any(s.startswith("ATTENTION: trajectory sigma0 = 4.13") for s in summary_lines(tmp_path, RunSummary()))
 
 
-def test_by_default_the_failed_sigma0_test_is_flagged_and_the_covariances_kept(tmp_path: Path):
+def test_by_default_a_failed_sigma0_scales_the_covariances_and_opting_out_keeps_them(tmp_path: Path):
     from photogrammetry.config import AdjustmentSection
 
-    variance = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, AdjustmentSection().scale_by_sigma0)
+    default = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001, AdjustmentSection().scale_by_sigma0)
+    assert default["applied"] and default["factor"] == pytest.approx(4.13)
+    variance = variance_factor_test({"sigma0": 4.13, "redundancy": 200}, 0.001,
+                                    AdjustmentSection(scale_by_sigma0=False).scale_by_sigma0)
     assert not variance["applied"]
     _adjust_folder(tmp_path, {"variance_factor": variance, "frame_label": "local-enu"})
     first = attention_items(tmp_path)[0]
