@@ -116,3 +116,16 @@ def tracked_point_height(trajectories: list[Trajectory], plane: tuple[float, flo
     out.update(height_above_ground_m=median, height_spread_m=float(1.4826 * np.median(np.abs(h - median))),
                ground="plane fitted to the control points", epochs=int(len(h)))
     return out
+
+
+def add_point_definition_sigma(trajectories: list[Trajectory], sigma_up_m: float) -> list[Trajectory]:
+    """Add ``sigma_up_m²`` to every epoch's vertical variance: the tracked point is defined only to that
+    height (the head centre lies the head's radius below the top the cameras see, and that radius is one
+    unknown number per person, ``observe.head.HEAD_RADIUS_SIGMA_M``): a constant of the track that no
+    number of epochs averages down. The horizontal position does not depend on it."""
+    out = []
+    for tr in trajectories:
+        cov = tr.cov_m2.copy()
+        cov[:, 2, 2] += sigma_up_m**2
+        out.append(replace(tr, cov_m2=cov))
+    return out

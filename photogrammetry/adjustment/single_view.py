@@ -21,10 +21,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
-from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M, add_height_systematic, drop_useless
+from photogrammetry.adjustment.coverage import (
+    DEFAULT_HEIGHTS_M,
+    add_height_systematic,
+    add_point_definition_sigma,
+    drop_useless,
+)
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
 from photogrammetry.adjustment.solve import adjust
 from photogrammetry.observations import Observations
+from photogrammetry.observe.head import HEAD_RADIUS_SIGMA_M
 from photogrammetry.points import ControlPoint, Trajectory
 
 FIRST_SOLVE_SINGLE_VIEW_S = 0.5  # one-camera epochs in the solve that measures the height prior (interpolated)
@@ -55,6 +61,8 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
         keep_obs, far_single = drop_far_single_view(obs, single_view_max_s)
         result, caught = solve(keep_obs, calibrations, control, base, stereo, log)
         trajectories, useless = drop_useless(list(result.trajectories), single_view_max_sigma_m)
+        if point == "head":
+            trajectories = add_point_definition_sigma(trajectories, HEAD_RADIUS_SIGMA_M)
         return SingleViewSolution(result, trajectories, None, far_single, useless, caught)
     first_obs, far_single = drop_far_single_view(obs, single_view_max_s or FIRST_SOLVE_SINGLE_VIEW_S)
     result, caught = solve(first_obs, calibrations, control, base, stereo, log)

@@ -61,3 +61,17 @@ def test_tracked_point_height_is_measured_on_two_camera_epochs_above_the_ground_
     assert abs(out["height_above_ground_m"] - 0.9) < 0.02
     assert 0.015 < out["height_spread_m"] < 0.05
     assert "height_above_ground_m" not in tracked_point_height([tr], None)
+
+
+def test_the_point_definition_sigma_is_vertical_and_common_to_every_epoch():
+    from photogrammetry.adjustment.coverage import add_point_definition_sigma
+    from photogrammetry.points import Trajectory
+
+    n = 5
+    cov = np.broadcast_to(np.diag([1e-4, 2e-4, 3e-4]), (n, 3, 3)).copy()
+    tr = Trajectory(track_id=1, t_s=np.arange(n) * 0.1, frame=np.arange(n), xyz_m=np.zeros((n, 3)), cov_m2=cov,
+                    n_views=np.full(n, 2), frame_label="local-enu")
+    out = add_point_definition_sigma([tr], 0.015)[0]
+    assert np.allclose(out.cov_m2[:, 2, 2], 3e-4 + 0.015**2)
+    assert np.allclose(out.cov_m2[:, :2, :2], cov[:, :2, :2]) and np.allclose(out.cov_m2[:, :2, 2], 0)
+    assert np.allclose(tr.cov_m2, cov)  # the input is not changed
