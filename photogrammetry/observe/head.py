@@ -61,7 +61,7 @@ def head_centre_observations(obs: Observations, stereo: StereoCalibration, geome
     if len(obs) == 0:
         return obs, {"rows": 0}
     names = (stereo.left.camera.name, stereo.right.camera.name)
-    T_cam_left = {names[0]: np.eye(4), names[1]: _T(stereo)}
+    T_cam_left = {names[0]: np.eye(4), names[1]: stereo.T_right_left}
     depth, sigma_z, how = _depths(obs, stereo, geometry, T_cam_left)
     uv = obs.uv_px.copy()
     for c, name in enumerate(obs.camera_names):
@@ -98,12 +98,6 @@ def centre_pixels(camera, top_px: np.ndarray, depth_m: np.ndarray, radius_m: flo
     return camera.project(P)
 
 
-def _T(stereo: StereoCalibration) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = stereo.R_right_left, stereo.t_right_left_m
-    return T
-
-
 def _depths(obs: Observations, stereo: StereoCalibration, geometry: PersonGeometry | None,
             T_cam_left: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N,) depth (m, camera frame) of every row, its σ (m) and where it came from."""
@@ -115,11 +109,12 @@ def _depths(obs: Observations, stereo: StereoCalibration, geometry: PersonGeomet
     good = np.all(np.isfinite(X_left), axis=1) & (X_left[:, 2] > 0)
     meet = {pid: X for pid, X, g in zip(left.point_id[il].tolist(), X_left, good) if g}
     track = np.array([p.split("@", 1)[0] for p in obs.point_id.tolist()])
-    by_track: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    paired_t = {pid: t for pid, t in zip(left.point_id[il].tolist(), left.t_s[il].tolist())}
+    by_track: dict[str, tuple[list, list]] = {}
     for pid, X in meet.items():
-        by_track.setdefault(pid.split("@", 1)[0], ([], []))
-        by_track[pid.split("@", 1)[0]][0].append(float(pid.split("=", 1)[1]))
-        by_track[pid.split("@", 1)[0]][1].append(X)
+        times, points = by_track.setdefault(pid.split("@", 1)[0], ([], []))
+        times.append(paired_t[pid])
+        points.append(X)
     by_track = {k: (np.array(t), np.array(X)) for k, (t, X) in by_track.items()}
     for i in range(n):
         T = T_cam_left[obs.camera_names[obs.camera[i]]]
