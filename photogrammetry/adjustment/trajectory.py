@@ -37,6 +37,14 @@ from photogrammetry.adjustment import factors, keys
 from photogrammetry.adjustment.epochs import information, robust_weight, solve_epochs
 from photogrammetry.adjustment.network import NetworkResult, marginals, network_graph, optimize
 from photogrammetry.adjustment.problem import Problem
+from photogrammetry.adjustment.track_heights import (
+    epoch_heights,
+    initial_heights,
+    insert_track_heights,
+    track_height_estimates,
+    track_heights_on,
+    track_index,
+)
 from photogrammetry.poses import T_world_cam_from_pose3, invert, pose3_from_T_world_cam
 from photogrammetry.triangulation import project_with_jacobian, refine_points
 
@@ -85,16 +93,6 @@ def target_data(problem: Problem) -> TargetData:
     uv[obs.camera[rows], e] = obs.uv_px[rows]
     cov[obs.camera[rows], e] = obs.cov_px2[rows]
     return TargetData(uv, cov, np.all(np.isfinite(uv), axis=2), rows, e)
-
-
-def track_heights_on(problem: Problem) -> bool:
-    """Whether each track has a height variable (``settings.track_height_prior_m`` and a ground plane)."""
-    return problem.settings.track_height_prior_m is not None and problem.ground_plane is not None
-
-
-def track_index(problem: Problem) -> dict[int, int]:
-    """Track id → index of its height variable (``keys.track_height``)."""
-    return {int(t): i for i, t in enumerate(np.unique(problem.epochs.track_id).tolist())}
 
 
 def select_epochs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -159,25 +157,6 @@ def initial_targets(problem: Problem, T: np.ndarray, td: TargetData, included: n
                 depth[k] = np.linalg.norm(ref.xyz_m[near] - origin) / np.linalg.norm(ray[k])
         X[js] = origin + np.where(np.isfinite(depth), depth, 10.0)[:, None] * ray
     return X
-
-
-def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
-    """(E,) height (m) above the ground plane at which a single view's ray starts: the height prior's, or with
-    track heights the median of the track's multi-view epochs (``X``) or else the prior mean; None: none."""
-    s, ep = problem.settings, problem.epochs
-    if problem.ground_plane is None:
-        return None
-    if not track_heights_on(problem):
-        return None if s.height_prior_m is None else np.full(len(ep.point_id), s.height_prior_m)
-    a, b, c = problem.ground_plane
-    h = X[:, 2] - (a * X[:, 0] + b * X[:, 1] + c)
-    out = np.full(len(ep.point_id), float(s.track_height_prior_m[0]))
-    for tr in np.unique(ep.track_id):
-        mine = ep.track_id == tr
-        ok = mine & np.isfinite(h)
-        if ok.any():
-            out[mine] = float(np.median(h[ok]))
-    return out
 
 
 def with_offset_marginal(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray) -> TargetData:
@@ -281,31 +260,6 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
                                           problem.ground_plane, s.track_height_prior_m, s.track_height_epoch_sigma_m)
 
 
-def _insert_track_heights(problem: Problem, values: gtsam.Values, X0: np.ndarray, included: np.ndarray) -> None:
-    """Initial values of the track height variables (the median height of each track's initial points)."""
-    if not track_heights_on(problem):
-        return
-    ep = problem.epochs
-    h0 = initial_heights(problem, np.where(included[:, None], X0, np.nan))
-    for tr, i in track_index(problem).items():
-        mine = np.flatnonzero((ep.track_id == tr) & included)
-        if len(mine):
-            values.insert(keys.track_height(i), np.array([h0[mine[0]]]))
-
-
-def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=None) -> dict[int, tuple]:
-    """Track id → (height m, σ m or NaN) of the solved track height variables (empty without them)."""
-    if values is None or not track_heights_on(problem):
-        return {}
-    out = {}
-    for tr, i in track_index(problem).items():
-        k = keys.track_height(i)
-        if values.exists(k):
-            sig = float(np.sqrt(marg.marginalCovariance(k)[0, 0])) if marg is not None else float("nan")
-            out[tr] = (float(values.atVector(k)[0]), sig)
-    return out
-
-
 def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
     """(N, 2, 6) d(uv)/d(δ) for GTSAM's Pose3 tangent δ of T_world_cam (central differences)."""
     pose = pose3_from_T_world_cam(invert(T_cam_world))
@@ -387,7 +341,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
         values = gtsam.Values()
         for j in idx:
             values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
-        _insert_track_heights(problem, values, X0, included)
+        insert_track_heights(problem, values, X0, included)
         graph = gtsam.NonlinearFactorGraph()
         _graph(problem, T, td, included, height, s.robust, graph)
         values, iters = optimize(graph, values, problem, "trajectory", gauss_newton_first=True)
@@ -396,7 +350,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
             marg = marginals(graph, values, "trajectory")
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     heights = track_height_estimates(problem, values, marg)
-    h_epoch = _epoch_heights(problem, heights)
+    h_epoch = epoch_heights(problem, heights)
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, h_epoch)
     pose_cov = _pose_cov(net, C)
     if s.covariances and included.any() and not vectorised and (s.offset_sigma_m or s.reference_bias_sigma_m):
@@ -412,13 +366,6 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
     return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values,
                               cheirality_warnings(problem, T, td, X, included), heights)
-
-
-def _epoch_heights(problem: Problem, heights: dict) -> np.ndarray | None:
-    """(E,) the solved height of each epoch's track (NaN where none), or None without track heights."""
-    if not heights:
-        return None
-    return np.array([heights.get(int(t), (np.nan,))[0] for t in problem.epochs.track_id])
 
 
 def cheirality_warnings(problem: Problem, T: np.ndarray, td: TargetData, X: np.ndarray,
@@ -560,7 +507,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     _graph(problem, None, td, included, height, s.robust, graph, motion_xyz)
     for j in idx:
         values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
-    _insert_track_heights(problem, values, X0, included)
+    insert_track_heights(problem, values, X0, included)
     results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
     results["g"] = graph
     values = results["v"]
@@ -572,7 +519,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     pose_cov = np.zeros((6 * C, 6 * C))
     marg = marginals(results["g"], values, "joint adjustment") if s.covariances else None
     heights = track_height_estimates(problem, values, marg)
-    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, _epoch_heights(problem, heights))
+    wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, epoch_heights(problem, heights))
     if s.covariances:
         pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,
                                            net.stats, net.iterations, marg), C)
