@@ -77,6 +77,12 @@ class CameraTracks:
         if len(np.unique(key, axis=0)) != n:
             raise InputError(f"CameraTracks {self.camera!r}: a track has two rows in the same frame")
 
+    def select(self, keep: np.ndarray) -> CameraTracks:
+        """The rows where ``keep`` (an (N,) mask or indices)."""
+        box = None if self.box_xywh_px is None else self.box_xywh_px[keep]
+        return CameraTracks(self.camera, self.frame[keep], self.t_s[keep], self.track_id[keep], self.uv_px[keep],
+                            self.cov_px2[keep], box)
+
 
 @dataclass(frozen=True)
 class Association:
@@ -91,6 +97,9 @@ class Association:
             under the epipolar gate that the one-person tests rejected.
         n_inconsistent_epochs: epochs of accepted pairs split because they failed the one-person tests, and
             inconsistent_reasons their count per failing test.
+        pair_epochs: per matched pair (left id, right id): the left times (s, sorted) of its paired epochs and
+            their symmetric epipolar distances (px; inf where the one-person tests failed), for
+            ``photogrammetry.observe.switches``.
     """
 
     observations: Observations
@@ -101,6 +110,7 @@ class Association:
     rejected_pairs: tuple[tuple[int, int, int, float, dict], ...] = ()
     n_inconsistent_epochs: int = 0
     inconsistent_reasons: dict | None = None
+    pair_epochs: dict | None = None
 
 
 def _nearest(values: np.ndarray, queries: np.ndarray) -> np.ndarray:
@@ -245,8 +255,13 @@ def associate(
         np.concatenate([left.uv_px, uv_right]),
         np.concatenate([left.cov_px2, right.cov_px2]),
     )
+    epochs_of_pair = {}
+    for la, rb, _ in pairs:
+        pl, _, d = dist_of[(la, rb)]
+        order = np.argsort(left.t_s[pl], kind="stable")
+        epochs_of_pair[(la, rb)] = (left.t_s[pl][order], d[order])
     return Association(obs, tuple(pairs), right_map, n_paired, n_gated, tuple(rejected), n_inconsistent,
-                       epoch_reasons)
+                       epoch_reasons, epochs_of_pair)
 
 
 def right_at_times(right: CameraTracks, track_id: int, t_s: np.ndarray, max_gap_s: float

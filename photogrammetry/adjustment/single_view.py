@@ -10,7 +10,9 @@ adjustment is repeated with it; the one-camera covariances then carry the prior'
 
 With track height variables (``AdjustmentSettings.track_height_prior_m``: the head-centre reference point) there
 is no such two-pass: one solve holds every epoch to its track's estimated height, and a one-camera epoch's
-covariance carries that height's error through the graph's marginals.
+covariance carries that height's error through the graph's marginals. A track no epoch sees in two views has
+its height held at the prior's mean (``track_heights.HELD_SIGMA_M``); the prior's σ is added to its epochs as
+a track-wide systematic, as in the two-pass case.
 """
 
 from __future__ import annotations
@@ -60,7 +62,15 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
     if base.track_height_prior_m is not None:  # the track heights in the graph cut every one-camera ray
         keep_obs, far_single = drop_far_single_view(obs, single_view_max_s)
         result, caught = solve(keep_obs, calibrations, control, base, stereo, log)
-        trajectories, useless = drop_useless(list(result.trajectories), single_view_max_sigma_m)
+        trajectories = list(result.trajectories)
+        plane = fit_ground_plane(np.array([cp.coords for cp in control])) if control else None
+        held = [k for k, tr in enumerate(trajectories) if not np.any(tr.n_views >= 2)]
+        if held and plane is not None:
+            lone = add_height_systematic([trajectories[k] for k in held], one_view_cameras(keep_obs),
+                                         result.T_cam_world, plane, base.track_height_prior_m[1])
+            for k, tr in zip(held, lone):
+                trajectories[k] = tr
+        trajectories, useless = drop_useless(trajectories, single_view_max_sigma_m)
         if point == "head":
             trajectories = add_point_definition_sigma(trajectories, HEAD_RADIUS_SIGMA_M)
         return SingleViewSolution(result, trajectories, None, far_single, useless, caught)
@@ -81,12 +91,8 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
             log.info("%d single-camera epochs: re-solving with a height prior of %.3f m", single, height[0])
         prior = replace(base, height_prior_m=height[0], height_prior_sigma_m=height[1])
         result, caught = solve(keep_obs, calibrations, control, prior, stereo, log)
-        one = keep_obs.of_kind("target")
-        one = one.select(np.isin(one.point_id, ep.point_id[ep.n_views == 1]))
-        camera_of = {(int(tr), round(float(t), 3)): int(c) for tr, t, c in
-                     zip(parse_epochs(one).track_id, parse_epochs(one).t_s, camera_per_epoch(one))}
-        trajectories = add_height_systematic(list(result.trajectories), camera_of, result.T_cam_world, plane,
-                                             height[1])
+        trajectories = add_height_systematic(list(result.trajectories), one_view_cameras(keep_obs),
+                                             result.T_cam_world, plane, height[1])
     else:
         trajectories = list(result.trajectories)
     trajectories, useless = drop_useless(trajectories, single_view_max_sigma_m)
@@ -123,6 +129,15 @@ def drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Observ
     if not drop:
         return obs, []
     return obs.select(~np.isin(obs.point_id, drop)), sorted(drop)
+
+
+def one_view_cameras(obs: Observations) -> dict[tuple[int, float], int]:
+    """(track id, t_s to ms) → camera index of every epoch of ``obs`` that one camera sees."""
+    ep = parse_epochs(obs)
+    one = obs.of_kind("target")
+    one = one.select(np.isin(one.point_id, ep.point_id[ep.n_views == 1]))
+    e1 = parse_epochs(one)
+    return {(int(tr), round(float(t), 3)): int(c) for tr, t, c in zip(e1.track_id, e1.t_s, camera_per_epoch(one))}
 
 
 def camera_per_epoch(one_view: Observations) -> np.ndarray:

@@ -13,6 +13,8 @@ import numpy as np
 from photogrammetry.adjustment import keys
 from photogrammetry.adjustment.problem import Problem
 
+HELD_SIGMA_M = 1e-3  # σ (m) holding a one-view-only track's height at the prior mean (module docstring)
+
 
 def track_heights_on(problem: Problem) -> bool:
     """Whether each track has a height variable (``settings.track_height_prior_m`` and a ground plane)."""
@@ -22,6 +24,19 @@ def track_heights_on(problem: Problem) -> bool:
 def track_index(problem: Problem) -> dict[int, int]:
     """Track id → index of its height variable (``keys.track_height``)."""
     return {int(t): i for i, t in enumerate(np.unique(problem.epochs.track_id).tolist())}
+
+
+def held_tracks(problem: Problem, included: np.ndarray) -> set[int]:
+    """Ids of the tracks with no included multi-view epoch: their height is held (module docstring)."""
+    ep = problem.epochs
+    multi = set(np.unique(ep.track_id[included & (ep.n_views >= 2)]).tolist())
+    return {int(t) for t in np.unique(ep.track_id[included]).tolist() if int(t) not in multi}
+
+
+def height_prior(problem: Problem, track: int, held: set[int]) -> tuple[float, float]:
+    """(mean, σ) m of the prior on ``track``'s height variable: the settings', σ ``HELD_SIGMA_M`` if held."""
+    mean, sigma = problem.settings.track_height_prior_m
+    return (float(mean), HELD_SIGMA_M) if track in held else (float(mean), float(sigma))
 
 
 def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
@@ -55,8 +70,10 @@ def insert_track_heights(problem: Problem, values: gtsam.Values, X0: np.ndarray,
             values.insert(keys.track_height(i), np.array([h0[mine[0]]]))
 
 
-def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=None) -> dict[int, tuple]:
-    """Track id → (height m, σ m or NaN) of the solved track height variables (empty without them)."""
+def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=None, held: set[int] = frozenset()
+                           ) -> dict[int, tuple]:
+    """Track id → (height m, σ m or NaN) of the solved track height variables (empty without them); a held
+    track's σ is the prior's (what its epochs carry)."""
     if values is None or not track_heights_on(problem):
         return {}
     out = {}
@@ -64,6 +81,8 @@ def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=N
         k = keys.track_height(i)
         if values.exists(k):
             sig = float(np.sqrt(marg.marginalCovariance(k)[0, 0])) if marg is not None else float("nan")
+            if tr in held:
+                sig = float(problem.settings.track_height_prior_m[1])
             out[tr] = (float(values.atVector(k)[0]), sig)
     return out
 

@@ -39,6 +39,8 @@ from photogrammetry.adjustment.network import NetworkResult, marginals, network_
 from photogrammetry.adjustment.problem import Problem
 from photogrammetry.adjustment.track_heights import (
     epoch_heights,
+    height_prior,
+    held_tracks,
     initial_heights,
     insert_track_heights,
     track_height_estimates,
@@ -253,11 +255,13 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
         factors.add_height_prior(graph, [keys.target(int(j)) for j in np.flatnonzero(height)],
                                  problem.ground_plane, s.height_prior_m, s.height_prior_sigma_m)
     if track_heights_on(problem):
+        held = held_tracks(problem, included)
         for tr, i in track_index(problem).items():
             idx = np.flatnonzero((ep.track_id == tr) & included)
             if len(idx):
                 factors.add_track_heights(graph, keys.track_height(i), [keys.target(int(j)) for j in idx],
-                                          problem.ground_plane, s.track_height_prior_m, s.track_height_epoch_sigma_m)
+                                          problem.ground_plane, height_prior(problem, tr, held),
+                                          s.track_height_epoch_sigma_m)
 
 
 def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -349,7 +353,7 @@ def solve_frozen(problem: Problem, net: NetworkResult, vectorised: bool | None =
         if s.covariances:
             marg = marginals(graph, values, "trajectory")
             cov[idx] = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
-    heights = track_height_estimates(problem, values, marg)
+    heights = track_height_estimates(problem, values, marg, held_tracks(problem, included))
     h_epoch = epoch_heights(problem, heights)
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, h_epoch)
     pose_cov = _pose_cov(net, C)
@@ -462,9 +466,12 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
         rows.append(hcol)
         cols.append(hcol)
         vals.append(np.full(n, w_e))
+        included = np.zeros(len(ep.track_id), bool)
+        included[idx] = True
+        held = held_tracks(problem, included)
         rows.append(3 * n + np.arange(n_h))
         cols.append(3 * n + np.arange(n_h))
-        vals.append(np.full(n_h, 1.0 / s.track_height_prior_m[1] ** 2))
+        vals.append(np.array([height_prior(problem, t, held)[1] ** -2.0 for t in tracks]))
     triples, coefs = [], []
     for tr in np.unique(ep.track_id):
         sel = idx[ep.track_id[idx] == tr]
@@ -518,7 +525,7 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx]).reshape(-1, 3)
     pose_cov = np.zeros((6 * C, 6 * C))
     marg = marginals(results["g"], values, "joint adjustment") if s.covariances else None
-    heights = track_height_estimates(problem, values, marg)
+    heights = track_height_estimates(problem, values, marg, held_tracks(problem, included))
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, epoch_heights(problem, heights))
     if s.covariances:
         pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,

@@ -1,10 +1,13 @@
 """Target observations of the two cameras' tracks: two-pass association, one-person tests, model error.
 
+0. With the ground test (``geometry.T_world_left``), every track is cut where its rows jump farther than a
+   walker moves (``jumps``).
 1. A first association with a wide epipolar gate (``GATE_FIRST_PX``) pairs the tracks; its paired epochs
    measure how far the two silhouettes' centroids disagree (``model_error_px``).
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
-   (``one_person``) with the tracker covariance plus the measured model error.
+   (``one_person``) with the tracker covariance plus the measured model error. A pair whose epochs fail in a
+   run is cut at the identity switch and its pieces associated again (``switches``, up to ``SWITCH_ROUNDS``).
 3. Tracks seen by one camera only are kept only when their boxes are a person's height over the ground plane
    (``lone_tracks``): nothing else tests them.
 4. The model error is split (``centroid_offset``): its white share is added to every target measurement's
@@ -18,19 +21,23 @@ from dataclasses import replace
 import numpy as np
 
 from photogrammetry.adjustment.build import fit_ground_plane
+from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M
 from photogrammetry.association import Association, CameraTracks, associate, epipolar_distance_px, paired_rows
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.centroid_offset import MEDIAN_CHI2_1, CentroidOffset, estimate_offset
-from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, head_centre_observations
+from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, HEAD_RADIUS_M, head_centre_observations
+from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
+from photogrammetry.observe.switches import split_switched_pairs
 from photogrammetry.poses import invert
 from photogrammetry.resection import MIN_POINTS, resect
 
 GATE_MIN_PX = 3.0  # smallest epipolar gate of a left-right pair (px)
 GATE_FIRST_PX = 20.0  # gate of the first association pass, which measures the silhouettes' disagreement (px)
 GATE_SIGMAS = 4.0  # the gate in σ of the symmetric epipolar distance of the targets' model error
+SWITCH_ROUNDS = 3  # cut-and-associate-again rounds (a cut piece may pair with a track that then switches)
 TARGET_POINTS = ("head", "centroid")  # what a target measurement is of (``associate_targets``)
 
 
@@ -76,11 +83,19 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
         raise ValueError(f"point must be one of {TARGET_POINTS}, got {point!r}")
     if point == "head" and geometry is not None:
         geometry = replace(geometry, centre_band_m=HEAD_CENTRE_BAND_M)
+    left, right, jumps = cut_tracks_at_jumps(left, right, stereo, geometry, point)
     loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
     first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
     sigma_px = model_error_px(first.observations, stereo)
     gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
+    cuts = list(jumps["cuts"])
+    for _ in range(SWITCH_ROUNDS):
+        left, right, new = split_switched_pairs(assoc, left, right, gate_px, GATE_FIRST_PX, cuts)
+        if not new:
+            break
+        cuts += new
+        assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
     obs, lone = drop_lone_non_persons(assoc, left, right, stereo, geometry)
     head = None
     if point == "head":
@@ -89,9 +104,25 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     offset = centroid_offset(obs, stereo)
     white_px = sigma_px if offset is None else offset.white_px
     out = summary(assoc, sigma_px, gate_px, geometry)
-    out.update(point=point, head=head, lone_tracks=lone)
+    switches = [c.to_dict() for c in cuts[len(jumps["cuts"]):]]
+    out.update(point=point, head=head, lone_tracks=lone, switch_cuts=switches,
+               jumps={"cuts": [c.to_dict() for c in jumps["cuts"]], "glitch_rows": jumps["glitch_rows"]})
     out["centroid_offset"] = None if offset is None else offset.to_dict()
     return with_model_error(obs, white_px), out
+
+
+def cut_tracks_at_jumps(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
+                        geometry: PersonGeometry | None, point: str) -> tuple[CameraTracks, CameraTracks, dict]:
+    """Both cameras' tracks cut at their jumps (``jumps``), the rays cut at the tracked point's height: the
+    head top (``point`` "head": the rows are the top of the head) or the centroid's. Needs the ground test.
+    Returns the tracks and a summary: the cuts and the glitch rows dropped per camera."""
+    if geometry is None or geometry.T_world_left is None:
+        return left, right, {"cuts": [], "glitch_rows": {}}
+    height = DEFAULT_HEIGHTS_M[point][0] + (HEAD_RADIUS_M if point == "head" else 0.0)
+    T_right = geometry.T_world_left @ invert(stereo.T_right_left)
+    left, cl, gl = cut_jumps(left, stereo.left.camera, geometry.T_world_left, geometry.ground_plane, height)
+    right, cr, gr = cut_jumps(right, stereo.right.camera, T_right, geometry.ground_plane, height)
+    return left, right, {"cuts": cl + cr, "glitch_rows": {left.camera: gl, right.camera: gr}}
 
 
 def drop_lone_non_persons(assoc: Association, left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,

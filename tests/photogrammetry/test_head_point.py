@@ -119,3 +119,34 @@ def test_sparse_information_with_track_heights_matches_gtsam_marginals():
     inv = _solve_coupled(problem, idx, Hpp, np.ascontiguousarray(eye))
     blocks = np.array([inv[3 * k:3 * k + 3, 3 * k:3 * k + 3] for k in range(len(idx))])
     assert np.allclose(blocks, sol.cov_m2[idx], rtol=0.02, atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_track_only_one_camera_sees_is_held_at_the_prior_height_with_the_priors_sigma(seed):
+    """One view does not observe a height: the track's height is the prior's mean (not what the motion prior
+    would make of it) and the prior's σ, one error for the whole track, is in every epoch's covariance."""
+    from photogrammetry.adjustment.single_view import solve_with_single_views
+
+    rig = make_rig(n_epochs=60, seed=seed, smooth_turns=True)
+    rng = np.random.default_rng(200 + seed)
+    obs = observe(rig, rng, sigma_target_px=0.5)
+    lone = (obs.kind == "target") & (obs.camera == CAMERAS.index("right")) & np.char.startswith(
+        obs.point_id.astype(str), "trk1@")
+    obs = obs.select(~lone)
+    cps = [cp for cp in rig.control_points() if cp.coords[2] == 0.0]
+    prior = (1.0 + rng.normal(0, 0.1), 0.1)  # the walkers' true point is 1.0 m up: the prior errs by its σ
+    settings = AdjustmentSettings(motion_prior_sigma_a_m_s2=0.5, track_height_prior_m=prior,
+                                  track_height_epoch_sigma_m=0.01)
+    sol = solve_with_single_views(obs, rig.calibrations, cps, settings, None, True, None, None, None)
+    assert sol.result.qc["track_heights_m"]["1"]["height_m"] == pytest.approx(prior[0], abs=1e-3)
+    assert sol.result.qc["track_heights_m"]["1"]["sigma_m"] == pytest.approx(0.1)
+    tr = next(t for t in sol.trajectories if t.track_id == 1)
+    truth = next(t for t in rig.tracks if t.track_id == 1)
+    pos = {int(f): i for i, f in enumerate(truth.frame)}
+    err = tr.xyz_m - truth.xyz_m[[pos[int(f)] for f in tr.frame]]
+    seen = (obs.kind == "target") & np.char.startswith(obs.point_id.astype(str), "trk1@")
+    assert np.all(tr.n_views == 1) and len(tr) == seen.sum() > 30  # every epoch the left camera saw
+    nees = np.einsum("ni,nij,nj->n", err, np.linalg.inv(tr.cov_m2), err) / 3
+    assert 0.05 < np.mean(nees) < 3.0  # one common height error: NEES/dof about (δ/σ)², honest in the mean
+    z = err[:, 2] / np.sqrt(tr.cov_m2[:, 2, 2])
+    assert np.all(np.abs(z) < 4.0)
