@@ -77,7 +77,9 @@ def _row(name: str, s: dict, render_s, run_s, status: str) -> list[str]:
         clock_txt = f"rms {clock['rms_error_s'] * 1e3:.0f}"
     nees = "/".join(_f(c.get(k, {}).get("nees_dof_h")) for k in CLASSES)
     return [name, status, str(o.get("n", "–")), _f(o.get("rmse_h_m"), 100), _f(o.get("p95_h_m"), 100),
-            _f(o.get("max_h_m"), 100), _f(o.get("rmse_3d_m"), 100), _f(cov.get("fraction"), 100, 0), nees,
+            _f(o.get("max_h_m"), 100), _f(o.get("rmse_3d_m"), 100),
+            _f(o.get("rmse_h_m", np.nan) / o.get("predicted_rmse_h_m", np.nan), 1, 2),
+            _f(cov.get("fraction"), 100, 0), nees,
             _f(tr.get("recall"), 100, 0), _f(tr.get("median_px"), 1, 2), _f(tr.get("p95_px"), 1, 1),
             _f(mot.get("mota"), 1, 2), _f(mot.get("idf1"), 1, 2), _f(mot.get("hota"), 1, 2), clock_txt,
             _f(b.get("rmse_h_m"), 100), _f(b.get("rmse_h_ours_paired_m"), 100),
@@ -85,7 +87,8 @@ def _row(name: str, s: dict, render_s, run_s, status: str) -> list[str]:
             _f(render_s, 1, 0), _f(run_s, 1, 0)]
 
 
-HEADER = ["member", "status", "epochs", "RMSE h cm", "p95 h cm", "max h cm", "RMSE 3D cm", "coverage %",
+HEADER = ["member", "status", "epochs", "RMSE h cm", "p95 h cm", "max h cm", "RMSE 3D cm", "RMSE / σ-predicted",
+          "coverage %",
           "NEES/dof h 2v/1v/start/end", "trk recall %", "trk med px", "trk p95 px", "MOTA", "IDF1", "HOTA",
           "clock err ms (σ)", "OpenCV RMSE h cm", "ours same epochs cm", "ours/OpenCV", "render s", "run s"]
 

@@ -153,7 +153,9 @@ def _pct(x: np.ndarray, q: float) -> float:
 
 def error_stats(e: EpochErrors) -> dict:
     """Statistics of the scored epochs of ``e`` (those with a person): horizontal RMSE / p95 / max, vertical,
-    3D, mean ENU error (m), NEES/dof 3D and horizontal (mean, median) and the median predicted σ_h (m)."""
+    3D, mean ENU error (m), NEES/dof 3D and horizontal (mean, median), the median predicted σ_h (m) and the
+    horizontal RMSE the stated covariances predict, √mean(σ_e² + σ_n²) (m: the error the member's geometry and
+    the tracker's σ predict, as the adjustment propagates them)."""
     e = e.select(e.person >= 0)
     d = e.error_m
     h = np.hypot(d[:, 0], d[:, 1])
@@ -169,6 +171,8 @@ def error_stats(e: EpochErrors) -> dict:
         "nees_dof_h_median": float(np.nanmedian(n2)) if np.isfinite(n2).any() else float("nan"),
         "sigma_h_median_m":
         float(np.median(np.sqrt(e.cov_m2[:, 0, 0] + e.cov_m2[:, 1, 1]))) if len(e) else float("nan"),
+        "predicted_rmse_h_m":
+        float(np.sqrt(np.mean(e.cov_m2[:, 0, 0] + e.cov_m2[:, 1, 1]))) if len(e) else float("nan"),
     }
 
 
