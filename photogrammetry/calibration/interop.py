@@ -31,6 +31,7 @@ import numpy as np
 from photogrammetry.atomic import atomic_write_text, public_mode
 from photogrammetry.calibration.io_json import FORMAT, load_calibration
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
+from photogrammetry.cameras_io.colmap import camera_from_colmap, colmap_camera_line
 from photogrammetry.errors import InputError
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
@@ -181,18 +182,7 @@ def write_colmap_cameras(path: str | os.PathLike, calibrations: Sequence[Calibra
     """COLMAP ``cameras.txt`` (camera ids 1..n in order); thin-prism/tilted models have no COLMAP twin."""
     lines = ["# Camera list with one line of data per camera:",
              "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]", f"# Number of cameras: {len(calibrations)}"]
-    for cam_id, cal in enumerate(calibrations, start=1):
-        cam = cal.camera
-        if cam.dist.size > 8:
-            raise InputError(f"camera {cam.name!r}: {cam.dist.size} distortion coefficients have no COLMAP model; "
-                             "use the standard or rational model")
-        dist = np.zeros(8)
-        dist[: cam.dist.size] = cam.dist
-        intr = [cam.fx, cam.fy, cam.cx + 0.5, cam.cy + 0.5]
-        model, params = ("OPENCV", intr + dist[:4].tolist()) if not dist[4:].any() else \
-            ("FULL_OPENCV", intr + dist.tolist())
-        lines.append(" ".join([str(cam_id), model, str(cam.width_px), str(cam.height_px)] +
-                              [repr(float(p)) for p in params]))
+    lines += [colmap_camera_line(cam_id, cal.camera) for cam_id, cal in enumerate(calibrations, start=1)]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
@@ -208,26 +198,8 @@ def read_colmap_cameras(path: str | os.PathLike, names: Sequence[str] | None = N
         except (IndexError, ValueError) as exc:
             raise InputError(f"{path}: camera line {i + 1} is not 'ID MODEL WIDTH HEIGHT PARAMS...'") from exc
         name = names[i] if names is not None and i < len(names) else f"camera{cam_id}"
-        if model == "SIMPLE_PINHOLE":
-            fx = fy = p[0]
-            cx, cy, dist = p[1], p[2], np.zeros(5)
-        elif model in ("SIMPLE_RADIAL", "RADIAL"):
-            fx = fy = p[0]
-            cx, cy = p[1], p[2]
-            dist = np.array([p[3], p[4] if model == "RADIAL" else 0.0, 0, 0, 0])
-        elif model == "PINHOLE":
-            fx, fy, cx, cy, dist = *p[:4], np.zeros(5)
-        elif model == "OPENCV":
-            fx, fy, cx, cy = p[:4]
-            dist = np.array(p[4:8] + [0.0])
-        elif model == "FULL_OPENCV":
-            fx, fy, cx, cy = p[:4]
-            dist = np.array(p[4:12])
-            dist = dist[:5] if not dist[5:].any() else dist
-        else:
-            raise InputError(f"{path}: COLMAP model {model!r} not supported; use OPENCV, FULL_OPENCV or PINHOLE")
-        K = np.array([[fx, 0, cx - 0.5], [0, fy, cy - 0.5], [0, 0, 1]])
-        out.append(Calibration(CameraModel(name, width, height, K, dist), {}, 0.0))
+        out.append(Calibration(camera_from_colmap(model, width, height, p, name, f"{path}, camera line {i + 1}"),
+                               {}, 0.0))
     if not out:
         raise InputError(f"{path}: no camera line found")
     return out

@@ -28,6 +28,7 @@ from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings
 from photogrammetry.adjustment.single_view import FIRST_SOLVE_SINGLE_VIEW_S, solve_with_single_views
 from photogrammetry.atomic import atomic_write_text
+from photogrammetry.cameras_io.stereotrack_json import write_poses_json
 from photogrammetry.config import AdjustmentSection, ProjectConfig
 from photogrammetry.observe.head import HEAD_ASYMMETRY_SIGMA_M
 from photogrammetry.pipeline import artifacts
@@ -127,10 +128,7 @@ def variance_factor_test(trajectory_qc: dict, alpha: float, scale: bool) -> dict
 
 
 def _write_poses(path: Path, result: AdjustmentResult) -> None:
-    data = {name: {"T_cam_world": result.T_cam_world[i].tolist(), "pose_cov": result.pose_cov[i].tolist(),
-                   "centre_m": camera_centre_m(result.T_cam_world[i]).tolist()}
-            for i, name in enumerate(result.camera_names)}
-    atomic_write_text(path, json.dumps({"frame": result.frame_label, "cameras": data}, indent=1))
+    write_poses_json(path, result.camera_names, result.T_cam_world, result.frame_label, result.pose_cov)
 
 
 def _write_points(path: Path, result: AdjustmentResult) -> None:
