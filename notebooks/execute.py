@@ -1,6 +1,6 @@
 """Execute the notebooks with nbclient and store them with their outputs (``pip install -e .[notebooks]``).
 
-    python notebooks/execute.py                      # all four, in place
+    python notebooks/execute.py                      # all five, in place
     python notebooks/execute.py 03_static_grid_thesis --workdir out/nb   # one, keeping what it writes
 
 Each notebook runs in a fresh ``python3`` kernel whose current folder is a temporary folder (or
@@ -18,7 +18,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-NAMES = ("01_calibration_table1", "02_demo_trajectory_table2_fig5", "03_static_grid_thesis", "04_tracker_tables")
+NAMES = ("01_calibration_table1", "02_demo_trajectory_table2_fig5", "03_static_grid_thesis", "04_tracker_tables",
+         "meva_triangulate")
 
 
 def execute(nb, workdir: Path, timeout: int = 1800):

@@ -2,7 +2,7 @@
 standard library, stored with the outputs of one top-to-bottom run (tables, figures), and executed with
 nbclient in a ``python3`` kernel in a temporary folder (``notebooks/execute.py``; the ``notebooks`` extra).
 
-Executing 03 (thesis static grid) takes seconds; 01 (calibration, scene render), 02 (pipeline on the demo
+Executing 03 (thesis static grid) and the MEVA notebook takes seconds; 01 (calibration, scene render), 02 (pipeline on the demo
 scene) and 04 (tracker tables) are slow. Without nbclient/ipykernel the executions skip; notebooks reading
 ../shared/data skip without it.
 """
@@ -20,7 +20,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 NOTEBOOKS = REPO / "notebooks"
-NAMES = ("01_calibration_table1", "02_demo_trajectory_table2_fig5", "03_static_grid_thesis", "04_tracker_tables")
+NAMES = ("01_calibration_table1", "02_demo_trajectory_table2_fig5", "03_static_grid_thesis", "04_tracker_tables",
+         "meva_triangulate")
 ALLOWED = {"photogrammetry", "tracking", "georef", "numpy", "matplotlib"} | set(sys.stdlib_module_names)
 
 
@@ -115,6 +116,7 @@ SHOWS = {
     "02_demo_trajectory_table2_fig5": ("Track Frame", "horizontal RMSE"),
     "03_static_grid_thesis": ("largest difference to the thesis output", "mean |error|: DLT", "thesis: mean"),
     "04_tracker_tables": ("| Tracker | Speed [FPS] |", "exit status 0"),
+    "meva_triangulate": ("all       193     1.08     0.28", "exit status 0", "GCP RMSE", "mean shift"),
 }
 FIGURES = {"02_demo_trajectory_table2_fig5": 1, "04_tracker_tables": 1}
 
@@ -159,6 +161,15 @@ def test_static_grid_notebook_runs(shared_data, tmp_path, monkeypatch):
     run_notebook("03_static_grid_thesis", tmp_path, checks=(
         "assert worst < 0.1  # mm: the thesis program's own 3D output\n"
         "assert len(runs) == 10 and len(single) == 23 == len(PUBLISHED)"))
+
+
+@pytest.mark.shared_data
+def test_meva_notebook_runs(shared_data, tmp_path, monkeypatch):
+    monkeypatch.setenv("STEREOTRACK_SHARED_DATA", str(shared_data))
+    run_notebook("meva_triangulate", tmp_path, checks=(
+        "assert rc == 0 and cmp['n_common'] == 82 and net['flagged_observations'] == 0\n"
+        "assert cmp['image_apart']['rms_px'] < cmp['published']['all']['rms_px']"))
+    assert (tmp_path / "meva_xyz.csv").is_file() and (tmp_path / "meva_xyz.csv.json").is_file()
 
 
 @pytest.mark.slow
