@@ -102,22 +102,22 @@ def triangulate_points(cameras: Sequence[PosedCamera], observations: Observation
     cov = np.full((len(ids), 3, 3), np.nan)
     status = np.full(len(ids), "one view", dtype=object)
     x0 = triangulate_dlt(models, Ts, uv) if len(ids) else np.zeros((0, 3))
-    for j in range(len(ids)):
-        rows = np.flatnonzero(point_of_row == j)
+    order = np.argsort(point_of_row, kind="stable")
+    for j, rows in enumerate(np.split(order, np.cumsum(n_views)[:-1]) if len(ids) else []):
         if len(rows) >= 2:
             xyz[j], cov[j], status[j] = _refine(cameras, observations, rows, x0[j])
         elif plane is not None:
             xyz[j], cov[j], status[j] = _on_plane(cameras[observations.camera[rows[0]]], observations.uv_px[rows[0]],
                                                   observations.cov_px2[rows[0]], plane)
     residual = np.full((len(observations), 2), np.nan)
+    solved = np.isin(status, SOLVED)
     for c, cam in enumerate(cameras):
-        rows = np.flatnonzero((observations.camera == c) & np.isin(point_of_row, np.flatnonzero(np.isin(status,
-                                                                                                      SOLVED))))
+        rows = np.flatnonzero((observations.camera == c) & solved[point_of_row])
         if len(rows):
             residual[rows] = observations.uv_px[rows] - cam.project(xyz[point_of_row[rows]])
     sq = np.where(np.isfinite(residual[:, 0]), np.sum(residual**2, axis=1), 0.0)
     rms = np.sqrt(np.bincount(point_of_row, weights=sq, minlength=len(ids)) / np.maximum(n_views, 1))
-    rms[~np.isin(status, SOLVED)] = np.nan
+    rms[~solved] = np.nan
     return TriangulatedPoints(ids, xyz, cov, n_views, rms, status.astype(str), residual)
 
 

@@ -2,9 +2,9 @@
 standard library, stored with the outputs of one top-to-bottom run (tables, figures), and executed with
 nbclient in a ``python3`` kernel in a temporary folder (``notebooks/execute.py``; the ``notebooks`` extra).
 
-Executing 03 (thesis static grid) and the MEVA notebook takes seconds; 01 (calibration, scene render), 02 (pipeline on the demo
-scene) and 04 (tracker tables) are slow. Without nbclient/ipykernel the executions skip; notebooks reading
-../shared/data skip without it.
+Executing 03 (thesis static grid) and the MEVA notebook takes seconds; 01 (calibration, scene render), 02
+(pipeline on the demo scene) and 04 (tracker tables) are slow. Without nbclient/ipykernel the executions skip;
+notebooks reading ../shared/data skip without it.
 """
 
 from __future__ import annotations

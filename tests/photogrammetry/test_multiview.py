@@ -93,3 +93,8 @@ def test_cameras_must_match_the_observations():
     obs = _observe(scene_points(3), 0.0)
     with pytest.raises(InputError, match="are not"):
         triangulate_points(CAMS[:3], obs)
+
+
+def test_no_observations_no_points():
+    res = triangulate_points(CAMS, Observations.empty(NAMES))
+    assert res.xyz.shape == (0, 3) and len(res.status) == 0
