@@ -112,3 +112,41 @@ def test_module_entry_point_error_is_one_line(job):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "missing.csv: image points file not found" in result.stderr
     assert len(result.stderr.splitlines()) == 1
+
+
+@pytest.mark.shared_data
+def test_thesis_static_grid_from_the_cli(shared_data, tmp_path, capsys):
+    """The thesis' 16 cm rig (its calibration saved as our stereo JSON) and its 18 clicked points: the verb gives
+    the optimal two-view points (Hartley–Sturm) within 10 % of their σ and the same grid distance errors."""
+    from photogrammetry.calibration.interop import read_thesis_camera, read_thesis_stereo
+    from photogrammetry.calibration.io_json import save_calibration
+    from photogrammetry.triangulation import triangulate_optimal_two_view
+
+    root = shared_data / "thesis_static_grid_16cm"
+    cams = [read_thesis_camera(root / "calibration" / f"16-{k}.json", str(k)) for k in (1, 2)]
+    stereo = read_thesis_stereo(root / "calibration" / "16stereo.json", *cams)
+    save_calibration(tmp_path / "stereo.json", stereo)
+    points = json.loads((root / "image_points.json").read_text())
+    ids = [f"{g}{i}" for g in ("grid", "wall") for i in sorted(points[g]["points"], key=int)]
+    uv = np.array([[points[g]["points"][i][f"camera{k}_px"] for g in ("grid", "wall")
+                    for i in sorted(points[g]["points"], key=int)] for k in (1, 2)], dtype=float)
+    lines = ["point_id,camera,u_px,v_px"] + [f"{pid},{k + 1},{uv[k, j, 0]},{uv[k, j, 1]}" for j, pid in enumerate(ids)
+                                             for k in range(2)]
+    (tmp_path / "grid.csv").write_text("\n".join(lines) + "\n")
+    cam_args = ["--camera", f"1={tmp_path / 'stereo.json'}", "--camera", f"2={tmp_path / 'stereo.json'}"]
+    assert main(["triangulate", *cam_args, "--points", str(tmp_path / "grid.csv"), "--sigma-px", "1",
+                 "--out", str(tmp_path / "grid_xyz.csv")]) == 0
+    assert "world frame stereo-left; unit m" in (tmp_path / "grid_xyz.csv").read_text().splitlines()[0]
+    rows = _read(tmp_path / "grid_xyz.csv")
+    X = np.array([[float(rows[p][k]) for k in "xyz"] for p in ids])
+    T = [np.eye(4), stereo.T_right_left]
+    optimal = triangulate_optimal_two_view([c.camera for c in cams], T, uv)
+    sigma = np.array([[float(rows[p]["sigma_" + k]) for k in "xyz"] for p in ids])
+    # Hartley–Sturm minimises the error of the undistorted pixels, the verb that of the measured ones: apart by
+    # < 1 mm at ~2 m, under 10 % of the stated σ (depth σ ~4 cm at 1 px on a 16 cm base)
+    assert np.abs(X - optimal).max() < 1e-3 and np.all(np.abs(X - optimal) < 0.1 * sigma)
+    err = [np.linalg.norm(X[a - 1] - X[b - 1]) * 1e3 - d for a, b, d in points["grid"]["true_distances_mm"]["pairs"]]
+    err_opt = [np.linalg.norm(optimal[a - 1] - optimal[b - 1]) * 1e3 - d
+               for a, b, d in points["grid"]["true_distances_mm"]["pairs"]]
+    assert abs(np.mean(np.abs(err)) - np.mean(np.abs(err_opt))) < 0.1  # mm, of a ~20 mm mean error (Table 6.1)
+    assert "18 points: 18 from 2+ views" in capsys.readouterr().out
