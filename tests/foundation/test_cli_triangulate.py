@@ -98,6 +98,8 @@ def test_bad_inputs_one_line_exit_2_nothing_written(job, capsys):
     _fails(["--camera", f"cam0={folder / 'bad.krtd'}"] + cams[2:] + pts + out, "bad.krtd: a KRTD file holds", capsys)
     _fails(cams + pts + out + ["--on-plane", "q=1"], "expected AXIS=VALUE", capsys)
     _fails(["--camera", "cam0"] + cams[2:] + pts + out, "expected NAME=FILE", capsys)
+    _fails(cams + pts + out + ["--image-size", "1920"], "expected WIDTHxHEIGHT", capsys)
+    _fails(cams + cams[:2] + pts + out, "--camera cam0: given twice", capsys)
     write_anipose(folder / "a.toml", [CAMS[0]], units="mm")
     write_opencv(folder / "b.yml", CAMS[1])  # states world_unit m
     _fails(["--camera", f"cam0={folder / 'a.toml'}", "--camera", f"cam1={folder / 'b.yml'}"] + cams[4:] + pts + out,

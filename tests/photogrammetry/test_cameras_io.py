@@ -126,3 +126,22 @@ def test_one_camera_json_without_pose_names_the_fix(tmp_path):
     save_calibration(tmp_path / "left.json", Calibration(ring(1)[0].camera, {}, 0.3))
     with pytest.raises(InputError, match="poses.json"):
         read_camera("left", [tmp_path / "left.json"])
+
+
+def test_opencv_rotation_matrix_and_T_keys_without_image_size(tmp_path):
+    """``R`` (3x3) + ``T`` instead of rvec/tvec, no image size (from the principal point), written by cv2."""
+    import cv2
+
+    cam = ring(1)[0]
+    fs = cv2.FileStorage(str(tmp_path / "c.xml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", cam.camera.K)
+    fs.write("distortion_coefficients", cam.camera.dist)
+    fs.write("R", cam.T_cam_world[:3, :3])
+    fs.write("T", cam.T_cam_world[:3, 3].reshape(3, 1))
+    fs.release()
+    back = read_camera("c", [tmp_path / "c.xml"])
+    _same_projection(cam, back)
+    assert back.world_unit is None and back.camera.size == size_from_principal_point(cam.camera.K)
+    write_opencv(tmp_path / "i.yml", cam, tmp_path / "e.yml")
+    with pytest.raises(InputError, match="'camera_matrix' is also in"):
+        read_camera("c", [tmp_path / "i.yml", tmp_path / "c.xml"])
