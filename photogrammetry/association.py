@@ -3,7 +3,10 @@
 Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every
 (left track, right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the
 stereo calibration) over their paired epochs; tracks are matched one-to-one by the Hungarian method
-(``scipy.optimize.linear_sum_assignment``) among pairs under the gate. A matched pair's epochs share one point
+(``scipy.optimize.linear_sum_assignment``) among pairs under the gate with at least ``MIN_PAIRED_EPOCHS``
+epochs under it: one or two epochs on an epipolar line prove little when many tracks share the views (the
+gate's band of a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence
+about that often, per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs share one point
 id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the gate, and any
 epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left unmatched get
 fresh ids above every left id.
@@ -37,6 +40,7 @@ from photogrammetry.observations import Observations
 from photogrammetry.observe.one_person import PersonGeometry, one_person_test
 from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
 
+MIN_PAIRED_EPOCHS = 3  # epochs under the gate a pair needs (module docstring; ``observe.switches.SWITCH_RUN``)
 INTERPOLATE_MAX_FRAMES = 2.5  # rows further from the left exposure than this (frame intervals) are not used
 
 
@@ -208,7 +212,7 @@ def associate(
                     continue
                 reasons_of[(la, rb)] = reasons
             dist_of[(la, rb)] = (np.array(pl), np.array(pr), np.where(ok, d, np.inf))
-            if np.median(d) <= gate_px:
+            if np.median(d) <= gate_px and np.sum(d <= gate_px) >= MIN_PAIRED_EPOCHS:
                 cost[a, b] = float(np.median(d))
     finite = np.where(np.isfinite(cost), cost, 1e9)
     ra, cb = linear_sum_assignment(finite) if cost.size else (np.zeros(0, int), np.zeros(0, int))
