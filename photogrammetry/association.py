@@ -164,6 +164,7 @@ def associate(
     tolerance_s: float | None = None,
     geometry: PersonGeometry | None = None,
     model_sigma_px: float = 0.0,
+    apart: frozenset[tuple[int, int]] = frozenset(),
 ) -> Association:
     """Associate the left and right cameras' tracks (see the module docstring).
 
@@ -173,6 +174,7 @@ def associate(
         gate_px: largest symmetric epipolar distance of a match (px).
         tolerance_s: largest time difference of paired epochs; default: half the left camera's median frame
             interval.
+        apart: (left id, right id) pairs known to be two people (``observe.switches``): never matched.
     Raises InputError on mismatched camera names or a non-positive gate.
     """
     if (left.camera, right.camera) != (stereo.left.camera.name, stereo.right.camera.name):
@@ -196,6 +198,8 @@ def associate(
     for a, la in enumerate(left_ids.tolist()):
         rows_l = np.flatnonzero(left.track_id == la)
         for b, rb in enumerate(right_ids.tolist()):
+            if (la, rb) in apart:
+                continue
             rows_r = np.flatnonzero(right.track_id == rb)
             by_t = {t: r for t, r in zip(right.t_s[rows_r].tolist(), rows_r.tolist())}
             pl = [r for r in rows_l.tolist() if by_t.get(t_right_of_left.get(left.t_s[r])) is not None]

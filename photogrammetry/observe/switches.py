@@ -45,15 +45,15 @@ class Cut:
         return {"camera": self.camera, "track": self.track, "t_s": round(self.t_s, 4), "new_track": self.new_track}
 
 
-def switch_times(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_gate_px: float,
-                 run: int = SWITCH_RUN) -> list[float]:
-    """Cut times (s) of one pair from its paired epochs' sorted left times and epipolar distances (px, inf: the
-    one-person tests failed): around every run of switch (module docstring), the midpoints to the epoch before
-    it and after it."""
+def switch_runs(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_gate_px: float,
+                run: int = SWITCH_RUN) -> list[tuple[float | None, float | None, float]]:
+    """The switches of one pair from its paired epochs' sorted left times and epipolar distances (px, inf: the
+    one-person tests failed): per run of switch (module docstring), the cut times (s) before and after it (the
+    midpoints to the epoch before and after; None at the pair's first / last epoch) and its first epoch's time."""
     t = np.asarray(t_s, dtype=float)
     d = np.asarray(distance_px, dtype=float)
     ok = d <= gate_px
-    cuts: list[float] = []
+    runs: list[tuple[float | None, float | None, float]] = []
     k = 0
     while k < len(ok):
         if ok[k]:
@@ -64,12 +64,17 @@ def switch_times(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_
             end += 1
         clear = int(np.sum(d[k:end] > wide_gate_px))
         if end - k >= run and (k == 0 or end == len(ok) or clear >= run):
-            if k > 0:
-                cuts.append(0.5 * (t[k - 1] + t[k]))
-            if end < len(ok):
-                cuts.append(0.5 * (t[end - 1] + t[end]))
+            runs.append((0.5 * (t[k - 1] + t[k]) if k > 0 else None,
+                         0.5 * (t[end - 1] + t[end]) if end < len(ok) else None, float(t[k])))
         k = end
-    return cuts
+    return runs
+
+
+def switch_times(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_gate_px: float,
+                 run: int = SWITCH_RUN) -> list[float]:
+    """The cut times (s) of ``switch_runs``, in time order."""
+    return [c for before, after, _ in switch_runs(t_s, distance_px, gate_px, wide_gate_px, run)
+            for c in (before, after) if c is not None]
 
 
 def cut_tracks(tracks: CameraTracks, cuts_of: dict[int, list[float]]) -> tuple[CameraTracks, list[Cut]]:
@@ -104,21 +109,35 @@ def cut_bounds(cuts: list[Cut], camera: str) -> dict[int, list[float]]:
 
 def split_switched_pairs(assoc: Association, left: CameraTracks, right: CameraTracks, gate_px: float,
                          wide_gate_px: float, earlier: list[Cut] = (), run: int = SWITCH_RUN
-                         ) -> tuple[CameraTracks, CameraTracks, list[Cut]]:
-    """Both cameras' tracks cut at the switches of ``assoc``'s matched pairs (``switch_times``; ``gate_px`` the
+                         ) -> tuple[CameraTracks, CameraTracks, list[Cut], set[tuple[int, int]]]:
+    """Both cameras' tracks cut at the switches of ``assoc``'s matched pairs (``switch_runs``; ``gate_px`` the
     association's gate), and each matched track where its partner was cut before (``earlier``: a piece that
-    begins or ends inside its partner's life, its partner's rest may be another piece's); no cut: the inputs
-    unchanged and an empty list."""
+    begins or ends inside its partner's life, its partner's rest may be another piece's). Returns the tracks,
+    the cuts made and the (left piece, right piece) pairs that hold a switch's failing run: the evidence says
+    they are two people, so they must not be paired again. No cut: the inputs, an empty list and set."""
     left_cuts: dict[int, list[float]] = {}
     right_cuts: dict[int, list[float]] = {}
+    firsts: dict[tuple[int, int], list[float]] = {}
     bounds_left, bounds_right = cut_bounds(list(earlier), left.camera), cut_bounds(list(earlier), right.camera)
     for (la, rb), (t, d) in (assoc.pair_epochs or {}).items():
-        times = switch_times(t, d, gate_px, wide_gate_px, run) + bounds_left.get(la, []) + bounds_right.get(rb, [])
+        runs = switch_runs(t, d, gate_px, wide_gate_px, run)
+        times = [c for before, after, _ in runs for c in (before, after) if c is not None]
+        times += bounds_left.get(la, []) + bounds_right.get(rb, [])
         if times:
             left_cuts[la] = times
             right_cuts[rb] = times
+        if runs:
+            firsts[(la, rb)] = [first for _, _, first in runs]
     if not left_cuts:
-        return left, right, []
-    left, cl = cut_tracks(left, left_cuts)
-    right, cr = cut_tracks(right, right_cuts)
-    return left, right, cl + cr
+        return left, right, [], set()
+    cut_left, cl = cut_tracks(left, left_cuts)
+    cut_right, cr = cut_tracks(right, right_cuts)
+    apart = {(_piece_at(left, cut_left, la, tf), _piece_at(right, cut_right, rb, tf))
+             for (la, rb), times in firsts.items() for tf in times}
+    return cut_left, cut_right, cl + cr, apart
+
+
+def _piece_at(before: CameraTracks, after: CameraTracks, track: int, t_s: float) -> int:
+    """The id, after cutting, of ``track``'s row nearest in time to ``t_s`` (cutting keeps the rows' order)."""
+    rows = np.flatnonzero(before.track_id == track)
+    return int(after.track_id[rows[np.argmin(np.abs(before.t_s[rows] - t_s))]])

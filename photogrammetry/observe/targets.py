@@ -89,13 +89,15 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     sigma_px = model_error_px(first.observations, stereo)
     gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
-    cuts = list(jumps["cuts"])
+    cuts, apart = list(jumps["cuts"]), set()
     for _ in range(SWITCH_ROUNDS):
-        left, right, new = split_switched_pairs(assoc, left, right, gate_px, GATE_FIRST_PX, cuts)
+        left, right, new, two_people = split_switched_pairs(assoc, left, right, gate_px, GATE_FIRST_PX, cuts)
         if not new:
             break
         cuts += new
-        assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
+        apart |= two_people
+        assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px,
+                          apart=frozenset(apart))
     obs, lone = drop_lone_non_persons(assoc, left, right, stereo, geometry)
     head = None
     if point == "head":

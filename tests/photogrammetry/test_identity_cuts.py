@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from photogrammetry.association import CameraTracks
+from photogrammetry.association import CameraTracks, associate
 from photogrammetry.observe.jumps import WALKER_MAX_SPEED_M_S, ground_points, jump_cuts_and_outliers
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.switches import cut_tracks, switch_times
@@ -144,3 +144,16 @@ def test_a_right_tracker_that_swaps_two_people_gives_pieces_that_pair_with_their
     assert all(left_person[p] == right_person[p] for p in both)
     cuts = summary["switch_cuts"] + (summary["jumps"]["cuts"] if with_ground else [])
     assert cuts, "the swap must be found"
+
+
+def test_pieces_known_to_be_two_people_are_never_paired():
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(6)
+    n = 30
+    t = np.arange(n) * 0.2
+    a = np.column_stack([-1.2 + 0.3 * t, np.full(n, 9.0), np.full(n, 1.0)])
+    every = np.ones(n, bool)
+    left = _tracks(rig, "left", [(1, a, every)], t, rng)
+    right = _tracks(rig, "right", [(5, a, every)], t, rng)
+    assert [(la, rb) for la, rb, _ in associate(left, right, rig.stereo).pairs] == [(1, 5)]
+    assert associate(left, right, rig.stereo, apart=frozenset({(1, 5)})).pairs == ()
