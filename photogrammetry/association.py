@@ -1,15 +1,15 @@
 """Stereo association of two cameras' per-camera tracks into target rows of ``Observations``.
 
-Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every
-(left track, right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the
-stereo calibration) over their paired epochs; tracks are matched one-to-one by the Hungarian method
-(``scipy.optimize.linear_sum_assignment``) among pairs under the gate with at least ``MIN_PAIRED_EPOCHS``
-epochs under it: one or two epochs on an epipolar line prove little when many tracks share the views (the
-gate's band of a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence
-about that often, per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs share one point
-id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the gate, and any
-epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left unmatched get
-fresh ids above every left id.
+Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every (left
+track, right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the stereo
+calibration) over their paired epochs; tracks are matched one-to-one by the Hungarian method
+(``scipy.optimize.linear_sum_assignment``) among pairs under the gate with at least ``MIN_PAIRED_EPOCHS`` epochs
+under it: one or two epochs on an epipolar line prove little when many tracks share the views (the gate's band of
+a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often,
+per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs
+share one point id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the
+gate, and any epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left
+unmatched get fresh ids above every left id.
 
 With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
 person (``photogrammetry.observe.one_person``: the rays meet at a body-centre height above the ground, the
