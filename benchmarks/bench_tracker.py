@@ -1,14 +1,21 @@
 """Speed and memory of the human tracker on one core, as ratios to decode-only in the same run.
 
-Run: ``.venv/bin/python -m benchmarks.bench_tracker [--frames N] [--long-frames M]``.
+Run: ``.venv/bin/python -m benchmarks.bench_tracker [--frames N] [--long-frames M] [--presets A,B]``.
 
 1. For 1024x768 and 640x480: a synthetic MJPG clip (textured walker on a noisy textured background) is
    written to a temporary folder; decode-only frames/s (``tracking.video.iter_frames``) and tracker frames/s
    (decode + ``HumanTracker.process``) are measured with OpenCV limited to one thread; the table gives both
    and the tracker-only rate (decode time subtracted). The goal is >= 80 tracker frames/s at 1024x768.
    ``track_video`` frames/s adds what the pipeline also pays: the background bootstrapped from the file.
-2. Memory: the tracker runs over ``--long-frames`` generated frames (default 6000 = 10 minutes at 10 fps)
-   without a file; the peak traced allocation of each quarter is printed: flat means streaming.
+2. Paper presets (``stereotrack`` demo presets, 1024x768, rendered or taken from the scene cache,
+   ``photogrammetry.scene.cached_render``, seed 0, 20 s): the left camera's video replayed end to end for
+   ``--long-frames`` frames (default 10 000; frame index and time go on across the joins, so every join is a jump
+   of the people the tracker must survive). Decode-only frames/s of the same stream, then the tracker the pipeline
+   runs (``prepared_tracker`` with the pipeline's settings from a default ``[tracking]`` section: background
+   bootstrapped, person size warmed up; not timed) fed that stream, rows kept as ``track_video`` keeps them.
+   Frames/s by wall time and by CPU time (``time.process_time``: all threads, i.e. one core's worth), the
+   ratio to decode-only, and the process's resident memory (``VmRSS``) before the first frame, at the middle
+   and at the end: flat means streaming (the tracks table itself grows by about 100 bytes per row).
 """
 
 from __future__ import annotations
@@ -16,14 +23,18 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
-import tracemalloc
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from tracking.human.tracker import HumanTracker, HumanTrackerSettings, track_video
-from tracking.video import Frame, iter_frames
+from photogrammetry.config import TrackingSection
+from photogrammetry.pipeline.stage_track import tracker_settings
+from photogrammetry.scene import cached_render
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings, prepared_tracker, track_video
+from tracking.human.tracks_io import RowBuffer
+from tracking.video import Frame, iter_frames, probe_video
 
 
 class WalkerClip:
@@ -81,25 +92,52 @@ def speed(width: int, height: int, n: int, folder: Path) -> tuple[float, float, 
     return n / decode_s, n / total_s, n / max(total_s - decode_s, 1e-9), n / video_s
 
 
-def memory(n: int, width: int = 640, height: int = 480) -> list[float]:
-    clip = WalkerClip(width, height, seed=1)
-    tracker = HumanTracker(width, height, HumanTrackerSettings(), background_image=clip.bg)
-    peaks = []
-    tracemalloc.start()
-    quarter = max(1, n // 4)
-    for k in range(n):
-        tracker.process(Frame(k, k / 10.0, clip.frame(k)))
-        if (k + 1) % quarter == 0:
-            peaks.append(tracemalloc.get_traced_memory()[1] / 2**20)
-            tracemalloc.reset_peak()
-    tracemalloc.stop()
-    return peaks
+def looped(path: Path, n: int) -> Iterator[Frame]:
+    """``n`` frames of a video replayed end to end; index and time (s) go on across the joins."""
+    fps = probe_video(path).fps
+    k = 0
+    while k < n:
+        for frame in iter_frames(path):
+            if k >= n:
+                return
+            yield Frame(k, k / fps, frame.image)
+            k += 1
+
+
+def rss_mib() -> float:
+    """Resident memory of this process (MiB, ``/proc/self/status``)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def preset_run(preset: str, n: int) -> dict:
+    """Decode-only and tracker frames/s (wall and CPU) and RSS (MiB) at frame 0, n/2 and n of a paper preset's
+    left video replayed for n frames (module docstring, item 2)."""
+    video = cached_render(preset, 0, 20.0).root / "video" / "left.avi"
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in looped(video, n):
+        pass
+    decode = (n / (time.perf_counter() - t0), n / (time.process_time() - c0))
+    tracker = prepared_tracker(video, tracker_settings(TrackingSection()))
+    buf, rss = RowBuffer(), [rss_mib()]
+    t0, c0 = time.perf_counter(), time.process_time()
+    for frame in looped(video, n):
+        buf.extend(tracker.process(frame).rows)
+        if frame.index + 1 in (n // 2, n):
+            rss.append(rss_mib())
+    track = (n / (time.perf_counter() - t0), n / (time.process_time() - c0))
+    if not len(buf.table()):
+        raise SystemExit(f"bench_tracker: the tracker found nothing in {preset}; the benchmark is invalid")
+    return {"decode": decode, "track": track, "rss": rss, "rows": len(buf.table())}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200, help="frames per speed clip")
-    ap.add_argument("--long-frames", type=int, default=6000, help="frames of the memory run (0 skips it)")
+    ap.add_argument("--long-frames", type=int, default=10000, help="frames of each preset run (0 skips them)")
+    ap.add_argument("--presets", default="paper-track1,paper-track2", help="demo presets of the long runs")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     print(f"{'size':>9s} {'decode fps':>10s} {'tracker fps':>11s} {'tracker-only fps':>16s} {'ratio':>6s} "
@@ -110,9 +148,13 @@ def main() -> None:
             print(f"{w:4d}x{h:<4d} {dec:10.0f} {trk:11.0f} {only:16.0f} {trk / dec:6.2f} "
                   f"{video:15.0f} {video / dec:6.2f}", flush=True)
     if args.long_frames:
-        peaks = memory(args.long_frames)
-        print("peak traced MiB per quarter of a", args.long_frames, "frame run (640x480):",
-              " ".join(f"{p:.1f}" for p in peaks), f"(last/first {peaks[-1] / peaks[0]:.2f})")
+        print(f"paper presets, left camera replayed for {args.long_frames} frames: fps wall / CPU; "
+              "RSS MiB at start / middle / end")
+        for preset in args.presets.split(","):
+            r = preset_run(preset, args.long_frames)
+            (dw, dc), (tw, tc), rss = r["decode"], r["track"], r["rss"]
+            print(f"{preset:13s} decode {dw:5.0f} / {dc:5.0f} | tracker {tw:5.0f} / {tc:5.0f} | ratio {tw / dw:.2f} / "
+                  f"{tc / dc:.2f} | RSS {' / '.join(f'{m:.0f}' for m in rss)} ({r['rows']} rows)", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
 """The people tracker alone on rendered ensemble members: recall and reference-point / head-point px against the truth.
 
-Run: ``.venv/bin/python -m benchmarks.bench_tracker_members MEMBER_DIR... [--cache DIR]`` (cwd the repository; a
-member folder holds ``truth/`` and ``video/{camera}.avi|mp4``, as ``stereotrack scene ensemble`` writes them). Only the
-tracker runs (``track_video`` with the pipeline's settings from a default ``[tracking]`` section, one thread), so a
-member costs seconds instead of the whole chain's minutes; tables are cached per member and camera in ``--cache``
-(delete them after a code change).
+Run: ``.venv/bin/python -m benchmarks.bench_tracker_members MEMBER_DIR... [--cache DIR] [--baseline]`` (cwd the
+repository; a member folder holds ``truth/`` and ``video/{camera}.avi|mp4``, as ``stereotrack scene ensemble`` writes
+them). Only the tracker runs (``track_video`` with the pipeline's settings from a default ``[tracking]`` section, one
+thread), so a member costs seconds instead of the whole chain's minutes; tables are cached per member and camera in
+``--cache`` (delete them after a code change).
 
 Scores, per member and camera and pooled (confirmed rows only, the pipeline's observations):
 
@@ -15,6 +15,14 @@ Scores, per member and camera and pooled (confirmed rows only, the pipeline's ob
   centre (``head_top`` of the trajectory truth lowered by the head radius, 0.105 m for a 1.75 m person, scaled by
   stature) projected and raised by its image radius f r / z: the image of the top of the head. Rows matched to the
   nearest true centroid within 30 px (Hungarian), signed median and |median| / p95 per axis.
+
+``--baseline`` (the crowd members' acceptance: share of wholly visible people detected, frames/s on one core) also
+runs the plain OpenCV script (``tracking.baseline``) on each video in the same run, and times both (the cache is
+then written, never read): per video and pooled, for each side, the share of wholly visible people detected (a
+reported box whose centre lies inside the person's true box, one box per person, Hungarian on the centre distance:
+the same test for both sides; ours on confirmed rows), MOT recall / MOTA / IDF1 of the boxes at IoU 0.5, and
+frames/s by wall time and by CPU time (``time.process_time``, all threads: one core's worth; ours includes the
+background bootstrap and the size warm-up ``track_video`` pays).
 """
 
 from __future__ import annotations
@@ -33,9 +41,10 @@ from photogrammetry.pipeline.evaluation.coverage import wholly_visible
 from photogrammetry.pipeline.evaluation.tracker_score import reference_point_errors, tracker_boxes, truth_boxes
 from photogrammetry.pipeline.stage_track import tracker_settings
 from photogrammetry.scene.truth import load_truth
+from tracking.baseline import run_plain_mog2
 from tracking.human.tracker import track_video
 from tracking.human.tracks_io import read_tracks_csv, write_tracks_csv
-from tracking.mot import mot_metrics
+from tracking.mot import BoxTrack, concat, mot_metrics
 
 HEAD_RADIUS_M = 0.105  # of a 1.75 m person; scaled by stature
 MATCH_PX = 30.0
@@ -68,6 +77,58 @@ def head_errors(table, truth, statures: list[float], camera: str) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+def detected(boxes: BoxTrack, masks: dict[str, np.ndarray], camera: str) -> tuple[int, int]:
+    """(detected, due): wholly visible people of ``camera`` (``coverage.wholly_visible``) with a box whose centre lies
+    inside their true box, one box per person per frame (Hungarian on the distance of the box centre to the true
+    mask centroid)."""
+    sel = (masks["camera"] == camera) & wholly_visible(masks) & np.isfinite(masks["centroid_u"])
+    f = masks["frame"][sel]
+    tc = np.column_stack([masks["centroid_u"][sel], masks["centroid_v"][sel]])
+    tb = np.column_stack([masks[k][sel] for k in ("bbox_x", "bbox_y", "bbox_w", "bbox_h")]).astype(float)
+    centre = boxes.xywh_px[:, :2] + boxes.xywh_px[:, 2:] / 2
+    hit = 0
+    for k in np.unique(f):
+        rows, est = np.flatnonzero(f == k), centre[boxes.frame == k]
+        if not len(est):
+            continue
+        x, y, w, h = (tb[rows][:, i:i + 1] for i in range(4))
+        eu, ev = est[None, :, 0], est[None, :, 1]
+        inside = (eu >= x) & (eu <= x + w) & (ev >= y) & (ev <= y + h)
+        cost = np.where(inside, np.linalg.norm(tc[rows][:, None] - est[None], axis=2), 1e9)
+        hit += int(inside[linear_sum_assignment(cost)].sum())
+    return hit, int(sel.sum())
+
+
+class Side:
+    """One tracker's pooled scores over the videos of a ``--baseline`` run."""
+
+    def __init__(self, name: str) -> None:
+        self.name, self.hit, self.due, self.frames, self.wall_s, self.cpu_s = name, 0, 0, 0, 0.0, 0.0
+        self.pairs: list[tuple[BoxTrack, BoxTrack]] = []
+
+    def add(self, boxes: BoxTrack, truth, camera: str, frames: int, wall_s: float, cpu_s: float) -> str:
+        hit, due = detected(boxes, truth.masks, camera)
+        pair = (truth_boxes(truth.masks, camera), boxes)
+        self.pairs.append(pair)
+        self.hit, self.due, self.frames = self.hit + hit, self.due + due, self.frames + frames
+        self.wall_s, self.cpu_s = self.wall_s + wall_s, self.cpu_s + cpu_s
+        return self._line(hit, due, mot_metrics(*pair), frames / wall_s, frames / cpu_s)
+
+    def pooled(self) -> str:
+        return self._line(self.hit, self.due, mot_metrics(*concat(self.pairs)), self.frames / self.wall_s,
+                          self.frames / self.cpu_s)
+
+    def _line(self, hit: int, due: int, mot, fps_wall: float, fps_cpu: float) -> str:
+        return (f"{self.name:11s} detected {hit}/{due} = {hit / max(due, 1):.3f} | MOT recall {mot.recall:.3f} MOTA "
+                f"{mot.mota:.3f} IDF1 {mot.idf1:.3f} | fps wall {fps_wall:.1f} CPU {fps_cpu:.1f}")
+
+
+def _timed(fn, *args):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
 def _axes(e: np.ndarray) -> str:
     if not len(e):
         return "-"
@@ -79,8 +140,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("members", type=Path, nargs="+", help="ensemble member folders (truth/, video/)")
     ap.add_argument("--cache", type=Path, default=None, help="folder for the tracks tables (default: none kept)")
+    ap.add_argument("--baseline", action="store_true",
+                    help="also run the plain OpenCV baseline in the same run and time both (see the docstring)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
+    ours_side, base_side = Side("stereotrack"), Side("plain MOG2")
     settings = tracker_settings(TrackingSection())
     pooled_px, pooled_head, due = [], [], 0
     print("member camera: recall (hit/due) | centroid median/p95 px | MOTA IDF1 | head point: u, v signed median/"
@@ -90,13 +154,17 @@ def main(argv: list[str] | None = None) -> int:
         statures = [p["look"]["height_m"] for p in json.loads((member / "scene.json").read_text())["spec"]["people"]]
         for camera in sorted(set(truth.masks["camera"].tolist())):
             cached = args.cache / member.name / f"tracks_{camera}.csv" if args.cache else None
-            if cached is not None and cached.is_file():
+            video = next(p for p in sorted((member / "video").glob(f"{camera}.*")) if p.suffix != ".csv")
+            if cached is not None and cached.is_file() and not args.baseline:
                 table = read_tracks_csv(cached)
             else:
-                video = next(p for p in sorted((member / "video").glob(f"{camera}.*")) if p.suffix != ".csv")
-                t0 = time.perf_counter()
-                table, _ = track_video(video, settings)
-                print(f"  ({member.name} {camera}: tracked in {time.perf_counter() - t0:.1f} s)", flush=True)
+                (table, reader), wall_s, cpu_s = _timed(track_video, video, settings)
+                print(f"  ({member.name} {camera}: tracked in {wall_s:.1f} s)", flush=True)
+                if args.baseline:
+                    print(f"  {member.name} {camera} " + ours_side.add(tracker_boxes(table), truth, camera,
+                                                                     reader.frames_read, wall_s, cpu_s))
+                    (boxes, n), wall_s, cpu_s = _timed(run_plain_mog2, video)
+                    print(f"  {member.name} {camera} " + base_side.add(boxes, truth, camera, n, wall_s, cpu_s))
                 if cached is not None:
                     cached.parent.mkdir(parents=True, exist_ok=True)
                     write_tracks_csv(table, cached)
@@ -112,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     med, p95 = (np.median(px), np.percentile(px, 95)) if len(px) else (float("nan"), float("nan"))
     print(f"pooled: recall {len(px)}/{due} = {len(px) / max(due, 1):.3f} | centroid median {med:.2f} p95 {p95:.1f} px"
           f" | head ({len(head)} rows) {_axes(head)}")
+    if args.baseline:
+        print("pooled, same run:\n  " + ours_side.pooled() + "\n  " + base_side.pooled())
     return 0
 
 

@@ -546,21 +546,17 @@ def _mjpg_samples(path: str | os.PathLike, info: VideoInfo, start: int, stop: in
         cap.release()
 
 
-def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
-                background_image: np.ndarray | None = None, start: int = 0, stop: int | None = None,
-                on_frame: Callable[[Frame, FrameResult], None] | None = None) -> tuple[TracksTable, VideoReader]:
-    """Track the people of one video; returns the tracks table and the (finished) reader.
-
-    The reader tells whether the video was truncated (``reader.truncated``, ``reader.damage``); ``on_frame``
-    is called with every frame and its result (overlays, progress). Memory is flat in the video length apart
-    from the table itself (about 100 bytes per row). Raises ``InputError`` for unreadable video.
-
-    Before tracking, the first ``settings.size_warmup_s`` seconds are tracked once to learn the expected person size
-    (``HumanTrackerSettings.size_warmup_s``); that pass writes no rows and calls no ``on_frame``.
-    """
+def prepared_tracker(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
+                     background_image: np.ndarray | None = None, start: int = 0,
+                     stop: int | None = None) -> HumanTracker:
+    """The tracker ``track_video`` runs over frames [start, stop) of a video, before its first frame: the background
+    bootstrapped from the file (``bootstrap_background``) unless given, and the expected person size learned in a
+    warm-up pass over the first ``settings.size_warmup_s`` seconds (``HumanTrackerSettings.size_warmup_s``; the pass
+    writes no rows). Raises ``InputError`` for unreadable video or a background image of another size."""
     settings = settings or HumanTrackerSettings()
-    reader = VideoReader(path, start=start, stop=stop)
-    info = reader.info
+    probe = VideoReader(path, start=start, stop=stop)
+    info = probe.info
+    probe.close()
     if background_image is not None and background_image.shape != (info.height_px, info.width_px, 3):
         raise InputError(f"{path}: background image is {background_image.shape[1::-1]}, the video is "
                          f"{info.width_px}x{info.height_px}")
@@ -574,7 +570,23 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
         for frame in VideoReader(path, start=start, stop=warm_stop):
             warm.process(frame)
         person_size = warm.person_size
-    tracker = HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
+    return HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
+
+
+def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
+                background_image: np.ndarray | None = None, start: int = 0, stop: int | None = None,
+                on_frame: Callable[[Frame, FrameResult], None] | None = None) -> tuple[TracksTable, VideoReader]:
+    """Track the people of one video; returns the tracks table and the (finished) reader.
+
+    The reader tells whether the video was truncated (``reader.truncated``, ``reader.damage``); ``on_frame``
+    is called with every frame and its result (overlays, progress). Memory is flat in the video length apart
+    from the table itself (about 100 bytes per row). Raises ``InputError`` for unreadable video.
+
+    The tracker is ``prepared_tracker``'s: background bootstrapped, expected person size learned in a warm-up pass
+    over the first ``settings.size_warmup_s`` seconds (that pass writes no rows and calls no ``on_frame``).
+    """
+    tracker = prepared_tracker(path, settings, background_image=background_image, start=start, stop=stop)
+    reader = VideoReader(path, start=start, stop=stop)
     buf = RowBuffer()
     for frame in reader:
         result = tracker.process(frame)
@@ -582,4 +594,3 @@ def track_video(path: str | os.PathLike, settings: HumanTrackerSettings | None =
         if on_frame is not None:
             on_frame(frame, result)
     return buf.table(), reader
-
