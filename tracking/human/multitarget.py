@@ -234,22 +234,7 @@ class MultiTargetTracker:
         self._merge_claims: set[int] = set()
         if nt == 0 or nd == 0:
             return []
-        cost = np.full((nt, nd), _BIG)
-        for i, tr in enumerate(self.tracks):
-            dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
-            for j in range(nd):
-                if (tr.state == LOST and det.clipped[j]
-                        and det.area_px[j] < s.reacquire_min_area * tr.full_area_px):
-                    continue  # a sliver at the border (a foot entering) is no evidence that the lost person is back
-                S = self._innovation_cov(tr, self.measurement_cov(tr, det, j))
-                r = det.centroid_px[j] - tr.x[:2]
-                if (tr.full_hits >= 5 and det.area_px[j] < tr.full_area_px
-                        and np.any(np.abs(r) > 0.5 * tr.full_wh_px + 3 * np.sqrt(np.diag(tr.P[:2, :2])))):
-                    continue  # a part of a person lies inside their box (the large σ of a partial view allows more)
-                d2 = float(r @ np.linalg.solve(S, r))
-                if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
-                    continue
-                cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
+        cost = self._cost_matrix(det, t_s)
         # merged blobs: a detection in the gate of an established track and much larger than it (two people,
         # a person and a distractor), or whose box holds the predicted positions of several established tracks (a
         # camouflaged person adds little area), updates no track; its tracks coast and it gives birth to nothing
@@ -287,6 +272,43 @@ class MultiTargetTracker:
                     if sub[a, b] < _BIG:
                         pairs.append((left[a], free[b]))
         return pairs
+
+    def _cost_matrix(self, det: Detections, t_s: float) -> np.ndarray:
+        """(tracks, detections) association cost (module docstring), ``_BIG`` outside the gates. Every pair's innovation
+        covariance S = P + R + gait (``_innovation_cov`` with ``measurement_cov``) is formed at once as 2 x 2 arrays:
+        numpy over the pairs, no Python loop over them, so a crowd's tracks x detections costs array operations."""
+        s = self.settings
+        tr = self.tracks
+        P = np.array([t.P[:2, :2] for t in tr])  # (nt, 2, 2)
+        x = np.array([t.x[:2] for t in tr])
+        gait = np.array([self.gait_var_px2(t) for t in tr])
+        full_area = np.array([t.full_area_px for t in tr])
+        full_wh = np.array([t.full_wh_px for t in tr])
+        full_hits = np.array([t.full_hits for t in tr])
+        established = np.array([t.established for t in tr])
+        lost = np.array([t.state == LOST for t in tr])
+        dt_seen = np.maximum(t_s - np.array([t.last_seen_t_s for t in tr]), 1e-3)
+        area, wh, clipped = det.area_px, det.bbox_xywh_px[:, 2:], det.clipped
+        # measurement_cov for every pair: the blob's covariance plus the area-excess term of established tracks
+        ref = np.where(established & (full_hits >= 5), full_area, 0.0)[:, None]  # (nt, 1)
+        excess = np.where(ref > 0, np.maximum(0.0, np.abs(area[None] / np.where(ref > 0, ref, 1.0) - 1.0)
+                                              - s.area_deadband), 0.0)
+        half = np.maximum(wh[None], full_wh[:, None]) / 2  # (nt, nd, 2)
+        S = P[:, None] + det.cov_px2[None] + gait[:, None, None, None] * np.eye(2)
+        S[..., 0, 0] += (excess * half[..., 0]) ** 2
+        S[..., 1, 1] += (excess * half[..., 1]) ** 2
+        r = det.centroid_px[None] - x[:, None]  # (nt, nd, 2)
+        a, b, d = S[..., 0, 0], 0.5 * (S[..., 0, 1] + S[..., 1, 0]), S[..., 1, 1]
+        det_s = a * d - b * b
+        d2 = (d * r[..., 0] ** 2 - 2 * b * r[..., 0] * r[..., 1] + a * r[..., 1] ** 2) / det_s
+        sliver = lost[:, None] & clipped[None] & (area[None] < s.reacquire_min_area * full_area[:, None])
+        sd = np.sqrt(np.stack([P[:, 0, 0], P[:, 1, 1]], axis=1))  # (nt, 2)
+        part = ((full_hits >= 5)[:, None] & (area[None] < full_area[:, None])
+                & np.any(np.abs(r) > 0.5 * full_wh[:, None] + 3 * sd[:, None], axis=2))
+        far = np.hypot(r[..., 0], r[..., 1]) > s.max_speed_px_s * dt_seen[:, None] + 3 * np.sqrt(a + d)
+        ok = ~sliver & ~part & (d2 <= s.gate_chi2) & ~far
+        cost = d2 + np.log(np.where(ok, det_s, 1.0)) + np.where(established, 0.0, 5.0)[:, None]
+        return np.where(ok, cost, _BIG)
 
     def _claimed_by_merge(self, di: int) -> bool:
         return di in self._merge_claims

@@ -265,34 +265,53 @@ def group_fragments(boxes_xywh_px: list, fits_one) -> list[list[int]]:
     groups join when ``fits_one(union box)`` is not False (``PersonSizeModel.fits_one``; None, no model: one
     silhouette, as one cluster was before). Returns lists of indices into ``boxes_xywh_px``.
 
-    Greedy agglomeration over the k fragments of one region: O(k³) box operations, k is a handful."""
-    groups = [[i] for i in range(len(boxes_xywh_px))]
+    Greedy agglomeration over the k fragments of one region: each step joins the pair of least gap whose union fits
+    (ties: the first pair in index order). The gaps are a k x k array updated by one row per join, and a pair whose
+    union did not fit is not asked again until one of its groups changes, so a crowd's region of many fragments costs
+    array operations and about one ``fits_one`` per pair, not a Python loop over all pairs at every join."""
+    k = len(boxes_xywh_px)
+    groups = [[i] for i in range(k)]
     gbox = [tuple(float(v) for v in b) for b in boxes_xywh_px]
-    while len(groups) > 1:
-        best = None
-        for i in range(len(groups)):
-            for j in range(i + 1, len(groups)):
-                g = _box_gap(gbox[i], gbox[j])
-                if best is None or g < best[0]:
-                    u = _union(gbox[i], gbox[j])
-                    if fits_one(u) is not False:
-                        best = (g, i, j, u)
-        if best is None:
+    if k < 2:
+        return groups
+    xyxy = np.array([(x, y, x + w, y + h) for x, y, w, h in gbox])
+    gaps = _gap_matrix(xyxy, xyxy)
+    gaps[np.tril_indices(k)] = np.inf  # pairs (i, j), i < j
+    refused = np.zeros((k, k), bool)
+    alive = np.ones(k, bool)
+    while True:
+        cand = np.where(refused | ~alive[:, None] | ~alive[None], np.inf, gaps)
+        order = np.argsort(cand, axis=None, kind="stable")  # least gap first, row-major among ties
+        joined = False
+        for flat in order:
+            i, j = divmod(int(flat), k)
+            if not np.isfinite(cand[i, j]):
+                break
+            u = _union(gbox[i], gbox[j])
+            if fits_one(u) is False:
+                refused[i, j] = True
+                continue
+            groups[i] = groups[i] + groups[j]
+            gbox[i], alive[j] = u, False
+            xyxy[i] = (u[0], u[1], u[0] + u[2], u[1] + u[3])
+            g = _gap_matrix(xyxy[i:i + 1], xyxy)[0]
+            gaps[i, i + 1:], gaps[:i, i] = g[i + 1:], g[:i]
+            refused[i, :], refused[:, i] = False, False
+            joined = True
             break
-        _, i, j, u = best
-        groups[i] = groups[i] + groups[j]
-        gbox[i] = u
-        del groups[j], gbox[j]
-    return groups
+        if not joined:
+            return [g for g, a in zip(groups, alive) if a]
+
+
+def _gap_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)) gaps of (x0, y0, x1, y1) boxes: the larger of the horizontal and vertical gap, 0 if they
+    overlap on both axes."""
+    gx = np.maximum(0.0, np.maximum(a[:, None, 0], b[None, :, 0]) - np.minimum(a[:, None, 2], b[None, :, 2]))
+    gy = np.maximum(0.0, np.maximum(a[:, None, 1], b[None, :, 1]) - np.minimum(a[:, None, 3], b[None, :, 3]))
+    return np.maximum(gx, gy)
 
 
 def _union(a, b) -> tuple[float, float, float, float]:
     x0, y0 = min(a[0], b[0]), min(a[1], b[1])
     x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
     return (x0, y0, x1 - x0, y1 - y0)
-
-
-def _box_gap(a, b) -> float:
-    gx = max(0.0, max(a[0], b[0]) - min(a[0] + a[2], b[0] + b[2]))
-    gy = max(0.0, max(a[1], b[1]) - min(a[1] + a[3], b[1] + b[3]))
-    return max(gx, gy)
