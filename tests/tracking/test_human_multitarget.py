@@ -338,3 +338,29 @@ def test_a_larger_person_walking_into_a_tracked_persons_gate_is_born_while_that_
             assert far and far[0].detection_index == 0 and not far[0].merged
     near = [tr for tr in mt.tracks if tr.track_id == 2]
     assert near and near[0].state == CONFIRMED and near[0].detection_index == 1
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_still_candidate_is_confirmed_by_appearance_but_not_without_it(seed):
+    """A candidate standing still (no motion: the walker test cannot pass) is confirmed once the people detector
+    called it a person in min_hits frames, after confirm_min_age_s and not before; without that evidence, or with
+    appearance_confirms off, it is rejected at the end of its window."""
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(100, 500, 2)
+    dt = 1.0 / rng.choice([5.0, 10.0, 25.0])
+    s = MultiTargetSettings()
+    off = MultiTargetSettings(appearance_confirms=False)
+    runs = {"person": (True, s), "no evidence": (False, s), "off": (True, off)}
+    for name, (flag, settings) in runs.items():
+        mt = MultiTargetTracker(settings)
+        confirmed_at = None
+        for k in range(int(round(s.confirm_window_s / dt)) + 3):
+            z = [p + rng.normal(0, 0.2, 2)]
+            tracks = mt.step(k * dt, _det(z), [_flow((0.0, 0.0))], [flag])
+            if confirmed_at is None and any(t.state == CONFIRMED for t in tracks):
+                confirmed_at = k * dt
+        if name == "person":
+            assert confirmed_at is not None and confirmed_at >= s.confirm_min_age_s - 1e-9
+            assert confirmed_at <= s.confirm_min_age_s + dt + 1e-9
+        else:
+            assert confirmed_at is None and not any(t.state == CONFIRMED for t in mt.tracks)

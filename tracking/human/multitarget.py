@@ -61,6 +61,10 @@ class MultiTargetSettings:
     confirm_min_age_s: a candidate is judged over at least this long (a slowly swaying bush moves one way for
         half its period); its earlier frames are released as confirmed rows when it is confirmed.
     confirm_window_s: a tentative track not confirmed within this is rejected.
+    appearance_confirms: a candidate whose box the HOG people detector calls a person (``tracking.human.appearance``)
+        in ``min_hits`` of its frames is confirmed without the motion test (after ``confirm_min_age_s``, on a frame
+        that measures it): motion tells a walker from a swaying bush, but a person standing still has none; the
+        detector's shape evidence then stands in for it.
     tentative_max_miss: frames a tentative track may miss before it is dropped.
     reject_zone_s: births are suppressed inside a rejected candidate's box for this long.
     max_coast_s: time without detection before a confirmed track is lost.
@@ -94,6 +98,7 @@ class MultiTargetSettings:
     confirm_min_age_s: float = 1.0
     confirm_min_straightness: float = 0.6
     confirm_window_s: float = 2.5
+    appearance_confirms: bool = True
     tentative_max_miss: int = 2
     reject_zone_s: float = 15.0
     max_coast_s: float = 1.5
@@ -138,6 +143,7 @@ class Track:
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path_px: float = 0.0
+    person_hits: int = 0  # detections whose box the HOG people detector called a person
     last_moving_t_s: float = 0.0
     detection_index: int = -1  # index into this frame's detections, -1 if none
     merged: bool = False
@@ -198,13 +204,16 @@ class MultiTargetTracker:
         tr.P = 0.5 * (tr.P + tr.P.T)
 
     # ---------------------------------------------------------------- frame step
-    def step(self, t_s: float, det: Detections, motions: list[BlobMotion]) -> list[Track]:
-        """Advance to time ``t_s`` with this frame's detections and their motions; returns the live tracks.
+    def step(self, t_s: float, det: Detections, motions: list[BlobMotion],
+             persons: list[bool] | None = None) -> list[Track]:
+        """Advance to time ``t_s`` with this frame's detections, their motions and (optional) whether the HOG people
+        detector calls each a person (``appearance_confirms``); returns the live tracks.
 
         Each returned track's ``detection_index`` says which detection updated it (-1: none).
         """
-        if len(motions) != len(det):
-            raise InputError("MultiTargetTracker.step: one BlobMotion per detection is needed")
+        if len(motions) != len(det) or (persons is not None and len(persons) != len(det)):
+            raise InputError("MultiTargetTracker.step: one BlobMotion (and person flag) per detection is needed")
+        self._persons = persons if persons is not None else [False] * len(det)
         if self._t_s is not None and t_s < self._t_s:
             raise InputError(f"MultiTargetTracker.step: time went backwards ({t_s} < {self._t_s})")
         self._t_s = t_s
@@ -328,6 +337,7 @@ class MultiTargetTracker:
             tr.net_px = tr.net_px + step
             tr.path_px += float(np.hypot(*step))
         tr.hits += 1
+        tr.person_hits += int(self._persons[di])
         tr.misses = 0
         tr.last_seen_t_s = t_s
         tr.detection_index = di
@@ -393,7 +403,8 @@ class MultiTargetTracker:
                    full_area_px=float(det.area_px[di]), full_hits=int(not clipped),
                    peak_area_px=float(det.area_px[di]), stride_aspect=0.0 if clipped else _aspect(det.bbox_xywh_px[di]),
                    full_wh_px=np.zeros(2) if clipped else det.bbox_xywh_px[di, 2:].copy(),
-                   bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di)
+                   bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di,
+                   person_hits=int(self._persons[di]))
         tr.P = np.diag([*np.diag(det.cov_px2[di]) + self.gait_var_px2(tr), 300.0**2, 300.0**2])
         self._next_key += 1
         self.tracks.append(tr)
@@ -421,9 +432,10 @@ class MultiTargetTracker:
                 need = max(s.confirm_min_net_px, s.confirm_min_net_heights * float(tr.bbox_xywh_px[3]))
                 # confirmed on a frame that measures it: a candidate unseen in its last frames has no evidence now
                 # (it is dropped after tentative_max_miss misses, not promoted)
+                walker = net >= need and net >= s.confirm_min_straightness * tr.path_px
+                person = s.appearance_confirms and tr.person_hits >= s.min_hits
                 if (tr.detection_index >= 0 and tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
-                        and net >= need
-                        and net >= s.confirm_min_straightness * tr.path_px):
+                        and (walker or person)):
                     tr.state = CONFIRMED
                     old = self._lost_nearby(tr, dropped)
                     if old is not None:  # the same person, whose track coasted off course: keep the identity

@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
+from tracking.human.appearance import HogPersonVerifier
 from tracking.human.background import (
     BackgroundSettings,
     CoarseForeground,
@@ -155,6 +156,7 @@ class HumanTracker:
         if background_image is not None:
             self.background.prime(background_image)
         self.targets = MultiTargetTracker(self.settings.tracks)
+        self._verifier = HogPersonVerifier() if self.settings.tracks.appearance_confirms else None
         self.person_size = person_size if person_size is not None else PersonSizeModel(self.settings.person_size)
         self._source0 = self.person_size.next_source  # this tracker's people are other sources than earlier ones
         self._prev_image: np.ndarray | None = None
@@ -380,7 +382,11 @@ class HumanTracker:
                                for im in (self._prev_image, image))
             for i in need:
                 motions[i] = self._motion(prev_gray, gray, det.masks[i])
-        tracks = self.targets.step(frame.t_s, det, motions)
+        persons = [False] * len(det)
+        if self._verifier is not None:  # appearance evidence, also only for candidates (``appearance_confirms``)
+            for i in need:
+                persons[i] = self._verifier.is_person(image, det.bbox_xywh_px[i])
+        tracks = self.targets.step(frame.t_s, det, motions, persons)
         rows = tuple(self._rows(frame, det, tracks))
         zones = [z for z, _ in self.targets.reject_zones]
         self._clean_boxes = {k: v for k, v in self._clean_boxes.items() if k in {t.key for t in tracks}}
