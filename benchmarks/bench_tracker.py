@@ -14,8 +14,9 @@ Run: ``.venv/bin/python -m benchmarks.bench_tracker [--frames N] [--long-frames 
    runs (``prepared_tracker`` with the pipeline's settings from a default ``[tracking]`` section: background
    bootstrapped, person size warmed up; not timed) fed that stream, rows kept as ``track_video`` keeps them.
    Frames/s by wall time and by CPU time (``time.process_time``: all threads, i.e. one core's worth), the
-   ratio to decode-only, and the process's resident memory (``VmRSS``) before the first frame, at the middle
-   and at the end: flat means streaming (the tracks table itself grows by about 100 bytes per row).
+   ratio to decode-only, the tracker-only CPU rate (decode CPU time subtracted), and the process's resident memory
+   (``VmRSS``) before the first frame, at the middle and at the end: flat means streaming (the tracks table itself
+   grows by about 100 bytes per row).
 """
 
 from __future__ import annotations
@@ -153,8 +154,10 @@ def main() -> None:
         for preset in args.presets.split(","):
             r = preset_run(preset, args.long_frames)
             (dw, dc), (tw, tc), rss = r["decode"], r["track"], r["rss"]
+            only = 1.0 / max(1.0 / tc - 1.0 / dc, 1e-9)
             print(f"{preset:13s} decode {dw:5.0f} / {dc:5.0f} | tracker {tw:5.0f} / {tc:5.0f} | ratio {tw / dw:.2f} / "
-                  f"{tc / dc:.2f} | RSS {' / '.join(f'{m:.0f}' for m in rss)} ({r['rows']} rows)", flush=True)
+                  f"{tc / dc:.2f} | tracker-only CPU {only:5.0f} | RSS {' / '.join(f'{m:.0f}' for m in rss)} "
+                  f"({r['rows']} rows)", flush=True)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,9 @@ runs the plain OpenCV script (``tracking.baseline``) on each video in the same r
 then written, never read): per video and pooled, for each side, the share of wholly visible people detected (a
 reported box whose centre lies inside the person's true box, one box per person, Hungarian on the centre distance:
 the same test for both sides; ours on confirmed rows), MOT recall / MOTA / IDF1 of the boxes at IoU 0.5, and
-frames/s by wall time and by CPU time (``time.process_time``, all threads: one core's worth; ours includes the
-background bootstrap and the size warm-up ``track_video`` pays).
+frames/s of decode + tracking by wall time and by CPU time (``time.process_time``, all threads: one core's worth),
+and for ours also the CPU frames/s with the setup ``track_video`` pays once per video (the background bootstrap and
+the size warm-up over the first ``size_warmup_s``: on a clip shorter than that, a second pass over all of it).
 """
 
 from __future__ import annotations
@@ -42,9 +43,10 @@ from photogrammetry.pipeline.evaluation.tracker_score import reference_point_err
 from photogrammetry.pipeline.stage_track import tracker_settings
 from photogrammetry.scene.truth import load_truth
 from tracking.baseline import run_plain_mog2
-from tracking.human.tracker import track_video
-from tracking.human.tracks_io import read_tracks_csv, write_tracks_csv
+from tracking.human.tracker import prepared_tracker, track_video
+from tracking.human.tracks_io import RowBuffer, read_tracks_csv, write_tracks_csv
 from tracking.mot import BoxTrack, concat, mot_metrics
+from tracking.video import VideoReader
 
 HEAD_RADIUS_M = 0.105  # of a 1.75 m person; scaled by stature
 MATCH_PX = 30.0
@@ -104,29 +106,44 @@ class Side:
 
     def __init__(self, name: str) -> None:
         self.name, self.hit, self.due, self.frames, self.wall_s, self.cpu_s = name, 0, 0, 0, 0.0, 0.0
+        self.setup_cpu_s = 0.0
         self.pairs: list[tuple[BoxTrack, BoxTrack]] = []
 
-    def add(self, boxes: BoxTrack, truth, camera: str, frames: int, wall_s: float, cpu_s: float) -> str:
+    def add(self, boxes: BoxTrack, truth, camera: str, frames: int, wall_s: float, cpu_s: float,
+            setup_cpu_s: float | None = None) -> str:
         hit, due = detected(boxes, truth.masks, camera)
         pair = (truth_boxes(truth.masks, camera), boxes)
         self.pairs.append(pair)
         self.hit, self.due, self.frames = self.hit + hit, self.due + due, self.frames + frames
         self.wall_s, self.cpu_s = self.wall_s + wall_s, self.cpu_s + cpu_s
-        return self._line(hit, due, mot_metrics(*pair), frames / wall_s, frames / cpu_s)
+        self.setup_cpu_s += setup_cpu_s or 0.0
+        return self._line(hit, due, mot_metrics(*pair), frames, wall_s, cpu_s, setup_cpu_s)
 
     def pooled(self) -> str:
-        return self._line(self.hit, self.due, mot_metrics(*concat(self.pairs)), self.frames / self.wall_s,
-                          self.frames / self.cpu_s)
+        return self._line(self.hit, self.due, mot_metrics(*concat(self.pairs)), self.frames, self.wall_s,
+                          self.cpu_s, self.setup_cpu_s if self.setup_cpu_s else None)
 
-    def _line(self, hit: int, due: int, mot, fps_wall: float, fps_cpu: float) -> str:
+    def _line(self, hit: int, due: int, mot, frames: int, wall_s: float, cpu_s: float,
+              setup_cpu_s: float | None) -> str:
+        setup = "" if setup_cpu_s is None else f" (with setup {frames / (cpu_s + setup_cpu_s):.1f})"
         return (f"{self.name:11s} detected {hit}/{due} = {hit / max(due, 1):.3f} | MOT recall {mot.recall:.3f} MOTA "
-                f"{mot.mota:.3f} IDF1 {mot.idf1:.3f} | fps wall {fps_wall:.1f} CPU {fps_cpu:.1f}")
+                f"{mot.mota:.3f} IDF1 {mot.idf1:.3f} | fps wall {frames / wall_s:.1f} CPU {frames / cpu_s:.1f}{setup}")
 
 
 def _timed(fn, *args):
     t0, c0 = time.perf_counter(), time.process_time()
     out = fn(*args)
     return out, time.perf_counter() - t0, time.process_time() - c0
+
+
+def _track_timed(video: Path, settings):
+    """``track_video``'s work timed apart: table, frames, wall s and CPU s of decode + tracking, CPU s of the setup."""
+    tracker, _, setup_cpu_s = _timed(prepared_tracker, video, settings)
+    buf, reader = RowBuffer(), VideoReader(video)
+    t0, c0 = time.perf_counter(), time.process_time()
+    for frame in reader:
+        buf.extend(tracker.process(frame).rows)
+    return buf.table(), reader.frames_read, time.perf_counter() - t0, time.process_time() - c0, setup_cpu_s
 
 
 def _axes(e: np.ndarray) -> str:
@@ -158,11 +175,14 @@ def main(argv: list[str] | None = None) -> int:
             if cached is not None and cached.is_file() and not args.baseline:
                 table = read_tracks_csv(cached)
             else:
-                (table, reader), wall_s, cpu_s = _timed(track_video, video, settings)
-                print(f"  ({member.name} {camera}: tracked in {wall_s:.1f} s)", flush=True)
                 if args.baseline:
-                    print(f"  {member.name} {camera} " + ours_side.add(tracker_boxes(table), truth, camera,
-                                                                     reader.frames_read, wall_s, cpu_s))
+                    table, n, wall_s, cpu_s, setup_s = _track_timed(video, settings)
+                    print(f"  {member.name} {camera} " + ours_side.add(tracker_boxes(table), truth, camera, n,
+                                                                     wall_s, cpu_s, setup_s))
+                else:
+                    (table, _), wall_s, _ = _timed(track_video, video, settings)
+                    print(f"  ({member.name} {camera}: tracked in {wall_s:.1f} s)", flush=True)
+                if args.baseline:
                     (boxes, n), wall_s, cpu_s = _timed(run_plain_mog2, video)
                     print(f"  {member.name} {camera} " + base_side.add(boxes, truth, camera, n, wall_s, cpu_s))
                 if cached is not None:
