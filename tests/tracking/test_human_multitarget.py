@@ -364,3 +364,53 @@ def test_a_still_candidate_is_confirmed_by_appearance_but_not_without_it(seed):
             assert confirmed_at <= s.confirm_min_age_s + dt + 1e-9
         else:
             assert confirmed_at is None and not any(t.state == CONFIRMED for t in mt.tracks)
+
+
+def _pair_cost(mt: MultiTargetTracker, det: Detections, t_s: float) -> np.ndarray:
+    """The association cost pair by pair (module docstring of multitarget), as a reference for the array version."""
+    s = mt.settings
+    cost = np.full((len(mt.tracks), len(det)), 1e9)
+    for i, tr in enumerate(mt.tracks):
+        dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
+        for j in range(len(det)):
+            if tr.state == LOST and det.clipped[j] and det.area_px[j] < s.reacquire_min_area * tr.full_area_px:
+                continue
+            S = mt._innovation_cov(tr, mt.measurement_cov(tr, det, j))
+            r = det.centroid_px[j] - tr.x[:2]
+            if (tr.full_hits >= 5 and det.area_px[j] < tr.full_area_px
+                    and np.any(np.abs(r) > 0.5 * tr.full_wh_px + 3 * np.sqrt(np.diag(tr.P[:2, :2])))):
+                continue
+            d2 = float(r @ np.linalg.solve(S, r))
+            if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
+                continue
+            cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
+    return cost
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_association_cost_of_all_pairs_at_once_is_the_pairwise_cost(seed):
+    """Random tracks (every state, partial and full views, clipped and lost) and detections: the cost matrix formed as
+    2 x 2 arrays equals the pair-by-pair cost, gates included."""
+    from tracking.human.multitarget import TENTATIVE, Track
+
+    rng = np.random.default_rng(seed)
+    mt = MultiTargetTracker()
+    t_s = 10.0
+    for k in range(int(rng.integers(1, 15))):
+        A = rng.normal(0, 1, (4, 4))
+        P = A @ A.T * rng.uniform(1, 50) + np.eye(4)
+        wh = rng.uniform(10, 40, 2) * np.array([0.4, 1.0])
+        mt.tracks.append(Track(key=k, x=np.array([*rng.uniform(0, 300, 2), *rng.normal(0, 20, 2)]), P=P, t_s=t_s,
+                               birth_t_s=0.0, state=[TENTATIVE, CONFIRMED, COASTING, LOST][int(rng.integers(4))],
+                               full_hits=int(rng.integers(0, 10)), last_seen_t_s=t_s - rng.uniform(0, 3),
+                               full_area_px=float(rng.uniform(100, 1500)), full_wh_px=wh))
+    n = int(rng.integers(1, 20))
+    c = rng.uniform(0, 300, (n, 2))
+    wh = rng.uniform(5, 60, (n, 2))
+    L = rng.normal(0, 1, (n, 2, 2))
+    det = Detections(np.column_stack([c - wh / 2, wh]), c, np.tile([30.0, 0.0, 300.0], (n, 1)),
+                     rng.uniform(50, 2000, n), np.ones(n), L @ L.transpose(0, 2, 1) + 0.1 * np.eye(2),
+                     rng.random(n) < 0.3)
+    got, want = mt._cost_matrix(det, t_s), _pair_cost(mt, det, t_s)
+    assert np.array_equal(got >= 1e9, want >= 1e9)
+    assert np.allclose(got[want < 1e9], want[want < 1e9], rtol=1e-9, atol=1e-9)

@@ -177,3 +177,46 @@ def test_the_prediction_interval_splits_people_nearer_than_those_it_learned_from
     assert model.fits_one((100.0, v - h, w, h))
     assert not model.fits_one((100.0, v - h, 2 * w + 0.2 * w, h))  # two people side by side
     assert model.parts((100.0, v - h, 2 * w + 0.2 * w, h)) == 2
+
+
+def _greedy_reference(boxes, fits_one):
+    """The plain O(k³) agglomeration group_fragments implements on arrays: least gap first, first pair on ties."""
+    def gap(a, b):
+        gx = max(0.0, max(a[0], b[0]) - min(a[0] + a[2], b[0] + b[2]))
+        gy = max(0.0, max(a[1], b[1]) - min(a[1] + a[3], b[1] + b[3]))
+        return max(gx, gy)
+
+    def union(a, b):
+        x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+        return (x0, y0, max(a[0] + a[2], b[0] + b[2]) - x0, max(a[1] + a[3], b[1] + b[3]) - y0)
+
+    groups, gbox = [[i] for i in range(len(boxes))], [tuple(map(float, b)) for b in boxes]
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                g = gap(gbox[i], gbox[j])
+                if (best is None or g < best[0]) and fits_one(union(gbox[i], gbox[j])) is not False:
+                    best = (g, i, j, union(gbox[i], gbox[j]))
+        if best is None:
+            break
+        _, i, j, u = best
+        groups[i], gbox[i] = groups[i] + groups[j], u
+        del groups[j], gbox[j]
+    return groups
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_group_fragments_takes_the_plain_greedy_decisions(seed):
+    """Randomised fragments (integer boxes, so that gaps tie) and a random size limit: the array version joins the
+    same groups in the same order as the plain agglomeration, also with a model that cannot say (None)."""
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(1, 25))
+    boxes = [(int(rng.integers(0, 200)), int(rng.integers(0, 100)), int(rng.integers(2, 30)), int(rng.integers(4, 60)))
+             for _ in range(k)]
+    w_max, h_max = rng.uniform(10, 60), rng.uniform(30, 120)
+
+    def fits(u):
+        return None if u[2] > 2.5 * w_max else (u[2] <= w_max and u[3] <= h_max)
+
+    assert group_fragments(boxes, fits) == _greedy_reference(boxes, fits)
