@@ -61,6 +61,10 @@ class MultiTargetSettings:
     confirm_min_age_s: a candidate is judged over at least this long (a slowly swaying bush moves one way for
         half its period); its earlier frames are released as confirmed rows when it is confirmed.
     confirm_window_s: a tentative track not confirmed within this is rejected.
+    appearance_confirms: a candidate whose box the HOG people detector calls a person (``tracking.human.appearance``)
+        in ``min_hits`` of its frames is confirmed without the motion test (after ``confirm_min_age_s``, on a frame
+        that measures it): motion tells a walker from a swaying bush, but a person standing still has none; the
+        detector's shape evidence then stands in for it.
     tentative_max_miss: frames a tentative track may miss before it is dropped.
     reject_zone_s: births are suppressed inside a rejected candidate's box for this long.
     max_coast_s: time without detection before a confirmed track is lost.
@@ -94,6 +98,7 @@ class MultiTargetSettings:
     confirm_min_age_s: float = 1.0
     confirm_min_straightness: float = 0.6
     confirm_window_s: float = 2.5
+    appearance_confirms: bool = True
     tentative_max_miss: int = 2
     reject_zone_s: float = 15.0
     max_coast_s: float = 1.5
@@ -138,6 +143,7 @@ class Track:
     bbox_xywh_px: np.ndarray = field(default_factory=lambda: np.zeros(4))
     net_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path_px: float = 0.0
+    person_hits: int = 0  # detections whose box the HOG people detector called a person
     last_moving_t_s: float = 0.0
     detection_index: int = -1  # index into this frame's detections, -1 if none
     merged: bool = False
@@ -198,13 +204,16 @@ class MultiTargetTracker:
         tr.P = 0.5 * (tr.P + tr.P.T)
 
     # ---------------------------------------------------------------- frame step
-    def step(self, t_s: float, det: Detections, motions: list[BlobMotion]) -> list[Track]:
-        """Advance to time ``t_s`` with this frame's detections and their motions; returns the live tracks.
+    def step(self, t_s: float, det: Detections, motions: list[BlobMotion],
+             persons: list[bool] | None = None) -> list[Track]:
+        """Advance to time ``t_s`` with this frame's detections, their motions and (optional) whether the HOG people
+        detector calls each a person (``appearance_confirms``); returns the live tracks.
 
         Each returned track's ``detection_index`` says which detection updated it (-1: none).
         """
-        if len(motions) != len(det):
-            raise InputError("MultiTargetTracker.step: one BlobMotion per detection is needed")
+        if len(motions) != len(det) or (persons is not None and len(persons) != len(det)):
+            raise InputError("MultiTargetTracker.step: one BlobMotion (and person flag) per detection is needed")
+        self._persons = persons if persons is not None else [False] * len(det)
         if self._t_s is not None and t_s < self._t_s:
             raise InputError(f"MultiTargetTracker.step: time went backwards ({t_s} < {self._t_s})")
         self._t_s = t_s
@@ -234,22 +243,7 @@ class MultiTargetTracker:
         self._merge_claims: set[int] = set()
         if nt == 0 or nd == 0:
             return []
-        cost = np.full((nt, nd), _BIG)
-        for i, tr in enumerate(self.tracks):
-            dt_seen = max(t_s - tr.last_seen_t_s, 1e-3)
-            for j in range(nd):
-                if (tr.state == LOST and det.clipped[j]
-                        and det.area_px[j] < s.reacquire_min_area * tr.full_area_px):
-                    continue  # a sliver at the border (a foot entering) is no evidence that the lost person is back
-                S = self._innovation_cov(tr, self.measurement_cov(tr, det, j))
-                r = det.centroid_px[j] - tr.x[:2]
-                if (tr.full_hits >= 5 and det.area_px[j] < tr.full_area_px
-                        and np.any(np.abs(r) > 0.5 * tr.full_wh_px + 3 * np.sqrt(np.diag(tr.P[:2, :2])))):
-                    continue  # a part of a person lies inside their box (the large σ of a partial view allows more)
-                d2 = float(r @ np.linalg.solve(S, r))
-                if d2 > s.gate_chi2 or np.hypot(*r) > s.max_speed_px_s * dt_seen + 3 * np.sqrt(np.trace(S)):
-                    continue
-                cost[i, j] = d2 + np.log(np.linalg.det(S)) + (0.0 if tr.established else 5.0)
+        cost = self._cost_matrix(det, t_s)
         # merged blobs: a detection in the gate of an established track and much larger than it (two people,
         # a person and a distractor), or whose box holds the predicted positions of several established tracks (a
         # camouflaged person adds little area), updates no track; its tracks coast and it gives birth to nothing
@@ -288,6 +282,43 @@ class MultiTargetTracker:
                         pairs.append((left[a], free[b]))
         return pairs
 
+    def _cost_matrix(self, det: Detections, t_s: float) -> np.ndarray:
+        """(tracks, detections) association cost (module docstring), ``_BIG`` outside the gates. Every pair's innovation
+        covariance S = P + R + gait (``_innovation_cov`` with ``measurement_cov``) is formed at once as 2 x 2 arrays:
+        numpy over the pairs, no Python loop over them, so a crowd's tracks x detections costs array operations."""
+        s = self.settings
+        tr = self.tracks
+        P = np.array([t.P[:2, :2] for t in tr])  # (nt, 2, 2)
+        x = np.array([t.x[:2] for t in tr])
+        gait = np.array([self.gait_var_px2(t) for t in tr])
+        full_area = np.array([t.full_area_px for t in tr])
+        full_wh = np.array([t.full_wh_px for t in tr])
+        full_hits = np.array([t.full_hits for t in tr])
+        established = np.array([t.established for t in tr])
+        lost = np.array([t.state == LOST for t in tr])
+        dt_seen = np.maximum(t_s - np.array([t.last_seen_t_s for t in tr]), 1e-3)
+        area, wh, clipped = det.area_px, det.bbox_xywh_px[:, 2:], det.clipped
+        # measurement_cov for every pair: the blob's covariance plus the area-excess term of established tracks
+        ref = np.where(established & (full_hits >= 5), full_area, 0.0)[:, None]  # (nt, 1)
+        excess = np.where(ref > 0, np.maximum(0.0, np.abs(area[None] / np.where(ref > 0, ref, 1.0) - 1.0)
+                                              - s.area_deadband), 0.0)
+        half = np.maximum(wh[None], full_wh[:, None]) / 2  # (nt, nd, 2)
+        S = P[:, None] + det.cov_px2[None] + gait[:, None, None, None] * np.eye(2)
+        S[..., 0, 0] += (excess * half[..., 0]) ** 2
+        S[..., 1, 1] += (excess * half[..., 1]) ** 2
+        r = det.centroid_px[None] - x[:, None]  # (nt, nd, 2)
+        a, b, d = S[..., 0, 0], 0.5 * (S[..., 0, 1] + S[..., 1, 0]), S[..., 1, 1]
+        det_s = a * d - b * b
+        d2 = (d * r[..., 0] ** 2 - 2 * b * r[..., 0] * r[..., 1] + a * r[..., 1] ** 2) / det_s
+        sliver = lost[:, None] & clipped[None] & (area[None] < s.reacquire_min_area * full_area[:, None])
+        sd = np.sqrt(np.stack([P[:, 0, 0], P[:, 1, 1]], axis=1))  # (nt, 2)
+        part = ((full_hits >= 5)[:, None] & (area[None] < full_area[:, None])
+                & np.any(np.abs(r) > 0.5 * full_wh[:, None] + 3 * sd[:, None], axis=2))
+        far = np.hypot(r[..., 0], r[..., 1]) > s.max_speed_px_s * dt_seen[:, None] + 3 * np.sqrt(a + d)
+        ok = ~sliver & ~part & (d2 <= s.gate_chi2) & ~far
+        cost = d2 + np.log(np.where(ok, det_s, 1.0)) + np.where(established, 0.0, 5.0)[:, None]
+        return np.where(ok, cost, _BIG)
+
     def _claimed_by_merge(self, di: int) -> bool:
         return di in self._merge_claims
 
@@ -306,6 +337,7 @@ class MultiTargetTracker:
             tr.net_px = tr.net_px + step
             tr.path_px += float(np.hypot(*step))
         tr.hits += 1
+        tr.person_hits += int(self._persons[di])
         tr.misses = 0
         tr.last_seen_t_s = t_s
         tr.detection_index = di
@@ -371,7 +403,8 @@ class MultiTargetTracker:
                    full_area_px=float(det.area_px[di]), full_hits=int(not clipped),
                    peak_area_px=float(det.area_px[di]), stride_aspect=0.0 if clipped else _aspect(det.bbox_xywh_px[di]),
                    full_wh_px=np.zeros(2) if clipped else det.bbox_xywh_px[di, 2:].copy(),
-                   bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di)
+                   bbox_xywh_px=det.bbox_xywh_px[di].copy(), last_moving_t_s=t_s, detection_index=di,
+                   person_hits=int(self._persons[di]))
         tr.P = np.diag([*np.diag(det.cov_px2[di]) + self.gait_var_px2(tr), 300.0**2, 300.0**2])
         self._next_key += 1
         self.tracks.append(tr)
@@ -399,9 +432,10 @@ class MultiTargetTracker:
                 need = max(s.confirm_min_net_px, s.confirm_min_net_heights * float(tr.bbox_xywh_px[3]))
                 # confirmed on a frame that measures it: a candidate unseen in its last frames has no evidence now
                 # (it is dropped after tentative_max_miss misses, not promoted)
+                walker = net >= need and net >= s.confirm_min_straightness * tr.path_px
+                person = s.appearance_confirms and tr.person_hits >= s.min_hits
                 if (tr.detection_index >= 0 and tr.hits >= s.min_hits and t_s - tr.birth_t_s >= s.confirm_min_age_s
-                        and net >= need
-                        and net >= s.confirm_min_straightness * tr.path_px):
+                        and (walker or person)):
                     tr.state = CONFIRMED
                     old = self._lost_nearby(tr, dropped)
                     if old is not None:  # the same person, whose track coasted off course: keep the identity
