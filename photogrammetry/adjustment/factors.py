@@ -158,40 +158,16 @@ def motion_prior_rows(t_s: np.ndarray, max_gap_s: float) -> list[tuple[int, int,
 
 
 def add_motion_prior(graph: gtsam.NonlinearFactorGraph, point_keys: Sequence[int], t_s: np.ndarray,
-                     sigma_a_m_s2: float, max_gap_s: float, weights: np.ndarray | None = None) -> int:
-    """Constant-velocity prior along one track's epochs (sorted by time); returns the number of factors.
-
-    ``weights`` (one per row of ``motion_prior_rows``, in (0, 1]): robust weights of an M-estimator, applied as
-    σ / √w (see ``motion_weights``)."""
+                     sigma_a_m_s2: float, max_gap_s: float) -> int:
+    """Constant-velocity prior along one track's epochs (sorted by time); returns the number of factors."""
     rows = motion_prior_rows(np.asarray(t_s, dtype=float), max_gap_s)
-    w = np.ones(len(rows)) if weights is None else np.asarray(weights, dtype=float)
     eye = np.eye(3)
-    for (a, b, c, coef), wk in zip(rows, w):
-        model = gtsam.noiseModel.Isotropic.Sigma(3, sigma_a_m_s2 / np.sqrt(wk))
+    model = gtsam.noiseModel.Isotropic.Sigma(3, sigma_a_m_s2)
+    for a, b, c, coef in rows:
         ka, kb, kc = point_keys[a], point_keys[b], point_keys[c]
         jf = gtsam.JacobianFactor(ka, coef[0] * eye, kb, coef[1] * eye, kc, coef[2] * eye, np.zeros(3), model)
         graph.add(_linear(jf, (ka, kb, kc)))
     return len(rows)
-
-
-MOTION_CAUCHY_K = 2.80  # √χ²₃(0.95): accelerations within the prior's 95 % region keep nearly full weight
-
-
-def motion_weights(xyz_m: np.ndarray, t_s: np.ndarray, sigma_a_m_s2: float, max_gap_s: float,
-                   k: float = MOTION_CAUCHY_K) -> np.ndarray:
-    """Cauchy weights ``1 / (1 + (|a/σ| / k)²)`` of one track's motion-prior rows at positions ``xyz_m`` (sorted
-    by time). Walkers mostly keep their velocity but turn, stop and start: their accelerations are heavy-tailed
-    (a Student-t with one degree of freedom, whose IRLS weights these are), so a turn that violates the prior by
-    tens of σ gets almost no say; a Gaussian or Huber prior would let the many turns of a long track pull whatever
-    is free (in joint mode the cameras) to soften them."""
-    rows = motion_prior_rows(np.asarray(t_s, dtype=float), max_gap_s)
-    if not rows:
-        return np.ones(0)
-    idx = np.array([r[:3] for r in rows])
-    coef = np.array([r[3] for r in rows])
-    acc = np.einsum("nk,nkd->nd", coef, xyz_m[idx])
-    norm = np.linalg.norm(acc, axis=1) / sigma_a_m_s2
-    return 1.0 / (1.0 + (norm / k) ** 2)
 
 
 def height_row(plane: tuple[float, float, float], height_m: float) -> tuple[np.ndarray, float]:

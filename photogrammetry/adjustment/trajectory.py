@@ -5,6 +5,8 @@ priors; each epoch's covariance is its marginal plus the propagated camera-pose 
 ``A Σ_cam Aᵀ`` with ``A = −H⁻¹ H_pc`` (first order; H is block diagonal without a motion prior, and one sparse
 solve over all epochs with it).
 Joint mode: the same target factors on free camera poses in one graph with the network; marginals are exact.
+With a motion prior, the cameras of that graph without the prior, then the frozen-camera solution with it through
+them (``solve_joint`` says why).
 
 Silhouette-centroid offsets (``settings.offset_sigma_m``, ``offset_tau_s``): each camera's measurement images the
 target plus a time-correlated offset (``photogrammetry.observe.centroid_offset``: an isotropic first-order
@@ -15,7 +17,7 @@ the white-noise one (states for the offsets would let a slowly varying offset an
 ``H⁻¹ + Cov(H⁻¹ Σ_c G_c δ_c)`` with ``G_c = Jᵀ W J`` per epoch and δ_c the offset sequence, the second term by
 Monte Carlo over ``OFFSET_DRAWS`` simulated offset sequences (one sparse solve with that many right-hand sides).
 Without it the prior averages a correlated error as if it were white and the stated σ shrinks far below the
-error. Joint mode with a motion prior uses the marginal form (it treats the offset as white).
+error. Joint mode with a motion prior takes the frozen-camera path for its trajectory, sandwich included.
 
 Reference-point bias (``settings.reference_bias_sigma_m``): a horizontal offset of each camera's measured point,
 constant over a track (for the head: hair and head shape are not symmetric front to back, and each camera sees
@@ -228,10 +230,8 @@ def _offset_sandwich(problem: Problem, idx: np.ndarray, parts: list, Hpp: np.nda
 
 
 def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.ndarray, height: np.ndarray,
-           robust: str, graph: gtsam.NonlinearFactorGraph, motion_xyz_m: np.ndarray | None = None) -> None:
-    """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys.
-
-    ``motion_xyz_m``: (E, 3) positions at which the motion prior's robust weights are taken (None: unweighted)."""
+           robust: str, graph: gtsam.NonlinearFactorGraph) -> None:
+    """Add the target factors of included epochs: frozen projections (T given) or projections on pose keys."""
     s, ep = problem.settings, problem.epochs
     obs = problem.observations
     sel = included[td.epoch_of_row]
@@ -247,10 +247,8 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
         for tr in np.unique(ep.track_id):
             idx = np.flatnonzero((ep.track_id == tr) & included)
             idx = idx[np.argsort(ep.t_s[idx], kind="stable")]
-            w = None if motion_xyz_m is None else factors.motion_weights(
-                motion_xyz_m[idx], ep.t_s[idx], s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
             factors.add_motion_prior(graph, [keys.target(int(j)) for j in idx], ep.t_s[idx],
-                                     s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s, w)
+                                     s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
     if height.any():
         factors.add_height_prior(graph, [keys.target(int(j)) for j in np.flatnonzero(height)],
                                  problem.ground_plane, s.height_prior_m, s.height_prior_sigma_m)
@@ -493,44 +491,41 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
 
 
 def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
-    """Joint mode: the cleaned network and all target epochs in one graph with free camera poses.
+    """Joint mode: the cleaned network and every target epoch in one graph with free camera poses.
 
-    With a motion prior, the frozen-camera solution starts the targets and gives the prior's robust weights
-    (``factors.motion_weights``): a turn that violates the prior is down-weighted before it can bend the cameras
-    (measured on the synthetic rig with instant reversals at 10 000 epochs: 3.3 m RMSE and 22 s unweighted)."""
+    With a motion prior the cameras come from that graph without the prior (``_joint_cameras``), and the
+    trajectory is then solved with the prior through them, their joint covariance propagated (``solve_frozen``).
+    The prior is a model of the person, not of the cameras: in one graph with free cameras its joint maximum a
+    posteriori moves them towards poses where the images fit their noise better (the incidental-parameter bias
+    of a smoother: its effective number of parameters depends on the cameras), which no initialisation or
+    ordering removes. Measured on the synthetic rig at 10 000 epochs along straight constant-velocity lines,
+    where the prior is exact: both cameras pitched by 1.7 mrad, 13 σ of the network, 23 mm RMSE against 11 mm
+    with the cameras of the graph without the prior. Without the prior every epoch has its own three
+    coordinates and the images' information on the cameras is the epipolar part of each epoch, independent of
+    the point part the prior then smooths, so the propagated covariance is first-order exact.
+    """
+    if problem.settings.motion_prior_sigma_a_m_s2 is not None:
+        free = replace(problem, settings=replace(problem.settings, motion_prior_sigma_a_m_s2=None))
+        joint, iters, moved = _joint_cameras(free, net)
+        sol = solve_frozen(problem, joint)
+        return replace(sol, iterations=iters + sol.iterations, warnings=moved + sol.warnings)
     s = problem.settings
     C = len(problem.camera_names)
+    joint, iters, moved = _joint_cameras(problem, net)
+    values, marg = joint.values, joint.marginals
     T1, td, included, height, X0 = _start(problem, net)
     idx = np.flatnonzero(included)
-    motion_xyz = None
-    if s.motion_prior_sigma_a_m_s2 is not None and included.any():
-        frozen = solve_frozen(replace(problem, settings=replace(s, covariances=False)), net)
-        good = np.all(np.isfinite(frozen.xyz_m), axis=1)
-        X0 = np.where(good[:, None], frozen.xyz_m, X0)
-        motion_xyz = X0
-    results = {}
-    graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
-    td = with_offset_marginal(problem, T1, td, X0)
-    _graph(problem, None, td, included, height, s.robust, graph, motion_xyz)
-    for j in idx:
-        values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
-    insert_track_heights(problem, values, X0, included)
-    results["v"], results["it"] = optimize(graph, values, problem, "joint adjustment")
-    results["g"] = graph
-    values = results["v"]
-    moved = _camera_shift_warnings(problem, net, values)
     T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
+    td = with_offset_marginal(problem, T1, td, X0)
     X = np.full_like(X0, np.nan)
     cov = np.full((len(X0), 3, 3), np.nan)
     X[idx] = np.array([values.atPoint3(keys.target(int(j))) for j in idx]).reshape(-1, 3)
     pose_cov = np.zeros((6 * C, 6 * C))
-    marg = marginals(results["g"], values, "joint adjustment") if s.covariances else None
     heights = track_height_estimates(problem, values, marg, held_tracks(problem, included))
     wsq, dof, parts = _residual_tests(problem, T, td, X, included, height, epoch_heights(problem, heights))
     if s.covariances:
-        pose_cov = _pose_cov(NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test,
-                                           net.stats, net.iterations, marg), C)
-        if s.motion_prior_sigma_a_m_s2 is None and s.intrinsics == "fixed" and not track_heights_on(problem):
+        pose_cov = _pose_cov(joint, C)
+        if s.intrinsics == "fixed" and not track_heights_on(problem):
             # a target connects only to the cameras: Σ_p = H_pp⁻¹ + A Σ_cam Aᵀ exactly (Schur complement)
             hrow = None
             if height.any():
@@ -544,15 +539,33 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     good = dof > 0
     red = int(dof[good].sum())
     sigma0 = float(np.sqrt(wsq[good].sum() / red)) if red > 0 else float("nan")
-    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, results["it"], T, pose_cov, values,
+    return TrajectorySolution(included, X, cov, wsq, dof, sigma0, red, iters, T, pose_cov, values,
                               moved + cheirality_warnings(problem, T, td, X, included), heights)
+
+
+def _joint_cameras(problem: Problem, net: NetworkResult) -> tuple[NetworkResult, int, tuple[str, ...]]:
+    """The network and the included target epochs (``problem``'s own priors) in one graph with free cameras,
+    started from the network solution and the targets' N-view refinement. Returns the solution as a
+    ``NetworkResult`` (values of every key, marginals when ``settings.covariances``), the iterations and the
+    camera-shift warnings."""
+    s = problem.settings
+    _, td, included, height, X0 = _start(problem, net)
+    graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
+    _graph(problem, None, td, included, height, s.robust, graph)
+    for j in np.flatnonzero(included):
+        values.insert(keys.target(int(j)), gtsam.Point3(*X0[j]))
+    insert_track_heights(problem, values, X0, included)
+    values, iters = optimize(graph, values, problem, "joint adjustment")
+    marg = marginals(graph, values, "joint adjustment") if s.covariances else None
+    return (NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test, net.stats,
+                          net.iterations, marg), iters, _camera_shift_warnings(problem, net, values))
 
 
 def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.Values) -> tuple[str, ...]:
     """Warn when the joint solution moved a camera far beyond its network uncertainty (χ²₆ at 0.1 %).
 
-    Measured: a constant-velocity prior violated by the motion (e.g. abrupt turns) bends free cameras in the
-    joint mode (2.7 m errors at 10 000 epochs on the synthetic rig) while the two-stage mode stays sound.
+    The targets' own models in the graph (height priors, track heights) or wrong associations can pull the free
+    cameras; the motion prior stays out of it (``solve_joint``: it pulled them by 13 σ at 10 000 epochs).
     """
     if net.marginals is None:
         return ()
@@ -563,5 +576,5 @@ def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.V
         m = float(d @ np.linalg.solve(net.marginals.marginalCovariance(k), d))
         if m > 22.46:
             out.append(f"joint adjustment moved camera {name!r} by {np.sqrt(m):.1f} sigma of the network solution: "
-                       "the target model (motion prior?) conflicts with the images; use mode='two-stage'")
+                       "the targets (association, height priors?) conflict with the network; use mode='two-stage'")
     return tuple(out)

@@ -170,17 +170,3 @@ def test_joint_epoch_covariances_equal_gtsam_marginals():
     idx = np.flatnonzero(included)
     ref = np.array([marg.marginalCovariance(keys.target(int(j))) for j in idx])
     np.testing.assert_allclose(sol.cov_m2[idx], ref, rtol=1e-6, atol=1e-12)
-
-
-def test_motion_weights_keep_smooth_motion_and_silence_a_reversal():
-    from photogrammetry.adjustment.factors import motion_weights
-
-    t = np.arange(40) * 0.1
-    east = np.where(t < 2.0, 1.2 * t, 2.4 - 1.2 * (t - 2.0))  # walks 2.4 m east, turns back in one frame
-    xyz = np.column_stack([east, np.zeros_like(t), np.ones_like(t)])
-    w = motion_weights(xyz, t, sigma_a_m_s2=0.5, max_gap_s=1.0)
-    assert len(w) == len(t) - 2
-    turn = np.argmin(w)
-    assert abs(t[turn + 1] - 2.0) < 0.11  # the row centred on the turn
-    assert w[turn] < 0.01  # 24 m/s² against σ 0.5: no say
-    assert np.all(np.delete(w, [turn - 1, turn, turn + 1]) > 0.99)  # constant velocity keeps full weight
