@@ -506,14 +506,14 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     """
     if problem.settings.motion_prior_sigma_a_m_s2 is not None:
         free = replace(problem, settings=replace(problem.settings, motion_prior_sigma_a_m_s2=None))
-        joint, iters, moved = _joint_cameras(free, net)
+        joint, iters, moved = _joint_cameras(free, net, *_start(free, net)[1:])
         sol = solve_frozen(problem, joint)
         return replace(sol, iterations=iters + sol.iterations, warnings=moved + sol.warnings)
     s = problem.settings
     C = len(problem.camera_names)
-    joint, iters, moved = _joint_cameras(problem, net)
-    values, marg = joint.values, joint.marginals
     T1, td, included, height, X0 = _start(problem, net)
+    joint, iters, moved = _joint_cameras(problem, net, td, included, height, X0)
+    values, marg = joint.values, joint.marginals
     idx = np.flatnonzero(included)
     T = np.stack([invert(T_world_cam_from_pose3(values.atPose3(keys.camera(i)))) for i in range(C)])
     td = with_offset_marginal(problem, T1, td, X0)
@@ -543,13 +543,13 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
                               moved + cheirality_warnings(problem, T, td, X, included), heights)
 
 
-def _joint_cameras(problem: Problem, net: NetworkResult) -> tuple[NetworkResult, int, tuple[str, ...]]:
+def _joint_cameras(problem: Problem, net: NetworkResult, td: TargetData, included: np.ndarray, height: np.ndarray,
+                   X0: np.ndarray) -> tuple[NetworkResult, int, tuple[str, ...]]:
     """The network and the included target epochs (``problem``'s own priors) in one graph with free cameras,
-    started from the network solution and the targets' N-view refinement. Returns the solution as a
-    ``NetworkResult`` (values of every key, marginals when ``settings.covariances``), the iterations and the
-    camera-shift warnings."""
+    started from the network solution and the targets' initial positions ``X0`` (E, 3; m, world frame; the rest
+    as ``_start`` returns them). Returns the solution as a ``NetworkResult`` (values of every key, marginals when
+    ``settings.covariances``), the iterations and the camera-shift warnings."""
     s = problem.settings
-    _, td, included, height, X0 = _start(problem, net)
     graph, values, _ = network_graph(problem, net.rows, net.landmarks, s.robust, net.values)
     _graph(problem, None, td, included, height, s.robust, graph)
     for j in np.flatnonzero(included):

@@ -14,7 +14,7 @@ from _synthetic_rig import make_rig, observe  # noqa: E402
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode,motion", [("two-stage", None), ("joint", None), ("two-stage", 1.0)])
+@pytest.mark.parametrize("mode,motion", [("two-stage", None), ("joint", None), ("two-stage", 1.0), ("joint", 1.0)])
 def test_empirical_epoch_covariance_matches_prediction(mode, motion):
     rig = make_rig(n_epochs=40, seed=7, smooth_turns=motion is not None)
     runs = 100
