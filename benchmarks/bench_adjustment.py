@@ -9,7 +9,8 @@ all from the same PnP cameras and DLT points, scored on the epochs seen by both 
   Jacobian (aniposelib style, linear loss, no covariances);
 - ``gtsam-joint``: ``adjust(mode="joint", robust="none")`` with per-epoch covariances;
 - ``gtsam-2stage``: ``adjust()`` defaults (two-stage, Huber, data snooping) with per-epoch covariances;
-- ``gtsam-joint-motion``: joint mode with the constant-velocity prior (0.5 m/s²), Huber, covariances;
+- ``gtsam-joint-motion``: joint mode with the constant-velocity prior (0.5 m/s²), Huber, covariances (the cameras
+  of the joint graph without the prior, the trajectory with it through them, their covariance propagated);
 - ``gtsam-2stage-motion-offset``: two-stage with the motion prior and a centroid offset process (σ 2 cm, τ 1 s):
   the pipeline's default path, covariances by the Monte Carlo sandwich.
 Prints seconds and 3D RMSE per method and their ratios to scipy measured in the same run (busy machine:

@@ -26,7 +26,9 @@ class AdjustmentSettings:
 
     Attributes:
         mode: ``"two-stage"`` (network of cameras, control and tie points first, then the trajectory with the
-            cameras frozen and their covariance propagated) or ``"joint"`` (everything in one graph).
+            cameras frozen and their covariance propagated) or ``"joint"`` (the network and every epoch in one
+            graph; with a motion prior the cameras of that graph without it, then the trajectory with it through
+            them: ``trajectory.solve_joint``).
         robust: robust kernel of the image observations, ``"none" | "huber" | "cauchy"``.
         robust_k: kernel width on the norm of an observation's whitened 2D residual; 2.45 = √χ²₂(0.95), so
             95 % of clean observations keep full weight (1.345, the 1D choice, would down-weight 40 % of them).
