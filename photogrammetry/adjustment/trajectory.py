@@ -498,9 +498,9 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
     The prior is a model of the person, not of the cameras: in one graph with free cameras its joint maximum a
     posteriori moves them towards poses where the images fit their noise better (the incidental-parameter bias
     of a smoother: its effective number of parameters depends on the cameras), which no initialisation or
-    ordering removes. Measured on the synthetic rig at 10 000 epochs along straight constant-velocity lines,
-    where the prior is exact: both cameras pitched by 1.7 mrad, 13 σ of the network, 23 mm RMSE against 11 mm
-    with the cameras of the graph without the prior. Without the prior every epoch has its own three
+    ordering removes. Measured on the synthetic rig at 10 000 epochs (bench_adjustment): the cameras moved by 13 σ
+    of the network, 100 mm RMSE against 14 mm now; along straight constant-velocity lines, where the prior is
+    exact, both still pitched by 1.6 mrad, 23 mm against 12 mm now. Without the prior every epoch has its own three
     coordinates and the images' information on the cameras is the epipolar part of each epoch, independent of
     the point part the prior then smooths, so the propagated covariance is first-order exact.
     """
