@@ -13,6 +13,7 @@ import tomllib
 import types
 import typing
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +95,7 @@ class TrackingSection:
     max_coast_s: float = 1.5  # time without detection before a confirmed track is lost (s)
     min_area_px: float = 144.0  # smallest silhouette (full-resolution px²); the tracker's derived default
     background_scale: int = 4  # background model runs at 1/scale of the video size (power of two)
+    knobs: tuple = ()  # every other tracker setting: (dotted path, value) (photogrammetry.pipeline.tracking_knobs)
 
 
 @dataclass(frozen=True)
@@ -175,7 +177,8 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
     for key in _REQUIRED_SECTIONS:
         if key not in data:
             raise InputError(f"{source}: missing section [{key}]; add it (`stereotrack init DIR` writes a template)")
-    sections = {name: _build(cls, data[name], source, name, base) for name, cls in _SECTIONS.items() if name in data}
+    sections = {name: (_build_tracking if name == "tracking" else partial(_build, cls))(data[name], source, name, base)
+                for name, cls in _SECTIONS.items() if name in data}
     cams_table = data["cameras"]
     if not isinstance(cams_table, dict) or not cams_table:
         raise InputError(f"{source}: [cameras] must hold one table per camera, e.g. [cameras.left]")
@@ -188,6 +191,21 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
     config = ProjectConfig(source=source, cameras=cameras, **sections)
     _check_files(config)
     return config
+
+
+def _build_tracking(table: Any, source: Path, section: str, base: Path) -> TrackingSection:
+    """[tracking]: the section's own keys, and every other key or sub-table kept as (dotted path, value) for the
+    tracker's own settings (checked against them by ``photogrammetry.pipeline.tracking_knobs``)."""
+    if not isinstance(table, dict):
+        raise InputError(f"{source}: [{section}] must be a table, got {type(table).__name__}")
+    own = {f.name for f in dataclasses.fields(TrackingSection)} - {"knobs"}
+    known = _build(TrackingSection, {k: v for k, v in table.items() if k in own}, source, section, base)
+
+    def flat(prefix: str, sub: dict) -> list[tuple[str, Any]]:
+        return [pair for k, v in sub.items()
+                for pair in (flat(f"{prefix}{k}.", v) if isinstance(v, dict) else [(prefix + k, v)])]
+
+    return dataclasses.replace(known, knobs=tuple(flat("", {k: v for k, v in table.items() if k not in own})))
 
 
 def _build(cls: type, table: Any, source: Path, section: str, base: Path):
@@ -205,7 +223,7 @@ def _build(cls: type, table: Any, source: Path, section: str, base: Path):
                 raise InputError(f"{source}: [{section}] is missing the key '{name}'; add it "
                                  "(`stereotrack init DIR` writes a commented template)")
             continue
-        values[name] = _coerce(table[name], hints[name], source, section, name, base)
+        values[name] = coerce_value(table[name], hints[name], source, section, name, base)
         if (section, name) in _POSITIVE and values[name] <= 0:
             raise InputError(f"{source}: [{section}] {name} = {values[name]!r}; it must be positive")
         choices = _CHOICES.get((section, name))
@@ -214,7 +232,9 @@ def _build(cls: type, table: Any, source: Path, section: str, base: Path):
     return cls(**values)
 
 
-def _coerce(value: Any, hint: Any, source: Path, section: str, key: str, base: Path) -> Any:
+def coerce_value(value: Any, hint: Any, source: Path, section: str, key: str, base: Path) -> Any:
+    """A TOML value as the type ``hint`` (str, Path resolved against ``base``, bool, int, float, optional);
+    InputError naming ``source``, ``[section]`` and ``key`` otherwise."""
     optional = False
     if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
         args = [a for a in typing.get_args(hint) if a is not type(None)]
@@ -304,10 +324,22 @@ def config_to_toml(config: ProjectConfig) -> str:
         lines.append(f"[{header}]")
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
-            if value is None:
+            if value is None or f.name == "knobs":
                 continue
             lines.append(f"{f.name} = {_toml_value(value, base)}")
         lines.append("")
+        if header == "tracking":
+            emit_knobs(obj.knobs)
+
+    def emit_knobs(pairs: tuple) -> None:
+        groups: dict[str, list[str]] = {}
+        for path, value in pairs:
+            table, _, key = path.rpartition(".")
+            groups.setdefault(table, []).append(f"{key} = {_toml_value(value, base)}")
+        if "" in groups:  # top-level tracker settings belong to the [tracking] table just written
+            lines[-1:-1] = groups.pop("")
+        for table, entries in groups.items():
+            lines.extend([f"[tracking.{table}]", *entries, ""])
 
     emit("project", config.project)
     emit("board", config.board)

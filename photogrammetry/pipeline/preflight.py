@@ -1,11 +1,11 @@
 """Read and validate every input file of a job before the long stages run (``stereotrack check``, ``run``).
 
 Principle: a mistake that a few seconds of reading can find must not cost the minutes of tracking before the
-stage that would find it. Checked here, each as the stage itself would check it (same messages): the board
-spec; each video opens and decodes a frame; the control points (columns, values, CRS area of use,
-duplicates, swapped axes, geometry) and their marks (camera names, ids); the timestamps file (header,
-numbers); the GNSS log (readable, recorded at the site, heights in the control points' datum); the output
-CRS covering the site. Errors raise one InputError line naming the file and the fix; warnings are returned
+stage that would find it. Checked here, each as the stage itself would check it (same messages): the board spec;
+the tracker settings of [tracking]; each video opens and decodes a frame; the control points (columns, values,
+CRS area of use, duplicates, swapped axes, geometry) and their marks (camera names, ids); the timestamps file
+(header, numbers); the GNSS log (readable, recorded at the site, heights in the control points' datum); the
+output CRS covering the site. Errors raise one InputError line naming the file and the fix; warnings are returned
 as :class:`georef.sanity.Finding`.
 """
 
@@ -30,6 +30,7 @@ from photogrammetry.calibration.boards import parse_board
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline.site import check_site_in_output_crs
+from photogrammetry.pipeline.stage_track import tracker_settings
 from photogrammetry.pipeline.timestamps import frame_times
 from photogrammetry.points import ControlPoint
 
@@ -40,6 +41,7 @@ def preflight(config: ProjectConfig) -> list[Finding]:
         parse_board(config.board.spec)
     except InputError as exc:
         raise InputError(f"{config.source}: [board] spec: {exc}") from exc
+    tracker_settings(config.tracking, config.source)  # [tracking]'s tracker settings, by name and type
     for cam in config.cameras.values():
         _probe_video(cam.video)
     findings: list[Finding] = []

@@ -24,6 +24,7 @@ from photogrammetry.config import ProjectConfig, TrackingSection
 from photogrammetry.errors import InputError
 from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext, opencv_one_thread_for_fork, progress_bar
+from photogrammetry.pipeline.tracking_knobs import apply_knobs, checked_knobs
 from photogrammetry.tiepoints import detect_features
 from tracking.errors import InputError as TrackingInputError
 from tracking.human.tracker import HumanTrackerSettings, track_video
@@ -42,12 +43,14 @@ def settings(config: ProjectConfig) -> dict:
     return {**config.tracking.__dict__, "tie_frames": TIE_FRAMES, "tie_detector": artifacts.TIE_DETECTOR}
 
 
-def tracker_settings(section: TrackingSection) -> HumanTrackerSettings:
-    """The tracker's settings from the project's [tracking] section."""
+def tracker_settings(section: TrackingSection, source: Path | None = None) -> HumanTrackerSettings:
+    """The tracker's settings from the project's [tracking] section (its other tracker settings checked:
+    InputError naming ``source``, the project file, on a bad one; ``preflight`` calls this first)."""
     base = HumanTrackerSettings()
     tracks = replace(base.tracks, stop_hold_s=section.stop_hold_s, max_coast_s=section.max_coast_s)
     background = replace(base.background, scale=section.background_scale)
-    return replace(base, tracks=tracks, background=background, min_area_px=section.min_area_px)
+    knobs = checked_knobs(section.knobs, source or Path("the project file"))
+    return apply_knobs(replace(base, tracks=tracks, background=background, min_area_px=section.min_area_px), knobs)
 
 
 class _TieFrames:
