@@ -153,13 +153,26 @@ def _axes(e: np.ndarray) -> str:
     return f"u {med[0]:+.2f}/{amed[0]:.2f}/{p95[0]:.1f} v {med[1]:+.2f}/{amed[1]:.2f}/{p95[1]:.1f}"
 
 
+def default_members() -> list[Path]:
+    """The train split's first two members, reduced (960 px, 8 s), from the scene cache (rendered if absent):
+    ``make bench`` runs this benchmark without arguments, and it tunes, so never on the test split."""
+    from photogrammetry.scene import cached_render_spec
+    from photogrammetry.scene.members import member_specs
+
+    return [Path(cached_render_spec(spec).root) for spec in member_specs("train", 2, 0, "standard", (960, 8.0))]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("members", type=Path, nargs="+", help="ensemble member folders (truth/, video/)")
+    ap.add_argument("members", type=Path, nargs="*",
+                    help="ensemble member folders (truth/, video/); none: the train split's first two members, "
+                         "reduced to 960 px and 8 s, rendered once into stereotrack's scene cache")
     ap.add_argument("--cache", type=Path, default=None, help="folder for the tracks tables (default: none kept)")
     ap.add_argument("--baseline", action="store_true",
                     help="also run the plain OpenCV baseline in the same run and time both (see the docstring)")
     args = ap.parse_args(argv)
+    if not args.members:
+        args.members = default_members()
     cv2.setNumThreads(1)
     ours_side, base_side = Side("stereotrack"), Side("plain MOG2")
     settings = tracker_settings(TrackingSection())
