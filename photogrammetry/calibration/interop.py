@@ -31,7 +31,7 @@ import numpy as np
 from photogrammetry.atomic import atomic_write_text, public_mode
 from photogrammetry.calibration.io_json import FORMAT, load_calibration
 from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
-from photogrammetry.cameras_io.colmap import camera_from_colmap, colmap_camera_line
+from photogrammetry.cameras_io.colmap import camera_from_colmap, camera_lines, colmap_camera_line
 from photogrammetry.errors import InputError
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
@@ -189,17 +189,9 @@ def write_colmap_cameras(path: str | os.PathLike, calibrations: Sequence[Calibra
 def read_colmap_cameras(path: str | os.PathLike, names: Sequence[str] | None = None) -> list[Calibration]:
     """Read COLMAP ``cameras.txt``; cameras are named ``names[i]`` or ``camera<ID>``."""
     out = []
-    with open(path, encoding="utf-8") as handle:
-        rows = [line.split() for line in handle if line.strip() and not line.lstrip().startswith("#")]
-    for i, row in enumerate(rows):
-        try:
-            cam_id, model, width, height = row[0], row[1], int(row[2]), int(row[3])
-            p = [float(x) for x in row[4:]]
-        except (IndexError, ValueError) as exc:
-            raise InputError(f"{path}: camera line {i + 1} is not 'ID MODEL WIDTH HEIGHT PARAMS...'") from exc
+    for i, (cam_id, model, width, height, p, where) in enumerate(camera_lines(path)):
         name = names[i] if names is not None and i < len(names) else f"camera{cam_id}"
-        out.append(Calibration(camera_from_colmap(model, width, height, p, name, f"{path}, camera line {i + 1}"),
-                               {}, 0.0))
+        out.append(Calibration(camera_from_colmap(model, width, height, p, name, where), {}, 0.0))
     if not out:
         raise InputError(f"{path}: no camera line found")
     return out

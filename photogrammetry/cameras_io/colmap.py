@@ -67,14 +67,7 @@ def colmap_camera_line(camera_id: int, camera: CameraModel) -> str:
 def read_colmap(name: str, paths: Sequence[str | os.PathLike]) -> PosedCamera:
     """Camera ``name`` (an image NAME or its stem) from a COLMAP text model folder or its two files."""
     cameras_txt, images_txt = _model_files([Path(p) for p in paths])
-    intrinsics = {}
-    for line_no, fields in _data_lines(cameras_txt):
-        try:
-            cam_id, model, width, height = fields[0], fields[1], int(fields[2]), int(fields[3])
-            params = [float(x) for x in fields[4:]]
-        except (IndexError, ValueError) as exc:
-            raise InputError(f"{cameras_txt}, line {line_no}: not 'CAMERA_ID MODEL WIDTH HEIGHT PARAMS...'") from exc
-        intrinsics[cam_id] = (model, width, height, params, f"{cameras_txt}, line {line_no}")
+    intrinsics = {cam_id: rest for cam_id, *rest in camera_lines(cameras_txt)}
     lines = _data_lines(images_txt, keep_empty=True)
     names = []
     for k in range(0, len(lines), 2):  # an image line, then its (possibly empty) 2D-points line
@@ -109,6 +102,20 @@ def _model_files(paths: list[Path]) -> tuple[Path, Path]:
         if not p.is_file():
             raise InputError(f"{p}: COLMAP model file not found")
     return by_name["cameras.txt"], by_name["images.txt"]
+
+
+def camera_lines(path: str | os.PathLike) -> list[tuple[str, str, int, int, list[float], str]]:
+    """(CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS, "file, line N") of each camera of a COLMAP ``cameras.txt``;
+    InputError naming the line when one is not 'CAMERA_ID MODEL WIDTH HEIGHT PARAMS...'."""
+    path = Path(path)
+    out = []
+    for line_no, fields in _data_lines(path):
+        try:
+            out.append((fields[0], fields[1], int(fields[2]), int(fields[3]), [float(x) for x in fields[4:]],
+                        f"{path}, line {line_no}"))
+        except (IndexError, ValueError) as exc:
+            raise InputError(f"{path}, line {line_no}: not 'CAMERA_ID MODEL WIDTH HEIGHT PARAMS...'") from exc
+    return out
 
 
 def _data_lines(path: Path, keep_empty: bool = False) -> list[tuple[int, list[str]]]:

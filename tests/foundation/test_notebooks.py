@@ -155,21 +155,23 @@ def test_output_detection():
     assert python_source("%matplotlib inline\nx = 1") == "#%matplotlib inline\nx = 1"
 
 
-@pytest.mark.shared_data
-def test_static_grid_notebook_runs(shared_data, tmp_path, monkeypatch):
-    monkeypatch.setenv("STEREOTRACK_SHARED_DATA", str(shared_data))
-    run_notebook("03_static_grid_thesis", tmp_path, checks=(
-        "assert worst < 0.1  # mm: the thesis program's own 3D output\n"
-        "assert len(runs) == 10 and len(single) == 23 == len(PUBLISHED)"))
+SHARED_DATA_NOTEBOOKS = {
+    "03_static_grid_thesis": ("assert worst < 0.1  # mm: the thesis program's own 3D output\n"
+                              "assert len(runs) == 10 and len(single) == 23 == len(PUBLISHED)", ()),
+    "meva_triangulate": ("assert rc == 0 and cmp['n_common'] == 82 and net['flagged_observations'] == 0\n"
+                         "assert cmp['image_apart']['rms_px'] < cmp['published']['all']['rms_px']",
+                         ("meva_xyz.csv", "meva_xyz.csv.json")),
+}
 
 
 @pytest.mark.shared_data
-def test_meva_notebook_runs(shared_data, tmp_path, monkeypatch):
+@pytest.mark.parametrize("name", sorted(SHARED_DATA_NOTEBOOKS))
+def test_shared_data_notebook_runs(name, shared_data, tmp_path, monkeypatch):
+    """A notebook on the real data runs and its results hold (checks appended as a last cell); files it writes."""
     monkeypatch.setenv("STEREOTRACK_SHARED_DATA", str(shared_data))
-    run_notebook("meva_triangulate", tmp_path, checks=(
-        "assert rc == 0 and cmp['n_common'] == 82 and net['flagged_observations'] == 0\n"
-        "assert cmp['image_apart']['rms_px'] < cmp['published']['all']['rms_px']"))
-    assert (tmp_path / "meva_xyz.csv").is_file() and (tmp_path / "meva_xyz.csv.json").is_file()
+    checks, files = SHARED_DATA_NOTEBOOKS[name]
+    run_notebook(name, tmp_path, checks=checks)
+    assert all((tmp_path / f).is_file() for f in files)
 
 
 @pytest.mark.slow
