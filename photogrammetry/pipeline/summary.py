@@ -34,6 +34,20 @@ def epoch_counts(output: Path) -> dict | None:
             "tracks": len({r["track_id"] for r in rows})}
 
 
+def identity_cuts_text(output: Path) -> str | None:
+    """One line on the tracks cut before the adjustment (``observe/association.json``: jumps, switches, glitch
+    rows dropped; ``photogrammetry.observe.jumps`` / ``switches``), None when nothing was cut."""
+    assoc = _json(Path(output) / "observe" / "association.json") or {}
+    jumps = assoc.get("jumps") or {}
+    n_jump, n_switch = len(jumps.get("cuts") or []), len(assoc.get("switch_cuts") or [])
+    glitches = sum((jumps.get("glitch_rows") or {}).values())
+    if not (n_jump or n_switch or glitches):
+        return None
+    return (f"tracks cut before the adjustment: {n_jump} at a jump farther than a walker moves, {n_switch} "
+            f"more in matched pairs (a switch of person, or where the partner jumped), {glitches} glitch row(s) "
+            "dropped (observe/association.json)")
+
+
 def summary_lines(output: Path, run: RunSummary) -> list[str]:
     output = Path(output)
     lines = ["stages: " + ", ".join(f"{k} {v}" for k, v in run.actions.items()) + f" ({run.seconds:.1f} s)"]
@@ -43,6 +57,9 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
         why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())
         lines.append(f"epochs solved: {counts['solved']} ({counts['single_view']} seen by one camera, "
                      f"{counts['left_out']} left out{': ' + why if why else ''}); frame: {qc.get('frame_label')}")
+        cuts = identity_cuts_text(output)
+        if cuts:
+            lines.append(cuts)
         variance = qc.get("variance_factor") or {}
         if variance.get("status") in ("too large", "too small"):
             lines.append("ATTENTION: " + variance_text(variance))

@@ -119,3 +119,16 @@ def test_an_rtk_disagreement_beyond_ten_sigma_is_on_the_first_screen(tmp_path: P
     geo["rtk"]["horizontal"]["rmse_m"] = 0.3  # 6 sigma: shown in its table, not on the first screen
     (tmp_path / "georef" / "georef.json").write_text(json.dumps(geo))
     assert not any("disagree" in a for a in attention_items(tmp_path))
+
+
+def test_the_identity_cuts_are_counted_on_the_summary_from_the_association_file(tmp_path: Path):
+    _adjust_folder(tmp_path, {"frame_label": "local-enu"})
+    lines = summary_lines(tmp_path, RunSummary())
+    assert not any(s.startswith("tracks cut") for s in lines)  # nothing cut: nothing said
+    (tmp_path / "observe").mkdir()
+    (tmp_path / "observe" / "association.json").write_text(json.dumps({
+        "jumps": {"cuts": [{"camera": "left", "track": 2, "t_s": 3.7, "new_track": 7}] * 3,
+                  "glitch_rows": {"left": 4, "right": 1}},
+        "switch_cuts": [{"camera": "right", "track": 1, "t_s": 6.2, "new_track": 9}]}))
+    line = [s for s in summary_lines(tmp_path, RunSummary()) if s.startswith("tracks cut")][0]
+    assert "3 at a jump" in line and "1 more in matched pairs" in line and "5 glitch row(s)" in line
