@@ -70,13 +70,6 @@ def switch_runs(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_g
     return runs
 
 
-def switch_times(t_s: np.ndarray, distance_px: np.ndarray, gate_px: float, wide_gate_px: float,
-                 run: int = SWITCH_RUN) -> list[float]:
-    """The cut times (s) of ``switch_runs``, in time order."""
-    return [c for before, after, _ in switch_runs(t_s, distance_px, gate_px, wide_gate_px, run)
-            for c in (before, after) if c is not None]
-
-
 def cut_tracks(tracks: CameraTracks, cuts_of: dict[int, list[float]]) -> tuple[CameraTracks, list[Cut]]:
     """``tracks`` with each listed track cut at its times: the rows from each cut on get a fresh id (above
     every id of the camera)."""

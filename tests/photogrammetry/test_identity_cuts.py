@@ -14,7 +14,7 @@ import pytest
 from photogrammetry.association import CameraTracks, associate
 from photogrammetry.observe.jumps import WALKER_MAX_SPEED_M_S, ground_points, jump_cuts_and_outliers
 from photogrammetry.observe.one_person import PersonGeometry
-from photogrammetry.observe.switches import cut_tracks, switch_times
+from photogrammetry.observe.switches import cut_tracks, switch_runs
 from photogrammetry.observe.targets import associate_targets
 from photogrammetry.poses import invert
 
@@ -22,6 +22,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _synthetic_rig import make_rig  # noqa: E402
 
 GATE, WIDE = 3.0, 20.0
+
+
+def switch_times(t, d, gate, wide):
+    """The cut times of ``switch_runs``, in time order."""
+    return [c for before, after, _ in switch_runs(t, d, gate, wide) for c in (before, after) if c is not None]
 
 
 def test_a_failing_run_that_never_comes_back_is_a_switch_and_a_passing_disturbance_is_not():
@@ -42,6 +47,8 @@ def test_a_failing_run_that_never_comes_back_is_a_switch_and_a_passing_disturban
     head = ok.copy()
     head[:3] = [9, 9, 9]  # a pair that starts on someone else
     assert switch_times(t, head, GATE, WIDE) == [pytest.approx(0.5)]
+    first = [f for _, _, f in switch_runs(t, clear, GATE, WIDE)]
+    assert first == [pytest.approx(t[3])]  # the run's first epoch: where its pieces are told apart
 
 
 def test_cut_tracks_gives_each_piece_a_fresh_id_and_keeps_the_rows():
