@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from tracking.errors import InputError
-from tracking.human.tracker import HumanTracker, HumanTrackerSettings, bootstrap_background, track_video
+from tracking.human.bootstrap import bootstrap_background
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings, track_video
 from tracking.human.tracks_io import read_tracks_csv, write_tracks_csv
 from tracking.video import Frame, iter_frames
 
@@ -142,7 +143,7 @@ def test_bootstrap_background_samples_like_the_decoder(tmp_path, plain, fourcc):
     frames, _ = plain
     path = H.write_video(tmp_path / f"walk_{fourcc}.avi", frames, fourcc=fourcc)
     settings = HumanTrackerSettings(bootstrap_frames=9)
-    bg = bootstrap_background(path, settings)
+    bg = bootstrap_background(path, settings.bootstrap_frames, settings.bootstrap_span_s)
     decoded = [f.image for f in iter_frames(path, step=len(frames) // 9)][:9]
     ref = np.median(np.stack(decoded), axis=0)
     assert bg.shape == frames[0].shape and bg.dtype == np.uint8

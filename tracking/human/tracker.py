@@ -31,8 +31,8 @@ from tracking.human.background import (
     BackgroundSettings,
     CoarseForeground,
     SaliencyGMMBackground,
-    median_background,
 )
+from tracking.human.bootstrap import bootstrap_background
 from tracking.human.boxes import gap, grow, inside_fraction, overlaps
 from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
@@ -50,7 +50,7 @@ from tracking.human.multitarget import (
 )
 from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
 from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
-from tracking.video import Frame, VideoInfo, VideoReader
+from tracking.video import Frame, VideoReader
 
 _NO_HEAD, _NO_HEAD_COV = np.full(2, np.nan), np.full((2, 2), np.nan)  # a predicted row measures no head
 
@@ -511,47 +511,6 @@ class HumanTracker:
         return hold
 
 
-def bootstrap_background(path: str | os.PathLike, settings: HumanTrackerSettings, *, start: int = 0,
-                         stop: int | None = None) -> np.ndarray:
-    """Temporal median of ``bootstrap_frames`` frames spread over the first ``bootstrap_span_s`` of a video."""
-    info = VideoReader(path)
-    info.close()
-    span = int(round(settings.bootstrap_span_s * info.info.fps))
-    last = start + span if info.info.frame_count < 0 else min(start + span, info.info.frame_count)
-    if stop is not None:
-        last = min(last, stop)
-    step = max(1, (last - start) // max(settings.bootstrap_frames, 1))
-    stop = max(last, start + 1)
-    images = _mjpg_samples(path, info.info, start, stop, step) if info.info.fourcc.upper() == "MJPG" else None
-    if images is None:
-        images = [f.image for f in VideoReader(path, start=start, stop=stop, step=step)]
-    return median_background(images[: settings.bootstrap_frames])
-
-
-def _mjpg_samples(path: str | os.PathLike, info: VideoInfo, start: int, stop: int,
-                  step: int) -> list[np.ndarray] | None:
-    """Frames start, start + step, ... < stop of a Motion-JPEG video, decoding only those: the other packets are
-    read undecoded (OpenCV's raw stream mode), which makes sampling a long video nearly free. None when the
-    backend offers no raw mode or a packet does not decode to the video's size (the caller decodes instead)."""
-    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    try:
-        if not cap.isOpened() or not cap.set(cv2.CAP_PROP_FORMAT, -1):
-            return None
-        images = []
-        for index in range(stop):
-            if not cap.grab():
-                break
-            if index >= start and (index - start) % step == 0:
-                ok, packet = cap.retrieve()
-                image = cv2.imdecode(packet, cv2.IMREAD_COLOR) if ok and packet is not None else None
-                if image is None or image.shape != (info.height_px, info.width_px, 3):
-                    return None
-                images.append(image)
-        return images or None
-    finally:
-        cap.release()
-
-
 def prepared_tracker(path: str | os.PathLike, settings: HumanTrackerSettings | None = None, *,
                      background_image: np.ndarray | None = None, start: int = 0,
                      stop: int | None = None) -> HumanTracker:
@@ -567,7 +526,8 @@ def prepared_tracker(path: str | os.PathLike, settings: HumanTrackerSettings | N
         raise InputError(f"{path}: background image is {background_image.shape[1::-1]}, the video is "
                          f"{info.width_px}x{info.height_px}")
     if background_image is None and settings.bootstrap_frames > 0:
-        background_image = bootstrap_background(path, settings, start=start, stop=stop)
+        background_image = bootstrap_background(path, settings.bootstrap_frames, settings.bootstrap_span_s,
+                                                start=start, stop=stop)
     person_size = None
     if settings.split_merged and settings.size_warmup_s > 0 and info.fps > 0:
         warm_stop = start + max(1, int(round(settings.size_warmup_s * info.fps)))
