@@ -4,150 +4,34 @@ traceback, and every earlier artifact intact (no ``.tmp-*`` folder left behind).
 A small scene is rendered once (cached) and run once successfully; each case copies that output folder,
 writes a project file whose inputs are the scene's own files (absolute paths: nothing is copied but the
 file it breaks; the stages before the broken input stay current, fingerprinted by content, and are
-skipped), reruns and checks the artifacts. Most cases are refused by the preflight before any stage.
+skipped), reruns and checks the artifacts. Most cases are refused by the preflight before any stage. The scene,
+the run and the case folder are in ``_bad_input_scene`` and conftest.py; damaged inputs that the job runs
+with, and bad input in a real process, in ``test_bad_input_runs``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 import re
 import shutil
-import subprocess
-import sys
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
 from photogrammetry.cli import main
-from photogrammetry.scene import cached_render
-
-PATH_KEYS = ("output", "video", "calibration", "pairs_left", "pairs_right", "timestamps", "points", "marks", "log")
-REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def scene() -> Path:
-    return Path(cached_render("paper-track2", 1, 5.0, supersample=1, size=(640, 480)).root).resolve()
-
-
-def base_project(scene: Path) -> dict:
-    """The scene's project table with every path absolute (and views without a detectable board skipped)."""
-    data = tomllib.loads((scene / "project.toml").read_text())
-
-    def resolve(table: dict) -> None:
-        for key, value in table.items():
-            if isinstance(value, dict):
-                resolve(value)
-            elif key in PATH_KEYS and isinstance(value, str):
-                table[key] = str(scene / value)
-
-    resolve(data)
-    data["board"]["skip_missing"] = True
-    return data
-
-
-def dump_toml(data: dict) -> str:
-    lines: list[str] = []
-
-    def emit(header: str, table: dict) -> None:
-        scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
-        if scalars or not any(isinstance(v, dict) for v in table.values()):
-            lines.append(f"[{header}]")
-            lines.extend(f"{k} = {json.dumps(v)}" for k, v in scalars.items())
-        for k, v in table.items():
-            if isinstance(v, dict):
-                emit(f"{header}.{k}", v)
-
-    for key, table in data.items():
-        emit(key, table)
-    return "\n".join(lines) + "\n"
-
-
-@pytest.fixture(scope="module")
-def good(scene: Path, tmp_path_factory) -> Path:
-    """An output folder of a successful run of the scene."""
-    folder = tmp_path_factory.mktemp("good")
-    project = folder / "project.toml"
-    project.write_text(dump_toml(base_project(scene)))
-    assert main(["run", str(project), "--out", str(folder / "out")]) == 0
-    return folder / "out"
-
-
-def snapshot(out: Path) -> dict[str, str]:
-    """SHA-256 of every file in ``out`` (the appended log file aside)."""
-    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(out.rglob("*")) if p.is_file() and p.name != "stereotrack.log"}
-
+from tests.pipeline._bad_input_scene import (
+    RNG_BYTES,
+    Job,
+    base_project,
+    camera_change,
+    dump_toml,
+    snapshot,
+    video_copy,
+)
 
 # --- how each case breaks its input -----------------------------------------------------------------------
-
-
-@dataclass
-class Job:
-    """One case's folder, project table and run arguments, as the breaking function leaves them."""
-
-    scene: Path
-    folder: Path
-    project: dict
-    out: Path
-    args: list[str]
-
-    def put(self, rel: str, data: bytes | str) -> Path:
-        path = self.folder / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data.encode() if isinstance(data, str) else data)
-        return path
-
-    def scene_text(self, rel: str) -> str:
-        return (self.scene / rel).read_text()
-
-    def edit(self, rel: str, change: Callable[[str], str]) -> str:
-        """Write a changed copy of the scene file ``rel`` into the case folder; returns its path."""
-        return str(self.put(rel, change(self.scene_text(rel))))
-
-    def rows(self, rel: str, keep: Callable[[list[str]], list[str] | None]) -> str:
-        """Copy of a CSV with each data row mapped through ``keep`` (None drops it)."""
-        out = []
-        header_seen = False
-        for line in self.scene_text(rel).splitlines():
-            if line.startswith("#") or not header_seen:
-                header_seen = header_seen or not line.startswith("#")
-                out.append(line)
-                continue
-            row = keep(line.split(","))
-            if row is not None:
-                out.append(",".join(row))
-        return str(self.put(rel, "\n".join(out) + "\n"))
-
-
-RNG_BYTES = np.random.default_rng(8).integers(0, 256, 200_000, dtype=np.uint8).tobytes()
-
-
-def _video_copy(job: Job, camera: str, frames: slice, fps: float) -> str:
-    """Re-encode ``frames`` of the scene's video of ``camera`` at ``fps`` into the case folder."""
-    src = cv2.VideoCapture(str(job.scene / "video" / f"{camera}.avi"))
-    images = []
-    while True:
-        ok, img = src.read()
-        if not ok:
-            break
-        images.append(img)
-    src.release()
-    path = job.folder / "video" / f"{camera}.avi"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    h, w = images[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
-    for img in images[frames]:
-        writer.write(img)
-    writer.release()
-    return str(path)
 
 
 def _partial_glob(job: Job, pattern_key: str, drop: int) -> None:
@@ -175,12 +59,6 @@ def _collinear(row: list[str]) -> list[str]:
 def _set(section: str, key: str, value) -> Callable[[Job], None]:
     def change(job: Job) -> None:
         job.project.setdefault(section, {})[key] = value
-    return change
-
-
-def _camera(camera: str, key: str, value) -> Callable[[Job], None]:
-    def change(job: Job) -> None:
-        job.project["cameras"][camera][key] = value(job) if callable(value) else value
     return change
 
 
@@ -319,8 +197,8 @@ CASES = [
         ("lfet" if k == "left" else k): v for k, v in job.project["cameras"].items()}), "gcp_pixels.csv",
          r"camera\(s\) \['left'\] are not in \[cameras\] \(\['lfet', 'right'\]\); rename them"),
     Case("invalid-toml", lambda job: job.args.append("--broken-toml"), "project.toml", r"fix the syntax"),
-    Case("relative-path-missing", _camera("left", "video", "video/nope.avi"), "nope.avi", r"check the path"),
-    Case("calibration-glob-empty", _camera("left", "calibration", "calib/left/*.jpg"), r"\*\.jpg",
+    Case("relative-path-missing", camera_change("left", "video", "video/nope.avi"), "nope.avi", r"check the path"),
+    Case("calibration-glob-empty", camera_change("left", "calibration", "calib/left/*.jpg"), r"\*\.jpg",
          r"check the folder"),
     Case("stereo-pair-counts", lambda job: _partial_glob(job, "pairs_right", 2), "pairs_right",
          r"same number"),
@@ -340,20 +218,21 @@ CASES = [
          r"has no unit; write it with mm, cm or m"),
     Case("wrong-board-size", _set("board", "spec", "chessboard:15x11:50mm"), r"\[board\] spec",
          r"check", slow=True),
-    Case("corrupt-calibration-file", _camera("left", "calibration", lambda job: str(job.put("left.json", "{oops"))),
+    Case("corrupt-calibration-file",
+         camera_change("left", "calibration", lambda job: str(job.put("left.json", "{oops"))),
          "left.json", r"point \[cameras\.left\] calibration at"),
     # videos
-    Case("corrupt-video", _camera("left", "video", lambda job: str(job.put("left.avi", RNG_BYTES))), "left.avi",
+    Case("corrupt-video", camera_change("left", "video", lambda job: str(job.put("left.avi", RNG_BYTES))), "left.avi",
          r"re-encode"),
-    Case("empty-video", _camera("right", "video", lambda job: str(job.put("right.avi", b""))), "right.avi",
+    Case("empty-video", camera_change("right", "video", lambda job: str(job.put("right.avi", b""))), "right.avi",
          r"re-export"),
-    Case("video-is-a-folder", _camera("left", "video", _folder_as_video),
+    Case("video-is-a-folder", camera_change("left", "video", _folder_as_video),
          "v.avi", r"expected a video file"),
     Case("frame-rate-disagrees-with-timestamps",
-         _camera("right", "video", lambda job: _video_copy(job, "right", slice(None), 5.0)), "timestamps.csv",
+         camera_change("right", "video", lambda job: video_copy(job, "right", slice(None), 5.0)), "timestamps.csv",
          r"belongs to that video", reruns=("track",)),
     Case("video-too-short-to-track",
-         _camera("left", "video", lambda job: str(job.put("left.avi", _half(job.scene / "video" / "left.avi")))),
+         camera_change("left", "video", lambda job: str(job.put("left.avi", _half(job.scene / "video" / "left.avi")))),
          "trajectory_local.csv", r"check that the videos overlap", reruns=("track", "observe", "adjust")),
     Case("stereo-pairs-swapped", lambda job: _swap_pairs(job), "project.toml",
          r"look swapped \(or the \[stereo\] pairs_left/pairs_right\)", reruns=("calibrate",)),
@@ -514,100 +393,3 @@ def test_bad_input_is_one_line_exit_2_and_keeps_artifacts(case: Case, scene, goo
 
 def test_the_matrix_has_at_least_60_cases_and_50_fast_ones():
     assert len(CASES) >= 60 and sum(not c.slow and not c.xfail for c in CASES) >= 50
-
-
-# --- decided behaviour: damaged or unequal videos are used up to where they hold ----------------------------
-
-
-def _run_ok(scene: Path, good: Path, folder: Path, change: Callable[[Job], None]) -> Path:
-    out = folder / "out"
-    shutil.copytree(good, out)
-    job = Job(scene, folder, base_project(scene), out, [])
-    change(job)
-    (folder / "project.toml").write_text(dump_toml(job.project))
-    assert main(["run", str(folder / "project.toml"), "--out", str(out)]) == 0
-    return out
-
-
-@pytest.mark.slow
-def test_truncated_video_keeps_the_frames_before_the_damage_and_reports_it(scene, good, tmp_path, caplog):
-    """A recording cut short (camera crash, full card; here at 80 %) is used up to the damage: the job runs
-    (exit 0), the track stage records where decoding stopped, a warning names the file, no later frame is used."""
-    data = (scene / "video" / "left.avi").read_bytes()
-    out = _run_ok(scene, good, tmp_path, _camera("left", "video",
-                                                 lambda job: str(job.put("left.avi", data[: len(data) * 4 // 5]))))
-    info = json.loads((out / "track" / "video_left.json").read_text())
-    assert info["truncated"] and 0 < info["frames"] < 50 and "stopped at frame" in info["damage"]
-    frames = [int(line.split(",")[0]) for line in (out / "track" / "tracks_left.csv").read_text().splitlines()
-              if line and line[0].isdigit()]
-    assert frames and max(frames) < info["frames"]
-    assert any("left.avi" in r.getMessage() and "damaged" in r.getMessage() for r in caplog.records
-               if r.levelname == "WARNING")
-    assert (out / "georef" / "trajectory.csv").is_file()
-
-
-@pytest.mark.slow
-def test_videos_of_different_lengths_are_paired_by_time(scene, good, tmp_path, caplog):
-    """One camera stopped early: its frames still pair with the other's by time; a warning says so."""
-    out = _run_ok(scene, good, tmp_path, _camera("right", "video",
-                                                 lambda job: _video_copy(job, "right", slice(0, 30), 10.0)))
-    frames = {cam: json.loads((out / "track" / f"video_{cam}.json").read_text())["frames"] for cam in ("left", "right")}
-    assert frames == {"left": 50, "right": 30}
-    assert any("different frame counts" in r.getMessage() for r in caplog.records if r.levelname == "WARNING")
-    assert (out / "georef" / "trajectory.csv").is_file()
-
-
-# --- as a user runs it: a real process ----------------------------------------------------------------------
-
-_CLI = """
-import resource, signal, sys
-limit = int(sys.argv[1])
-if limit:
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # over the limit a write fails with EFBIG, like a full disk
-    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-from photogrammetry.cli import main
-sys.exit(main(sys.argv[2:]))
-"""
-
-
-def _cli(argv: list[str], fsize_limit: int = 0) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
-    return subprocess.run([sys.executable, "-c", _CLI, str(fsize_limit), *argv], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
-def _error_line(proc: subprocess.CompletedProcess) -> str:
-    """The one error line of a failed run (log lines before it are INFO/WARNING records)."""
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr and "Logging error" not in proc.stderr, proc.stderr
-    errors = [line for line in proc.stderr.splitlines() if line.startswith("stereotrack: error: ")]
-    assert len(errors) == 1 and proc.stderr.splitlines()[-1] == errors[0], proc.stderr
-    return errors[0]
-
-
-def test_corrupt_video_in_a_real_process(scene, good, tmp_path):
-    out = tmp_path / "out"
-    shutil.copytree(good, out)
-    job = Job(scene, tmp_path, base_project(scene), out, [])
-    job.project["cameras"]["right"]["video"] = str(job.put("right.avi", RNG_BYTES))
-    (tmp_path / "project.toml").write_text(dump_toml(job.project))
-    before = snapshot(out)
-    line = _error_line(_cli(["run", str(tmp_path / "project.toml"), "--out", str(out)]))
-    assert "right.avi" in line and "re-encode" in line
-    assert snapshot(out) == before and not list(out.glob(".tmp-*"))
-
-
-def test_disk_full_while_writing_a_stage(scene, good, tmp_path):
-    """The report (about 0.5 MB) hits a 200 kB file-size limit: one line, the stage is not published,
-    every finished stage is kept, and the rerun without the limit completes it."""
-    out = tmp_path / "out"
-    shutil.copytree(good, out)
-    shutil.rmtree(out / "report")
-    (out / "stereotrack.log").write_text("")
-    (tmp_path / "project.toml").write_text(dump_toml(base_project(scene)))
-    before = snapshot(out)
-    argv = ["run", str(tmp_path / "project.toml"), "--out", str(out)]
-    line = _error_line(_cli(argv, fsize_limit=200_000))
-    assert str(out) in line and "'report'" in line and "free disk space" in line
-    assert snapshot(out) == before and not (out / "report").exists() and not list(out.glob(".tmp-*"))
-    assert main(argv) == 0 and (out / "report" / "report.html").is_file()
