@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from photogrammetry.camera import CameraModel
+from photogrammetry.observe.jumps import ground_points
 from photogrammetry.observe.one_person import PersonGeometry
 
 LONE_K_SIGMA = 3.0
@@ -30,20 +31,14 @@ def box_body_height_m(camera: CameraModel, T_world_cam: np.ndarray, plane: tuple
     cx = box[:, 0] + 0.5 * box[:, 2]
     R, C = T_world_cam[:3, :3], T_world_cam[:3, 3]
     a, b, c = plane
-
-    def rays(v):
-        xy = camera.normalized_from_pixels(np.column_stack([cx, v]))
-        return np.column_stack([xy, np.ones(len(xy))]) @ R.T
-
-    feet, head = rays(box[:, 1] + box[:, 3]), rays(box[:, 1])
+    feet = ground_points(camera, T_world_cam, plane, np.column_stack([cx, box[:, 1] + box[:, 3]]), 0.0)
+    head = np.column_stack([camera.normalized_from_pixels(np.column_stack([cx, box[:, 1]])), np.ones(len(box))]) @ R.T
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = (a * C[0] + b * C[1] + c - C[2]) / (feet[:, 2] - a * feet[:, 0] - b * feet[:, 1])
-        F = C + s[:, None] * feet
         hxy = head[:, :2]
-        sh = np.sum((F[:, :2] - C[:2]) * hxy, axis=1) / np.sum(hxy * hxy, axis=1)
+        sh = np.sum((feet - C[:2]) * hxy, axis=1) / np.sum(hxy * hxy, axis=1)
         top = C + sh[:, None] * head
-    height = top[:, 2] - (a * F[:, 0] + b * F[:, 1] + c)
-    return np.where((s > 0) & (sh > 0), height, np.nan)
+    height = top[:, 2] - (a * feet[:, 0] + b * feet[:, 1] + c)
+    return np.where(sh > 0, height, np.nan)
 
 
 def lone_track_is_person(camera: CameraModel, T_world_cam: np.ndarray, geometry: PersonGeometry,
