@@ -40,7 +40,7 @@ from photogrammetry.observations import Observations
 from photogrammetry.observe.one_person import PersonGeometry, one_person_test
 from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
 
-MIN_PAIRED_EPOCHS = 3  # epochs under the gate a pair needs (module docstring; ``observe.switches.SWITCH_RUN``)
+MIN_PAIRED_EPOCHS = 3  # epochs under the gate a pair needs, and failing ones that cut it (``observe.switches``)
 INTERPOLATE_MAX_FRAMES = 2.5  # rows further from the left exposure than this (frame intervals) are not used
 
 

@@ -26,9 +26,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from photogrammetry.association import Association, CameraTracks
+from photogrammetry.association import MIN_PAIRED_EPOCHS, Association, CameraTracks
 
-SWITCH_RUN = 3  # consecutive failing paired epochs that cut a pair (α³ ≤ 1e-9 for independent false alarms)
+SWITCH_RUN = MIN_PAIRED_EPOCHS  # consecutive clear failures that cut a pair: the evidence a pair needs
 
 
 @dataclass(frozen=True)
