@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from photogrammetry.scene import cached_render
+from tracking.video import iter_frames
 
 PATH_KEYS = ("output", "video", "calibration", "pairs_left", "pairs_right", "timestamps", "points", "marks", "log")
 REPO = Path(__file__).resolve().parents[2]
@@ -106,14 +107,7 @@ RNG_BYTES = np.random.default_rng(8).integers(0, 256, 200_000, dtype=np.uint8).t
 
 def video_copy(job: Job, camera: str, frames: slice, fps: float) -> str:
     """Re-encode ``frames`` of the scene's video of ``camera`` at ``fps`` into the case folder."""
-    src = cv2.VideoCapture(str(job.scene / "video" / f"{camera}.avi"))
-    images = []
-    while True:
-        ok, img = src.read()
-        if not ok:
-            break
-        images.append(img)
-    src.release()
+    images = [f.image for f in iter_frames(job.scene / "video" / f"{camera}.avi")]
     path = job.folder / "video" / f"{camera}.avi"
     path.parent.mkdir(parents=True, exist_ok=True)
     h, w = images[0].shape[:2]

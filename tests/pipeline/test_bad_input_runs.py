@@ -16,26 +16,17 @@ from pathlib import Path
 import pytest
 
 from photogrammetry.cli import main
-from tests.pipeline._bad_input_scene import (
-    REPO,
-    RNG_BYTES,
-    Job,
-    base_project,
-    camera_change,
-    dump_toml,
-    snapshot,
-    video_copy,
-)
+from tests.pipeline import _bad_input_scene as kit
 
 # --- decided behaviour: damaged or unequal videos are used up to where they hold ----------------------------
 
 
-def _run_ok(scene: Path, good: Path, folder: Path, change: Callable[[Job], None]) -> Path:
+def _run_ok(scene: Path, good: Path, folder: Path, change: Callable[[kit.Job], None]) -> Path:
     out = folder / "out"
     shutil.copytree(good, out)
-    job = Job(scene, folder, base_project(scene), out, [])
+    job = kit.Job(scene, folder, kit.base_project(scene), out, [])
     change(job)
-    (folder / "project.toml").write_text(dump_toml(job.project))
+    (folder / "project.toml").write_text(kit.dump_toml(job.project))
     assert main(["run", str(folder / "project.toml"), "--out", str(out)]) == 0
     return out
 
@@ -45,7 +36,7 @@ def test_truncated_video_keeps_the_frames_before_the_damage_and_reports_it(scene
     """A recording cut short (camera crash, full card; here at 80 %) is used up to the damage: the job runs
     (exit 0), the track stage records where decoding stopped, a warning names the file, no later frame is used."""
     data = (scene / "video" / "left.avi").read_bytes()
-    out = _run_ok(scene, good, tmp_path, camera_change("left", "video",
+    out = _run_ok(scene, good, tmp_path, kit.camera_change("left", "video",
                                                  lambda job: str(job.put("left.avi", data[: len(data) * 4 // 5]))))
     info = json.loads((out / "track" / "video_left.json").read_text())
     assert info["truncated"] and 0 < info["frames"] < 50 and "stopped at frame" in info["damage"]
@@ -60,8 +51,8 @@ def test_truncated_video_keeps_the_frames_before_the_damage_and_reports_it(scene
 @pytest.mark.slow
 def test_videos_of_different_lengths_are_paired_by_time(scene, good, tmp_path, caplog):
     """One camera stopped early: its frames still pair with the other's by time; a warning says so."""
-    out = _run_ok(scene, good, tmp_path, camera_change("right", "video",
-                                                 lambda job: video_copy(job, "right", slice(0, 30), 10.0)))
+    out = _run_ok(scene, good, tmp_path, kit.camera_change("right", "video",
+                                                 lambda job: kit.video_copy(job, "right", slice(0, 30), 10.0)))
     frames = {cam: json.loads((out / "track" / f"video_{cam}.json").read_text())["frames"] for cam in ("left", "right")}
     assert frames == {"left": 50, "right": 30}
     assert any("different frame counts" in r.getMessage() for r in caplog.records if r.levelname == "WARNING")
@@ -83,7 +74,7 @@ sys.exit(main(sys.argv[2:]))
 
 def _cli(argv: list[str], fsize_limit: int = 0) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
-    return subprocess.run([sys.executable, "-c", _CLI, str(fsize_limit), *argv], cwd=REPO, env=env,
+    return subprocess.run([sys.executable, "-c", _CLI, str(fsize_limit), *argv], cwd=kit.REPO, env=env,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -99,13 +90,13 @@ def _error_line(proc: subprocess.CompletedProcess) -> str:
 def test_corrupt_video_in_a_real_process(scene, good, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(good, out)
-    job = Job(scene, tmp_path, base_project(scene), out, [])
-    job.project["cameras"]["right"]["video"] = str(job.put("right.avi", RNG_BYTES))
-    (tmp_path / "project.toml").write_text(dump_toml(job.project))
-    before = snapshot(out)
+    job = kit.Job(scene, tmp_path, kit.base_project(scene), out, [])
+    job.project["cameras"]["right"]["video"] = str(job.put("right.avi", kit.RNG_BYTES))
+    (tmp_path / "project.toml").write_text(kit.dump_toml(job.project))
+    before = kit.snapshot(out)
     line = _error_line(_cli(["run", str(tmp_path / "project.toml"), "--out", str(out)]))
     assert "right.avi" in line and "re-encode" in line
-    assert snapshot(out) == before and not list(out.glob(".tmp-*"))
+    assert kit.snapshot(out) == before and not list(out.glob(".tmp-*"))
 
 
 def test_disk_full_while_writing_a_stage(scene, good, tmp_path):
@@ -115,10 +106,10 @@ def test_disk_full_while_writing_a_stage(scene, good, tmp_path):
     shutil.copytree(good, out)
     shutil.rmtree(out / "report")
     (out / "stereotrack.log").write_text("")
-    (tmp_path / "project.toml").write_text(dump_toml(base_project(scene)))
-    before = snapshot(out)
+    (tmp_path / "project.toml").write_text(kit.dump_toml(kit.base_project(scene)))
+    before = kit.snapshot(out)
     argv = ["run", str(tmp_path / "project.toml"), "--out", str(out)]
     line = _error_line(_cli(argv, fsize_limit=200_000))
     assert str(out) in line and "'report'" in line and "free disk space" in line
-    assert snapshot(out) == before and not (out / "report").exists() and not list(out.glob(".tmp-*"))
+    assert kit.snapshot(out) == before and not (out / "report").exists() and not list(out.glob(".tmp-*"))
     assert main(argv) == 0 and (out / "report" / "report.html").is_file()
