@@ -14,8 +14,10 @@ wrong depth. A wrong depth shows in two places, and both are tested here per pai
    behind either camera are inconsistent outright.
 2. **Box heights**: a body of height H at depth Z images ``h ≈ f · H / Z`` px tall, so ``H_v = h_v · Z_v / f_v``
    in each view v must agree (log ratio, 1 dof) and lie in ``body_height_m`` (the geometric mean, 1 dof). A box
-   clipped by the image border measures only part of the body: it takes part in neither the ratio nor the
-   lower size bound (a clipped body still cannot be too *tall*).
+   clipped by the image border measures only part of the body: it takes part in neither the two-sided ratio nor
+   the lower size bound, but a part cannot be taller than the whole: beside an unclipped view the ratio is
+   one-sided (the clipped view's H above the unclipped one's fails), and a body seen clipped in both views cannot
+   be too *tall*.
 
 The σ of each statistic comes from the pixel covariances (tracker + measured model error) propagated by a
 numerical Jacobian of the triangulation (4 pixel inputs), plus a box-edge σ per view (``box_sigma``). An
@@ -176,6 +178,10 @@ def one_person_test(
         var_ratio = var_l + var_r - 2 * S[:, 1, 2]
         both = valid.all(1) & ~clipped.any(1)
         z[both, 1] = (ln_h[both, 0] - ln_h[both, 1]) / np.sqrt(var_ratio[both])
+        # one view clipped: its part of the body cannot be taller than the whole the other view measures
+        one = valid.all(1) & (clipped.sum(1) == 1)
+        part_minus_whole = np.where(clipped[:, 0], 1.0, -1.0) * (ln_h[:, 0] - ln_h[:, 1])
+        z[one, 1] = np.maximum(part_minus_whole[one], 0.0) / np.sqrt(var_ratio[one])
         # size: mean log height over the unclipped views (or the upper bound only from clipped ones)
         ln_lo, ln_hi = np.log(geometry.body_height_m)
         for v in (0, 1):

@@ -113,3 +113,25 @@ def test_head_points_pair_at_a_heads_height_and_centroid_rules_would_refuse_them
     _, centroid = associate_targets(left, right, rig.stereo, _geometry(rig), point="centroid")
     assert head["pairs"] and head["point"] == "head" and head["head"]["depth_from"]["pair"] > 0
     assert not centroid["pairs"] and centroid["one_person"]["rejected_pairs"][0]["reasons"].get("height")
+
+
+def test_a_clipped_view_may_show_part_of_the_body_but_never_more_than_the_other_view_shows_whole():
+    """A box touching the border measures part of the body: shorter than the unclipped view's is a person; taller
+    (a silhouette merged with someone nearer, cut by the border) is not one."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(7)
+    t, a, _ = _walkers()
+    ul, box_l, _ = _view(rig, "left", a, rng)
+    ur, box_r, _ = _view(rig, "right", a, rng)
+    cov = np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+
+    def at_border(scale):
+        return np.column_stack([np.zeros(len(t)), box_r[:, 1], box_r[:, 2], scale * box_r[:, 3]])
+
+    part = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, at_border(0.7), _geometry(rig))
+    assert part.consistent.mean() > 0.95
+    merged = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, at_border(1.8), _geometry(rig))
+    assert not merged.consistent.any() and set(merged.reason) == {"box_ratio"}
+    # the merged box away from the border: the two-sided ratio refuses it too
+    whole = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, at_border(1.8) + [5.0, 0, 0, 0], _geometry(rig))
+    assert not whole.consistent.any()
