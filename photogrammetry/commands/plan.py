@@ -155,11 +155,10 @@ def _check(site, project: Path, noise, track) -> dict:
 
     from photogrammetry.planning.validate import compare_with_trajectory, ratio_summary
 
+    c = compare_with_trajectory(site, project, noise, track)
+    nv = np.vectorize(len, otypes=[int])(c.cameras)
     out = {}
-    for motion in (True, False):
-        c = compare_with_trajectory(site, project, noise, track, motion=motion)
-        nv = np.vectorize(len, otypes=[int])(c.cameras)
-        tag = "motion prior" if motion else "no motion prior"
+    for tag, plan in (("motion prior", c.sigma_h_plan_m), ("no motion prior", c.sigma_h_plan_white_m)):
         for label, m in (("2+ cameras", nv >= 2), ("one camera", nv == 1)):
-            out[f"{label}, {tag}"] = ratio_summary(c.sigma_h_plan_m[m], c.sigma_h_stated_m[m])
+            out[f"{label}, {tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m])
     return out

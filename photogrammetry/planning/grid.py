@@ -19,13 +19,13 @@ Units: metres (world frame of the site), px.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from photogrammetry.adjustment.factors import height_row
 from photogrammetry.errors import InputError
-from photogrammetry.planning.precision import CameraTerm, TrackModel, point_covariance, pose_jacobian
+from photogrammetry.planning.precision import CameraTerm, TrackModel, point_and_height_covariance, pose_jacobian
 from photogrammetry.planning.site import Site
 from photogrammetry.triangulation import project_with_jacobian
 
@@ -64,13 +64,17 @@ class PixelNoise:
 @dataclass(frozen=True)
 class PlanGrid:
     """The prediction on a grid: ``e_m`` (Ne,), ``n_m`` (Nn,) cell centres; ``cov`` and ``cov_motion`` (Nn, Ne, 3, 3)
-    (m², NaN where no camera sees the person); ``cameras`` (Nn, Ne) tuples of the names that see it wholly."""
+    (m², NaN where no camera sees the person); ``cov_lone_motion`` the same for a lone walker at the one-camera
+    cells (NaN elsewhere); ``cameras`` (Nn, Ne) tuples of the names that see it wholly; ``known_height_sigma_m``
+    the height σ (m; without, with the prior) the one-camera cells were given, None when there was none."""
 
     e_m: np.ndarray
     n_m: np.ndarray
     cov: np.ndarray
     cov_motion: np.ndarray
+    cov_lone_motion: np.ndarray
     cameras: np.ndarray
+    known_height_sigma_m: tuple[float, float] | None = None
 
 
 def ground_point(site: Site, e_m: float, n_m: float, height_m: float = 0.0) -> np.ndarray:
@@ -117,33 +121,60 @@ def camera_terms(site: Site, X: np.ndarray, names: tuple[str, ...], noise: Pixel
     return terms
 
 
-def predict(site: Site, X: np.ndarray, names: tuple[str, ...], noise: PixelNoise, track: TrackModel
-            ) -> tuple[np.ndarray, np.ndarray]:
+def predict(site: Site, X: np.ndarray, names: tuple[str, ...], noise: PixelNoise, track: TrackModel,
+            known_height_sigma_m: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(3, 3) covariances (m²) at ``X`` seen by ``names``: without and with the motion prior (the same when the
-    track has none). NaN when no camera sees it."""
+    track has none). NaN when no camera sees it. ``known_height_sigma_m``: (without, with the prior) σ (m) of the
+    person's height as the two-camera part of the walk measured it, for a cell one camera sees (``plan_grid``);
+    None: the track model's prior."""
+    white, motion = predict_with_height(site, X, names, noise, track, known_height_sigma_m)
+    return white[:3, :3], motion[:3, :3]
+
+
+def predict_with_height(site: Site, X: np.ndarray, names: tuple[str, ...], noise: PixelNoise, track: TrackModel,
+                        known_height_sigma_m: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """As ``predict``, the (4, 4) joint covariances of the point and the track's height (m², last row)."""
     if not names:
-        nan = np.full((3, 3), np.nan)
+        nan = np.full((4, 4), np.nan)
         return nan, nan
     up, _ = height_row(site.ground_plane, 0.0)
     terms = camera_terms(site, X, names, noise)
-    definition = np.diag([0.0, 0.0, noise.head_radius_sigma_m**2])
-    white = point_covariance(terms, up, track, motion=False) + definition
+    definition = np.diag([0.0, 0.0, noise.head_radius_sigma_m**2, 0.0])
+    tracks = [track, track]
+    if known_height_sigma_m is not None and len(names) == 1:
+        tracks = [replace(track, height_prior_m=(track.height_prior_m[0], s)) for s in known_height_sigma_m]
+    white = point_and_height_covariance(terms, up, tracks[0], motion=False) + definition
     if track.motion_sigma_a_m_s2 is None:
         return white, white
-    return white, point_covariance(terms, up, track, motion=True) + definition
+    return white, point_and_height_covariance(terms, up, tracks[1], motion=True) + definition
 
 
 def plan_grid(site: Site, e_m: np.ndarray, n_m: np.ndarray, person: Person, noise: PixelNoise,
-              track: TrackModel) -> PlanGrid:
-    """The prediction at every cell centre (``e_m`` × ``n_m``, m)."""
+              track: TrackModel, known_height_sigma_m: tuple[float, float] | None = None) -> PlanGrid:
+    """The prediction at every cell centre (``e_m`` × ``n_m``, m).
+
+    A cell one camera sees is predicted twice: for a walker whose height the two-camera cells measure
+    (``known_height_sigma_m``, default the median over the grid's two-camera cells of the track-height σ they
+    predict, with their biases and camera errors: ``cov`` and ``cov_motion``) and for a lone walker no two cameras
+    see, the height held at the track model's prior (``cov_lone_motion``). Without two-camera cells both are the
+    lone walker's."""
     shape = (len(n_m), len(e_m))
-    cov = np.full(shape + (3, 3), np.nan)
-    cov_m = np.full(shape + (3, 3), np.nan)
+    full = np.full(shape + (2, 4, 4), np.nan)
+    lone = np.full(shape + (3, 3), np.nan)
     cams = np.empty(shape, dtype=object)
+    points = {}
     for i, n in enumerate(n_m):
         for j, e in enumerate(e_m):
-            names = wholly_visible(site, float(e), float(n), person)
-            cams[i, j] = names
-            X = ground_point(site, float(e), float(n), person.point_height_m)
-            cov[i, j], cov_m[i, j] = predict(site, X, names, noise, track)
-    return PlanGrid(np.asarray(e_m, float), np.asarray(n_m, float), cov, cov_m, cams)
+            cams[i, j] = wholly_visible(site, float(e), float(n), person)
+            points[i, j] = ground_point(site, float(e), float(n), person.point_height_m)
+            if len(cams[i, j]) >= 2:
+                full[i, j] = predict_with_height(site, points[i, j], cams[i, j], noise, track)
+    two = np.vectorize(len, otypes=[int])(cams) >= 2
+    if known_height_sigma_m is None and two.any():
+        known_height_sigma_m = tuple(float(np.median(np.sqrt(full[two][:, k, 3, 3]))) for k in (0, 1))
+    for (i, j), X in points.items():
+        if len(cams[i, j]) == 1:
+            full[i, j] = predict_with_height(site, X, cams[i, j], noise, track, known_height_sigma_m)
+            lone[i, j] = predict(site, X, cams[i, j], noise, track)[1]
+    return PlanGrid(np.asarray(e_m, float), np.asarray(n_m, float), full[..., 0, :3, :3], full[..., 1, :3, :3],
+                    lone, cams, known_height_sigma_m)

@@ -2,8 +2,9 @@
 
 CSV columns (one row per cell, metres, world frame of the site): ``e_m, n_m, u_m`` (the tracked point at the cell),
 ``sigma_e_m, sigma_n_m, sigma_u_m, sigma_h_m`` without the motion prior, the same with ``_motion`` after the axis
-name, ``n_cameras`` and ``cameras_wholly`` (the names joined by ``+``, empty where no camera sees the person).
-σ fields are empty where no camera sees the person.
+name, ``sigma_h_lone_motion_m`` (one-camera cells: a lone walker whose height no two cameras measure; the other
+columns are for a walker the two-camera cells measure, ``grid.plan_grid``), ``n_cameras`` and ``cameras_wholly``
+(the names joined by ``+``, empty where no camera sees the person). σ fields are empty where they do not apply.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from photogrammetry.planning.grid import PlanGrid, ground_point
 from photogrammetry.planning.site import Site
 
 COLUMNS = ("e_m", "n_m", "u_m", "sigma_e_m", "sigma_n_m", "sigma_u_m", "sigma_h_m", "sigma_e_motion_m",
-           "sigma_n_motion_m", "sigma_u_motion_m", "sigma_h_motion_m", "n_cameras", "cameras_wholly")
+           "sigma_n_motion_m", "sigma_u_motion_m", "sigma_h_motion_m", "sigma_h_lone_motion_m", "n_cameras",
+           "cameras_wholly")
 
 
 def sigmas(cov: np.ndarray) -> np.ndarray:
@@ -30,14 +32,14 @@ def sigmas(cov: np.ndarray) -> np.ndarray:
 
 def write_csv(path: Path, site: Site, grid: PlanGrid, point_height_m: float) -> Path:
     """The grid as CSV (module docstring)."""
-    s0, s1 = sigmas(grid.cov), sigmas(grid.cov_motion)
+    s0, s1, lone = sigmas(grid.cov), sigmas(grid.cov_motion), sigmas(grid.cov_lone_motion)[..., 3:]
     out = io.StringIO()
     out.write(",".join(COLUMNS) + "\n")
     for i, n in enumerate(grid.n_m):
         for j, e in enumerate(grid.e_m):
             X = ground_point(site, float(e), float(n), point_height_m)
             cams = grid.cameras[i, j]
-            vals = [f"{v:.5f}" if np.isfinite(v) else "" for v in np.concatenate([s0[i, j], s1[i, j]])]
+            vals = [f"{v:.5f}" if np.isfinite(v) else "" for v in np.concatenate([s0[i, j], s1[i, j], lone[i, j]])]
             out.write(",".join([f"{X[0]:.3f}", f"{X[1]:.3f}", f"{X[2]:.3f}", *vals, str(len(cams)), "+".join(cams)])
                       + "\n")
     return atomic_write_text(path, out.getvalue())

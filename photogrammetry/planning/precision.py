@@ -138,23 +138,31 @@ def information(terms: list[CameraTerm], up: np.ndarray, model: TrackModel, moti
 
 def point_covariance(terms: list[CameraTerm], up: np.ndarray, model: TrackModel, motion: bool) -> np.ndarray:
     """(3, 3) covariance (m², world frame) of the track's middle epoch (module docstring)."""
+    return point_and_height_covariance(terms, up, model, motion)[:3, :3]
+
+
+def point_and_height_covariance(terms: list[CameraTerm], up: np.ndarray, model: TrackModel, motion: bool
+                                ) -> np.ndarray:
+    """(4, 4) joint covariance of the middle epoch's point (m², world frame) and the track's height (m²; last row
+    and column), every term of the module docstring included."""
     N = model.n_epochs
     mid = N // 2
     H = information(terms, up, model, motion)
-    e = np.zeros((3 * N + 1, 3))
-    e[3 * mid:3 * mid + 3] = np.eye(3)
+    sel = np.r_[3 * mid:3 * mid + 3, 3 * N]
+    e = np.zeros((3 * N + 1, 4))
+    e[sel, np.arange(4)] = 1.0
     try:
-        r = splu(H).solve(e)  # H symmetric: r = H⁻¹ e_mid, its rows the middle epoch's row of H⁻¹
+        r = splu(H).solve(e)  # H symmetric: r = H⁻¹ e, its columns the rows of H⁻¹ of the point and the height
     except RuntimeError as exc:
         raise InputError("the point is not determined by these cameras (singular information)") from exc
-    cov = r[3 * mid:3 * mid + 3].copy()
-    rp = r[:3 * N].T.reshape(3, N, 3)  # (3, N, 3): ∂X_mid/∂(rhs of epoch i)
+    cov = r[sel].copy()
+    rp = r[:3 * N].T.reshape(4, N, 3)  # (4, N, 3): ∂(X_mid, h)/∂(rhs of epoch i)
     lags = np.abs(np.arange(N)[:, None] - np.arange(N)[None, :]) / model.fps
     phi = np.exp(-lags / model.offset_tau_s)
     horizontal = np.diag([1.0, 1.0, 0.0])
     for t in terms:
         g = t.J.T @ np.linalg.inv(t.R) @ t.J
-        m = rp @ g  # (3, N, 3): ∂X_mid/∂δ_i
+        m = rp @ g  # (4, N, 3): ∂(X_mid, h)/∂δ_i
         if model.offset_sigma_m:
             cov += model.offset_sigma_m**2 * np.einsum("aik,ij,bjk->ab", m, phi, m)
         if model.bias_sigma_m:

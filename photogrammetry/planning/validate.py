@@ -7,22 +7,21 @@ prediction is the plan's steady state (``precision``): a cell walked through wit
 track, so the first and last epochs of a track or a stretch (which the adjustment's prior constrains from one
 side only) and the one-camera epochs next to two-camera ones (whose height the adjustment knows from the track's
 two-camera epochs) differ by construction; the summary keeps them apart (``interior``: at least
-``edge_s`` from a track's ends and gaps). A one-camera epoch is predicted with its track's height known as well as
-the adjustment knew it (``adjust/qc.json`` ``track_heights_m``: the σ its two-camera epochs gave), the plan's
-``--height-sigma-m`` for a cell next to two-camera ones; without that entry, with the track model's prior.
+``edge_s`` from a track's ends and gaps). A one-camera epoch is predicted with its track's height known as the
+plan predicts the track's two-camera epochs measure it (the median of their track-height σ, ``grid.plan_grid``'s
+rule for one-camera cells); a track without two-camera epochs with the track model's prior.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from photogrammetry.association import target_id
 from photogrammetry.errors import InputError
-from photogrammetry.planning.grid import PixelNoise, predict
+from photogrammetry.planning.grid import PixelNoise, predict_with_height
 from photogrammetry.planning.precision import TrackModel
 from photogrammetry.planning.site import Site
 from photogrammetry.table_io import read_observations, read_trajectories
@@ -30,8 +29,8 @@ from photogrammetry.table_io import read_observations, read_trajectories
 
 @dataclass(frozen=True)
 class EpochComparison:
-    """Per epoch (N,): track, time (s), cameras (tuple of names), stated and predicted σ (N, 3) (E, N, U; m),
-    interior (bool)."""
+    """Per epoch (N,): track, time (s), cameras (tuple of names), position (N, 3), the stated σ and the plan's with
+    the motion prior and without (``_white``) (N, 3: E, N, U; m), their σH = √(σE² + σN²), interior (bool)."""
 
     track_id: np.ndarray
     t_s: np.ndarray
@@ -39,16 +38,17 @@ class EpochComparison:
     xyz_m: np.ndarray
     sigma_stated_m: np.ndarray
     sigma_plan_m: np.ndarray
+    sigma_plan_white_m: np.ndarray
     sigma_h_stated_m: np.ndarray
     sigma_h_plan_m: np.ndarray
+    sigma_h_plan_white_m: np.ndarray
     interior: np.ndarray
 
 
-def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: TrackModel, edge_s: float = 1.0,
-                            motion: bool = True) -> EpochComparison:
-    """The plan's σ at every epoch of the project ``folder``'s trajectory (module docstring).
-
-    ``sigma_h_*`` is √(σE² + σN²) (m). Raises InputError when the trajectory or observations are missing."""
+def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: TrackModel, edge_s: float = 1.0
+                            ) -> EpochComparison:
+    """The plan's σ at every epoch of the project ``folder``'s trajectory (module docstring). Raises InputError
+    when the trajectory or observations are missing."""
     folder = Path(folder)
     traj_path = folder / "adjust" / "trajectory_local.csv"
     obs_path = folder / "observe" / "observations.csv"
@@ -60,36 +60,35 @@ def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: 
     for pid, c in zip(obs.point_id[obs.kind == "target"].tolist(), obs.camera[obs.kind == "target"].tolist()):
         seen.setdefault(pid, set()).add(obs.camera_names[c])
     order = [c.name for c in site.cameras]
-    qc_path = folder / "adjust" / "qc.json"
-    heights = json.loads(qc_path.read_text(encoding="utf-8")).get("track_heights_m") or {} if qc_path.is_file() else {}
     rows = []
     for trj in read_trajectories(traj_path):
         gaps = np.flatnonzero(np.diff(trj.t_s) > 1.5 / track.fps)
         starts = np.concatenate([[trj.t_s[0]], trj.t_s[gaps + 1]])
         ends = np.concatenate([trj.t_s[gaps], [trj.t_s[-1]]])
+        names = [tuple(n for n in order if n in seen.get(target_id(trj.track_id, float(t)), set())) for t in trj.t_s]
+        preds = {k: predict_with_height(site, trj.xyz_m[k], names[k], noise, track) for k in range(len(names))
+                 if len(names[k]) >= 2}
+        known = None
+        if preds:
+            known = tuple(float(np.median([np.sqrt(p[m][3, 3]) for p in preds.values()])) for m in (0, 1))
         for k in range(len(trj.t_s)):
-            t = float(trj.t_s[k])
-            names = tuple(n for n in order if n in seen.get(target_id(trj.track_id, t), set()))
-            if not names:
+            if not names[k]:
                 continue
-            model = track
-            if len(names) == 1 and str(trj.track_id) in heights:
-                model = replace(track, height_prior_m=(track.height_prior_m[0],
-                                                       float(heights[str(trj.track_id)]["sigma_m"])))
-            white, with_motion = predict(site, trj.xyz_m[k], names, noise, model)
-            cov = with_motion if motion else white
-            s = trj.cov_m2[k]
+            if k not in preds:
+                preds[k] = predict_with_height(site, trj.xyz_m[k], names[k], noise, track, known)
+            white, prior = (np.sqrt(np.diag(c)[:3]) for c in preds[k])
+            t = float(trj.t_s[k])
+            stated = np.sqrt(np.diag(trj.cov_m2[k]))
             seg = int(np.searchsorted(starts, t, side="right")) - 1  # the stretch holding t
             inner = bool(t - starts[seg] >= edge_s and ends[seg] - t >= edge_s)
-            rows.append((trj.track_id, t, names, trj.xyz_m[k], np.sqrt(np.diag(s)), np.sqrt(np.diag(cov)),
-                         np.sqrt(s[0, 0] + s[1, 1]), np.sqrt(cov[0, 0] + cov[1, 1]), inner))
+            rows.append((trj.track_id, t, names[k], trj.xyz_m[k], stated, prior, white, np.hypot(*stated[:2]),
+                         np.hypot(*prior[:2]), np.hypot(*white[:2]), inner))
     if not rows:
         raise InputError(f"{traj_path}: no epoch whose cameras {obs_path} names; is it the same run?")
     cols = list(zip(*rows))
     cams = np.empty(len(rows), dtype=object)
     cams[:] = cols[2]
-    return EpochComparison(np.array(cols[0]), np.array(cols[1]), cams, np.array(cols[3]), np.array(cols[4]),
-                           np.array(cols[5]), np.array(cols[6]), np.array(cols[7]), np.array(cols[8]))
+    return EpochComparison(np.array(cols[0]), np.array(cols[1]), cams, *(np.array(c) for c in cols[3:]))
 
 
 def ratio_summary(plan: np.ndarray, other: np.ndarray) -> dict:

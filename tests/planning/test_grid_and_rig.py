@@ -9,7 +9,16 @@ import pytest
 
 from photogrammetry.camera import CameraModel
 from photogrammetry.errors import InputError
-from photogrammetry.planning.grid import Person, PixelNoise, ground_point, plan_grid, sees, wholly_visible
+from photogrammetry.planning.grid import (
+    Person,
+    PixelNoise,
+    ground_point,
+    plan_grid,
+    predict,
+    predict_with_height,
+    sees,
+    wholly_visible,
+)
 from photogrammetry.planning.precision import TrackModel
 from photogrammetry.planning.rig import read_rig
 from tests.planning._rig import RIG_TOML, rig_site, write_rig
@@ -96,3 +105,25 @@ def test_bad_rig_files_name_the_file_and_the_fix(tmp_path, edit, message):
     with pytest.raises(InputError, match=message) as err:
         read_rig(path)
     assert str(path) in str(err.value)
+
+
+def test_one_camera_cells_take_the_height_the_two_camera_cells_measure(tmp_path):
+    site = rig_site(tmp_path)
+    track = TrackModel(10.0, 21, 0.5, (1.6, 0.12), 0.03, bias_sigma_m=0.015)
+    noise = PixelNoise(1.0, 0.015)
+    es, ns = np.arange(-6.0, 6.25, 0.5), np.array([14.0])
+    grid = plan_grid(site, es, ns, Person(), noise, track)
+    counts = np.array([len(c) for c in grid.cameras[0]])
+    assert (counts == 2).any() and (counts == 1).any()
+    heights = [predict_with_height(site, ground_point(site, e, 14.0, 1.6), grid.cameras[0, j], noise, track)
+               for j, e in enumerate(es) if counts[j] == 2]
+    known = tuple(float(np.median([np.sqrt(h[m][3, 3]) for h in heights])) for m in (0, 1))
+    np.testing.assert_allclose(grid.known_height_sigma_m, known)
+    assert known[1] < 0.12  # two views measure the height better than the prior
+    j = int(np.flatnonzero(counts == 1)[0])
+    X = ground_point(site, es[j], 14.0, 1.6)
+    np.testing.assert_allclose(grid.cov_motion[0, j], predict(site, X, grid.cameras[0, j], noise, track, known)[1])
+    lone = predict(site, X, grid.cameras[0, j], noise, track)[1]
+    np.testing.assert_allclose(grid.cov_lone_motion[0, j], lone)
+    assert np.trace(lone[:2, :2]) > np.trace(grid.cov_motion[0, j][:2, :2])
+    assert np.all(np.isnan(grid.cov_lone_motion[0, counts == 2]))
