@@ -57,7 +57,8 @@ def errors_by_epoch(run: Path, scene: Path) -> dict[tuple[int, float], np.ndarra
             if p >= 0}
 
 
-def score_run(run: Path, scene: Path | None) -> dict:
+def score_run(run: Path, scene: Path | None, pool: dict | None = None) -> dict:
+    """Ratios and error ratios of one run (module docstring); ``pool`` collects the per-epoch values by class."""
     site = site_from_project(run)
     noise = PixelNoise(1.0, HEAD_RADIUS_SIGMA_M)
     model = track_model(site)
@@ -70,6 +71,8 @@ def score_run(run: Path, scene: Path | None) -> dict:
     for tag, plan in (("motion", c.sigma_h_plan_m), ("nomotion", c.sigma_h_plan_white_m)):
         for label, m in (("2v", nv >= 2), ("1v", nv == 1)):
             out[f"{label}_{tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m])
+            if pool is not None:
+                pool.setdefault(f"{label}_{tag}", []).append((plan[m], c.sigma_h_stated_m[m]))
             if errs is None:
                 continue
             keys = [(int(t), round(float(s), 3)) for t, s in zip(c.track_id[m], c.t_s[m])]
@@ -77,6 +80,8 @@ def score_run(run: Path, scene: Path | None) -> dict:
             if not have.any():
                 continue
             e = np.array([errs[k] for k, h in zip(keys, have) if h])
+            if pool is not None:
+                pool.setdefault(f"{label}_{tag}_scored", []).append((plan[m][have], c.sigma_h_stated_m[m][have], e))
             rmse = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
             out[f"{label}_{tag}"].update(
                 n_scored=int(have.sum()), rmse_h_m=rmse,
@@ -102,7 +107,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="+", type=Path, help="each run's scene folder, in the order of --runs")
     parser.add_argument("--out", type=Path, help="JSON of the per-run results")
     args = parser.parse_args(argv)
-    results = []
+    results, pool = [], {}
     print("| run | σ0 factor | 2-view, prior: plan/stated σH (5–95 %) | 1-view, prior | 2-view, no prior | "
           "1-view, no prior |")
     print("|---|---|---|---|---|---|")
@@ -113,15 +118,27 @@ def main(argv=None) -> int:
         if scene is not None and not (scene / "truth").is_dir():
             scene = None
         try:
-            r = score_run(run, scene)
+            r = score_run(run, scene, pool)
         except Exception as exc:  # noqa: BLE001 - a run that cannot be compared is listed, not raised
             print(f"| {run.name} | – | {type(exc).__name__}: {exc} | | | |")
             continue
         results.append(r)
         print(f"| {r['run']} | {r['sigma0_factor']:.2f} | {_fmt(r['2v_motion'])} | {_fmt(r['1v_motion'])} | "
               f"{_fmt(r['2v_nomotion'])} | {_fmt(r['1v_nomotion'])} |")
+    pooled = {k: ratio_summary(np.concatenate([p[0] for p in v]), np.concatenate([p[1] for p in v]))
+              for k, v in pool.items() if not k.endswith("_scored")}
+    for k, v in pool.items():
+        if k.endswith("_scored") and k[:-7] in pooled:
+            plan, stated, e = (np.concatenate([p[i] for p in v]) for i in range(3))
+            rmse = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+            pooled[k[:-7]].update(n_scored=len(e), rmse_h_m=rmse,
+                                  rmse_over_stated=rmse / float(np.sqrt(np.mean(stated**2))),
+                                  rmse_over_plan=rmse / float(np.sqrt(np.mean(plan**2))))
+    if pooled:
+        cells = " | ".join(_fmt(pooled.get(k, {})) for k in ("2v_motion", "1v_motion", "2v_nomotion", "1v_nomotion"))
+        print(f"| pooled ({len(results)} runs) | | {cells} |")
     if args.out:
-        args.out.write_text(json.dumps(results, indent=1))
+        args.out.write_text(json.dumps({"runs": results, "pooled": pooled}, indent=1))
     return 0
 
 

@@ -30,9 +30,10 @@ def add_arguments(parser) -> None:
                         "adjustment's")
     parser.add_argument("--track-s", type=float, default=10.0,
                         help="length of a pass through a cell over which the height and the prior act (s, default 10)")
-    parser.add_argument("--height-sigma-m", type=float, help="sigma of the person's height (m); default the "
-                        "adjustment's head prior (0.12); give what a two-camera stretch of the walk measures "
-                        "(e.g. 0.005) for one-camera cells next to two-camera ones")
+    parser.add_argument("--height-sigma-m", type=float, help="prior sigma of the person's height (m); default the "
+                        "adjustment's head prior (0.12)")
+    parser.add_argument("--known-height-sigma-m", type=float, help="sigma (m) of the height a one-camera cell's walker"
+                        " has from two cameras elsewhere; default what the grid's two-camera cells predict")
     parser.add_argument("--offset-sigma-m", type=float, help="time-correlated offset sigma per axis (m); default the "
                         "project's fit, else 0")
     parser.add_argument("--offset-tau-s", type=float, help="its correlation time (s); default the project's, else 1")
@@ -63,7 +64,8 @@ def run(args) -> int:
         raise InputError("--check-trajectory needs --project (a run with a trajectory)")
     if not args.out.parent.is_dir():
         raise InputError(f"{args.out}: the folder {args.out.parent} does not exist; create it first")
-    for flag in ("cell_m", "track_s", "sigma_px", "fps", "height_sigma_m", "offset_tau_s", "point_height_m"):
+    for flag in ("cell_m", "track_s", "sigma_px", "fps", "height_sigma_m", "known_height_sigma_m", "offset_tau_s",
+                 "point_height_m"):
         value = getattr(args, flag)
         if value is not None and not value > 0:
             raise InputError(f"--{flag.replace('_', '-')} {value}: must be > 0")
@@ -88,20 +90,23 @@ def run(args) -> int:
                     args.person_width_m)
     noise = PixelNoise(1.0 if args.sigma_px is None else args.sigma_px, HEAD_RADIUS_SIGMA_M)
     e_m, n_m = _grid_axes(site, person, args.extent, args.cell_m)
-    grid = plan_grid(site, e_m, n_m, person, noise, track)
+    known = None if args.known_height_sigma_m is None else (args.known_height_sigma_m, args.known_height_sigma_m)
+    grid = plan_grid(site, e_m, n_m, person, noise, track, known)
     args.out.mkdir(exist_ok=True)
     outputs.write_csv(args.out / "plan.csv", site, grid, person.point_height_m)
     facts = {"fps": fps, "track_epochs": track.n_epochs, "motion_sigma_mps2": motion,
              "height_prior_m": list(track.height_prior_m), "height_epoch_sigma_m": track.height_epoch_sigma_m,
              "offset_sigma_m": track.offset_sigma_m, "offset_tau_s": track.offset_tau_s,
              "reference_bias_sigma_m": track.bias_sigma_m, "sigma_px_default": noise.sigma_px,
-             "head_radius_sigma_m": noise.head_radius_sigma_m, "person": person.__dict__, "cell_m": args.cell_m}
+             "head_radius_sigma_m": noise.head_radius_sigma_m, "person": person.__dict__, "cell_m": args.cell_m,
+             "one_camera_cells_height_sigma_m": grid.known_height_sigma_m}
     if args.check_trajectory:
         facts["check_trajectory"] = _check(site, args.project, noise, track)
     outputs.write_sidecar(args.out / "plan.json", site, facts)
     outputs.write_figure(args.out / "plan.png", site, grid)
     n_cams = np.vectorize(len, otypes=[int])(grid.cameras)
     s = outputs.sigmas(grid.cov_motion)[..., 3]
+    lone = outputs.sigmas(grid.cov_lone_motion)[..., 3]
     print(f"{n_cams.size} cells of {args.cell_m:g} m: {int(np.sum(n_cams >= 2))} seen wholly by 2+ cameras, "
           f"{int(np.sum(n_cams == 1))} by one, {int(np.sum(n_cams == 0))} by none")
     for k, label in ((2, "2+ cameras"), (1, "one camera")):
@@ -109,6 +114,11 @@ def run(args) -> int:
         if m.any():
             print(f"  {label}: sigma_h with the motion prior median {100 * np.median(s[m]):.1f} cm "
                   f"(5-95 % {100 * np.percentile(s[m], 5):.1f}-{100 * np.percentile(s[m], 95):.1f} cm)")
+    if (n_cams == 1).any():
+        h = grid.known_height_sigma_m
+        print(f"  one-camera cells: the height known to {100 * h[1]:.1f} cm (two-camera cells)" if h else
+              "  one-camera cells: no two-camera cell measures the height; the prior's", end="")
+        print(f"; a lone walker (height at the prior) median {100 * np.median(lone[n_cams == 1]):.1f} cm")
     if args.check_trajectory:
         for key, summ in facts["check_trajectory"].items():
             if summ.get("n"):
@@ -158,7 +168,8 @@ def _check(site, project: Path, noise, track) -> dict:
     c = compare_with_trajectory(site, project, noise, track)
     nv = np.vectorize(len, otypes=[int])(c.cameras)
     out = {}
-    for tag, plan in (("motion prior", c.sigma_h_plan_m), ("no motion prior", c.sigma_h_plan_white_m)):
+    for tag, plan in (("plan with the motion prior", c.sigma_h_plan_m),
+                      ("plan without the motion prior", c.sigma_h_plan_white_m)):
         for label, m in (("2+ cameras", nv >= 2), ("one camera", nv == 1)):
             out[f"{label}, {tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m])
     return out

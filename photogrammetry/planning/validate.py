@@ -61,7 +61,10 @@ def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: 
         seen.setdefault(pid, set()).add(obs.camera_names[c])
     order = [c.name for c in site.cameras]
     rows = []
-    for trj in read_trajectories(traj_path):
+    trajectories = read_trajectories(traj_path)
+    if not trajectories:
+        raise InputError(f"{traj_path}: no epoch; the run solved no trajectory to compare with")
+    for trj in trajectories:
         gaps = np.flatnonzero(np.diff(trj.t_s) > 1.5 / track.fps)
         starts = np.concatenate([[trj.t_s[0]], trj.t_s[gaps + 1]])
         ends = np.concatenate([trj.t_s[gaps], [trj.t_s[-1]]])
