@@ -25,26 +25,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from georef.local_frame import LocalFrame  # noqa: E402
-from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M  # noqa: E402
-from photogrammetry.config import AdjustmentSection  # noqa: E402
-from photogrammetry.observe.head import HEAD_ASYMMETRY_SIGMA_M, HEAD_RADIUS_SIGMA_M  # noqa: E402
 from photogrammetry.pipeline.evaluation.estimates import read_estimates  # noqa: E402
 from photogrammetry.pipeline.evaluation.member import person_heights  # noqa: E402
 from photogrammetry.pipeline.evaluation.trajectory_score import epoch_errors, head_centre_paths  # noqa: E402
-from photogrammetry.planning.grid import PixelNoise  # noqa: E402
-from photogrammetry.planning.precision import TrackModel  # noqa: E402
+from photogrammetry.planning.defaults import pixel_noise, track_model  # noqa: E402
 from photogrammetry.planning.site import site_from_project  # noqa: E402
 from photogrammetry.planning.validate import compare_with_trajectory, ratio_summary  # noqa: E402
 from photogrammetry.scene import load_truth  # noqa: E402
-
-TRACK_S = 10.0  # the plan's default pass through a cell (``stereotrack plan --track-s``)
-
-
-def track_model(site) -> TrackModel:
-    """The plan's defaults (``stereotrack plan``) for this site."""
-    mean, sigma = DEFAULT_HEIGHTS_M["head"]
-    return TrackModel(site.fps, int(round(TRACK_S * site.fps)) // 2 * 2 + 1, AdjustmentSection().motion_sigma_mps2,
-                      (mean, sigma), 0.03, site.offset_sigma_m, site.offset_tau_s, HEAD_ASYMMETRY_SIGMA_M)
 
 
 def errors_by_epoch(run: Path, scene: Path) -> dict[tuple[int, float], np.ndarray]:
@@ -60,8 +47,7 @@ def errors_by_epoch(run: Path, scene: Path) -> dict[tuple[int, float], np.ndarra
 def score_run(run: Path, scene: Path | None, pool: dict | None = None) -> dict:
     """Ratios and error ratios of one run (module docstring); ``pool`` collects the per-epoch values by class."""
     site = site_from_project(run)
-    noise = PixelNoise(1.0, HEAD_RADIUS_SIGMA_M)
-    model = track_model(site)
+    noise, model = pixel_noise(), track_model(site)
     qc = json.loads((run / "adjust" / "qc.json").read_text())
     out = {"run": run.name, "fps": site.fps, "sigma_px": site.sigma_px, "offset_sigma_m": site.offset_sigma_m,
            "sigma0_factor": (qc.get("variance_factor") or {}).get("factor", 1.0)}

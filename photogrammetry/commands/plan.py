@@ -51,12 +51,9 @@ def run(args) -> int:
 
     import numpy as np
 
-    from photogrammetry.adjustment.coverage import DEFAULT_HEIGHTS_M
-    from photogrammetry.config import AdjustmentSection
-    from photogrammetry.observe.head import HEAD_ASYMMETRY_SIGMA_M, HEAD_RADIUS_SIGMA_M
     from photogrammetry.planning import outputs
-    from photogrammetry.planning.grid import Person, PixelNoise, plan_grid
-    from photogrammetry.planning.precision import TrackModel
+    from photogrammetry.planning.defaults import HEAD_POINT_HEIGHT_M, pixel_noise, track_model
+    from photogrammetry.planning.grid import Person, plan_grid
     from photogrammetry.planning.rig import read_rig
     from photogrammetry.planning.site import site_from_camera_files, site_from_project
 
@@ -77,24 +74,18 @@ def run(args) -> int:
         site = site_from_camera_files(args.camera, args.ground_u_m)
     if args.sigma_px is not None:
         site = replace(site, sigma_px={})
-    fps = args.fps if args.fps is not None else site.fps
-    if fps is None:
-        raise InputError("the frame rate is unknown: give --fps (frames/s of the videos to be recorded)")
-    head_mean, head_sigma = DEFAULT_HEIGHTS_M["head"]
-    motion = args.motion_sigma_mps2 if args.motion_sigma_mps2 is not None else AdjustmentSection().motion_sigma_mps2
-    track = TrackModel(fps, int(round(args.track_s * fps)) // 2 * 2 + 1, motion,
-                       (head_mean, head_sigma if args.height_sigma_m is None else args.height_sigma_m), 0.03,
-                       site.offset_sigma_m if args.offset_sigma_m is None else args.offset_sigma_m,
-                       site.offset_tau_s if args.offset_tau_s is None else args.offset_tau_s, HEAD_ASYMMETRY_SIGMA_M)
-    person = Person(head_mean if args.point_height_m is None else args.point_height_m, args.person_height_m,
-                    args.person_width_m)
-    noise = PixelNoise(1.0 if args.sigma_px is None else args.sigma_px, HEAD_RADIUS_SIGMA_M)
+    kwargs = {"motion_sigma_mps2": args.motion_sigma_mps2} if args.motion_sigma_mps2 is not None else {}
+    track = track_model(site, args.fps, args.track_s, height_sigma_m=args.height_sigma_m,
+                        offset_sigma_m=args.offset_sigma_m, offset_tau_s=args.offset_tau_s, **kwargs)
+    person = Person(HEAD_POINT_HEIGHT_M if args.point_height_m is None else args.point_height_m,
+                    args.person_height_m, args.person_width_m)
+    noise = pixel_noise(args.sigma_px)
     e_m, n_m = _grid_axes(site, person, args.extent, args.cell_m)
     known = None if args.known_height_sigma_m is None else (args.known_height_sigma_m, args.known_height_sigma_m)
     grid = plan_grid(site, e_m, n_m, person, noise, track, known)
     args.out.mkdir(exist_ok=True)
     outputs.write_csv(args.out / "plan.csv", site, grid, person.point_height_m)
-    facts = {"fps": fps, "track_epochs": track.n_epochs, "motion_sigma_mps2": motion,
+    facts = {"fps": track.fps, "track_epochs": track.n_epochs, "motion_sigma_mps2": track.motion_sigma_a_m_s2,
              "height_prior_m": list(track.height_prior_m), "height_epoch_sigma_m": track.height_epoch_sigma_m,
              "offset_sigma_m": track.offset_sigma_m, "offset_tau_s": track.offset_tau_s,
              "reference_bias_sigma_m": track.bias_sigma_m, "sigma_px_default": noise.sigma_px,

@@ -10,9 +10,9 @@ import pytest
 
 from photogrammetry.cameras_io.opencv_fs import write_opencv
 from photogrammetry.cli import main
-from photogrammetry.planning.grid import Person, PixelNoise, ground_point, predict
+from photogrammetry.planning.defaults import pixel_noise, track_model
+from photogrammetry.planning.grid import Person, ground_point, predict
 from photogrammetry.planning.outputs import COLUMNS
-from photogrammetry.planning.precision import TrackModel
 from tests.planning._rig import rig_site, write_rig
 
 ARGS = ["--fps", "10", "--sigma-px", "1", "--extent", "-2,2,9,11", "--cell-m", "1", "--track-s", "2"]
@@ -32,14 +32,13 @@ def test_plan_from_a_rig_writes_the_grid_the_sidecar_and_the_map(tmp_path, capsy
     side = json.loads((out / "plan.json").read_text())
     assert side["frame"] == "rig east-north-up" and side["unit"] == "m" and side["fps"] == 10.0
     assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # each row is the library's prediction at its cell (same person, noise and track as the defaults + ARGS)
+    # each row is the library's prediction at its cell (the defaults with ARGS)
     site = rig_site(tmp_path)
     r = rows[5]
     X = ground_point(site, float(r["e_m"]), float(r["n_m"]), 1.60)
     np.testing.assert_allclose(X, [float(r["e_m"]), float(r["n_m"]), float(r["u_m"])], atol=1e-3)
     assert r["cameras_wholly"] == "+".join(n for n in ("left", "right")) and r["n_cameras"] == "2"
-    white, motion = predict(site, X, ("left", "right"), PixelNoise(1.0, 0.015),
-                            TrackModel(10.0, 21, 0.5, (1.60, 0.12), 0.03, 0.0, 1.0, 0.015))
+    white, motion = predict(site, X, ("left", "right"), pixel_noise(1.0), track_model(site, 10.0, 2.0))
     np.testing.assert_allclose([float(r["sigma_e_m"]), float(r["sigma_n_m"]), float(r["sigma_u_m"])],
                                np.sqrt(np.diag(white)), atol=1e-5)
     np.testing.assert_allclose([float(r["sigma_e_motion_m"]), float(r["sigma_n_motion_m"])],
