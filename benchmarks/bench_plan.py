@@ -7,8 +7,9 @@ prediction made at every trajectory epoch's position and camera set (``planning.
 (as the run) and without. Reported per run, two-camera and one-camera epochs apart: the ratio plan σH / stated σH
 (median, 5–95 %; the baseline is the run's own stated σ, measured in the same run) and, where
 ``ROOT/<run folder name>`` (or the run's ``--scenes`` entry) holds the scene's truth, the horizontal RMSE over the
-RMSE each σ predicts (√mean(σE² + σN²), as docs/accuracy.md). The stated σ are as written (after the σ0 scaling,
-``qc.json`` ``variance_factor``, whose factor is listed).
+RMSE each σ predicts (√mean(σE² + σN²), as docs/accuracy.md). The ratio is to the stated σ before the run's σ0
+scaling (``qc.json`` ``variance_factor``, listed: a factor of the data no plan can know); the RMSE ratios are to
+the σ as written.
 """
 
 from __future__ import annotations
@@ -48,17 +49,17 @@ def score_run(run: Path, scene: Path | None, pool: dict | None = None) -> dict:
     """Ratios and error ratios of one run (module docstring); ``pool`` collects the per-epoch values by class."""
     site = site_from_project(run)
     noise, model = pixel_noise(), track_model(site)
-    qc = json.loads((run / "adjust" / "qc.json").read_text())
-    out = {"run": run.name, "fps": site.fps, "sigma_px": site.sigma_px, "offset_sigma_m": site.offset_sigma_m,
-           "sigma0_factor": (qc.get("variance_factor") or {}).get("factor", 1.0)}
     errs = errors_by_epoch(run, scene) if scene is not None else None
     c = compare_with_trajectory(site, run, noise, model)
+    out = {"run": run.name, "fps": site.fps, "sigma_px": site.sigma_px, "offset_sigma_m": site.offset_sigma_m,
+           "sigma0_factor": c.sigma0_factor}
     nv = np.vectorize(len, otypes=[int])(c.cameras)
     for tag, plan in (("motion", c.sigma_h_plan_m), ("nomotion", c.sigma_h_plan_white_m)):
         for label, m in (("2v", nv >= 2), ("1v", nv == 1)):
-            out[f"{label}_{tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m])
+            model_sigma = c.sigma_h_stated_m[m] / c.sigma0_factor
+            out[f"{label}_{tag}"] = ratio_summary(plan[m], model_sigma)
             if pool is not None:
-                pool.setdefault(f"{label}_{tag}", []).append((plan[m], c.sigma_h_stated_m[m]))
+                pool.setdefault(f"{label}_{tag}", []).append((plan[m], model_sigma))
             if errs is None:
                 continue
             keys = [(int(t), round(float(s), 3)) for t, s in zip(c.track_id[m], c.t_s[m])]
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, help="JSON of the per-run results")
     args = parser.parse_args(argv)
     results, pool = [], {}
-    print("| run | σ0 factor | 2-view, prior: plan/stated σH (5–95 %) | 1-view, prior | 2-view, no prior | "
+    print("| run | σ0 factor | 2-view, prior: plan/stated σH before σ0 (5–95 %) | 1-view, prior | 2-view, no prior | "
           "1-view, no prior |")
     print("|---|---|---|---|---|---|")
     if args.scenes and len(args.scenes) != len(args.runs):

@@ -111,8 +111,11 @@ def run(args) -> int:
               "  one-camera cells: no two-camera cell measures the height; the prior's", end="")
         print(f"; a lone walker (height at the prior) median {100 * np.median(lone[n_cams == 1]):.1f} cm")
     if args.check_trajectory:
-        for key, summ in facts["check_trajectory"].items():
-            if summ.get("n"):
+        check = facts["check_trajectory"]
+        if check["sigma0_factor"] != 1.0:
+            print(f"  the run scaled its sigma by sigma0 = {check['sigma0_factor']:.2f}; compared before that scaling")
+        for key, summ in check.items():
+            if isinstance(summ, dict) and summ.get("n"):
                 print(f"  plan / stated sigma_h, {key}: median {summ['median']:.2f} (5-95 % {summ['p5']:.2f}-"
                       f"{summ['p95']:.2f}, n={summ['n']}, {100 * summ['within_20pct']:.0f} % within 20 %)")
     print(f"wrote {args.out / 'plan.csv'}, plan.json and plan.png (frame {site.frame}, {site.unit})")
@@ -151,7 +154,8 @@ def _grid_axes(site, person, extent: str | None, cell_m: float):
 
 
 def _check(site, project: Path, noise, track) -> dict:
-    """Ratio summaries of the plan's σH over the trajectory's stated σH, by camera count (``planning.validate``)."""
+    """Ratio summaries of the plan's σH over the trajectory's stated σH before its σ0 scaling, by camera count
+    (``planning.validate``), and that factor."""
     import numpy as np
 
     from photogrammetry.planning.validate import compare_with_trajectory, ratio_summary
@@ -162,5 +166,6 @@ def _check(site, project: Path, noise, track) -> dict:
     for tag, plan in (("plan with the motion prior", c.sigma_h_plan_m),
                       ("plan without the motion prior", c.sigma_h_plan_white_m)):
         for label, m in (("2+ cameras", nv >= 2), ("one camera", nv == 1)):
-            out[f"{label}, {tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m])
+            out[f"{label}, {tag}"] = ratio_summary(plan[m], c.sigma_h_stated_m[m] / c.sigma0_factor)
+    out["sigma0_factor"] = c.sigma0_factor
     return out

@@ -9,11 +9,14 @@ side only) and the one-camera epochs next to two-camera ones (whose height the a
 two-camera epochs) differ by construction; the summary keeps them apart (``interior``: at least
 ``edge_s`` from a track's ends and gaps). A one-camera epoch is predicted with its track's height known as the
 plan predicts the track's two-camera epochs measure it (the median of their track-height σ, ``grid.plan_grid``'s
-rule for one-camera cells); a track without two-camera epochs with the track model's prior.
+rule for one-camera cells); a track without two-camera epochs with the track model's prior. Where the run scaled
+its covariances by σ0 (``adjust/qc.json`` ``variance_factor``: an a-posteriori factor of the data no plan can
+know), ``sigma0_factor`` says by how much; the stated σ are as written.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +46,7 @@ class EpochComparison:
     sigma_h_plan_m: np.ndarray
     sigma_h_plan_white_m: np.ndarray
     interior: np.ndarray
+    sigma0_factor: float = 1.0
 
 
 def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: TrackModel, edge_s: float = 1.0
@@ -91,7 +95,10 @@ def compare_with_trajectory(site: Site, folder: Path, noise: PixelNoise, track: 
     cols = list(zip(*rows))
     cams = np.empty(len(rows), dtype=object)
     cams[:] = cols[2]
-    return EpochComparison(np.array(cols[0]), np.array(cols[1]), cams, *(np.array(c) for c in cols[3:]))
+    qc_path = folder / "adjust" / "qc.json"
+    variance = json.loads(qc_path.read_text(encoding="utf-8")).get("variance_factor") if qc_path.is_file() else None
+    factor = float(variance["factor"]) if variance and variance.get("applied") else 1.0
+    return EpochComparison(np.array(cols[0]), np.array(cols[1]), cams, *(np.array(c) for c in cols[3:]), factor)
 
 
 def ratio_summary(plan: np.ndarray, other: np.ndarray) -> dict:
