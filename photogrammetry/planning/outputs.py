@@ -62,6 +62,7 @@ def write_figure(path: Path, site: Site, grid: PlanGrid) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     s0, s1 = sigmas(grid.cov)[..., 3], sigmas(grid.cov_motion)[..., 3]
     n_cams = np.vectorize(len, otypes=[int])(grid.cameras)
@@ -87,7 +88,9 @@ def write_figure(path: Path, site: Site, grid: PlanGrid) -> Path:
         ax.set_title(f"sigma_h {title}; hatched: one camera", fontsize=10)
         ax.set_xlabel(f"east ({site.unit}, {site.frame})")
     axes[0].set_ylabel(f"north ({site.unit})")
-    fig.colorbar(im, ax=axes, shrink=0.8, label="predicted horizontal sigma (cm, log scale)")
+    bar = fig.colorbar(im, ax=axes, shrink=0.8, label="predicted horizontal sigma (cm, log scale)")
+    bar.ax.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    bar.ax.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
