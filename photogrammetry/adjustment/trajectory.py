@@ -471,7 +471,7 @@ def _solve_coupled(problem: Problem, idx: np.ndarray, Hpp: np.ndarray, B: np.nda
         cols.append(3 * n + np.arange(n_h))
         vals.append(np.array([height_prior(problem, t, held)[1] ** -2.0 for t in tracks]))
     triples, coefs = [], []
-    for tr in np.unique(ep.track_id):
+    for tr in np.unique(ep.track_id) if s.motion_prior_sigma_a_m_s2 is not None else ():
         sel = idx[ep.track_id[idx] == tr]
         sel = sel[np.argsort(ep.t_s[sel], kind="stable")]
         for a, b, c, coef in factors.motion_prior_rows(ep.t_s[sel], s.motion_max_gap_s):

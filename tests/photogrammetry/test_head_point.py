@@ -98,13 +98,15 @@ def test_one_camera_epochs_cut_at_the_tracks_estimated_height_are_honest(seed):
     assert 0.2 < np.mean(nees) < 2.5
 
 
-def test_sparse_information_with_track_heights_matches_gtsam_marginals():
+@pytest.mark.parametrize("motion_sigma", [0.5, None])
+def test_sparse_information_with_track_heights_matches_gtsam_marginals(motion_sigma):
     """The sparse solve that propagates camera and offset covariances (``_solve_coupled``) must hold the same
-    information as the graph: its inverse's point blocks are GTSAM's marginals (frozen cameras)."""
+    information as the graph: its inverse's point blocks are GTSAM's marginals (frozen cameras), with the motion
+    prior and without it (then no motion rows at all)."""
     rig = make_rig(n_epochs=30, seed=5, smooth_turns=True)
     obs = _second_half_left_only(observe(rig, np.random.default_rng(7)), rig, 1)
     cps = [cp for cp in rig.control_points() if cp.coords[2] == 0.0]
-    settings = AdjustmentSettings(motion_prior_sigma_a_m_s2=0.5, track_height_prior_m=(1.6, 0.3),
+    settings = AdjustmentSettings(motion_prior_sigma_a_m_s2=motion_sigma, track_height_prior_m=(1.6, 0.3),
                                   track_height_epoch_sigma_m=0.02, robust="none")
     problem = build_problem(obs, rig.calibrations, cps, settings)
     net, _ = solve_network(problem)
