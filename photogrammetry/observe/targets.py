@@ -3,7 +3,9 @@
 0. With the ground test (``geometry.T_world_left``), every track is cut where its rows jump farther than a
    walker moves (``jumps``).
 1. A first association with a wide epipolar gate (``GATE_FIRST_PX``) pairs the tracks; its paired epochs
-   measure how far the two silhouettes' centroids disagree (``model_error_px``).
+   measure how far the two silhouettes' centroids disagree (``model_error_px``). Without a timestamps file
+   (``estimate_clock``) the right camera's clock offset is first estimated from its pairs (``clock_lag``) and,
+   when determined, added to the right camera's times and the first pass repeated.
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
    (``one_person``) with the tracker covariance plus the measured model error. A pair whose epochs fail in a
@@ -26,6 +28,7 @@ from photogrammetry.association import Association, CameraTracks, associate, epi
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.centroid_offset import MEDIAN_CHI2_1, CentroidOffset, estimate_offset
+from photogrammetry.observe.clock_lag import estimate_clock_offset
 from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, HEAD_RADIUS_M, head_centre_observations
 from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_is_person
@@ -73,8 +76,13 @@ def with_model_error(obs: Observations, sigma_px: float) -> Observations:
 
 
 def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
-                      geometry: PersonGeometry | None = None, point: str = "centroid") -> tuple[Observations, dict]:
+                      geometry: PersonGeometry | None = None, point: str = "centroid",
+                      estimate_clock: bool = False) -> tuple[Observations, dict]:
     """Both passes (module docstring); returns the target rows and the summary written to association.json.
+
+    ``estimate_clock``: the right camera's times are its own nominal stamps (no timestamps file): its clock
+    offset is estimated from the first pass's pairs (``clock_lag``) and, when determined, added to its times
+    before the first pass is repeated and the rest runs; the summary's ``clock`` records it.
 
     ``point``: what the tracks' ``uv_px`` measure: ``"centroid"`` (the silhouette centroid) or ``"head"`` (the
     top of the head; the rows returned are then the head centre's images, ``photogrammetry.observe.head``, and
@@ -86,6 +94,12 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     left, right, jumps = cut_tracks_at_jumps(left, right, stereo, geometry, point)
     loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
     first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
+    clock = None
+    if estimate_clock:
+        clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
+        if clock.determined:
+            right = replace(right, t_s=right.t_s + clock.offset_s)
+            first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
     sigma_px = model_error_px(first.observations, stereo)
     gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
@@ -108,6 +122,7 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
     out = summary(assoc, sigma_px, gate_px, geometry)
     switches = [c.to_dict() for c in cuts[len(jumps["cuts"]):]]
     out.update(point=point, head=head, lone_tracks=lone, switch_cuts=switches,
+               clock=None if clock is None else clock.to_dict(),
                jumps={"cuts": [c.to_dict() for c in jumps["cuts"]], "glitch_rows": jumps["glitch_rows"]})
     out["centroid_offset"] = None if offset is None else offset.to_dict()
     return with_model_error(obs, white_px), out

@@ -148,7 +148,9 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
         frames = table.frame[keep]
         per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], uv[keep], cov[keep],
                                     table.bbox_xywh_px[keep]))
-    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point)
+    no_clock = ctx.config.stereo.timestamps is None  # then each camera's times are its own frame / fps
+    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point, estimate_clock=no_clock)
+    _log_clock(names[1], summary.get("clock"))
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
     if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
@@ -157,6 +159,22 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
     if obs.camera_names != names:
         obs = Observations.concat([Observations.empty(names), _rename(obs, names)])
     return obs, summary
+
+
+def _log_clock(camera: str, clock: dict | None) -> None:
+    if clock is None:
+        return
+    if clock["determined"]:
+        log.info("%s camera clock: exposes %+.1f ± %.1f ms after its frame / fps (estimated from %d paired epochs; "
+                 "no [stereo] timestamps)", camera, 1e3 * clock["offset_s"], 1e3 * clock["sigma_s"], clock["epochs"])
+    elif not clock["constant"]:
+        log.warning("%s camera clock offset not constant over the recording (dropped frames or another frame rate "
+                    "than the video says): the cameras are taken as synchronised; give [stereo] timestamps (each "
+                    "frame's exposure time)", camera)
+    else:
+        log.warning("%s camera clock offset undetermined (%d paired epochs, σ %s): the cameras are taken as "
+                    "synchronised; give [stereo] timestamps if they are not", camera, clock["epochs"],
+                    f"{1e3 * clock['sigma_s']:.0f} ms" if np.isfinite(clock["sigma_s"]) else "unknown")
 
 
 def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:

@@ -1,0 +1,205 @@
+"""The right camera's clock offset from the people both cameras see: the shift that puts pairs on their epipolar lines.
+
+Cameras that are not genlocked expose at different times. Without a timestamps file the right camera's frame times
+are its nominal ones (frame / fps), off the left camera's clock by an unknown offset δ: a right row stamped t was
+exposed at t + δ on the left clock. Triangulating a moving person from two exposures δ apart errs along the rays (a
+walker at 1.3 m/s moves 5 cm in 40 ms; × range / base in depth), and the same shift shows in the image: the right
+point sits off the epipolar line of its left partner by the person's image velocity across the line times δ. That
+is what is estimated here, before the adjustment, from the pairs a first (wide-gate) association found:
+
+- For a trial δ, every paired epoch's right point is the right track's point at the left exposure (the left row's
+  time t less δ on the right clock), interpolated linearly between the right rows on either side, as the
+  association does; its signed symmetric epipolar distance is d_k(δ).
+- δ̂ minimises the truncated quadratic Σ min(d_k², c²) over a 1 ms grid in ±``max_offset_s`` (c = ``TRUNCATE_SIGMAS``
+  robust σ of the residuals at the coarse minimum: a wrong row or a switch does not pull it), refined by a parabola
+  through the three grid points around the minimum. Only epochs whose interpolation is defined over the whole
+  search range take part, so every trial δ is scored on the same epochs.
+- σ(δ̂) by Gauss–Newton: σ_d / √Σ J_k², with J_k = ∂d_k/∂δ (px/s: the image velocity across the line, from a
+  local line fit of the right track, not from two noisy rows) and σ_d the
+  robust σ (1.4826 · MAD) of the inlier residuals, inflated by the AR(1) factor √((1 + ρ) / (1 − ρ)) of their
+  lag-one autocorrelation ρ within each pair: consecutive epochs of one person share most of their silhouette
+  error, so they are not independent measurements.
+- A person walking along the epipolar lines (parallel to the baseline, seen side-on) constrains nothing: the
+  offset is undetermined when fewer than ``MIN_EPOCHS`` epochs take part or σ exceeds ``MAX_SIGMA_S``; it is then
+  not applied (the caller says so), never guessed.
+- One offset for the whole recording is a model: a camera that drops frames (or runs at another rate than its
+  container says) shifts its stamps by a frame interval at every drop. The paired epochs are split at their time
+  quantiles into ``CONSTANCY_WINDOWS`` windows fitted alone; when the determined ones scatter about their weighted
+  mean beyond χ²_(k−1) at ``CONSTANCY_ALPHA`` the offset is not constant, and it is then undetermined too (only
+  per-frame timestamps fix that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import chi2
+
+from photogrammetry.association import CameraTracks, signed_epipolar_distance_px
+from photogrammetry.camera import StereoCalibration
+
+MAX_OFFSET_S = 0.25  # search range (s): start-up offsets of free-running cameras are a fraction of a second
+STEP_S = 0.001  # grid step (s)
+TRUNCATE_SIGMAS = 3.0  # residuals beyond this many robust σ cost a constant
+MIN_EPOCHS = 10  # fewer paired epochs than this determine no offset
+MAX_SIGMA_S = 0.010  # an offset with a larger σ is undetermined (s): less than a quarter frame at 25 fps
+VELOCITY_WINDOW_S = 0.2  # half-width of the local line fit of the right track's image velocity (s)
+CONSTANCY_WINDOWS = 4  # time windows whose separate offsets must agree
+CONSTANCY_ALPHA = 0.999  # confidence of that χ² test
+INTERPOLATE_MAX_GAP_FRAMES = 2.5  # right rows farther apart than this (frame intervals) are not interpolated
+
+
+@dataclass(frozen=True)
+class ClockOffset:
+    """The estimate: ``offset_s`` (right exposure = right stamp + offset, s) and its σ (s), the epochs used,
+    the robust σ of their epipolar residuals (px), whether it is determined, and whether the recording's two
+    halves agree on it (``constant``; False: the offset changes, as dropped frames make it: not determined)."""
+
+    offset_s: float
+    sigma_s: float
+    epochs: int
+    residual_sigma_px: float
+    determined: bool
+    constant: bool = True
+
+    def to_dict(self) -> dict:
+        return {"offset_s": self.offset_s, "sigma_s": self.sigma_s, "epochs": self.epochs,
+                "residual_sigma_px": self.residual_sigma_px, "determined": self.determined,
+                "constant": self.constant}
+
+
+def _robust_sigma(x: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(x - np.median(x)))) if len(x) else float("nan")
+
+
+def _pair_samples(left: CameraTracks, right: CameraTracks, la: int, rb: int, max_offset_s: float, frame_s: float):
+    """Left rows of one pair whose right partner can be interpolated at every trial offset: (left uv (K, 2),
+    left times (K,), right times (M,), right uv (M, 2)), or None."""
+    rows_l = np.flatnonzero(left.track_id == la)
+    rows_r = np.flatnonzero(right.track_id == rb)
+    if len(rows_l) == 0 or len(rows_r) < 2:
+        return None
+    rows_r = rows_r[np.argsort(right.t_s[rows_r], kind="stable")]
+    tr, uvr = right.t_s[rows_r], right.uv_px[rows_r]
+    tl = left.t_s[rows_l]
+    lo, hi = tl - max_offset_s, tl + max_offset_s  # the right-clock times every trial offset asks for
+    inside = (lo >= tr[0]) & (hi <= tr[-1])
+    gaps = np.diff(tr)
+    ok = np.zeros(len(tl), bool)
+    for k in np.flatnonzero(inside):
+        a, b = np.searchsorted(tr, lo[k], side="right") - 1, np.searchsorted(tr, hi[k], side="left")
+        ok[k] = np.all(gaps[max(a, 0):max(b, a + 1)] <= INTERPOLATE_MAX_GAP_FRAMES * frame_s)
+    if not ok.any():
+        return None
+    return left.uv_px[rows_l[ok]], tl[ok], tr, uvr
+
+
+def _residuals(stereo: StereoCalibration, samples: list, offset_s: float) -> list[np.ndarray]:
+    """Per pair: the signed epipolar distance (px) of each sample with the right point at the left exposure."""
+    out = []
+    for uv_l, t_l, t_r, uv_r in samples:
+        at = t_l - offset_s
+        uv = np.column_stack([np.interp(at, t_r, uv_r[:, 0]), np.interp(at, t_r, uv_r[:, 1])])
+        out.append(signed_epipolar_distance_px(stereo, uv_l, uv))
+    return out
+
+
+def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
+                          pairs: list[tuple[int, int]], max_offset_s: float = MAX_OFFSET_S) -> ClockOffset:
+    """The right camera's clock offset from the matched ``pairs`` (left id, right id) of a first association
+    (module docstring). ``left`` and ``right`` times: each camera's own stamps (s)."""
+    dt = np.diff(np.unique(right.t_s))
+    frame_s = float(np.median(dt)) if len(dt) else 0.04
+    samples = [s for la, rb in pairs if (s := _pair_samples(left, right, la, rb, max_offset_s, frame_s)) is not None]
+    whole = _fit(stereo, samples, max_offset_s, frame_s)
+    if not whole.determined:
+        return whole
+    times = np.concatenate([s[1] for s in samples])
+    edges = np.quantile(times, np.linspace(0, 1, CONSTANCY_WINDOWS + 1))
+    edges[-1] = np.inf
+    parts = [_fit(stereo, _between(samples, a, b), max_offset_s, frame_s) for a, b in zip(edges[:-1], edges[1:])]
+    parts = [p for p in parts if p.determined]
+    if len(parts) >= 2:
+        x, w = np.array([p.offset_s for p in parts]), np.array([p.sigma_s for p in parts]) ** -2.0
+        q = float(np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2))
+        if q > chi2.ppf(CONSTANCY_ALPHA, len(parts) - 1):
+            return ClockOffset(whole.offset_s, whole.sigma_s, whole.epochs, whole.residual_sigma_px, False, False)
+    return whole
+
+
+def _between(samples: list, t0_s: float, t1_s: float) -> list:
+    """The samples' epochs with left times in [t0_s, t1_s)."""
+    out = []
+    for uv_l, t_l, t_r, uv_r in samples:
+        m = (t_l >= t0_s) & (t_l < t1_s)
+        if m.any():
+            out.append((uv_l[m], t_l[m], t_r, uv_r))
+    return out
+
+
+def _fit(stereo: StereoCalibration, samples: list, max_offset_s: float, frame_s: float) -> ClockOffset:
+    """One constant offset from ``samples`` (module docstring)."""
+    n = int(sum(len(s[1]) for s in samples))
+    if n < MIN_EPOCHS:
+        return ClockOffset(float("nan"), float("inf"), n, float("nan"), False)
+    grid = np.arange(-max_offset_s, max_offset_s + 0.5 * STEP_S, STEP_S)
+    d_all = np.stack([np.concatenate(_residuals(stereo, samples, g)) for g in grid])  # (G, n)
+    coarse = int(np.argmin(np.sum(np.minimum(d_all**2, 20.0**2), axis=1)))
+    c = TRUNCATE_SIGMAS * max(_robust_sigma(d_all[coarse]), 0.1)
+    cost = np.sum(np.minimum(d_all**2, c**2), axis=1)
+    i = int(np.clip(np.argmin(cost), 1, len(grid) - 2))
+    y0, y1, y2 = cost[i - 1], cost[i], cost[i + 1]
+    curv = y0 - 2 * y1 + y2
+    shift = 0.5 * (y0 - y2) / curv if curv > 0 else 0.0
+    offset = float(grid[i] + np.clip(shift, -1.0, 1.0) * STEP_S)
+    per_pair = _residuals(stereo, samples, offset)
+    d = np.concatenate(per_pair)
+    sigma_d = _robust_sigma(d)
+    inlier = np.abs(d - np.median(d)) <= TRUNCATE_SIGMAS * max(sigma_d, 0.1)
+    J = _sensitivity(stereo, samples, offset, frame_s)
+    info = float(np.sum(J[inlier] ** 2))
+    rho = _lag_one_correlation(per_pair, inlier)
+    inflation = np.sqrt((1 + rho) / (1 - rho))
+    sigma = float(sigma_d * inflation / np.sqrt(info)) if info > 0 else float("inf")
+    return ClockOffset(offset, sigma, int(inlier.sum()), sigma_d, bool(sigma <= MAX_SIGMA_S))
+
+
+def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, frame_s: float) -> np.ndarray:
+    """(n,) ∂d_k/∂δ (px/s): the epipolar distance's gradient in the right point times the right track's image
+    velocity, from a local straight-line fit over ±``VELOCITY_WINDOW_S`` (a difference of two noisy rows would
+    lend a person walking along the lines a spurious sensitivity of √2 σ_px per frame interval)."""
+    window = max(VELOCITY_WINDOW_S, 1.5 * frame_s)  # at least the rows on either side
+    out = []
+    for uv_l, t_l, t_r, uv_r in samples:
+        at = t_l - offset_s
+        uv = np.column_stack([np.interp(at, t_r, uv_r[:, 0]), np.interp(at, t_r, uv_r[:, 1])])
+        vel = np.zeros_like(uv)
+        for k, tk in enumerate(at):
+            near = np.abs(t_r - tk) <= window
+            if near.sum() >= 3:
+                tc = t_r[near] - tk
+                vel[k] = (tc @ (uv_r[near] - uv_r[near].mean(0))) / max(float(tc @ (tc - tc.mean())), 1e-12)
+        grad = np.zeros_like(uv)
+        for axis in (0, 1):
+            step = np.zeros(2)
+            step[axis] = 0.5
+            grad[:, axis] = (signed_epipolar_distance_px(stereo, uv_l, uv + step)
+                             - signed_epipolar_distance_px(stereo, uv_l, uv - step))
+        out.append(-np.sum(grad * vel, axis=1))  # the right point at t − δ moves by −v per unit δ
+    return np.concatenate(out)
+
+
+def _lag_one_correlation(per_pair: list[np.ndarray], inlier: np.ndarray) -> float:
+    """Lag-one autocorrelation of the inlier residuals within each pair (pooled), clipped to [0, 0.95]."""
+    a, b, k = [], [], 0
+    for d in per_pair:
+        m = inlier[k:k + len(d)]
+        k += len(d)
+        x = d[m] - np.mean(d[m]) if m.sum() > 2 else np.zeros(0)
+        a.append(x[:-1])
+        b.append(x[1:])
+    a, b = np.concatenate(a) if a else np.zeros(0), np.concatenate(b) if b else np.zeros(0)
+    if len(a) < 3 or np.sum(a * a) == 0:
+        return 0.0
+    return float(np.clip(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)), 0.0, 0.95))

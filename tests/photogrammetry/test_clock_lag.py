@@ -1,0 +1,93 @@
+"""The right camera's clock offset from the pairs' epipolar residuals (``photogrammetry.observe.clock_lag``).
+
+Synthetic rig (``_synthetic_rig``, baseline along east): people walk diagonally through the field (their image
+motion crosses the epipolar lines) and the right camera exposes ``offset`` later than its stamps say. The
+estimate must find the offset within its stated σ (pixel noise 0.3 px); a walker moving only along the
+baseline (image motion along the epipolar lines) must leave it undetermined.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from photogrammetry.association import CameraTracks
+from photogrammetry.observe.clock_lag import estimate_clock_offset
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _synthetic_rig import make_rig  # noqa: E402
+
+FPS = 25.0
+
+
+def _walk(t, start, velocity):
+    return np.asarray(start, float) + np.outer(t, velocity)
+
+
+def _tracks(rig, cam, walkers, offset_s, rng, sigma_px=0.3):
+    """Rows stamped k / FPS; the camera exposes at stamp + offset_s."""
+    t = np.arange(int(6 * FPS)) / FPS
+    frames, stamps, ids, uv = [], [], [], []
+    for tid, (start, vel) in enumerate(walkers, start=1):
+        p, ok = rig.project(cam, _walk(t + offset_s, start, vel))
+        frames.append(np.arange(len(t))[ok])
+        stamps.append(t[ok])
+        ids.append(np.full(ok.sum(), tid))
+        uv.append(p[ok] + rng.normal(0, sigma_px, (ok.sum(), 2)))
+    uv = np.concatenate(uv)
+    return CameraTracks(cam, np.concatenate(frames), np.concatenate(stamps), np.concatenate(ids), uv,
+                        np.broadcast_to(sigma_px**2 * np.eye(2), (len(uv), 2, 2)))
+
+
+@pytest.mark.parametrize("offset_s", [0.037, -0.061, 0.0])
+def test_the_offset_of_walkers_crossing_the_epipolar_lines_is_found_within_its_sigma(offset_s):
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(int(1000 * abs(offset_s)))
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, offset_s, rng)
+    est = estimate_clock_offset(left, right, rig.stereo, [(1, 1), (2, 2)])
+    assert est.determined and est.epochs > 200
+    assert abs(est.offset_s - offset_s) <= max(3 * est.sigma_s, 0.001)
+    assert est.sigma_s < 0.003
+
+
+def test_a_walker_along_the_baseline_leaves_the_offset_undetermined():
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(3)
+    walkers = [((-2.0, 10.0, 1.0), (1.2, 0.0, 0.0))]  # level, parallel to the baseline: along the epipolar lines
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, 0.04, rng)
+    est = estimate_clock_offset(left, right, rig.stereo, [(1, 1)])
+    assert not est.determined and est.sigma_s > 0.01
+
+
+def test_too_few_paired_epochs_determine_nothing():
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(4)
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0))]
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, 0.02, rng)
+    est = estimate_clock_offset(left.select(np.arange(8)), right, rig.stereo, [(1, 1)])
+    assert not est.determined and est.epochs < 10
+
+
+def test_a_dropped_frame_half_way_makes_the_offset_not_constant_and_undetermined():
+    """After a dropped frame the right camera's stamps (frame / fps) are one frame interval early: no one offset
+    fits the recording, and the estimate must say so rather than return their average."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(5)
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, 0.02, rng)
+    late = right.t_s >= 3.0
+    uv = right.uv_px.copy()
+    for tid, (start, vel) in enumerate(walkers, start=1):
+        rows = late & (right.track_id == tid)
+        uv[rows] = rig.project("right", _walk(right.t_s[rows] + 0.02 + 1 / FPS, start, vel))[0]
+    dropped = CameraTracks("right", right.frame, right.t_s, right.track_id, uv, right.cov_px2)
+    est = estimate_clock_offset(left, dropped, rig.stereo, [(1, 1), (2, 2)])
+    assert not est.determined and not est.constant
