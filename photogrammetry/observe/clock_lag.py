@@ -14,11 +14,12 @@ is what is estimated here, before the adjustment, from the pairs a first (wide-g
   robust σ of the residuals at the coarse minimum: a wrong row or a switch does not pull it), refined by a parabola
   through the three grid points around the minimum. Only epochs whose interpolation is defined over the whole
   search range take part, so every trial δ is scored on the same epochs.
-- σ(δ̂) by Gauss–Newton: σ_d / √Σ J_k², with J_k = ∂d_k/∂δ (px/s: the image velocity across the line, from a
-  local line fit of the right track, not from two noisy rows) and σ_d the
-  robust σ (1.4826 · MAD) of the inlier residuals, inflated by the AR(1) factor √((1 + ρ) / (1 − ρ)) of their
-  lag-one autocorrelation ρ within each pair: consecutive epochs of one person share most of their silhouette
-  error, so they are not independent measurements.
+- σ(δ̂) from the Gauss–Newton sandwich (JᵀJ)⁻¹ Jᵀ Σ J (JᵀJ)⁻¹, with J_k = ∂d_k/∂δ (px/s: the image velocity
+  across the line, from a local line fit of the right track, not from two noisy rows) and Σ the residuals'
+  covariance: σ_d² (1.4826 · MAD of the inliers) split into a white share and a share correlated over time within
+  a pair, exp(−|Δt| / τ), fitted as the observe stage fits the silhouettes' offset process (``centroid_offset``):
+  consecutive epochs of one person share most of their silhouette error, so they are not independent
+  measurements, and a stretch of a biased silhouette biases the offset as a whole.
 - A person walking along the epipolar lines (parallel to the baseline, seen side-on) constrains nothing: the
   offset is undetermined when fewer than ``MIN_EPOCHS`` epochs take part or σ exceeds ``MAX_SIGMA_S``; it is then
   not applied (the caller says so), never guessed.
@@ -38,6 +39,7 @@ from scipy.stats import chi2
 
 from photogrammetry.association import CameraTracks, signed_epipolar_distance_px
 from photogrammetry.camera import StereoCalibration
+from photogrammetry.observe.centroid_offset import PRIOR_TAU_S, fit_exponential, lag_correlation
 
 MAX_OFFSET_S = 0.25  # search range (s): start-up offsets of free-running cameras are a fraction of a second
 STEP_S = 0.001  # grid step (s)
@@ -159,9 +161,8 @@ def _fit(stereo: StereoCalibration, samples: list, max_offset_s: float, frame_s:
     inlier = np.abs(d - np.median(d)) <= TRUNCATE_SIGMAS * max(sigma_d, 0.1)
     J = _sensitivity(stereo, samples, offset, frame_s)
     info = float(np.sum(J[inlier] ** 2))
-    rho = _lag_one_correlation(per_pair, inlier)
-    inflation = np.sqrt((1 + rho) / (1 - rho))
-    sigma = float(sigma_d * inflation / np.sqrt(info)) if info > 0 else float("inf")
+    meat = _sandwich(samples, per_pair, J, inlier, sigma_d, frame_s)
+    sigma = float(np.sqrt(meat) / info) if info > 0 else float("inf")
     return ClockOffset(offset, sigma, int(inlier.sum()), sigma_d, bool(sigma <= MAX_SIGMA_S))
 
 
@@ -190,16 +191,21 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
     return np.concatenate(out)
 
 
-def _lag_one_correlation(per_pair: list[np.ndarray], inlier: np.ndarray) -> float:
-    """Lag-one autocorrelation of the inlier residuals within each pair (pooled), clipped to [0, 0.95]."""
-    a, b, k = [], [], 0
-    for d in per_pair:
+def _sandwich(samples: list, per_pair: list[np.ndarray], J: np.ndarray, inlier: np.ndarray, sigma_d: float,
+              frame_s: float) -> float:
+    """Σ_pairs J_pᵀ Σ_p J_p (px²·px²/s²) for the inlier residuals, with Σ_p the residuals' covariance within a pair:
+    σ_d² ((1 − A) I + A exp(−|Δt| / τ)), A and τ fitted to their pooled lag correlations as the observe stage
+    fits the silhouettes' offset process (``centroid_offset``; without enough lags A = 1, τ = its prior)."""
+    series, blocks, k = [], [], 0
+    for (_, t_l, _, _), d in zip(samples, per_pair):
         m = inlier[k:k + len(d)]
+        blocks.append((t_l[m], J[k:k + len(d)][m]))
+        series.append((t_l[m], d[m]))
         k += len(d)
-        x = d[m] - np.mean(d[m]) if m.sum() > 2 else np.zeros(0)
-        a.append(x[:-1])
-        b.append(x[1:])
-    a, b = np.concatenate(a) if a else np.zeros(0), np.concatenate(b) if b else np.zeros(0)
-    if len(a) < 3 or np.sum(a * a) == 0:
-        return 0.0
-    return float(np.clip(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)), 0.0, 0.95))
+    fit = fit_exponential(*lag_correlation(series, frame_s))
+    share, tau = (1.0, PRIOR_TAU_S) if fit is None else fit
+    total = 0.0
+    for t, j in blocks:
+        C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
+        total += float(j @ C @ j)
+    return sigma_d**2 * total
