@@ -60,6 +60,8 @@ class StereoSection:
     pairs_left: str | None = None  # glob of the left images of synchronized pairs seen by the installed rig
     pairs_right: str | None = None  # glob of the matching right images (same count, same order)
     timestamps: Path | None = None  # CSV frame,t_left,t_right in seconds; default: frame / fps
+    estimate_time_offset: bool = True  # without timestamps: estimate the right camera's clock offset from the
+    #   people both cameras see (false: the cameras are genlocked)
 
 
 @dataclass(frozen=True)

@@ -55,7 +55,8 @@ def inputs(config: ProjectConfig) -> dict[str, Path]:
 
 def settings(config: ProjectConfig) -> dict:
     return {"crs": config.control.crs if config.control else None, "tie_sigma_px": TIE_SIGMA_PX,
-            "target_point": config.adjustment.target_point}
+            "target_point": config.adjustment.target_point,
+            "estimate_time_offset": config.stereo.estimate_time_offset and config.stereo.timestamps is None}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -148,8 +149,9 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
         frames = table.frame[keep]
         per_cam.append(CameraTracks(name, frames, t_of_frame[frames], table.track_id[keep], uv[keep], cov[keep],
                                     table.bbox_xywh_px[keep]))
-    no_clock = ctx.config.stereo.timestamps is None  # then each camera's times are its own frame / fps
-    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point, estimate_clock=no_clock)
+    stereo_cfg = ctx.config.stereo  # without timestamps each camera's times are its own frame / fps
+    estimate = stereo_cfg.estimate_time_offset and stereo_cfg.timestamps is None
+    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point, estimate_clock=estimate)
     _log_clock(names[1], summary.get("clock"))
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
