@@ -170,3 +170,20 @@ def test_init_writes_a_template_that_check_understands(tmp_path: Path):
     result = cli("check", str(tmp_path / "job" / "project.toml"))
     assert result.returncode == 2 and "not found" in result.stderr
     assert cli("init", str(tmp_path / "job")).returncode == 2  # refuses to overwrite
+
+
+def test_the_clock_estimate_is_on_only_without_timestamps_and_can_be_switched_off(job: Path):
+    """The observe stage estimates the right camera's clock only without a timestamps file, unless switched off;
+    the switch reaches the stage's settings, so changing it re-runs the stage."""
+    from photogrammetry.pipeline import stage_observe
+
+    def estimate(text: str) -> bool:
+        (job / "project.toml").write_text(text)
+        return stage_observe.settings(load_config(job / "project.toml"))["estimate_time_offset"]
+
+    line = 'timestamps = "video/timestamps.csv"'
+    assert line in REFERENCE
+    assert estimate(REFERENCE) is False
+    without = "\n".join(r for r in REFERENCE.splitlines() if not r.startswith(line)) + "\n"
+    assert estimate(without) is True
+    assert estimate(without.replace("[stereo]\n", "[stereo]\nestimate_time_offset = false\n")) is False
