@@ -48,6 +48,21 @@ def identity_cuts_text(output: Path) -> str | None:
             "dropped (observe/association.json)")
 
 
+def camera_clock_text(output: Path) -> str | None:
+    """One line on the right camera's clock offset the observe stage estimated without a timestamps file
+    (``observe/association.json`` ``clock``, ``photogrammetry.observe.clock_lag``); None with a timestamps file."""
+    clock = (_json(Path(output) / "observe" / "association.json") or {}).get("clock")
+    if not clock:
+        return None
+    if clock["determined"]:
+        return (f"right camera clock (no timestamps file): exposes {1e3 * clock['offset_s']:+.1f} ± "
+                f"{1e3 * clock['sigma_s']:.1f} ms after its frame / fps, estimated from {clock['epochs']} paired "
+                "epochs and applied")
+    why = ("not constant over the recording (dropped frames?)" if not clock.get("constant", True)
+           else f"undetermined from {clock['epochs']} paired epochs")
+    return f"ATTENTION: right camera clock {why}: the cameras were taken as synchronised; give [stereo] timestamps"
+
+
 def summary_lines(output: Path, run: RunSummary) -> list[str]:
     output = Path(output)
     lines = ["stages: " + ", ".join(f"{k} {v}" for k, v in run.actions.items()) + f" ({run.seconds:.1f} s)"]
@@ -57,9 +72,9 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
         why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())
         lines.append(f"epochs solved: {counts['solved']} ({counts['single_view']} seen by one camera, "
                      f"{counts['left_out']} left out{': ' + why if why else ''}); frame: {qc.get('frame_label')}")
-        cuts = identity_cuts_text(output)
-        if cuts:
-            lines.append(cuts)
+        for text in (identity_cuts_text(output), camera_clock_text(output)):
+            if text:
+                lines.append(text)
         variance = qc.get("variance_factor") or {}
         if variance.get("status") in ("too large", "too small"):
             lines.append("ATTENTION: " + variance_text(variance))

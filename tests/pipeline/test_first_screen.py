@@ -132,3 +132,19 @@ def test_the_identity_cuts_are_counted_on_the_summary_from_the_association_file(
         "switch_cuts": [{"camera": "right", "track": 1, "t_s": 6.2, "new_track": 9}]}))
     line = [s for s in summary_lines(tmp_path, RunSummary()) if s.startswith("tracks cut")][0]
     assert "3 at a jump" in line and "1 more in matched pairs" in line and "5 glitch row(s)" in line
+
+
+def test_the_estimated_camera_clock_is_on_the_summary_and_a_refused_one_asks_for_timestamps(tmp_path: Path):
+    _adjust_folder(tmp_path, {"frame_label": "local-enu"})
+    (tmp_path / "observe").mkdir()
+    path = tmp_path / "observe" / "association.json"
+    path.write_text(json.dumps({"clock": None}))
+    assert not any("camera clock" in s for s in summary_lines(tmp_path, RunSummary()))  # timestamps given
+    clock = {"offset_s": 0.0352, "sigma_s": 0.0061, "epochs": 114, "residual_sigma_px": 0.5, "determined": True,
+             "constant": True}
+    path.write_text(json.dumps({"clock": clock}))
+    line = [s for s in summary_lines(tmp_path, RunSummary()) if "camera clock" in s][0]
+    assert "+35.2 ± 6.1 ms" in line and "114 paired epochs" in line
+    path.write_text(json.dumps({"clock": clock | {"determined": False, "constant": False}}))
+    line = [s for s in summary_lines(tmp_path, RunSummary()) if "camera clock" in s][0]
+    assert line.startswith("ATTENTION") and "not constant" in line and "[stereo] timestamps" in line
