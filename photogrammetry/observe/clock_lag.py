@@ -55,8 +55,8 @@ INTERPOLATE_MAX_GAP_FRAMES = 2.5  # right rows farther apart than this (frame in
 @dataclass(frozen=True)
 class ClockOffset:
     """The estimate: ``offset_s`` (right exposure = right stamp + offset, s) and its σ (s), the epochs used,
-    the robust σ of their epipolar residuals (px), whether it is determined, and whether the recording's two
-    halves agree on it (``constant``; False: the offset changes, as dropped frames make it: not determined)."""
+    the robust σ of their epipolar residuals (px), whether it is determined, and whether the recording's time
+    windows agree on it (``constant``; False: the offset changes, as dropped frames make it: not determined)."""
 
     offset_s: float
     sigma_s: float
@@ -97,14 +97,15 @@ def _pair_samples(left: CameraTracks, right: CameraTracks, la: int, rb: int, max
     return left.uv_px[rows_l[ok]], tl[ok], tr, uvr
 
 
+def _right_at(t_r: np.ndarray, uv_r: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """(K, 2) the right track's point at its own times ``at_s``, linear between its rows."""
+    return np.column_stack([np.interp(at_s, t_r, uv_r[:, 0]), np.interp(at_s, t_r, uv_r[:, 1])])
+
+
 def _residuals(stereo: StereoCalibration, samples: list, offset_s: float) -> list[np.ndarray]:
     """Per pair: the signed epipolar distance (px) of each sample with the right point at the left exposure."""
-    out = []
-    for uv_l, t_l, t_r, uv_r in samples:
-        at = t_l - offset_s
-        uv = np.column_stack([np.interp(at, t_r, uv_r[:, 0]), np.interp(at, t_r, uv_r[:, 1])])
-        out.append(signed_epipolar_distance_px(stereo, uv_l, uv))
-    return out
+    return [signed_epipolar_distance_px(stereo, uv_l, _right_at(t_r, uv_r, t_l - offset_s))
+            for uv_l, t_l, t_r, uv_r in samples]
 
 
 def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
@@ -174,7 +175,7 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
     out = []
     for uv_l, t_l, t_r, uv_r in samples:
         at = t_l - offset_s
-        uv = np.column_stack([np.interp(at, t_r, uv_r[:, 0]), np.interp(at, t_r, uv_r[:, 1])])
+        uv = _right_at(t_r, uv_r, at)
         vel = np.zeros_like(uv)
         for k, tk in enumerate(at):
             near = np.abs(t_r - tk) <= window
@@ -209,3 +210,19 @@ def _sandwich(samples: list, per_pair: list[np.ndarray], J: np.ndarray, inlier: 
         C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
         total += float(j @ C @ j)
     return sigma_d**2 * total
+
+
+def clock_text(clock: dict | None, camera: str = "right") -> str | None:
+    """One line on an estimate (``ClockOffset.to_dict``) for the run's log and summary; a refused one starts with
+    "ATTENTION" and asks for timestamps; None without an estimate (a timestamps file was given)."""
+    if not clock:
+        return None
+    if clock["determined"]:
+        return (f"{camera} camera clock (no timestamps file): exposes {1e3 * clock['offset_s']:+.1f} ± "
+                f"{1e3 * clock['sigma_s']:.1f} ms after its frame / fps, estimated from {clock['epochs']} paired "
+                "epochs and applied")
+    sigma = f"σ {1e3 * clock['sigma_s']:.0f} ms" if np.isfinite(clock["sigma_s"]) else "σ unknown"
+    why = ("not constant over the recording (dropped frames?)" if not clock.get("constant", True)
+           else f"undetermined from {clock['epochs']} paired epochs ({sigma})")
+    return (f"ATTENTION: {camera} camera clock {why}: the cameras were taken as synchronised; give [stereo] "
+            "timestamps")

@@ -30,6 +30,7 @@ from photogrammetry.camera import StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
+from photogrammetry.observe.clock_lag import clock_text
 from photogrammetry.observe.control import marked_person_geometry, stereo_from_resection
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import associate_targets
@@ -164,19 +165,9 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
 
 
 def _log_clock(camera: str, clock: dict | None) -> None:
-    if clock is None:
-        return
-    if clock["determined"]:
-        log.info("%s camera clock: exposes %+.1f ± %.1f ms after its frame / fps (estimated from %d paired epochs; "
-                 "no [stereo] timestamps)", camera, 1e3 * clock["offset_s"], 1e3 * clock["sigma_s"], clock["epochs"])
-    elif not clock["constant"]:
-        log.warning("%s camera clock offset not constant over the recording (dropped frames or another frame rate "
-                    "than the video says): the cameras are taken as synchronised; give [stereo] timestamps (each "
-                    "frame's exposure time)", camera)
-    else:
-        log.warning("%s camera clock offset undetermined (%d paired epochs, σ %s): the cameras are taken as "
-                    "synchronised; give [stereo] timestamps if they are not", camera, clock["epochs"],
-                    f"{1e3 * clock['sigma_s']:.0f} ms" if np.isfinite(clock["sigma_s"]) else "unknown")
+    text = clock_text(clock, camera)
+    if text:
+        (log.warning if text.startswith("ATTENTION") else log.info)(text)
 
 
 def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:

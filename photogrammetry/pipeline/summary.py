@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+from photogrammetry.observe.clock_lag import clock_text as _camera_clock_line
 from photogrammetry.pipeline.runner import RunSummary
 
 
@@ -51,16 +52,7 @@ def identity_cuts_text(output: Path) -> str | None:
 def camera_clock_text(output: Path) -> str | None:
     """One line on the right camera's clock offset the observe stage estimated without a timestamps file
     (``observe/association.json`` ``clock``, ``photogrammetry.observe.clock_lag``); None with a timestamps file."""
-    clock = (_json(Path(output) / "observe" / "association.json") or {}).get("clock")
-    if not clock:
-        return None
-    if clock["determined"]:
-        return (f"right camera clock (no timestamps file): exposes {1e3 * clock['offset_s']:+.1f} ± "
-                f"{1e3 * clock['sigma_s']:.1f} ms after its frame / fps, estimated from {clock['epochs']} paired "
-                "epochs and applied")
-    why = ("not constant over the recording (dropped frames?)" if not clock.get("constant", True)
-           else f"undetermined from {clock['epochs']} paired epochs")
-    return f"ATTENTION: right camera clock {why}: the cameras were taken as synchronised; give [stereo] timestamps"
+    return _camera_clock_line((_json(Path(output) / "observe" / "association.json") or {}).get("clock"))
 
 
 def summary_lines(output: Path, run: RunSummary) -> list[str]:
