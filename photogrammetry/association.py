@@ -8,7 +8,8 @@ under it: one or two epochs on an epipolar line prove little when many tracks sh
 a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often,
 per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs
 share one point id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the
-gate, and any epoch seen by one camera only, becomes a single-camera epoch with its own id. Right tracks left
+gate, and any epoch seen by one camera only, becomes a single-camera epoch with its own id (a right row's
+carries the camera's name, ``single_view_id``). Right tracks left
 unmatched get fresh ids above every left id.
 
 With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
@@ -47,6 +48,13 @@ INTERPOLATE_MAX_FRAMES = 2.5  # rows further from the left exposure than this (f
 def target_id(track_id: int, t_s: float) -> str:
     """Point id of one epoch of one track: ``"trk<id>@t=<t_s to ms>"``."""
     return f"trk{int(track_id)}@t={float(t_s):.3f}"
+
+
+def single_view_id(track_id: int, t_s: float, camera: str) -> str:
+    """Point id of an epoch that only ``camera`` measured: ``"trk<id>@t=<t_s>~<camera>"``. The camera's name
+    keeps it apart from the other camera's row at the same time (synchronised cameras stamp equal times),
+    which would otherwise share its id and be triangulated with it."""
+    return f"{target_id(track_id, t_s)}~{camera}"
 
 
 @dataclass(frozen=True)
@@ -229,7 +237,8 @@ def associate(
             right_map[rb] = next_id
             next_id += 1
     pid_left = [target_id(i, t) for i, t in zip(left.track_id.tolist(), left.t_s.tolist())]
-    pid_right = [target_id(right_map[i], t) for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
+    pid_right = [single_view_id(right_map[i], t, right.camera)
+                 for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
     n_paired = n_gated = n_inconsistent = 0
     for la, rb, _ in pairs:
         pl, pr, d = dist_of[(la, rb)]

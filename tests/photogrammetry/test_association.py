@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from photogrammetry.adjustment import adjust
-from photogrammetry.association import CameraTracks, associate, epipolar_distance_px, pair_epochs, target_id
+from photogrammetry.association import (
+    CameraTracks,
+    associate,
+    epipolar_distance_px,
+    pair_epochs,
+    single_view_id,
+    target_id,
+)
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 
@@ -121,3 +128,25 @@ def test_right_measurements_are_taken_at_the_left_exposure_time():
         raw_gap.append(np.linalg.norm(raw[0][0] - truth))
     assert np.median(raw_gap) > 3.0  # the late exposure is pixels away
     assert np.percentile(errors, 95) < 0.3  # the interpolated measurement is at the left time
+
+
+def test_gated_epoch_of_synchronised_cameras_is_two_single_view_epochs():
+    """A paired epoch over the gate must leave two one-camera epochs even when both cameras stamp the
+    same time (genlocked cameras, or frame / fps on both): one shared id would triangulate it anyway."""
+    rig = make_rig(n_epochs=60, seed=4)
+    rng = np.random.default_rng(1)
+    left = _tracks(rig, "left", (1, 2), rng)
+    right = _tracks(rig, "right", (7, 9), rng)
+    both = np.flatnonzero((right.track_id == 7) & np.isin(right.frame, left.frame[left.track_id == 1]))
+    bad = int(both[len(both) // 2])
+    uv = right.uv_px.copy()
+    uv[bad] += 25.0  # off the epipolar line: over the gate
+    right = CameraTracks("right", right.frame, right.t_s, right.track_id, uv, right.cov_px2)
+    assoc = associate(left, right, rig.stereo)
+    assert assoc.n_gated_epochs >= 1
+    obs = assoc.observations
+    t_bad = right.t_s[bad]
+    rows = np.flatnonzero(np.isclose(obs.t_s, t_bad) & np.isin(obs.point_id, [target_id(1, t_bad)]))
+    assert len(rows) == 1 and obs.camera[rows[0]] == 0  # only the left row keeps the left track's epoch id
+    right_row = np.flatnonzero(obs.point_id == single_view_id(1, t_bad, "right"))
+    assert len(right_row) == 1 and obs.camera[right_row[0]] == 1
