@@ -7,7 +7,7 @@ import logging
 
 import numpy as np
 
-from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.camera import Calibration, CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import person_geometry
@@ -18,19 +18,20 @@ log = logging.getLogger("stereotrack.observe")
 
 
 def marked_person_geometry(control: list[ControlPoint], marks: Observations,
-                           stereo: StereoCalibration) -> PersonGeometry:
-    """The one-person tests' world from the left camera's control marks (``targets.person_geometry``)."""
+                           reference: CameraModel) -> PersonGeometry:
+    """The one-person tests' world from the reference (first, "left") camera's control marks
+    (``targets.person_geometry``)."""
     xyz = {cp.id: cp.coords for cp in control}
-    m = marks.of_camera(stereo.left.camera.name)
+    m = marks.of_camera(reference.name)
     m = m.select(np.isin(m.point_id, list(xyz)))
-    return person_geometry(stereo.left.camera, np.array([cp.coords for cp in control]),
+    return person_geometry(reference, np.array([cp.coords for cp in control]),
                            np.array([xyz[p] for p in m.point_id]).reshape(-1, 3), m.uv_px)
 
 
 def stereo_from_resection(control: list[ControlPoint], marks: Observations,
                           calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
-    """The two cameras' relative pose from resecting each on its control marks (local ENU), when no stereo
-    calibration pairs were given; rms of the pair is not known (0)."""
+    """The relative pose of the cameras ``names[:2]`` from resecting each on its control marks (local ENU), when
+    no stereo calibration relates them; rms of the pair is not known (0)."""
     xyz = {cp.id: cp.coords for cp in control}
     poses = []
     for name in names[:2]:

@@ -80,6 +80,38 @@ def head_centre_observations(obs: Observations, stereo: StereoCalibration, geome
                                                                                     counts.astype(int).tolist()))}
 
 
+def head_centre_single_view(obs: Observations, camera, geometry: PersonGeometry,
+                            radius_m: float = HEAD_RADIUS_M, radius_sigma_m: float = HEAD_RADIUS_SIGMA_M
+                            ) -> tuple[Observations, dict]:
+    """As ``head_centre_observations`` for the rows of one camera with no second view (``obs``'s only
+    camera, ``camera`` its model; world = ``geometry``'s, the camera at ``geometry.T_world_left``): every row's
+    depth is where its ray is ``HEAD_CENTRE_HEIGHT_M`` above the ground plane (σ as there: 15 % of it), else
+    the median of those depths."""
+    if len(obs) == 0:
+        return obs, {"rows": 0}
+    xy = camera.normalized_from_pixels(obs.uv_px)
+    R, o = geometry.T_world_left[:3, :3], geometry.T_world_left[:3, 3]
+    d = np.column_stack([xy, np.ones(len(xy))]) @ R.T  # ray direction per unit depth (world)
+    a, b, c = geometry.ground_plane
+    nrm = np.array([-a, -b, 1.0])
+    den = d @ nrm
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = (c + HEAD_CENTRE_HEIGHT_M - float(nrm @ o)) / den
+    ok = np.isfinite(depth) & (depth > 0)
+    how = np.where(ok, "ground", "median")
+    depth = np.where(ok, depth, float(np.median(depth[ok])) if ok.any() else 10.0)
+    uv = centre_pixels(camera, obs.uv_px, depth, radius_m)
+    shift = uv[:, 1] - obs.uv_px[:, 1]
+    sigma_z = np.where(ok, 0.15, 0.5) * depth
+    cov = obs.cov_px2.copy()
+    cov[:, 1, 1] += (shift * radius_sigma_m / radius_m) ** 2 + (shift * sigma_z / depth) ** 2
+    out = Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, cov)
+    kinds, counts = np.unique(how, return_counts=True)
+    return out, {"rows": int(len(obs)), "radius_m": radius_m, "radius_sigma_m": radius_sigma_m,
+                 "median_shift_px": float(np.median(shift)),
+                 "depth_from": dict(zip(kinds.tolist(), counts.astype(int).tolist()))}
+
+
 def centre_pixels(camera, top_px: np.ndarray, depth_m: np.ndarray, radius_m: float) -> np.ndarray:
     """(N, 2) image of the centre of a sphere of ``radius_m`` whose silhouette top is at ``top_px`` (distorted
     px), the centre at ``depth_m`` (camera frame).

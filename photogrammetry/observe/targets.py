@@ -18,7 +18,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -75,10 +75,29 @@ def with_model_error(obs: Observations, sigma_px: float) -> Observations:
                         obs.cov_px2 + sigma_px**2 * np.eye(2))
 
 
+@dataclass(frozen=True)
+class PairTargets:
+    """What ``associate_pair`` returns: the target rows of both cameras, the summary written to
+    association.json, and the left camera's tracks as cut (at jumps and identity switches; the rows' track ids
+    are the ids in the target rows' point ids)."""
+
+    observations: Observations
+    summary: dict
+    left_pieces: CameraTracks
+
+
 def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
                       geometry: PersonGeometry | None = None, point: str = "centroid",
                       estimate_clock: bool = False) -> tuple[Observations, dict]:
-    """Both passes (module docstring); returns the target rows and the summary written to association.json.
+    """``associate_pair``'s target rows and summary."""
+    pair = associate_pair(left, right, stereo, geometry, point, estimate_clock)
+    return pair.observations, pair.summary
+
+
+def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
+                   geometry: PersonGeometry | None = None, point: str = "centroid",
+                   estimate_clock: bool = False) -> PairTargets:
+    """Both passes (module docstring) for one pair of cameras.
 
     ``estimate_clock``: the right camera's times are its own nominal stamps (no timestamps file): its clock
     offset is estimated from the first pass's pairs (``clock_lag``) and, when determined, added to its times
@@ -125,7 +144,7 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
                clock=None if clock is None else clock.to_dict(),
                jumps={"cuts": [c.to_dict() for c in jumps["cuts"]], "glitch_rows": jumps["glitch_rows"]})
     out["centroid_offset"] = None if offset is None else offset.to_dict()
-    return with_model_error(obs, white_px), out
+    return PairTargets(with_model_error(obs, white_px), out, left)
 
 
 def cut_tracks_at_jumps(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
@@ -135,11 +154,17 @@ def cut_tracks_at_jumps(left: CameraTracks, right: CameraTracks, stereo: StereoC
     Returns the tracks and a summary: the cuts and the glitch rows dropped per camera."""
     if geometry is None or geometry.T_world_left is None:
         return left, right, {"cuts": [], "glitch_rows": {}}
-    height = DEFAULT_HEIGHTS_M[point][0] + (HEAD_RADIUS_M if point == "head" else 0.0)
+    height = jump_height_m(point)
     T_right = geometry.T_world_left @ invert(stereo.T_right_left)
     left, cl, gl = cut_jumps(left, stereo.left.camera, geometry.T_world_left, geometry.ground_plane, height)
     right, cr, gr = cut_jumps(right, stereo.right.camera, T_right, geometry.ground_plane, height)
     return left, right, {"cuts": cl + cr, "glitch_rows": {left.camera: gl, right.camera: gr}}
+
+
+def jump_height_m(point: str) -> float:
+    """Height (m) above the ground at which the jump test cuts a row's ray: the head top's (``point`` "head": the
+    rows are the top of the head) or the centroid's."""
+    return DEFAULT_HEIGHTS_M[point][0] + (HEAD_RADIUS_M if point == "head" else 0.0)
 
 
 def drop_lone_non_persons(assoc: Association, left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,

@@ -47,7 +47,7 @@ def preflight(config: ProjectConfig) -> list[Finding]:
     findings: list[Finding] = []
     points = _control(config, findings)
     if config.stereo.timestamps is not None:
-        for name in config.camera_names[:2]:
+        for name in config.camera_names:
             frame_times(config, name, 0, 0.0)  # header and numbers (the frame count is the track stage's)
     if config.gnss.log is not None:  # before the output CRS: the log names the likely cause
         log = read_gnss_log(config)

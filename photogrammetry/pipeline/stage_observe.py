@@ -26,14 +26,14 @@ from georef.sanity import Finding, check_control_points, enu_of_points, raise_on
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.calibration.swap import swap_test
-from photogrammetry.camera import StereoCalibration
+from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 from photogrammetry.observe.clock_lag import clock_text
 from photogrammetry.observe.control import marked_person_geometry, stereo_from_resection
+from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
 from photogrammetry.observe.one_person import PersonGeometry
-from photogrammetry.observe.targets import associate_targets
 from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.site import check_site_in_output_crs
@@ -76,15 +76,13 @@ def build(ctx: StageContext, out: Path) -> dict:
         marks = _control_marks(config, names, {cp.id for cp in control})
         parts.append(marks)
         summary["control"] = {"points": len(control), "marks": len(marks)}
-        if stereo is None:
-            stereo = stereo_from_resection(control, marks, calibrations, names)
-    if stereo is None:
-        raise InputError(f"{config.source}: without [stereo] calibration pairs the cameras' relative pose must come "
-                         "from >= 4 control points marked in each camera; add [stereo] pairs or [control] marks")
-    ties = _tie_points(ctx, names)
-    _check_not_swapped(config, stereo, ties, names)  # before the targets: a swap pairs no person
-    geometry = marked_person_geometry(control, marks, stereo) if control else PersonGeometry()
-    targets, assoc = _targets(ctx, names, stereo, geometry)
+    stereos = _pair_poses(config, names, calibrations, stereo, control, marks if control else None)
+    ties = _tie_points(ctx, names, stereos)
+    if stereos:
+        _check_not_swapped(config, stereos[0], ties, names)  # before the targets: a swap pairs no person
+    geometry = (marked_person_geometry(control, marks, calibrations[names[0]].camera) if control
+                else PersonGeometry())
+    targets, assoc = _targets(ctx, names, stereos, geometry, calibrations[names[0]].camera)
     parts.append(targets)
     summary["targets"] = assoc
     parts.append(ties)
@@ -128,8 +126,34 @@ def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str
     return Observations.from_rows(names, rows)
 
 
-def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibration,
-             geometry: PersonGeometry | None) -> tuple[Observations, dict]:
+def _pair_poses(config: ProjectConfig, names: tuple[str, ...], calibrations: dict,
+                stereo: StereoCalibration | None, control: list[ControlPoint], marks: Observations | None
+                ) -> list[StereoCalibration]:
+    """The relative pose of each pair (first camera, camera j), j = 1 … N − 1: the stereo calibration for the
+    first two cameras when there is one, else both cameras resected on their control marks. Raises InputError
+    naming the cameras that have neither."""
+    out = []
+    for j in range(1, len(names)):
+        if j == 1 and stereo is not None:
+            out.append(stereo)
+            continue
+        pair = (names[0], names[j])
+        have = {n: 0 if marks is None else int(np.sum(np.isin(marks.of_camera(n).point_id,
+                                                             [cp.id for cp in control]))) for n in pair}
+        short = [n for n, k in have.items() if k < 4]
+        if short:
+            how = "add [stereo] calibration pairs or " if j == 1 else ""
+            where = config.control.marks if config.control else "[control] marks"
+            raise InputError(f"{config.source}: the pose of camera {names[j]!r} relative to {names[0]!r} must come "
+                             f"from >= 4 control points marked in each; {', '.join(map(repr, short))} "
+                             f"{'has' if len(short) == 1 else 'have'} {min(have[n] for n in short)}: {how}"
+                             f"mark more control points in {where}")
+        out.append(stereo_from_resection(control, marks, calibrations, pair))
+    return out
+
+
+def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCalibration],
+             geometry: PersonGeometry | None, reference: CameraModel) -> tuple[Observations, dict]:
     tables = artifacts.tracks(ctx)
     point = ctx.config.adjustment.target_point
     if point == "head" and any(len(t) for t in tables.values()) and not any(
@@ -138,7 +162,7 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
                     "silhouette centroids; re-run the track stage for head points")
         point = "centroid"
     per_cam = []
-    for name in names[:2]:
+    for name in names:
         table = tables[name]
         keep = np.isin(table.state.astype(str), MEASURED_STATES)
         info = artifacts.video_info(ctx, name)
@@ -152,8 +176,14 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereo: StereoCalibratio
                                     table.bbox_xywh_px[keep]))
     stereo_cfg = ctx.config.stereo  # without timestamps each camera's times are its own frame / fps
     estimate = stereo_cfg.estimate_time_offset and stereo_cfg.timestamps is None
-    obs, summary = associate_targets(per_cam[0], per_cam[1], stereo, geometry, point, estimate_clock=estimate)
-    _log_clock(names[1], summary.get("clock"))
+    if len(names) == 1:
+        obs, summary = single_camera_targets(per_cam[0], geometry, point, reference)
+    else:
+        obs, summary = associate_cameras(per_cam, stereos, geometry, point, estimate_clock=estimate)
+    if len(names) > 1:
+        summary.setdefault("clocks", {names[1]: summary.get("clock")})
+    for name, clock in (summary.get("clocks") or {}).items():
+        _log_clock(name, clock)
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
     if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
@@ -175,19 +205,25 @@ def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
     return Observations(names, index[obs.camera], obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px, obs.cov_px2)
 
 
-def _tie_points(ctx: StageContext, names: tuple[str, ...]) -> Observations:
-    frames = [artifacts.tie_frames(ctx, name) for name in names[:2]]  # sampled by the track stage
-    n = min(len(frames[0]), len(frames[1]))
-    if n == 0:
-        return Observations.empty(names)
-    features = (artifacts.tie_features(ctx, names[0]), artifacts.tie_features(ctx, names[1]))
-    try:
-        ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=(names[0], names[1]),
-                                min_sigma_px=TIE_SIGMA_PX, id_prefix="tie", features=features)
-    except InputError as exc:
-        log.warning("no tie points: %s", exc)
-        return Observations.empty(names)
-    return ties if ties.camera_names == names else _rename(ties, names)
+def _tie_points(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCalibration]) -> Observations:
+    """Tie points of each pair (first camera, camera j) (``tiepoints``; ids ``tie``, ``tie2``, … per pair)."""
+    parts = [Observations.empty(names)]
+    for stereo in stereos:
+        pair = (stereo.left.camera.name, stereo.right.camera.name)
+        frames = [artifacts.tie_frames(ctx, name) for name in pair]  # sampled by the track stage
+        n = min(len(frames[0]), len(frames[1]))
+        if n == 0:
+            continue
+        features = (artifacts.tie_features(ctx, pair[0]), artifacts.tie_features(ctx, pair[1]))
+        j = names.index(pair[1])
+        try:
+            ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=pair, min_sigma_px=TIE_SIGMA_PX,
+                                    id_prefix="tie" if j == 1 else f"tie{j}", features=features)
+        except InputError as exc:
+            log.warning("no tie points of %s and %s: %s", *pair, exc)
+            continue
+        parts.append(_rename(ties, names))
+    return Observations.concat(parts)
 
 
 def _check_not_swapped(config: ProjectConfig, stereo: StereoCalibration, ties: Observations,

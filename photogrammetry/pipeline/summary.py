@@ -49,10 +49,13 @@ def identity_cuts_text(output: Path) -> str | None:
             "dropped (observe/association.json)")
 
 
-def camera_clock_text(output: Path) -> str | None:
-    """One line on the right camera's clock offset the observe stage estimated without a timestamps file
-    (``observe/association.json`` ``clock``, ``photogrammetry.observe.clock_lag``); None with a timestamps file."""
-    return _camera_clock_line((_json(Path(output) / "observe" / "association.json") or {}).get("clock"))
+def camera_clock_lines(output: Path) -> list[str]:
+    """One line per camera on the clock offset the observe stage estimated against the first camera without a
+    timestamps file (``observe/association.json`` ``clocks``, or ``clock`` of the second camera with two;
+    ``photogrammetry.observe.clock_lag``); none with a timestamps file."""
+    assoc = _json(Path(output) / "observe" / "association.json") or {}
+    clocks = assoc.get("clocks") or {"right": assoc.get("clock")}  # written before the per-camera key
+    return [t for t in (_camera_clock_line(c, name) for name, c in clocks.items()) if t]
 
 
 def summary_lines(output: Path, run: RunSummary) -> list[str]:
@@ -64,7 +67,7 @@ def summary_lines(output: Path, run: RunSummary) -> list[str]:
         why = ", ".join(f"{n} {k}" for k, n in counts["left_out_by_reason"].items())
         lines.append(f"epochs solved: {counts['solved']} ({counts['single_view']} seen by one camera, "
                      f"{counts['left_out']} left out{': ' + why if why else ''}); frame: {qc.get('frame_label')}")
-        for text in (identity_cuts_text(output), camera_clock_text(output)):
+        for text in (identity_cuts_text(output), *camera_clock_lines(output)):
             if text:
                 lines.append(text)
         variance = qc.get("variance_factor") or {}

@@ -1,0 +1,165 @@
+"""Target observations of any number of cameras: every camera associated with a reference camera.
+
+Two cameras are one pair (``targets.associate_pair``: the two-pass association, one-person tests, identity
+cuts, clock offset, head centres, model error). With N ≥ 3 the first camera is the reference and each other
+camera j is associated with it as the pair (reference, j), through their relative pose; an epoch of a
+reference track then carries every camera that pairs with it at that time, under one point id: an N-view
+epoch. Each pair estimates its own camera's clock offset against the reference (``clock_lag``), so every
+camera's rows are placed on the reference's clock.
+
+The pairs cut the reference tracks independently (jumps, identity switches); a cut by any pair is a cut of the
+person's track, so the merged pieces are the intersection of the pairs' pieces: a reference row's piece is the
+tuple of its piece ids in every pair, and each distinct tuple becomes one track id. A row the reference camera
+saw is taken from a pair that paired it (its head-centre depth then comes from a triangulation), else from the
+first pair. Tracks of a non-reference camera that pair with no reference track keep one-camera epochs under
+fresh ids; two non-reference cameras are not associated with each other (a person the reference never sees is
+measured one camera at a time).
+
+One camera has no pair: its tracks are tested for a person's height over the ground plane (``lone_tracks``),
+and each row is one one-camera epoch (``single_camera_targets``).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from photogrammetry.association import CameraTracks, target_id
+from photogrammetry.camera import CameraModel, StereoCalibration
+from photogrammetry.observations import Observations
+from photogrammetry.observe.head import head_centre_single_view
+from photogrammetry.observe.jumps import cut_jumps
+from photogrammetry.observe.lone_tracks import lone_track_is_person
+from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.observe.targets import TARGET_POINTS, associate_pair, jump_height_m
+
+_ID = re.compile(r"^trk(-?\d+)@t=([^~]+)(~.*)?$")
+
+
+def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
+                      point: str = "centroid", estimate_clock: bool = False) -> tuple[Observations, dict]:
+    """Target rows of every camera (camera names in the order of ``tracks``) and the association summary.
+
+    ``stereos[j - 1]``: the relative pose of the pair (``tracks[0]``'s camera, ``tracks[j]``'s camera), its
+    left camera the reference. With one camera ``stereos`` is empty. The summary is the first pair's (what the
+    adjust and report stages read), with ``cameras``: every non-reference camera's pair summary, and
+    ``clocks``: camera name → its clock estimate against the reference (None without one)."""
+    names = tuple(t.camera for t in tracks)
+    if len(tracks) == 1:
+        return single_camera_targets(tracks[0], geometry, point)
+    results = [associate_pair(tracks[0], other, stereo, geometry, point, estimate_clock)
+               for other, stereo in zip(tracks[1:], stereos)]
+    if len(results) == 1:
+        return results[0].observations, results[0].summary
+    summary = dict(results[0].summary)
+    summary["cameras"] = {name: r.summary for name, r in zip(names[1:], results)}
+    summary["clocks"] = {name: r.summary.get("clock") for name, r in zip(names[1:], results)}
+    summary["reference_camera"] = names[0]
+    return merge_pairs(names, results), summary
+
+
+def merge_pairs(names: tuple[str, ...], results: list) -> Observations:
+    """One table of every camera's target rows from the pairs (reference, j) (module docstring)."""
+    piece_of = []  # per pair: (piece id, t to ms) → row key of the reference camera (frame, u, v)
+    keys: dict[tuple, list] = {}
+    for j, r in enumerate(results):
+        lp = r.left_pieces
+        mine = {}
+        for tid, t, f, uv in zip(lp.track_id.tolist(), lp.t_s.tolist(), lp.frame.tolist(), lp.uv_px.tolist()):
+            key = (int(f), float(uv[0]), float(uv[1]))
+            mine[(int(tid), f"{t:.3f}")] = key
+            keys.setdefault(key, [None] * len(results))[j] = int(tid)
+        piece_of.append(mine)
+    combos: dict[tuple, int] = {}
+    new_of_key = {}
+    for key in sorted(keys, key=lambda k: k[0]):
+        new_of_key[key] = combos.setdefault(tuple(keys[key]), len(combos))
+    fresh = len(combos)
+    rows_ref: dict[str, tuple[int, int, bool]] = {}  # new ref id → (pair, row, paired there)
+    other: list[tuple[int, int, str]] = []  # (pair, row, new id)
+    for j, r in enumerate(results):
+        obs = r.observations
+        by_piece = _piece_times(piece_of[j], new_of_key)
+        unmatched: dict[int, int] = {}
+        shared = set(obs.point_id[obs.camera == 1].tolist())
+        for i, (cam, pid) in enumerate(zip(obs.camera.tolist(), obs.point_id.tolist())):
+            m = _ID.match(pid)
+            tid, t_text, suffix = int(m.group(1)), m.group(2), m.group(3) or ""
+            if cam == 0:
+                new = target_id(new_of_key[piece_of[j][(tid, t_text)]], float(t_text))
+                paired = pid in shared
+                if new not in rows_ref or (paired and not rows_ref[new][2]):
+                    rows_ref[new] = (j, i, paired)
+                continue
+            if tid in by_piece:
+                times, ids = by_piece[tid]
+                new_tid = int(ids[np.argmin(np.abs(times - float(t_text)))])
+            else:
+                if tid not in unmatched:
+                    unmatched[tid] = fresh
+                    fresh += 1
+                new_tid = unmatched[tid]
+            other.append((j, i, target_id(new_tid, float(t_text)) + suffix))
+    parts = []
+    for new, (j, i, _) in rows_ref.items():
+        parts.append((results[j].observations, i, 0, new))
+    for j, i, new in other:
+        parts.append((results[j].observations, i, j + 1, new))
+    return _table(names, parts)
+
+
+def _piece_times(piece_of: dict, new_of_key: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Piece id of one pair → (times s, merged track ids) of its reference rows."""
+    out: dict[int, tuple[list, list]] = {}
+    for (tid, t_text), key in piece_of.items():
+        times, ids = out.setdefault(tid, ([], []))
+        times.append(float(t_text))
+        ids.append(new_of_key[key])
+    return {k: (np.array(t), np.array(i)) for k, (t, i) in out.items()}
+
+
+def _table(names: tuple[str, ...], parts: list) -> Observations:
+    if not parts:
+        return Observations.empty(names)
+    cam = np.array([c for _, _, c, _ in parts], dtype=np.int64)
+    return Observations(names, cam, np.array([o.frame[i] for o, i, _, _ in parts]),
+                        np.array([o.t_s[i] for o, i, _, _ in parts]), np.array([p for *_, p in parts], dtype=str),
+                        np.full(len(parts), "target"), np.array([o.uv_px[i] for o, i, _, _ in parts]),
+                        np.array([o.cov_px2[i] for o, i, _, _ in parts]))
+
+
+def single_camera_targets(tracks: CameraTracks, geometry: PersonGeometry | None, point: str = "centroid",
+                          camera: CameraModel | None = None) -> tuple[Observations, dict]:
+    """One camera's target rows: its tracks cut at their jumps, those whose boxes are no person's height over
+    the ground plane dropped (``lone_tracks``), and, for ``point`` "head", the head tops moved to the head
+    centre's image at the depth where the ray is at a head centre's height (``head.head_centre_single_view``).
+    Needs the ground test (``geometry.T_world_left``: the camera resected on the control marks) for all three;
+    without it the rows are kept as measured. ``camera``: the camera's model (required with the ground test)."""
+    if point not in TARGET_POINTS:
+        raise ValueError(f"point must be one of {TARGET_POINTS}, got {point!r}")
+    names = (tracks.camera,)
+    summary: dict = {"pairs": [], "paired_epochs": 0, "gated_epochs": 0, "point": point, "head": None,
+                     "lone_tracks": [], "switch_cuts": [], "clock": None, "centroid_offset": None,
+                     "jumps": {"cuts": [], "glitch_rows": {}}, "model_sigma_px": 0.0, "one_person": None}
+    grounded = geometry is not None and geometry.T_world_left is not None and camera is not None
+    if grounded:
+        tracks, cuts, glitch = cut_jumps(tracks, camera, geometry.T_world_left, geometry.ground_plane,
+                                         jump_height_m(point))
+        summary["jumps"] = {"cuts": [c.to_dict() for c in cuts], "glitch_rows": {tracks.camera: glitch}}
+        keep = np.ones(len(tracks.t_s), bool)
+        if tracks.box_xywh_px is not None:
+            for tid in np.unique(tracks.track_id).tolist():
+                rows = tracks.track_id == tid
+                person, fraction, n = lone_track_is_person(camera, geometry.T_world_left, geometry,
+                                                           tracks.box_xywh_px[rows])
+                summary["lone_tracks"].append({"camera": tracks.camera, "track": int(tid), "rows": int(rows.sum()),
+                                               "testable": n, "consistent_fraction": fraction, "person": person})
+                keep &= ~rows | person
+        tracks = tracks.select(keep) if not keep.all() else tracks
+    ids = [target_id(t, s) for t, s in zip(tracks.track_id.tolist(), tracks.t_s.tolist())]
+    obs = Observations(names, np.zeros(len(ids), np.int64), tracks.frame, tracks.t_s, np.array(ids, dtype=str),
+                       np.full(len(ids), "target"), tracks.uv_px, tracks.cov_px2)
+    if point == "head" and grounded:
+        obs, summary["head"] = head_centre_single_view(obs, camera, geometry)
+    return obs, summary

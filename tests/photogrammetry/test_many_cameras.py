@@ -1,0 +1,149 @@
+"""Target observations of N cameras: pairs with a reference camera merged into N-view epochs; one camera alone.
+
+Synthetic truth: the seeded rig of ``_synthetic_rig`` (two cameras 3 m up, 2 m apart, people 6-10 m away) with a
+third camera 3 m to the west of the left one, turned towards the walkers.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from photogrammetry.adjustment import adjust
+from photogrammetry.association import CameraTracks
+from photogrammetry.camera import StereoCalibration
+from photogrammetry.observations import Observations
+from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
+from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.poses import invert
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _synthetic_rig import _T_cam_world, make_rig, observe  # noqa: E402
+
+
+def _three_camera_rig(n_epochs=80, seed=4):
+    rig = make_rig(n_epochs=n_epochs, seed=seed)
+    left = rig.calibrations["left"]
+    third = replace(left, camera=replace(left.camera, name="third"))
+    cals = {**rig.calibrations, "third": third}
+    poses = {**rig.T_cam_world, "third": _T_cam_world(np.array([-3.5, -1.5, 3.5]), 12.0, 9.0)}
+    return replace(rig, calibrations=cals, T_cam_world=poses)
+
+
+def _stereo(rig, a, b):
+    T = rig.T_cam_world[b] @ invert(rig.T_cam_world[a])
+    return StereoCalibration(rig.calibrations[a], rig.calibrations[b], T[:3, :3], T[:3, 3], rms_px=0.3)
+
+
+def _tracks(rig, cam, ids, rng, sigma=0.4, dt_s=0.0, switch_at=None, unbounded=False, frame_times=False):
+    """One camera's tracks of the rig's walkers (``unbounded``: also where they are outside the image;
+    ``frame_times``: rows stamped frame / 10 fps, every track of the camera alike, instead of the walkers' own
+    times; ``switch_at``: the first two ids exchange their people from that frame on)."""
+    frames, times, tids, uvs = [], [], [], []
+    for tr, tid in zip(rig.tracks, ids):
+        uv, ok = rig.project(cam, tr.xyz_m)
+        ok = np.all(np.isfinite(uv), axis=1) if unbounded else ok
+        frames += tr.frame[ok].tolist()
+        times += (tr.t_s[ok] + dt_s).tolist()
+        tids += [tid] * int(ok.sum())
+        uvs.append(uv[ok] + rng.normal(0, sigma, uv[ok].shape))
+    tids, frames = np.array(tids), np.array(frames)
+    uv = np.concatenate(uvs)
+    if frame_times:
+        times = frames / 10.0
+    if switch_at is not None:
+        a, b = ids
+        for f in range(switch_at, int(frames.max()) + 1):
+            ra, rb = np.flatnonzero((frames == f) & (tids == a)), np.flatnonzero((frames == f) & (tids == b))
+            if len(ra) and len(rb):
+                uv[[ra[0], rb[0]]] = uv[[rb[0], ra[0]]]
+    return CameraTracks(cam, frames, times, tids, uv, np.broadcast_to(sigma**2 * np.eye(2), (len(uv), 2, 2)))
+
+
+def test_three_cameras_give_three_view_epochs_and_a_better_adjustment():
+    rig = _three_camera_rig()
+    rng = np.random.default_rng(0)
+    tracks = [_tracks(rig, "left", (1, 2), rng), _tracks(rig, "right", (7, 9), rng),
+              _tracks(rig, "third", (4, 5), rng)]
+    obs, summary = associate_cameras(tracks, [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")], None)
+    assert obs.camera_names == ("left", "right", "third")
+    assert set(summary["cameras"]) == {"right", "third"} and summary["reference_camera"] == "left"
+    ids, views = np.unique(obs.point_id, return_counts=True)
+    seen_by_all = sum(int(np.sum(np.all([rig.project(c, tr.xyz_m)[1] for c in obs.camera_names], axis=0)))
+                      for tr in rig.tracks)
+    assert seen_by_all > 50 and np.sum(views == 3) >= 0.95 * seen_by_all  # every epoch all three see is 3-view
+    for pid in ids[views == 3][:20]:  # one person per epoch: every row's track part is the left track's
+        assert len({obs.camera[i] for i in np.flatnonzero(obs.point_id == pid)}) == 3
+    static = observe(rig, rng)
+    static = static.select(static.kind != "target")
+    rows = []  # the third camera's marks of the control points it sees
+    for pid, xyz in rig.control_xyz_m.items():
+        uv, ok = rig.project("third", xyz[None])
+        if ok[0]:
+            rows.append(("third", 0, 0.0, pid, "control", *(uv[0] + rng.normal(0, 0.3, 2)), 0.3))
+    assert len(rows) >= 6
+    static = Observations.concat([Observations.empty(obs.camera_names),
+                                  Observations(obs.camera_names, static.camera, static.frame, static.t_s,
+                                               static.point_id, static.kind, static.uv_px, static.cov_px2),
+                                  Observations.from_rows(obs.camera_names, rows)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        res = adjust(Observations.concat([obs, static]), rig.calibrations, rig.control_points(rng))
+    err3 = []
+    for tr, truth in zip(sorted(res.trajectories, key=lambda t: t.track_id), rig.tracks):
+        three = tr.n_views == 3
+        sel = np.isin(truth.frame, tr.frame[three])
+        err3.append(tr.xyz_m[three] - truth.xyz_m[sel])
+    err3 = np.concatenate(err3)
+    assert len(err3) >= 0.95 * seen_by_all
+    assert np.sqrt(np.mean(np.sum(err3[:, :2] ** 2, axis=1))) < 0.03
+
+
+def test_a_switch_seen_by_one_pair_cuts_the_merged_track():
+    rig = _three_camera_rig(n_epochs=100, seed=5)
+    rng = np.random.default_rng(1)
+    common = {"unbounded": True, "frame_times": True}
+    tracks = [_tracks(rig, "left", (1, 2), rng, **common), _tracks(rig, "right", (7, 9), rng, **common),
+              _tracks(rig, "third", (4, 5), rng, switch_at=70, **common)]
+    obs, summary = associate_cameras(tracks, [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")], None)
+    assert summary["cameras"]["third"]["switch_cuts"]  # the (left, third) pair found the exchange
+    track = np.array([p.split("@")[0] for p in obs.point_id.tolist()])
+    left_rows = obs.camera == 0
+    before = set(track[left_rows & (obs.frame < 65)].tolist())
+    after = set(track[left_rows & (obs.frame > 75)].tolist())
+    assert not before & after  # the merged left tracks are cut at the exchange
+    _, views = np.unique(obs.point_id, return_counts=True)
+    assert np.sum(views == 3) >= 0.9 * 2 * 100  # and still seen by all three on both sides of it
+
+
+def test_one_camera_rows_are_one_view_epochs_and_a_non_person_is_dropped():
+    rig = make_rig(n_epochs=60, seed=2)
+    rng = np.random.default_rng(3)
+    tracks = _tracks(rig, "left", (1, 2), rng)
+    cam = rig.calibrations["left"].camera
+    T_world_cam = invert(rig.T_cam_world["left"])
+    geometry = PersonGeometry(T_world_cam, (0.0, 0.0, 0.0))
+
+    def box(xyz_top, xyz_foot):
+        top, _ = rig.project("left", xyz_top)
+        foot, _ = rig.project("left", xyz_foot)
+        h = foot[:, 1] - top[:, 1]
+        return np.column_stack([top[:, 0] - 0.2 * h, top[:, 1], 0.4 * h, h])
+
+    boxes = []
+    for tr in rig.tracks:  # people 1.75 m tall; track 2 stands in for a 0.4 m high object (a dog, a shadow)
+        tall = 1.75 if tr.track_id == 1 else 0.4
+        _, ok = rig.project("left", tr.xyz_m)
+        foot = tr.xyz_m[ok] * [1, 1, 0]
+        boxes.append(box(foot + [0, 0, tall], foot))
+    tracks = replace(tracks, box_xywh_px=np.concatenate(boxes))
+    obs, summary = single_camera_targets(tracks, geometry, "centroid", cam)
+    assert obs.camera_names == ("left",)
+    kept = {p.split("@")[0] for p in obs.point_id.tolist()}
+    assert kept == {"trk1"}
+    assert [r["person"] for r in sorted(summary["lone_tracks"], key=lambda r: r["track"])] == [True, False]
+    assert len(np.unique(obs.point_id)) == len(obs)  # every row its own one-camera epoch
