@@ -187,9 +187,6 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
     cameras = {}
     for cam_name, table in cams_table.items():
         cameras[cam_name] = _build(CameraSection, table, source, f"cameras.{cam_name}", base)
-    if len(cameras) < 2:
-        raise InputError(f"{source}: [cameras] needs at least two cameras, got {list(cameras)}; "
-                         "add a [cameras.NAME] table for each camera")
     config = ProjectConfig(source=source, cameras=cameras, **sections)
     _check_files(config)
     return config

@@ -154,10 +154,16 @@ def test_relative_paths_resolve_against_project_folder_not_cwd(job: Path, tmp_pa
     assert str(job.resolve() / "out") in result.stdout
 
 
-def test_two_cameras_required(job: Path):
+def test_one_camera_loads_and_none_is_refused(job: Path):
+    tomllib = __import__("tomllib")
     text = REFERENCE.split("[cameras.right]")[0] + "[stereo]" + REFERENCE.split("[stereo]")[1]
-    with pytest.raises(InputError, match="at least two cameras"):
-        config_from_dict(__import__("tomllib").loads(text), job / "project.toml")
+    data = tomllib.loads(text)
+    data["stereo"] = {k: v for k, v in data["stereo"].items() if not k.startswith("pairs_")}
+    config = config_from_dict(data, job / "project.toml")
+    assert config.camera_names == ("left",) and config.stereo.pairs_left is None
+    data["cameras"] = {}
+    with pytest.raises(InputError, match="one table per camera"):
+        config_from_dict(data, job / "project.toml")
 
 
 def test_init_writes_a_template_that_check_understands(tmp_path: Path):
