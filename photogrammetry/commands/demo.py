@@ -7,7 +7,8 @@ from pathlib import Path
 NAME = "demo"
 HELP = "render the embedded demo scene (cached), run the whole pipeline on it and print accuracy vs truth"
 EXAMPLE = "stereotrack demo --preset paper-track2 --out demo_out"
-PRESET_NAMES = ("paper-track1", "paper-track2", "two-people", "stop-and-go", "distractors")
+PRESET_NAMES = ("paper-track1", "paper-track2", "two-people", "stop-and-go", "distractors", "three-cameras",
+                "one-camera")
 
 
 def add_arguments(parser) -> None:

@@ -28,6 +28,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     render.add_argument("--codec", default="mjpg", choices=("mjpg", "ffv1", "h264"),
                         help="video codec (ffv1 = lossless; h264 needs PyAV)")
     render.add_argument("--size", default=None, help="image size WxH, any aspect (default 1024x768)")
+    render.add_argument("--timestamps", default=None, action=argparse.BooleanOptionalAction,
+                        help="whether the recorder stamps the frames (video/timestamps.csv named in the project); "
+                        "--no-timestamps: the project has none and the pipeline estimates the clock offsets "
+                        "(default: the preset's choice, see `stereotrack scene list`)")
+    render.add_argument("--sync", action="store_true",
+                        help="render the preset's synchronised twin: every clock offset and drift 0, frames stamped")
     ens = sub.add_parser("ensemble", help="render randomised ensemble members (train or held-back test split)",
                          description="render members of the scene ensemble: every factor (rig, people, world, "
                          "light, video) drawn at random from the member's split and index; the draw is recorded in "
@@ -38,6 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ens.add_argument("--first", type=int, default=0, help="index of the first member (default 0)")
     ens.add_argument("--kind", default="standard", choices=("standard", "crowd"),
                      help="standard (1-6 people) or crowd (30-50 people, 1280x720)")
+    ens.add_argument("--cameras", type=int, default=2, choices=(2, 3, 4),
+                     help="cameras per member (default 2; 3 or 4: further cameras around the pair's view, every "
+                     "clock free-running, no timestamps)")
+    ens.add_argument("--sync", action="store_true",
+                     help="render each member's synchronised twin (same member, every clock offset and drift 0)")
     ens.add_argument("--reduced", default=None, metavar="WIDTH,SECONDS",
                      help="render each member's reduced twin (image at most WIDTH px wide, clip at most SECONDS, "
                      "supersample 1) for smoke runs")
@@ -68,7 +79,8 @@ def _reduced(text: str | None) -> tuple[int, float] | None:
 def _ensemble(args: argparse.Namespace) -> int:
     from photogrammetry.scene.members import member_specs, render_members
 
-    specs = member_specs(args.split, args.count, args.first, args.kind, _reduced(args.reduced))
+    specs = member_specs(args.split, args.count, args.first, args.kind, _reduced(args.reduced), args.cameras,
+                         args.sync)
     started = time.perf_counter()
     for m in render_members(specs, args.out, progress=lambda msg: print(f"scene: {msg}", flush=True)):
         how = f"rendered in {m.seconds:.0f} s" if m.rendered else "current, kept"
@@ -85,14 +97,16 @@ def run(args: argparse.Namespace) -> int:
         return _ensemble(args)
     if args.scene_command == "list":
         for name, p in PRESETS.items():
-            print(f"{name:14s} {p.description}")
+            stamps = "timestamps" if p.timestamps else "no timestamps"
+            print(f"{name:14s} {p.description} [{len(p.rig_cameras) + len(p.extra_cameras)} cameras, {stamps}]")
         return 0
     if args.scene_command != "render":
         raise InputError("scene: choose an action: `stereotrack scene render ...`, `stereotrack scene ensemble ...` "
                          "or `stereotrack scene list`")
     started = time.perf_counter()
     folder = render_scene(args.preset, args.seed, args.seconds, args.out, args.supersample, args.codec,
-                          _size(args.size), progress=lambda msg: print(f"scene: {msg}", flush=True))
+                          _size(args.size), progress=lambda msg: print(f"scene: {msg}", flush=True),
+                          timestamps=args.timestamps, sync=args.sync)
     print(f"scene: wrote {folder.root} in {time.perf_counter() - started:.1f} s; "
           f"process it with: stereotrack run {folder.project_toml}")
     return 0

@@ -1,8 +1,8 @@
 """The calibration images of a scene folder: single-camera board views and stereo pairs, with true poses.
 
 ``calib/<camera>/<camera>_NN.png``: a hand-held board close to one camera (grey, in front of a textured
-wall); ``calib/stereo/<camera>_NN.png``: the board held up in the courtyard where every camera sees it
-(colour, composited into the camera's static scene). Sensor noise σ ``CALIB_NOISE_DN``.
+wall); ``calib/stereo/<camera>_NN.png``: the board held up in the courtyard where both cameras of the stereo
+pair see it (colour, composited into the camera's static scene). Sensor noise σ ``CALIB_NOISE_DN``.
 """
 
 from __future__ import annotations
@@ -27,10 +27,11 @@ def scene_rng(seed: int, stream: int) -> np.random.Generator:
 
 
 def write_calibration(root: Path, renderers: dict[str, CameraRenderer], board: BoardSpec, stereo: list[np.ndarray],
-                      seed: int, T_world_site: np.ndarray, pool: ThreadPoolExecutor) -> dict[str, list]:
-    """Write every camera's single views and the stereo pairs at board poses ``stereo`` (``T_site_board``,
-    see ``calib_rig.plan_board``); returns the true board poses by file name (``T_cam_board`` for single
-    views, ``T_world_board`` for stereo pairs, world = local ENU; 4x4 lists)."""
+                      pair: tuple[str, ...], seed: int, T_world_site: np.ndarray, pool: ThreadPoolExecutor
+                      ) -> dict[str, list]:
+    """Write every camera's single views and, for the cameras ``pair``, the stereo pairs at board poses
+    ``stereo`` (``T_site_board``, see ``calib_rig.plan_board``); returns the true board poses by file name
+    (``T_cam_board`` for single views, ``T_world_board`` for stereo pairs, world = local ENU; 4x4 lists)."""
     names = list(renderers)
     poses: dict[str, list] = {}
 
@@ -60,7 +61,7 @@ def write_calibration(root: Path, renderers: dict[str, CameraRenderer], board: B
                                               board)
             imwrite(root / "calib" / "stereo" / f"{c}_{k:02d}.png", encode(lin, noise.field()))
 
-    list(pool.map(pairs, range(len(names))))
+    list(pool.map(pairs, [names.index(c) for c in pair]))
     for k, T in enumerate(stereo):
         poses[f"calib/stereo/*_{k:02d}.png"] = (T_world_site @ T).tolist()
     return poses

@@ -6,6 +6,8 @@ camera frames are OpenCV's (x right, y down, z forward). Times are seconds on th
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from photogrammetry.camera import CameraModel
@@ -53,8 +55,20 @@ def capture_slots(spec: CameraSpec, n_frames: int) -> np.ndarray:
 
 
 def frame_times(spec: CameraSpec, fps: float, n_frames: int) -> np.ndarray:
-    """(n_frames,) true capture time (s, video clock) of each frame: ``slot / fps + clock_offset_s``."""
-    return capture_slots(spec, n_frames) / float(fps) + float(spec.clock_offset_s)
+    """(n_frames,) true capture time (s, video clock) of each frame:
+    ``(slot / fps) * (1 + clock_drift_ppm * 1e-6) + clock_offset_s`` (a clock running fast or slow by a
+    constant rate, started ``clock_offset_s`` after the video clock)."""
+    rate = 1.0 + float(spec.clock_drift_ppm) * 1e-6
+    return capture_slots(spec, n_frames) / float(fps) * rate + float(spec.clock_offset_s)
+
+
+def synchronised(spec: SceneSpec) -> SceneSpec:
+    """The synchronised twin of ``spec``: the same scene (seed, rig, people, world, light, dropped slots)
+    with every camera's clock offset and drift 0 and a recorder that stamps the frames (``timestamps``),
+    named ``<name>-sync``: the reference an unsynchronised scene's result is compared with."""
+    cams = tuple(replace(c, clock_offset_s=0.0, clock_drift_ppm=0.0) for c in spec.cameras)
+    return replace(spec, name=f"{spec.name}-sync", cameras=cams, video=replace(spec.video, timestamps=True),
+                   description=f"{spec.description} (synchronised twin: every clock offset and drift 0)")
 
 
 def paper_camera(name: str, paper: PaperIntrinsics, size_px: tuple[int, int], centre_site_m: tuple,
@@ -65,6 +79,18 @@ def paper_camera(name: str, paper: PaperIntrinsics, size_px: tuple[int, int], ce
     return CameraSpec(name=name, size_px=(int(size_px[0]), int(size_px[1])), f_px=f, principal_px=principal,
                       dist=dist, centre_site_m=tuple(float(v) for v in centre_site_m), yaw_deg=float(yaw_deg),
                       pitch_deg=float(pitch_deg), pixel_pitch_mm=pitch_mm, **extra)
+
+
+def aimed_paper_camera(name: str, paper: PaperIntrinsics, size_px: tuple[int, int], centre_site_m: tuple,
+                       aim_site_m: tuple, **extra) -> CameraSpec:
+    """``paper_camera`` at ``centre_site_m`` whose optical axis passes through ``aim_site_m`` (site, m): yaw
+    = azimuth of the aim point from site +y towards +x, pitch = its depression below the horizon (deg)."""
+    d = np.subtract(aim_site_m, centre_site_m).astype(float)
+    if np.hypot(d[0], d[1]) < 1e-6:
+        raise InputError(f"camera {name!r}: aim point {aim_site_m} lies straight below or above its centre")
+    yaw = float(np.degrees(np.arctan2(d[0], d[1])))
+    pitch = float(np.degrees(np.arctan2(-d[2], np.hypot(d[0], d[1]))))
+    return paper_camera(name, paper, size_px, centre_site_m, yaw, pitch, **extra)
 
 
 def paper_rig(geometry: RigGeometry, size_px: tuple[int, int], right_offset_s: float = 0.002,

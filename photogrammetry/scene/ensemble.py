@@ -21,6 +21,16 @@ already holds every stratum more than once (a dozen independent draws miss a con
 and the light condition of the pair (2k, 2k + 1) cycles through ``LIGHT_CYCLE`` (half daylight, and night,
 overcast and dusk once each in six pairs). Everything else is drawn from the member's seed.
 
+Cameras beyond the pair (``n_cameras`` 3 or 4, members of their own seeds and names ``<split>-<N>cam-<index>``):
+each further camera stands around the pair's common view, at a distance from its middle like the pair's
+and 25–90° to either side of the pair's viewing direction, aims at it and sees at least half of it (the
+ground where a whole person is in view); people and control plates are then drawn where every camera sees
+them. Such a member's cameras run on free-running clocks — every camera but the first (the video clock) is
+offset by U(−80, 80) ms and drifts by U(−30, 30) ppm, the recorder stamps no frames (``VideoSpec.timestamps``)
+and loses none (a loss the files could not reveal) — so the pipeline must estimate the clocks; its
+synchronised twin (``photogrammetry.scene.cameras.synchronised``) is the same member with every clock at 0.
+Two-camera members are drawn exactly as before the option existed.
+
 Frames: site frame as ``photogrammetry.scene.spec`` (x along the base, y forward, z up, metres).
 """
 
@@ -32,6 +42,7 @@ from dataclasses import replace
 import numpy as np
 
 from photogrammetry.errors import InputError
+from photogrammetry.scene.member_cameras import MAX_FRAMES, N_CAMERAS, extra_cameras, free_clocks, pair_cameras
 from photogrammetry.scene.spec import (
     BoxSpec,
     CameraSpec,
@@ -59,96 +70,39 @@ from photogrammetry.scene.visibility import (
 SPLITS = {"train": 0, "test": 1}
 KINDS = {"standard": 0, "crowd": 1}
 LIGHT_CYCLE = ("day", "night", "overcast", "day", "dusk", "day")
-SIZES = ((640, 480), (800, 600), (1024, 768), (1280, 720), (1280, 960), (1920, 1080))
 FPS_CHOICES = (5.0, 7.5, 10.0, 12.5, 15.0, 25.0, 30.0)
-MAX_FRAMES = 150
-"""Frames per camera at most: the clip is ``min(12 s, MAX_FRAMES / fps)`` long, at least 5 s, so that a
-member renders and runs in about a minute on 2 cores whatever its frame rate."""
 MIN_COMMON_M2 = 12.0
 MEVA_FRAMES = ("G328.png", "G341.png", "G424.png", "G436.png", "G505.png", "G506.png")
 
 
-def member_seed(split: str, index: int, kind: str = "standard") -> int:
-    """The seed of member ``index`` of ``split`` ("train"/"test") and ``kind`` ("standard"/"crowd")."""
+def member_seed(split: str, index: int, kind: str = "standard", n_cameras: int = 2) -> int:
+    """The seed of member ``index`` of ``split`` ("train"/"test"), ``kind`` ("standard"/"crowd") and
+    ``n_cameras`` (2 to 4; members with more than two cameras have seeds of their own)."""
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; choose train or test")
     if kind not in KINDS:
         raise InputError(f"unknown ensemble kind {kind!r}; choose {' or '.join(KINDS)}")
     if int(index) != index or index < 0:
         raise InputError(f"member index must be a non-negative integer, got {index!r}")
-    return int(np.random.SeedSequence([20261217, SPLITS[split], KINDS[kind], int(index)]).generate_state(1)[0])
+    if n_cameras not in N_CAMERAS:
+        raise InputError(f"--cameras {n_cameras!r}: ensemble members have {', '.join(map(str, N_CAMERAS))} cameras")
+    key = [20261217, SPLITS[split], KINDS[kind], int(index)] + ([int(n_cameras)] if n_cameras > 2 else [])
+    return int(np.random.SeedSequence(key).generate_state(1)[0])
 
 
-def member_name(split: str, index: int, kind: str = "standard") -> str:
-    return f"{split}-{'crowd-' if kind == 'crowd' else ''}{index:03d}"
+def member_name(split: str, index: int, kind: str = "standard", n_cameras: int = 2) -> str:
+    cams = f"{n_cameras}cam-" if n_cameras > 2 else ""
+    return f"{split}-{'crowd-' if kind == 'crowd' else ''}{cams}{index:03d}"
 
 
-def member_spec(split: str, index: int, kind: str = "standard") -> SceneSpec:
-    """The ``SceneSpec`` of one ensemble member (deterministic for its split, kind and index)."""
-    seed = member_seed(split, index, kind)
+def member_spec(split: str, index: int, kind: str = "standard", n_cameras: int = 2) -> SceneSpec:
+    """The ``SceneSpec`` of one ensemble member (deterministic for its split, kind, index and number of
+    cameras)."""
+    seed = member_seed(split, index, kind, n_cameras)
     rng = np.random.default_rng(seed)
     paper = kind == "standard" and index % 2 == 0
     light = LIGHT_CYCLE[(index // 2) % len(LIGHT_CYCLE)] if kind == "standard" else "day"
-    return draw_scene(rng, seed, member_name(split, index, kind), kind, paper, light)
-
-
-def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-
-
-def _distortion(rng: np.random.Generator, corner_r: float) -> tuple[float, float, float, float]:
-    """OpenCV (k1, k2, p1, p2) of a realistic surveillance lens: barrel or mild pincushion radial terms and
-    decentring below 1e-3, halved until the radial mapping r -> r (1 + k1 r² + k2 r⁴) stays monotonic with
-    slope ≥ 0.3 out to the image corner (``corner_r``, normalised): a real lens never folds the image."""
-    k1, k2 = rng.uniform(-0.35, 0.08), rng.uniform(-0.05, 0.15)
-    p1, p2 = rng.normal(0.0, 4e-4, 2)
-    r = np.linspace(0.0, corner_r, 200)
-    for _ in range(8):
-        if np.all(1 + 3 * k1 * r**2 + 5 * k2 * r**4 >= 0.3):
-            break
-        k1, k2 = k1 / 2, k2 / 2
-    return float(k1), float(k2), float(p1), float(p2)
-
-
-def _cameras(rng: np.random.Generator, paper: bool, crowd: bool, draw: dict) -> tuple[CameraSpec, ...]:
-    """Both cameras of the rig (see the module docstring for the ranges)."""
-    if crowd:
-        size = SIZES[3]
-        height = rng.uniform(6.0, 15.0)
-        base = _log_uniform(rng, 2.0, 8.0)
-    else:
-        sizes = SIZES[2:] if paper else SIZES
-        size = sizes[int(rng.integers(len(sizes)))]
-        height = rng.uniform(3.0, 15.0) if not paper else rng.uniform(3.0, 9.0)
-        base = _log_uniform(rng, 2.0, 8.0) if paper else _log_uniform(rng, 1.0, 8.0)
-    conv = rng.uniform(0.0, 45.0)
-    hfov = rng.uniform(40.0, 85.0)
-    w, h = size
-    f_px = (w / 2) / math.tan(math.radians(hfov / 2))
-    r_aim = rng.uniform(5.0, 9.5) if paper else rng.uniform(max(4.0, 0.5 * height), max(12.0, 2.2 * height))
-    pitch = math.degrees(math.atan2(height - 1.0, r_aim))
-    corner_r = math.hypot(w / 2, h / 2) / f_px
-    cams = []
-    for name, side in (("left", -1.0), ("right", +1.0)):
-        dist = _distortion(rng, corner_r)
-        pp = (w / 2 - 0.5 + rng.normal(0, 0.01 * w), h / 2 - 0.5 + rng.normal(0, 0.01 * h))
-        roll, dpitch, dyaw = rng.normal(0.0, 1.5), rng.normal(0.0, 1.0), rng.normal(0.0, 1.0)
-        drops = ()
-        if rng.random() < 0.3:
-            rate = rng.uniform(0.005, 0.03)
-            drops = tuple(int(k) for k in np.flatnonzero(rng.random(MAX_FRAMES * 2) < rate) if k > 0)
-        cams.append(CameraSpec(
-            name=name, size_px=size, f_px=float(f_px), principal_px=(float(pp[0]), float(pp[1])), dist=dist,
-            centre_site_m=(side * base / 2, 0.0, float(height)), yaw_deg=float(-side * conv / 2 + dyaw),
-            pitch_deg=float(pitch + dpitch), roll_deg=float(roll), noise_dn=float(rng.uniform(0.8, 4.0)),
-            clock_offset_s=0.0 if name == "left" else float(rng.uniform(-0.05, 0.05)), dropped_slots=drops,
-            pixel_pitch_mm=float(rng.uniform(0.0014, 0.006))))
-        draw[f"{name}_roll_deg"], draw[f"{name}_pitch_error_deg"], draw[f"{name}_yaw_error_deg"] = roll, dpitch, dyaw
-        draw[f"{name}_k1"], draw[f"{name}_k2"], draw[f"{name}_p1"], draw[f"{name}_p2"] = dist
-        draw[f"{name}_dropped"] = len(drops)
-    draw.update(width_px=w, height_px=h, camera_height_m=height, base_m=base, convergence_deg=conv, hfov_deg=hfov,
-                f_px=f_px, aim_range_m=r_aim, noise_dn=cams[0].noise_dn)
-    return tuple(cams)
+    return draw_scene(rng, seed, member_name(split, index, kind, n_cameras), kind, paper, light, n_cameras)
 
 
 def _colour(rng: np.random.Generator, near: tuple[float, float, float] | None = None) -> tuple[float, float, float]:
@@ -305,6 +259,8 @@ def _world(rng: np.random.Generator, common: np.ndarray, cams: tuple[CameraSpec,
     lo, hi = common.min(axis=0), common.max(axis=0)
     far = float(hi[1] + rng.uniform(3.0, 10.0))
     width = float(max(abs(lo[0]), abs(hi[0])) + rng.uniform(4.0, 12.0))
+    # the courtyard's side walls stand beyond every camera (cameras are mounted inside the site)
+    width = max(width, *(abs(c.centre_site_m[0]) + 1.0 for c in cams))
     wall_h = float(rng.uniform(2.5, 8.0))
     colour = _colour(rng)
     boxes = [BoxSpec((-width, far, 0.0), (width, far + 0.4, wall_h), wall, colour)]
@@ -446,17 +402,21 @@ def _video(rng: np.random.Generator, draw: dict) -> VideoSpec:
 
 
 def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "standard", paper: bool = False,
-               light_kind: str = "day") -> SceneSpec:
-    """One member of ``kind`` (of the paper's class if ``paper``, under ``light_kind``): every other factor
-    drawn from ``rng`` (see the module docstring). Rigs whose cameras share less than ``MIN_COMMON_M2`` of
-    ground where a whole person is seen by both are redrawn (a stereo rig is installed to overlap); the
-    number of redraws is recorded."""
+               light_kind: str = "day", n_cameras: int = 2) -> SceneSpec:
+    """One member of ``kind`` with ``n_cameras`` cameras (of the paper's class if ``paper``, under
+    ``light_kind``): every other factor drawn from ``rng`` (see the module docstring). Rigs whose cameras
+    share less than ``MIN_COMMON_M2`` of ground where a whole person is seen by all are redrawn (a stereo
+    rig is installed to overlap); the number of redraws is recorded."""
+    if n_cameras not in N_CAMERAS:
+        raise InputError(f"ensemble member {name}: {n_cameras!r} cameras; choose {', '.join(map(str, N_CAMERAS))}")
     crowd = kind == "crowd"
     paper = paper and not crowd
     redraws = 0
     for redraws in range(200):  # noqa: B007 (the count is recorded)
         draw: dict = {"kind": kind, "paper_class": paper}
-        cams = _cameras(rng, paper, crowd, draw)
+        cams = pair_cameras(rng, paper, crowd, draw)
+        if n_cameras > 2:
+            cams += extra_cameras(rng, cams, paper, n_cameras - 2, draw)
         common, seen = common_region(cams)
         if paper:
             mid = np.array([0.0, 0.0])
@@ -466,7 +426,12 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     else:
         raise InputError(f"ensemble member {name}: no rig with a common view in 200 draws (seed {seed})")
     draw["rig_redraws"] = redraws
+    if n_cameras > 2:
+        cams = free_clocks(rng, cams, draw)
+        draw["n_cameras"] = n_cameras
     video = _video(rng, draw)
+    if n_cameras > 2:
+        video = replace(video, timestamps=False)
     light = _light(rng, common, light_kind, draw)
     world, _ = _world(rng, common, cams, light.lamps != (), draw)
     gnss_on = bool(rng.random() < 0.8)
@@ -484,7 +449,8 @@ def draw_scene(rng: np.random.Generator, seed: int, name: str, kind: str = "stan
     heading = float(rng.uniform(0.0, 360.0))
     description = (f"ensemble member {name}: {draw['n_people']} people, {light_kind}, "
                    f"{draw['width_px']}x{draw['height_px']} at {video.fps:g} fps, base {draw['base_m']:.1f} m, "
-                   f"height {draw['camera_height_m']:.1f} m")
+                   f"height {draw['camera_height_m']:.1f} m"
+                   + (f", {n_cameras} cameras on free-running clocks" if n_cameras > 2 else ""))
     return SceneSpec(name=name, description=description, seed=int(seed), cameras=cams, people=people, world=world,
                      heading_deg=heading, origin_deg_m=origin, distractors=distractors, light=light, video=video,
                      gnss=gnss, supersample=2, extra={"draw": _plain(draw)})

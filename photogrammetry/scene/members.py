@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from photogrammetry.errors import InputError
+from photogrammetry.scene.cameras import synchronised
 from photogrammetry.scene.ensemble import member_spec, reduced
 from photogrammetry.scene.render import SceneFolder, render_spec, source_digest
 from photogrammetry.scene.spec import SceneSpec
@@ -30,14 +31,18 @@ class RenderedMember:
 
 
 def member_specs(split: str, count: int, first: int = 0, kind: str = "standard",
-                 reduce_to: tuple[int, float] | None = None) -> list[SceneSpec]:
-    """Specs of members ``first`` … ``first + count - 1``; ``reduce_to`` (max width px, max seconds) gives
-    each member's reduced twin (``photogrammetry.scene.ensemble.reduced``, supersample 1)."""
+                 reduce_to: tuple[int, float] | None = None, n_cameras: int = 2, sync: bool = False
+                 ) -> list[SceneSpec]:
+    """Specs of members ``first`` … ``first + count - 1`` with ``n_cameras`` cameras; ``sync`` gives each
+    member's synchronised twin (``photogrammetry.scene.cameras.synchronised``), ``reduce_to`` (max width
+    px, max seconds) its reduced twin (``photogrammetry.scene.ensemble.reduced``, supersample 1)."""
     if int(count) != count or count < 1:
         raise InputError(f"--count must be a positive integer, got {count!r}")
     if int(first) != first or first < 0:
         raise InputError(f"--first must be a non-negative integer, got {first!r}")
-    specs = [member_spec(split, i, kind) for i in range(int(first), int(first) + int(count))]
+    specs = [member_spec(split, i, kind, n_cameras) for i in range(int(first), int(first) + int(count))]
+    if sync:
+        specs = [synchronised(s) for s in specs]
     if reduce_to is not None:
         specs = [reduced(s, int(reduce_to[0]), float(reduce_to[1])) for s in specs]
     return specs

@@ -32,18 +32,23 @@ OUTPUT_CRS = "EPSG:2100"
 
 
 def scene_project(root: Path, spec: SceneSpec, board: BoardSpec, videos: dict[str, Path],
-                  rtk_log: Path | None) -> ProjectConfig:
+                  rtk_log: Path | None, pair: tuple[str, ...], timestamps: bool = True) -> ProjectConfig:
     """The ``ProjectConfig`` of the scene folder ``root``: each camera's video and calibration views (pixel
-    pitch from its CameraSpec, mm), the stereo pairs of the first two cameras, the timestamps, the WGS84
-    control points with their marks, the RTK log if any, output also in ``OUTPUT_CRS``. Calibration views
-    where the detector misses the board are skipped and logged (``skip_missing``), as a user would run a
-    real set: steep or small views of a rendered board fail like real ones."""
-    first, second = (c.name for c in spec.cameras[:2])
+    pitch from its CameraSpec, mm), the stereo pairs of the cameras ``pair`` (the first two; none for a
+    single camera), the timestamps file when the recorder stamped the frames (``timestamps``; without it
+    the pipeline estimates the cameras' clock offsets), the WGS84 control points with their marks, the
+    RTK log if any, output also in ``OUTPUT_CRS``. A ``[stereo]`` section with nothing to say is left out.
+    Calibration views where the detector misses the board are skipped and logged (``skip_missing``), as a
+    user would run a real set: steep or small views of a rendered board fail like real ones."""
     cameras = {c.name: _stated(CameraSection, video=videos[c.name], calibration=str(root / "calib" / c.name / "*.png"),
                                pixel_pitch_mm=float(c.pixel_pitch_mm)) for c in spec.cameras}
-    stereo = _stated(StereoSection, pairs_left=str(root / "calib" / "stereo" / f"{first}_*.png"),
-                     pairs_right=str(root / "calib" / "stereo" / f"{second}_*.png"),
-                     timestamps=root / "video" / "timestamps.csv")
+    given: dict[str, Any] = {}
+    if pair:
+        given |= {f"pairs_{side}": str(root / "calib" / "stereo" / f"{cam}_*.png")
+                  for side, cam in zip(("left", "right"), pair)}
+    if timestamps:
+        given["timestamps"] = root / "video" / "timestamps.csv"
+    stereo = _stated(StereoSection, **given) if given else None
     return ProjectConfig(
         source=root / "project.toml",
         project=_stated(ProjectSection, name=spec.name, output=root / "out"),

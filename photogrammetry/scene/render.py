@@ -1,13 +1,15 @@
 """Render a ``SceneSpec`` into a folder holding exactly what a user would have, plus the truth.
 
 Layout (relative to the folder): ``project.toml``, ``board.txt``, ``calib/<camera>/*.png``,
-``calib/stereo/<camera>_NN.png``, ``video/<camera>.avi|.mp4``, ``video/timestamps.csv``,
+``calib/stereo/<camera>_NN.png`` (the first two cameras, the stereo pair), ``video/<camera>.avi|.mp4``,
+``video/timestamps.csv`` (``truth/timestamps.csv`` when the recorder stamps no frames: ``VideoSpec.timestamps``),
 ``gcp/gcp_{wgs84,egsa87,enu}.csv``, ``gcp/gcp_pixels.csv``, ``rtk/rtk.nmea`` (when someone carries the
 antenna), ``truth/*`` (see ``photogrammetry.scene.truth``) and ``scene.json`` (the spec and what it gave).
 Every file is a function of the spec and the renderer's source: two renders are byte-identical. The folder
 is built under a temporary name beside ``out_dir`` and renamed into place when complete.
 
-Clock: frame f of camera c shows capture slot ``capture_slots(c)[f]`` at ``slot / fps + clock_offset_s``.
+Clock: frame f of camera c shows capture slot ``capture_slots(c)[f]`` at
+``(slot / fps) * (1 + clock_drift_ppm * 1e-6) + clock_offset_s`` (``cameras.frame_times``).
 """
 
 from __future__ import annotations
@@ -92,11 +94,11 @@ def n_frames(spec: SceneSpec) -> int:
 
 
 def check_spec(spec: SceneSpec) -> None:
-    """Raise InputError unless ``spec`` can be rendered: ≥ 2 cameras with distinct names, a valid video,
+    """Raise InputError unless ``spec`` can be rendered: ≥ 1 camera, distinct names, a valid video,
     seconds in (0, 600], supersample 1..8, at most one antenna, valid camera models."""
     names = [c.name for c in spec.cameras]
-    if len(names) < 2 or len(set(names)) != len(names):
-        raise InputError(f"scene {spec.name!r}: needs two or more cameras with distinct names, got {names}")
+    if not names or len(set(names)) != len(names):
+        raise InputError(f"scene {spec.name!r}: needs one or more cameras with distinct names, got {names}")
     check_video(spec.video)
     if not (0 < float(spec.video.seconds) <= 600):
         raise InputError(f"seconds must be in (0, 600], got {spec.video.seconds!r}")
@@ -131,6 +133,12 @@ def render_spec(spec: SceneSpec, out_dir: Path | str, progress: Callable[[str], 
     return SceneFolder.of(out, spec)
 
 
+def stereo_pair(spec: SceneSpec) -> tuple[str, ...]:
+    """Names of the cameras that see the stereo calibration pairs: the first two (the installed stereo rig;
+    further cameras are oriented from the control points), none for a single camera."""
+    return tuple(c.name for c in spec.cameras[:2]) if len(spec.cameras) >= 2 else ()
+
+
 def _render_into(root: Path, spec: SceneSpec, say: Callable[[str], None]) -> None:
     names = [c.name for c in spec.cameras]
     models = {c.name: cams.camera_model(c) for c in spec.cameras}
@@ -141,16 +149,18 @@ def _render_into(root: Path, spec: SceneSpec, say: Callable[[str], None]) -> Non
     t_end = max(float(spec.video.seconds), *(float(t[-1]) for t in times.values()))
     scene = build_world(spec.world, spec.seed)
     light = lighting.lighting_from_spec(spec.light)
-    for sub in [f"calib/{c}" for c in names] + ["calib/stereo", "video", "gcp", "truth"]:
+    pair = stereo_pair(spec)
+    for sub in [f"calib/{c}" for c in names] + (["calib/stereo"] if pair else []) + ["video", "gcp", "truth"]:
         (root / sub).mkdir(parents=True, exist_ok=True)
     say("casting the static scene")
     with ThreadPoolExecutor(max_workers=2) as pool:
         renderers = dict(zip(names, pool.map(
             lambda c: CameraRenderer(models[c], T_site[c], spec.supersample, scene, light), names)))
-        board, stereo = plan_board(tuple(models.values()), tuple(T_site.values()), N_STEREO_PAIRS,
-                                   scene_rng(spec.seed, 2), scene)
+        board_cams = pair or names
+        board, stereo = plan_board(tuple(models[c] for c in board_cams), tuple(T_site[c] for c in board_cams),
+                                   N_STEREO_PAIRS if pair else 0, scene_rng(spec.seed, 2), scene)
         say("calibration views")
-        board_poses = write_calibration(root, renderers, board, stereo, spec.seed, T_world_site, pool)
+        board_poses = write_calibration(root, renderers, board, stereo, pair, spec.seed, T_world_site, pool)
         say("video")
         walkers = [walker_from_spec(p, i + 1, t_end) for i, p in enumerate(spec.people)]
         movers = distractors.build_distractors(spec.distractors, spec.seed)
@@ -161,7 +171,8 @@ def _render_into(root: Path, spec: SceneSpec, say: Callable[[str], None]) -> Non
     order = {c: i for i, c in enumerate(names)}
     traj_rows = sorted((r for res in results for r in res.trajectory), key=lambda r: (r[0], order[r[1]], r[3]))
     mask_rows = sorted((r for res in results for r in res.masks), key=lambda r: (r[0], order[r[1]], r[3]))
-    files.write_timestamps(root / "video" / "timestamps.csv", times, VIDEO_START_UTC)
+    files.write_timestamps(root / ("video" if spec.video.timestamps else "truth") / "timestamps.csv", times,
+                           VIDEO_START_UTC)
 
     say("control points, marks, RTK log, truth")
     frame = LocalFrame(*spec.origin_deg_m)
@@ -174,7 +185,8 @@ def _render_into(root: Path, spec: SceneSpec, say: Callable[[str], None]) -> Non
     _write_truth(root, spec, models, T_site, T_world_site, frame, board, board_poses, traj_rows, mask_rows, marks,
                  {k: v for res in results for k, v in res.crops.items()})
     videos = {c: res.path for c, res in zip(names, results)}
-    project.write_project(project.scene_project(root, spec, board, videos, rtk), spec.description)
+    project.write_project(project.scene_project(root, spec, board, videos, rtk, pair, spec.video.timestamps),
+                          spec.description)
     files.write_json(root / "scene.json", {
         "spec": spec.to_json(), "preset": spec.name, "seed": int(spec.seed), "seconds": float(spec.video.seconds),
         "supersample": int(spec.supersample), "codec": spec.video.codec, "size": list(spec.cameras[0].size_px),
@@ -197,12 +209,17 @@ def _write_truth(root: Path, spec: SceneSpec, models, T_site, T_world_site, fram
                  traj_rows, mask_rows, marks, crops) -> None:
     """Everything in ``truth/`` (see ``photogrammetry.scene.truth``)."""
     offsets = {c.name: float(c.clock_offset_s) for c in spec.cameras}
-    first, second = (c.name for c in spec.cameras[:2])
+    clock: dict = {"offsets_s": offsets}
+    if any(c.clock_drift_ppm for c in spec.cameras):
+        clock["drifts_ppm"] = {c.name: float(c.clock_drift_ppm) for c in spec.cameras}
+    if len(spec.cameras) >= 2:
+        first, second = (c.name for c in spec.cameras[:2])
+        clock["right_offset_s"] = offsets[second] - offsets[first]
+    clock |= {"gnss_offset_s": float(spec.gnss.offset_s), "video_start_utc": files.iso_utc(VIDEO_START_UTC)}
     extra = {
         "geo_origin": frame.to_dict(),
         "fps": float(spec.video.fps),
-        "clock": {"offsets_s": offsets, "right_offset_s": offsets[second] - offsets[first],
-                  "gnss_offset_s": float(spec.gnss.offset_s), "video_start_utc": files.iso_utc(VIDEO_START_UTC)},
+        "clock": clock,
         "T_world_site": T_world_site.tolist(),
         "mask_definition": MASK_DEFINITION,
         "reference_points": REFERENCE_POINTS,

@@ -44,7 +44,10 @@ class CameraSpec:
         roll_deg: rotation of the image about the optical axis (mounting error; + = clockwise as seen
             from behind the camera).
         noise_dn: sensor noise σ in 8-bit digital numbers.
-        clock_offset_s: exposure time of capture slot k is ``k / fps + clock_offset_s`` (video clock).
+        clock_offset_s: exposure time (s, video clock) of capture slot 0; slot k is exposed at
+            ``(k / fps) * (1 + clock_drift_ppm * 1e-6) + clock_offset_s``.
+        clock_drift_ppm: rate error of the camera's free-running clock against the video clock (parts per
+            million; + = its frames come later and later).
         dropped_slots: capture slots that the recorder lost; the video holds the remaining slots in order,
             and as many frames as every other camera (the camera records extra slots at the end).
         pixel_pitch_mm: sensor pixel pitch, for the photogrammetric units in reports.
@@ -61,6 +64,7 @@ class CameraSpec:
     roll_deg: float = 0.0
     noise_dn: float = 1.8
     clock_offset_s: float = 0.0
+    clock_drift_ppm: float = 0.0
     dropped_slots: tuple[int, ...] = ()
     pixel_pitch_mm: float = 0.0044
 
@@ -261,12 +265,19 @@ class LightSpec:
 @dataclass(frozen=True)
 class VideoSpec:
     """Recording: ``fps`` frames per second for ``seconds``; ``codec`` ``mjpg``, ``ffv1`` (lossless) or
-    ``h264``; ``quality``: MJPG quality 1–100 or H.264 CRF 0–51 (ignored by ffv1)."""
+    ``h264``; ``quality``: MJPG quality 1–100 or H.264 CRF 0–51 (ignored by ffv1).
+
+    ``timestamps``: what the recorder knows of the exposure times. True: it stamps every frame from one clock
+    shared by all cameras (a PTP/NTP-disciplined recorder), so ``video/timestamps.csv`` holds each frame's
+    true exposure time and the project names it (``[stereo] timestamps``). False: the cameras run on their
+    own clocks and the recorder keeps only the frame order, so the project has no timestamps (the pipeline
+    estimates the offsets) and the true times are written to ``truth/timestamps.csv`` only."""
 
     fps: float = 10.0
     seconds: float = 20.0
     codec: str = "mjpg"
     quality: int = 95
+    timestamps: bool = True
 
 
 CODECS = ("mjpg", "ffv1", "h264")
@@ -291,7 +302,8 @@ class SceneSpec:
     Attributes:
         name, description: identification. seed: drives textures and noise (not the geometry, which is
         in the spec). heading_deg: azimuth of site +y. origin_deg_m: WGS84 (lat_deg, lon_deg, h_ell_m) of
-        the site origin. cameras: two or more cameras. people: the walkers. world, distractors, light,
+        the site origin. cameras: one or more cameras (the first one's clock is the video clock of the
+        presets and members: offset 0, no drift). people: the walkers. world, distractors, light,
         video, gnss: as their types. supersample: K x K rays per pixel.
     """
 

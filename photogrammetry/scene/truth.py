@@ -3,17 +3,21 @@
 Files (all ENU coordinates in the local frame of ``cameras.json``'s ``geo_origin``):
 - ``cameras.json``: per camera ``width``, ``height``, ``K`` (3x3), ``dist`` (OpenCV k1 k2 p1 p2 k3),
   ``T_cam_world`` (4x4, world = local ENU); ``geo_origin`` (``georef.local_frame.LocalFrame.to_dict``);
-  ``fps``; ``clock``: ``offsets_s`` (per camera: capture slot k is at ``k / fps + offset``),
-  ``right_offset_s`` (right offset minus left offset), ``gnss_offset_s`` (true UTC of video time t is
+  ``fps``; ``clock``: ``offsets_s`` (per camera: capture slot k is at ``(k / fps) * (1 + drift * 1e-6) +
+  offset``), ``drifts_ppm`` (per camera; absent when no clock drifts), ``right_offset_s`` (second camera's
+  offset minus the first's; absent for a single camera), ``gnss_offset_s`` (true UTC of video time t is
   ``video_start_utc + t + gnss_offset_s``), ``video_start_utc``; ``mask_definition``.
 - ``trajectory.csv``: ``frame,camera,t_s,track_id`` + ``{centroid,feet,head_top,antenna}_{e,n,u}`` (m) at
-  that camera's capture time of that frame (``video/timestamps.csv``; dropped slots are skipped), one row
+  that camera's capture time of that frame (``video/timestamps.csv``, or ``truth/timestamps.csv`` when the
+  recorder stamped no frames; dropped slots are skipped), one row
   per person (track_id = index in the spec + 1; see ``photogrammetry.scene.body.Walker``).
 - ``masks.csv``: ``frame,camera,t_s,track_id,bbox_x,bbox_y,bbox_w,bbox_h,centroid_u,centroid_v,area_px,
   visible_fraction,clipped,occluded`` (px, distorted image; see ``photogrammetry.scene.video``).
 - ``masks.npz``: coverage crops ``{camera}_{frame}_{track_id}`` (uint8, 255 = full) with offsets
   ``{key}_xy`` = (x0, y0).
 - ``targets.csv``: ``id,camera,u,v,visible`` exact projections of the target centres (px).
+- ``timestamps.csv`` (only when the recorder stamped no frames, ``VideoSpec.timestamps`` False):
+  ``frame,t_<camera>...`` true exposure times (s, video clock), the file ``video/timestamps.csv`` would be.
 - ``board_poses.json``: true board pose of every calibration image (``T_cam_board``) and stereo pair
   (``T_world_board``).
 """
@@ -44,8 +48,9 @@ class SceneTruth:
 
     Attributes:
         cameras: name -> true CameraModel; T_cam_world: name -> (4, 4) pose (world = local ENU).
-        origin: the local ENU frame (its WGS84 origin). fps: frame rate. clock_offsets_s, right_offset_s,
-        gnss_offset_s, video_start_utc: clock facts (see the module docstring).
+        origin: the local ENU frame (its WGS84 origin). fps: frame rate. clock_offsets_s (s),
+        clock_drifts_ppm (0 for every camera when the file states none), right_offset_s (s; None for a
+        single camera), gnss_offset_s, video_start_utc: clock facts (see the module docstring).
         trajectory: column -> (N,) array (``camera`` as str), as in ``trajectory.csv``.
         masks: column -> (M,) array, as in ``masks.csv``. targets: column -> array, as in ``targets.csv``.
         root: the scene folder.
@@ -56,7 +61,8 @@ class SceneTruth:
     origin: LocalFrame
     fps: float
     clock_offsets_s: dict[str, float]
-    right_offset_s: float
+    clock_drifts_ppm: dict[str, float]
+    right_offset_s: float | None
     gnss_offset_s: float
     video_start_utc: str
     trajectory: dict[str, np.ndarray]
@@ -116,7 +122,8 @@ def load_truth(folder) -> SceneTruth:
     return SceneTruth(
         cameras=cams, T_cam_world=poses, origin=LocalFrame.from_dict(data["geo_origin"]), fps=float(data["fps"]),
         clock_offsets_s={k: float(v) for k, v in clock["offsets_s"].items()},
-        right_offset_s=float(clock["right_offset_s"]),
+        clock_drifts_ppm={k: float(clock.get("drifts_ppm", {}).get(k, 0.0)) for k in clock["offsets_s"]},
+        right_offset_s=float(clock["right_offset_s"]) if "right_offset_s" in clock else None,
         gnss_offset_s=float(clock["gnss_offset_s"]), video_start_utc=str(clock["video_start_utc"]),
         trajectory=read_csv(root / "truth" / "trajectory.csv"), masks=read_csv(root / "truth" / "masks.csv"),
         targets=read_csv(root / "truth" / "targets.csv"), root=root,
