@@ -98,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     if args.scene_command == "list":
         for name, p in PRESETS.items():
             stamps = "timestamps" if p.timestamps else "no timestamps"
-            print(f"{name:14s} {p.description} [{len(p.rig_cameras) + len(p.extra_cameras)} cameras, {stamps}]")
+            n = len(p.rig_cameras) + len(p.extra_cameras)
+            print(f"{name:14s} {p.description} [{n} camera{'' if n == 1 else 's'}, {stamps}]")
         return 0
     if args.scene_command != "render":
         raise InputError("scene: choose an action: `stereotrack scene render ...`, `stereotrack scene ensemble ...` "
