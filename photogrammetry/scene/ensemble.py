@@ -85,7 +85,8 @@ def member_seed(split: str, index: int, kind: str = "standard", n_cameras: int =
     if int(index) != index or index < 0:
         raise InputError(f"member index must be a non-negative integer, got {index!r}")
     if n_cameras not in N_CAMERAS:
-        raise InputError(f"--cameras {n_cameras!r}: ensemble members have {', '.join(map(str, N_CAMERAS))} cameras")
+        raise InputError(f"ensemble members have {', '.join(map(str, N_CAMERAS))} cameras, got {n_cameras!r} "
+                         "(stereotrack scene ensemble --cameras N)")
     key = [20261217, SPLITS[split], KINDS[kind], int(index)] + ([int(n_cameras)] if n_cameras > 2 else [])
     return int(np.random.SeedSequence(key).generate_state(1)[0])
 
