@@ -307,6 +307,9 @@ def _check_files(config: ProjectConfig) -> None:
                              "check the folder and the pattern")
     if (config.stereo.pairs_left is None) != (config.stereo.pairs_right is None):
         raise InputError(f"{src}: [stereo] needs both pairs_left and pairs_right, or neither")
+    if config.stereo.pairs_left is not None and len(config.cameras) < 2:
+        raise InputError(f"{src}: [stereo] calibration pairs relate the first two cameras, but [cameras] has one; "
+                         "remove pairs_left / pairs_right or add the second camera")
     if config.stereo.pairs_left is not None:
         n_left, n_right = len(glob.glob(config.stereo.pairs_left)), len(glob.glob(config.stereo.pairs_right))
         if n_left != n_right:

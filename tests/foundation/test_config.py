@@ -158,6 +158,8 @@ def test_one_camera_loads_and_none_is_refused(job: Path):
     tomllib = __import__("tomllib")
     text = REFERENCE.split("[cameras.right]")[0] + "[stereo]" + REFERENCE.split("[stereo]")[1]
     data = tomllib.loads(text)
+    with pytest.raises(InputError, match=r"\[stereo\] calibration pairs relate the first two cameras"):
+        config_from_dict(data, job / "project.toml")  # stereo pairs with one camera: which to remove
     data["stereo"] = {k: v for k, v in data["stereo"].items() if not k.startswith("pairs_")}
     config = config_from_dict(data, job / "project.toml")
     assert config.camera_names == ("left",) and config.stereo.pairs_left is None
