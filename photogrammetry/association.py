@@ -7,16 +7,19 @@ calibration) over their paired epochs; tracks are matched one-to-one by the Hung
 under it: one or two epochs on an epipolar line prove little when many tracks share the views (the gate's band of
 a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often,
 per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs
-share one point id ``trk<left track id>@t=<left time>``; a paired epoch whose own epipolar distance exceeds the
-gate, and any epoch seen by one camera only, becomes a single-camera epoch with its own id (a right row's
-carries the camera's name, ``single_view_id``). Right tracks left
+share one point id ``trk<left track id>@t=<left time>``. A paired epoch whose own epipolar distance exceeds the
+gate (or that fails the one-person tests) keeps its left row only, as a single-camera epoch: the track has one
+position at that instant, and two views that disagree beyond the gate cannot both be of it (the left camera is
+the reference; a run of such epochs is a switch, cut and associated again by ``observe.switches``). Any epoch
+seen by one camera only becomes a single-camera epoch with its own id (a right row's carries the camera's
+name, ``single_view_id``, apart from a left row of the same time). Right tracks left
 unmatched get fresh ids above every left id.
 
 With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
 person (``photogrammetry.observe.one_person``: the rays meet at a body-centre height above the ground, the
 two boxes give one body height at the triangulated range). A pair failing that is rejected before the
-matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it is split
-into two single-camera epochs (an identity switch, a hidden or clipped body), counted by reason.
+matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it keeps its
+left row only, as over the gate (an identity switch, a hidden or clipped body), counted by reason.
 
 Cameras that are not genlocked expose at different times (a timestamps file with ``t_right ≠ t_left``): a
 person walking 1.3 m/s moves 5 cm in 40 ms, and triangulating two exposures 40 ms apart as one point puts it
@@ -104,7 +107,8 @@ class Association:
         observations: target rows of both cameras (camera names ``(left, right)``).
         pairs: (left track id, right track id, median epipolar distance px) of the matched tracks.
         right_track_ids: right track id → stereo track id (matched: the left id; unmatched: a fresh id).
-        n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs split by the gate.
+        n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs over the gate (their
+            right rows left out).
         rejected_pairs: (left id, right id, epochs, consistent fraction, {reason: epochs}) of candidate pairs
             under the epipolar gate that the one-person tests rejected.
         n_inconsistent_epochs: epochs of accepted pairs split because they failed the one-person tests, and
@@ -240,13 +244,16 @@ def associate(
     pid_right = [single_view_id(right_map[i], t, right.camera)
                  for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
     n_paired = n_gated = n_inconsistent = 0
+    keep_right = np.ones(len(right.t_s), bool)
     for la, rb, _ in pairs:
         pl, pr, d = dist_of[(la, rb)]
         for r_l, r_r, dd in zip(pl.tolist(), pr.tolist(), d.tolist()):
             if dd <= gate_px:
                 pid_right[r_r] = pid_left[r_l]
                 n_paired += 1
-            elif np.isinf(dd):
+                continue
+            keep_right[r_r] = False  # one instant of one track: the left row stays its one-camera epoch
+            if np.isinf(dd):
                 n_inconsistent += 1
             else:
                 n_gated += 1
@@ -262,15 +269,16 @@ def associate(
         use = d <= gate_px
         uv_right[pr[use]], moved = right_at_times(right, rb, left.t_s[pl[use]], INTERPOLATE_MAX_FRAMES * frame_s)
         t_right[pr[use][moved]] = left.t_s[pl[use][moved]]
+    k = keep_right
     obs = Observations(
         names,
-        np.concatenate([np.zeros(len(left.t_s), np.int64), np.ones(len(right.t_s), np.int64)]),
-        np.concatenate([left.frame, right.frame]),
-        np.concatenate([left.t_s, t_right]),
-        np.array(pid_left + pid_right, dtype=str),
-        np.full(len(pid_left) + len(pid_right), "target"),
-        np.concatenate([left.uv_px, uv_right]),
-        np.concatenate([left.cov_px2, right.cov_px2]),
+        np.concatenate([np.zeros(len(left.t_s), np.int64), np.ones(int(k.sum()), np.int64)]),
+        np.concatenate([left.frame, right.frame[k]]),
+        np.concatenate([left.t_s, t_right[k]]),
+        np.array(pid_left + [p for p, keep in zip(pid_right, k.tolist()) if keep], dtype=str),
+        np.full(len(pid_left) + int(k.sum()), "target"),
+        np.concatenate([left.uv_px, uv_right[k]]),
+        np.concatenate([left.cov_px2, right.cov_px2[k]]),
     )
     epochs_of_pair = {}
     for la, rb, _ in pairs:

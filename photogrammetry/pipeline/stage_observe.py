@@ -206,7 +206,8 @@ def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
 
 
 def _tie_points(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCalibration]) -> Observations:
-    """Tie points of each pair (first camera, camera j) (``tiepoints``; ids ``tie``, ``tie2``, … per pair)."""
+    """Tie points of each pair (first camera, camera j) (``tiepoints``; ids ``tie<n>`` of the first pair,
+    ``tie-<camera j>-<n>`` of the others)."""
     parts = [Observations.empty(names)]
     for stereo in stereos:
         pair = (stereo.left.camera.name, stereo.right.camera.name)
@@ -218,7 +219,7 @@ def _tie_points(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoC
         j = names.index(pair[1])
         try:
             ties = tie_observations(frames[0][:n], frames[1][:n], camera_names=pair, min_sigma_px=TIE_SIGMA_PX,
-                                    id_prefix="tie" if j == 1 else f"tie{j}", features=features)
+                                    id_prefix="tie" if j == 1 else f"tie-{pair[1]}-", features=features)
         except InputError as exc:
             log.warning("no tie points of %s and %s: %s", *pair, exc)
             continue

@@ -130,9 +130,10 @@ def test_right_measurements_are_taken_at_the_left_exposure_time():
     assert np.percentile(errors, 95) < 0.3  # the interpolated measurement is at the left time
 
 
-def test_gated_epoch_of_synchronised_cameras_is_two_single_view_epochs():
-    """A paired epoch over the gate must leave two one-camera epochs even when both cameras stamp the
-    same time (genlocked cameras, or frame / fps on both): one shared id would triangulate it anyway."""
+def test_gated_epoch_keeps_the_left_row_alone():
+    """A paired epoch over the gate is not triangulated, even when both cameras stamp the same time (genlocked
+    cameras, or frame / fps on both: one shared id would triangulate it anyway), and leaves one position for that
+    instant of the track: the left row as a one-camera epoch, the right row left out."""
     rig = make_rig(n_epochs=60, seed=4)
     rng = np.random.default_rng(1)
     left = _tracks(rig, "left", (1, 2), rng)
@@ -148,5 +149,6 @@ def test_gated_epoch_of_synchronised_cameras_is_two_single_view_epochs():
     t_bad = right.t_s[bad]
     rows = np.flatnonzero(np.isclose(obs.t_s, t_bad) & np.isin(obs.point_id, [target_id(1, t_bad)]))
     assert len(rows) == 1 and obs.camera[rows[0]] == 0  # only the left row keeps the left track's epoch id
-    right_row = np.flatnonzero(obs.point_id == single_view_id(1, t_bad, "right"))
-    assert len(right_row) == 1 and obs.camera[right_row[0]] == 1
+    assert single_view_id(1, t_bad, "right") not in obs.point_id
+    assert np.sum(obs.camera == 1) == len(right.t_s) - assoc.n_gated_epochs - assoc.n_inconsistent_epochs
+    assert single_view_id(1, right.t_s[right.track_id == 7][0] - 1.0, "right").endswith("~right")

@@ -192,7 +192,8 @@ CASES = [
     Case("wrong-choice", _set("adjustment", "mode", "fast"), r"\[adjustment\] mode", r"expected one of"),
     Case("missing-section", _del("board"), r"\[board\]", r"add it"),
     Case("missing-key", _del("control", "marks"), "marks", r"add it"),
-    Case("one-camera", _del("cameras", "right"), r"\[cameras\]", r"add a \[cameras\."),
+    Case("one-camera-with-stereo-pairs", _del("cameras", "right"), r"\[cameras\] has one",
+         r"remove pairs_left / pairs_right or add the second camera"),
     Case("camera-name-typo", lambda job: job.project.__setitem__("cameras", {
         ("lfet" if k == "left" else k): v for k, v in job.project["cameras"].items()}), "gcp_pixels.csv",
          r"camera\(s\) \['left'\] are not in \[cameras\] \(\['lfet', 'right'\]\); rename them"),
