@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +53,10 @@ class AdjustmentSettings:
             add_track_heights``); None: no such variables. Needs the ground plane.
         track_height_epoch_sigma_m: how far (m) one epoch's point may sit from its track's height (the head
             bobs by about ±2.5 cm in the gait cycle and posture changes: 0.03 m).
+        track_height_priors_m: track id → ``(mean, σ)`` (m) of that track's height measured beforehand (one view's
+            metrology over the ground plane, ``photogrammetry.observe.track_height``): replaces
+            ``track_height_prior_m`` for those tracks, which are then never held (``track_heights.held_tracks``);
+            needs ``track_height_prior_m``. None or empty: none.
         stereo_baseline_prior: tie the two cameras' relative pose to the stereo calibration (needs ``stereo``).
         stereo_sigma_rad, stereo_sigma_m: σ of that prior when the calibration has no ``std``.
         max_iterations: Levenberg–Marquardt iteration limit.
@@ -76,6 +81,7 @@ class AdjustmentSettings:
     height_prior_on: str = "single"
     track_height_prior_m: tuple[float, float] | None = None
     track_height_epoch_sigma_m: float = 0.03
+    track_height_priors_m: Mapping[int, tuple[float, float]] | None = None
     stereo_baseline_prior: bool = False
     stereo_sigma_rad: float = 1e-3
     stereo_sigma_m: float = 5e-3
@@ -101,6 +107,9 @@ class AdjustmentSettings:
         if self.track_height_prior_m is not None and not (len(self.track_height_prior_m) == 2
                                                           and self.track_height_prior_m[1] > 0):
             raise InputError("AdjustmentSettings.track_height_prior_m must be (mean, sigma > 0) or None")
+        if self.track_height_priors_m:
+            object.__setattr__(self, "track_height_priors_m", _track_priors(self.track_height_priors_m,
+                                                                            self.track_height_prior_m))
         if self.reference_bias_sigma_m is not None and not self.reference_bias_sigma_m >= 0:
             raise InputError("AdjustmentSettings.reference_bias_sigma_m must be >= 0 or None")
         if self.offset_sigma_m is not None and not self.offset_sigma_m >= 0:
@@ -109,6 +118,26 @@ class AdjustmentSettings:
             raise InputError(f"AdjustmentSettings.snooping_alpha must be in (0, 1), got {self.snooping_alpha}")
         if self.max_iterations < 1 or self.max_snooping_rounds < 0:
             raise InputError("AdjustmentSettings: max_iterations >= 1 and max_snooping_rounds >= 0 required")
+
+
+def _track_priors(priors: Mapping, default: tuple[float, float] | None) -> dict[int, tuple[float, float]]:
+    """``track_height_priors_m`` as {int: (float, float)}; InputError naming the bad entry."""
+    if default is None:
+        raise InputError("AdjustmentSettings.track_height_priors_m needs track_height_prior_m (the track height "
+                         "variables they are priors of)")
+    out = {}
+    for track, value in priors.items():
+        try:
+            mean, sigma = (float(v) for v in value)
+            key = int(track)
+        except (TypeError, ValueError):
+            raise InputError(f"AdjustmentSettings.track_height_priors_m[{track!r}]: expected (mean_m, sigma_m), "
+                             f"got {value!r}") from None
+        if not (np.isfinite(mean) and sigma > 0 and np.isfinite(sigma)):
+            raise InputError(f"AdjustmentSettings.track_height_priors_m[{track!r}]: mean must be finite and sigma "
+                             f"> 0, got {value!r}")
+        out[key] = (mean, sigma)
+    return out
 
 
 @dataclass(frozen=True)

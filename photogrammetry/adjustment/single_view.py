@@ -12,7 +12,10 @@ With track height variables (``AdjustmentSettings.track_height_prior_m``: the he
 is no such two-pass: one solve holds every epoch to its track's estimated height, and a one-camera epoch's
 covariance carries that height's error through the graph's marginals. A track no epoch sees in two views has
 its height held at the prior's mean (``track_heights.HELD_SIGMA_M``); the prior's σ is added to its epochs as
-a track-wide systematic, as in the two-pass case.
+a track-wide systematic, as in the two-pass case. A track whose height was measured beforehand
+(``AdjustmentSettings.track_height_priors_m``: one view's metrology, ``observe.track_height``) is held at its
+measured mean and carries its measured σ instead (``track_heights`` says why held, not free); where it also has
+two-view epochs its measured prior is one more prior in the graph, whose marginals carry it.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from photogrammetry.adjustment.coverage import (
 )
 from photogrammetry.adjustment.problem import AdjustmentResult, AdjustmentSettings, parse_epochs
 from photogrammetry.adjustment.solve import adjust
+from photogrammetry.adjustment.track_heights import track_prior
 from photogrammetry.observations import Observations
 from photogrammetry.observe.head import HEAD_RADIUS_SIGMA_M
 from photogrammetry.points import ControlPoint, Trajectory
@@ -65,11 +69,10 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
         trajectories = list(result.trajectories)
         plane = fit_ground_plane(np.array([cp.coords for cp in control])) if control else None
         held = [k for k, tr in enumerate(trajectories) if not np.any(tr.n_views >= 2)]
-        if held and plane is not None:
-            lone = add_height_systematic([trajectories[k] for k in held], one_view_cameras(keep_obs),
-                                         result.T_cam_world, plane, base.track_height_prior_m[1])
-            for k, tr in zip(held, lone):
-                trajectories[k] = tr
+        cameras = one_view_cameras(keep_obs) if held else {}
+        for k in held if plane is not None else ():  # each with its own prior's σ (measured or global)
+            sigma = track_prior(base, trajectories[k].track_id)[1]
+            trajectories[k] = add_height_systematic([trajectories[k]], cameras, result.T_cam_world, plane, sigma)[0]
         trajectories, useless = drop_useless(trajectories, single_view_max_sigma_m)
         if point == "head":
             trajectories = add_point_definition_sigma(trajectories, HEAD_RADIUS_SIGMA_M)

@@ -3,6 +3,16 @@
 One height per track, above the control points' ground plane (``factors.add_track_heights`` holds every epoch's
 point to it): which tracks have one, where a single view's ray starts, the initial values and the solved heights
 with σ. The height of one person does not change along a track; it is estimated from all the track's epochs.
+
+Each track's prior is ``settings.track_height_priors_m[track]`` where its height was measured beforehand (one
+view's metrology over the ground plane, ``observe.track_height``), else the global ``track_height_prior_m``. A
+track with no multi-view epoch has nothing in the graph that observes its height: it is held at its prior's
+mean (``HELD_SIGMA_M``) and its prior's σ is added to its epochs afterwards as a track-wide systematic
+(``single_view.solve_with_single_views``). Held, not free under its prior: with one camera's rays and the
+motion prior, a free height moves the whole track along the rays, and the motion prior's cost falls as the
+track shrinks towards the camera (its jitter shrinks with it), so the solve raises the height beyond its prior.
+Measured on the train split: a track under a measured prior of σ 0.2 m rose by 3.7 m, tracks under σ 0.05 m by
+3-4 σ (``benchmarks/bench_one_camera.py``).
 """
 
 from __future__ import annotations
@@ -33,15 +43,23 @@ def held_tracks(problem: Problem, included: np.ndarray) -> set[int]:
     return {int(t) for t in np.unique(ep.track_id[included]).tolist() if int(t) not in multi}
 
 
+def track_prior(settings, track: int) -> tuple[float, float]:
+    """(mean, σ) m of ``track``'s height prior (``AdjustmentSettings``): its measured one, else the global one."""
+    measured = (settings.track_height_priors_m or {}).get(int(track))
+    return measured if measured is not None else tuple(float(v) for v in settings.track_height_prior_m)
+
+
 def height_prior(problem: Problem, track: int, held: set[int]) -> tuple[float, float]:
-    """(mean, σ) m of the prior on ``track``'s height variable: the settings', σ ``HELD_SIGMA_M`` if held."""
-    mean, sigma = problem.settings.track_height_prior_m
-    return (float(mean), HELD_SIGMA_M) if track in held else (float(mean), float(sigma))
+    """(mean, σ) m of the prior on ``track``'s height variable: its prior (``track_prior``), σ ``HELD_SIGMA_M``
+    if held."""
+    mean, sigma = track_prior(problem.settings, track)
+    return (mean, HELD_SIGMA_M) if track in held else (mean, sigma)
 
 
 def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
     """(E,) height (m) above the ground plane at which a single view's ray starts: the height prior's, or with
-    track heights the median of the track's multi-view epochs (``X``) or else the prior mean; None: none."""
+    track heights the median of the track's multi-view epochs (``X``) or else the track's prior mean; None:
+    none."""
     s, ep = problem.settings, problem.epochs
     if problem.ground_plane is None:
         return None
@@ -50,6 +68,8 @@ def initial_heights(problem: Problem, X: np.ndarray) -> np.ndarray | None:
     a, b, c = problem.ground_plane
     h = X[:, 2] - (a * X[:, 0] + b * X[:, 1] + c)
     out = np.full(len(ep.point_id), float(s.track_height_prior_m[0]))
+    for tr, (mean, _) in (s.track_height_priors_m or {}).items():
+        out[ep.track_id == tr] = mean
     for tr in np.unique(ep.track_id):
         mine = ep.track_id == tr
         ok = mine & np.isfinite(h)
@@ -82,7 +102,7 @@ def track_height_estimates(problem: Problem, values: gtsam.Values | None, marg=N
         if values.exists(k):
             sig = float(np.sqrt(marg.marginalCovariance(k)[0, 0])) if marg is not None else float("nan")
             if tr in held:
-                sig = float(problem.settings.track_height_prior_m[1])
+                sig = track_prior(problem.settings, tr)[1]
             out[tr] = (float(values.atVector(k)[0]), sig)
     return out
 
