@@ -26,6 +26,7 @@ from georef.sanity import Finding
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.calibration.io_json import load_calibration
 from photogrammetry.camera import Calibration, StereoCalibration
+from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.points import ControlPoint
@@ -111,6 +112,22 @@ def centroid_offset(ctx: StageContext) -> dict | None:
     """The reference-point offset process fitted by the observe stage (``centroid_offset.CentroidOffset`` as a
     dict), or None when too few epochs were paired to fit one."""
     return json.loads(ctx.artifact("observe", ASSOCIATION).read_text()).get("centroid_offset")
+
+
+def track_heights(ctx: StageContext) -> dict[int, tuple[float, float]]:
+    """Track id → (mean m, σ m) of the heights the observe stage measured in one view (``association.json``'s
+    optional ``track_heights``: ``{"<track id>": [mean_m, sigma_m], ...}``, ``observe.track_height``); empty
+    when absent. Raises InputError naming the file on another shape."""
+    path = ctx.artifact("observe", ASSOCIATION)
+    heights = json.loads(path.read_text()).get("track_heights") or {}
+    try:
+        out = {int(k): (float(v[0]), float(v[1])) for k, v in heights.items() if len(v) == 2}
+    except (AttributeError, TypeError, ValueError, KeyError):
+        out = None
+    if out is None or len(out) != len(heights):
+        raise InputError(f"{path}: track_heights must map a track id to [mean_m, sigma_m]; re-run the observe "
+                         "stage (stereotrack run PROJECT --from observe)")
+    return out
 
 
 def write_findings(path: Path, findings: list[Finding]) -> None:

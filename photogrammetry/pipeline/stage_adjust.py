@@ -5,7 +5,8 @@ Load, solve, save: the one-camera epochs and their height prior are handled by
 cut at a measured or given height, dropped by σ with ``single_view_max_sigma_m``).
 
 The silhouette-centroid offset process that the observe stage fitted (``association.json``) enters the settings
-(``offset_sigma_m``, ``offset_tau_s``).
+(``offset_sigma_m``, ``offset_tau_s``), and so do the track heights it measured in one view (its optional
+``track_heights``: the priors of those tracks' height variables, ``track_height_priors_m``).
 
 Artifacts: ``trajectory_local.csv`` (local frame, full covariances), ``poses.json``, ``points.csv``,
 ``qc.json`` (quality control, warnings, flagged observations, epochs left out).
@@ -48,20 +49,29 @@ def adjustment_settings(section: AdjustmentSection) -> AdjustmentSettings:
                               intrinsics=section.intrinsics, motion_prior_sigma_a_m_s2=section.motion_sigma_mps2)
 
 
+def trajectory_settings(section: AdjustmentSection, offset: dict | None, point: str,
+                        track_heights: dict[int, tuple[float, float]]) -> AdjustmentSettings:
+    """The adjustment's settings from the project's section and what the observe stage found: the fitted offset
+    process (``offset``), the target point, and each track's height measured in one view (``track_heights``,
+    track id → (mean m, σ m): the priors of those tracks' height variables)."""
+    base = adjustment_settings(section)
+    if offset is not None:  # the time-correlated share of the model error (the white share is in obs)
+        base = replace(base, offset_sigma_m=offset["sigma_m"], offset_tau_s=offset["tau_s"])
+    if point == "head" and section.height_prior:  # the person's height as a variable of each track
+        prior = DEFAULT_HEIGHTS_M["head"] if section.height_m is None else (section.height_m, 0.05)
+        base = replace(base, track_height_prior_m=prior, track_height_priors_m=track_heights or None)
+    if point == "head":
+        base = replace(base, reference_bias_sigma_m=HEAD_ASYMMETRY_SIGMA_M)
+    return base
+
+
 def build(ctx: StageContext, out: Path) -> dict:
     obs, control, _ = artifacts.observations(ctx)
     calibrations, stereo = artifacts.calibrations(ctx)
     section = ctx.config.adjustment
-    base = adjustment_settings(section)
     offset = artifacts.centroid_offset(ctx)
-    if offset is not None:  # the time-correlated share of the model error (the white share is in obs)
-        base = replace(base, offset_sigma_m=offset["sigma_m"], offset_tau_s=offset["tau_s"])
     point = artifacts.target_point(ctx)
-    if point == "head" and section.height_prior:  # the person's height as a variable of each track
-        prior = DEFAULT_HEIGHTS_M["head"] if section.height_m is None else (section.height_m, 0.05)
-        base = replace(base, track_height_prior_m=prior)
-    if point == "head":
-        base = replace(base, reference_bias_sigma_m=HEAD_ASYMMETRY_SIGMA_M)
+    base = trajectory_settings(section, offset, point, artifacts.track_heights(ctx))
     sol = solve_with_single_views(obs, calibrations, control, base, stereo, section.height_prior, section.height_m,
                                   section.single_view_max_s, section.single_view_max_sigma_m, log, point)
     result = sol.result

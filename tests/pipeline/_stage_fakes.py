@@ -30,6 +30,7 @@ def fake_adjust_context(tmp_path: Path, monkeypatch, *, sigma0: float, redundanc
     monkeypatch.setattr(stage_adjust.artifacts, "observations", lambda ctx: (None, [], None))
     monkeypatch.setattr(stage_adjust.artifacts, "centroid_offset", lambda ctx: None)
     monkeypatch.setattr(stage_adjust.artifacts, "target_point", lambda ctx: "centroid")
+    monkeypatch.setattr(stage_adjust.artifacts, "track_heights", lambda ctx: {})
     monkeypatch.setattr(stage_adjust.artifacts, "calibrations", lambda ctx: ({}, None))
     monkeypatch.setattr(stage_adjust, "solve_with_single_views", lambda *a, **k: sol)
     config = SimpleNamespace(adjustment=AdjustmentSection(scale_by_sigma0=scale))
