@@ -67,8 +67,8 @@ MIN_ROWS = 5
 FEET_OFFSET_SIGMA_M = 0.06
 """σ (m, along the ground) of what ``FEET_LEAD_M`` and ``LEAN_M`` leave between the corrected feet point and the
 point under the head centre, constant for a track (shoe size, gait, posture). Calibrated on the train split: with
-it the 30 tracks of six members that get a height have z = error / σ of RMS 1.06 (0.84 without the three whose
-silhouettes were cut short, errors 0.3-0.4 m)."""
+it the 28 tracks of six members that get a height have z = error / σ of RMS 1.06 (0.85 without the one whose
+silhouettes the tracker cut short in most rows: 0.41 m low)."""
 POPULATION_K = 2.576
 """A measured height more than this many combined σ from the adult population's (``coverage.DEFAULT_HEIGHTS_M``,
 two-sided 99 %) is not trusted: a silhouette consistently cut short (legs lost in the background) or merged
@@ -126,7 +126,7 @@ def row_heights(camera: CameraModel, T_world_cam: np.ndarray, plane: tuple[float
     sole = ground_points(camera, T_world_cam, plane, np.column_stack([cx, box[:, 1] + box[:, 3]]), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         away = (sole - C[:2]) / np.linalg.norm(sole - C[:2], axis=1, keepdims=True)
-    feet = sole + FEET_LEAD_M * away + LEAN_M * walking_direction(sole, frames)
+    feet = sole + FEET_LEAD_M * away + LEAN_M * walking_direction(np.where(clipped[:, None], np.nan, sole), frames)
     d = np.column_stack([camera.normalized_from_pixels(top), np.ones(n)]) @ R.T
     with np.errstate(divide="ignore", invalid="ignore"):
         horizontal = np.hypot(d[:, 0], d[:, 1])
@@ -170,9 +170,10 @@ def effective_rows(deviation: np.ndarray, frame: np.ndarray) -> float:
     order = np.argsort(frame, kind="stable")
     x, f = deviation[order], frame[order]
     c = [float(np.mean(x**2))]
-    for lag in (1, 2):
-        a, b = np.nonzero((f[None, :] - f[:, None]) == lag)
-        c.append(float(np.mean(x[a] * x[b])) if len(a) else np.nan)
+    for lag in (1, 2):  # rows ``lag`` frames apart (frames are unique within a track; sorted here)
+        b = np.minimum(np.searchsorted(f, f + lag), n - 1)
+        a = np.flatnonzero(f[b] == f + lag)
+        c.append(float(np.mean(x[a] * x[b[a]])) if len(a) else np.nan)
     if not c[0] > 0 or not np.isfinite(c[1]):
         return float(n)
     n_eff, V = float(n), 0.0
@@ -188,13 +189,16 @@ def measure_track_height(camera: CameraModel, T_world_cam: np.ndarray, plane: tu
                          box_xywh_px: np.ndarray, head_px: np.ndarray | None = None, frame: np.ndarray | None = None,
                          border_px: float = 2.0, population_m: tuple[float, float] = DEFAULT_HEIGHTS_M["head"]
                          ) -> TrackHeight | None:
-    """The head-centre height of one track from one camera's rows (module docstring), or None with fewer than
-    ``MIN_ROWS`` testable rows (clipped boxes and feet rays that miss the ground test nothing).
+    """The head-centre height of one track from one camera's rows (module docstring), or None when nothing is
+    measured: fewer than ``MIN_ROWS`` whole rows (clipped boxes, feet rays that miss the ground and heights
+    outside the head-centre band test nothing), fewer than ``MIN_WHOLE_FRACTION`` of the testable rows whole, or
+    a height the adult population ``population_m`` (mean, σ m) does not allow (``POPULATION_K``).
 
     ``camera``: the camera model (distorted px); ``T_world_cam`` (4, 4): camera → the control points' frame (local
     ENU, m); ``plane``: ``(a, b, c)`` of ``u = a e + b n + c``; ``box_xywh_px`` (N, 4) the rows' boxes; ``head_px``
     (N, 2) the head top pixel where the tracker measured it (NaN elsewhere; None: none); ``frame`` (N,) the rows'
-    frame numbers, for their time correlation (None: consecutive rows are consecutive frames)."""
+    frame numbers, for their time correlation (None: consecutive rows are consecutive frames); ``border_px``: a box
+    this close to the image border is clipped."""
     box = np.asarray(box_xywh_px, dtype=float).reshape(-1, 4)
     frames = np.arange(len(box)) if frame is None else np.asarray(frame).astype(np.int64).reshape(-1)
     if len(frames) != len(box) or (head_px is not None and np.asarray(head_px).size != 2 * len(box)):
@@ -216,7 +220,7 @@ def measure_track_height(camera: CameraModel, T_world_cam: np.ndarray, plane: tu
     if abs(median - population_m[0]) > POPULATION_K * np.hypot(sigma, population_m[1]):
         return None
     used = int(ok.sum())
-    why = (f"median of {used} of {len(box)} rows (the others clipped or their feet ray off the ground), "
-           f"n_eff {n_eff:.1f}, depression {np.degrees(theta):.0f} deg")
+    why = (f"median of {used} of {len(box)} rows (the rest clipped, off the ground or outside the head-centre "
+           f"band), n_eff {n_eff:.1f}, depression {np.degrees(theta):.0f} deg")
     return TrackHeight(median, sigma, used, len(box), n_eff, float(sigma_rows),
                        sigma_floor, float(np.degrees(theta)), why)
