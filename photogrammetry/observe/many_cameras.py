@@ -16,7 +16,8 @@ fresh ids; two non-reference cameras are not associated with each other (a perso
 measured one camera at a time).
 
 One camera has no pair: its tracks are tested for a person's height over the ground plane (``lone_tracks``),
-and each row is one one-camera epoch (``single_camera_targets``).
+each row is one one-camera epoch (``single_camera_targets``), and each track's head-centre height is measured
+in that view (``track_height``) for the adjustment's track height priors.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import TARGET_POINTS, associate_pair, jump_height_m
+from photogrammetry.observe.track_height import measure_track_height
 
 _ID = re.compile(r"^trk(-?\d+)@t=([^~]+)(~.*)?$")
 
@@ -157,9 +159,29 @@ def single_camera_targets(tracks: CameraTracks, geometry: PersonGeometry | None,
                                                "testable": n, "consistent_fraction": fraction, "person": person})
                 keep &= ~rows | person
         tracks = tracks.select(keep) if not keep.all() else tracks
+        if point == "head" and tracks.box_xywh_px is not None:
+            summary["track_heights"], summary["track_height_records"] = measured_heights(tracks, camera, geometry)
     ids = [target_id(t, s) for t, s in zip(tracks.track_id.tolist(), tracks.t_s.tolist())]
     obs = Observations(names, np.zeros(len(ids), np.int64), tracks.frame, tracks.t_s, np.array(ids, dtype=str),
                        np.full(len(ids), "target"), tracks.uv_px, tracks.cov_px2)
     if point == "head" and grounded:
         obs, summary["head"] = head_centre_single_view(obs, camera, geometry)
     return obs, summary
+
+
+def measured_heights(tracks: CameraTracks, camera: CameraModel, geometry: PersonGeometry) -> tuple[dict, list]:
+    """Each track's head-centre height measured in this one view over the ground plane (``track_height``):
+    ``{"<track id>": [mean m, σ m]}`` of the priors for the adjustment (the measurement combined with the adult
+    population's), and one record per track (the measurement, or why there is none). ``tracks.uv_px`` are the
+    head tops."""
+    priors, records = {}, []
+    for tid in np.unique(tracks.track_id).tolist():
+        rows = tracks.track_id == tid
+        th = measure_track_height(camera, geometry.T_world_left, geometry.ground_plane, tracks.box_xywh_px[rows],
+                                  tracks.uv_px[rows], tracks.frame[rows])
+        if th is None:
+            records.append({"track": int(tid), "measured": False})
+            continue
+        priors[str(int(tid))] = list(th.prior_m())
+        records.append({"track": int(tid), "measured": True, **th.to_dict()})
+    return priors, records
