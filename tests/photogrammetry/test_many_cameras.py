@@ -147,3 +147,10 @@ def test_one_camera_rows_are_one_view_epochs_and_a_non_person_is_dropped():
     assert kept == {"trk1"}
     assert [r["person"] for r in sorted(summary["lone_tracks"], key=lambda r: r["track"])] == [True, False]
     assert len(np.unique(obs.point_id)) == len(obs)  # every row its own one-camera epoch
+    head_obs, head_summary = single_camera_targets(replace(tracks, uv_px=tracks.box_xywh_px[:, :2]
+                                                           + tracks.box_xywh_px[:, 2:] * [0.5, 0.0]),
+                                                   geometry, "head", cam)
+    measured = head_summary["track_heights"]  # the person's head-centre height from this one view, for the prior
+    assert set(measured) <= {"1"} and abs(measured["1"][0] - (1.75 - 0.09)) < 0.1 and 0 < measured["1"][1] < 0.12
+    top_v = tracks.box_xywh_px[tracks.track_id == 1, 1]
+    assert len(head_obs) == len(top_v) and np.all(head_obs.uv_px[:, 1] > top_v + 1)  # centre below the top
