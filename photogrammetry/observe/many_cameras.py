@@ -11,9 +11,11 @@ The pairs cut the reference tracks independently (jumps, identity switches); a c
 person's track, so the merged pieces are the intersection of the pairs' pieces: a reference row's piece is the
 tuple of its piece ids in every pair, and each distinct tuple becomes one track id. A row the reference camera
 saw is taken from a pair that paired it (its head-centre depth then comes from a triangulation), else from the
-first pair. Tracks of a non-reference camera that pair with no reference track keep one-camera epochs under
-fresh ids; two non-reference cameras are not associated with each other (a person the reference never sees is
-measured one camera at a time).
+first pair. A row of a non-reference camera whose track is matched, at a time the reference did not see the
+person, is that person's (identity is transitive): such rows of several cameras at one time are one epoch,
+seen by those cameras. Tracks of a non-reference camera that pair with no reference track keep one-camera
+epochs under fresh ids; two non-reference cameras are not associated directly (a person the reference never
+sees is measured one camera at a time).
 
 One camera has no pair: its tracks are tested for a person's height over the ground plane (``lone_tracks``),
 each row is one one-camera epoch (``single_camera_targets``), and each track's head-centre height is measured
@@ -94,9 +96,10 @@ def merge_pairs(names: tuple[str, ...], results: list) -> Observations:
                 if new not in rows_ref or (paired and not rows_ref[new][2]):
                     rows_ref[new] = (j, i, paired)
                 continue
-            if tid in by_piece:
+            if tid in by_piece:  # a row of a matched track: the reference's person at that time
                 times, ids = by_piece[tid]
                 new_tid = int(ids[np.argmin(np.abs(times - float(t_text)))])
+                suffix = ""
             else:
                 if tid not in unmatched:
                     unmatched[tid] = fresh

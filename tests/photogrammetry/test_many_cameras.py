@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from photogrammetry.adjustment import adjust
+from photogrammetry.adjustment.problem import parse_epochs
 from photogrammetry.association import CameraTracks
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.observations import Observations
@@ -154,3 +155,20 @@ def test_one_camera_rows_are_one_view_epochs_and_a_non_person_is_dropped():
     assert set(measured) <= {"1"} and abs(measured["1"][0] - (1.75 - 0.09)) < 0.1 and 0 < measured["1"][1] < 0.12
     top_v = tracks.box_xywh_px[tracks.track_id == 1, 1]
     assert len(head_obs) == len(top_v) and np.all(head_obs.uv_px[:, 1] > top_v + 1)  # centre below the top
+
+
+def test_where_the_reference_misses_a_person_the_others_see_one_epoch():
+    rig = _three_camera_rig(n_epochs=80, seed=6)
+    rng = np.random.default_rng(2)
+    common = {"unbounded": True, "frame_times": True}
+    left = _tracks(rig, "left", (1, 2), rng, **common)
+    gap = (left.track_id == 1) & (left.frame >= 30) & (left.frame < 40)  # the left camera loses walker 1 there
+    left = left.select(~gap)
+    tracks = [left, _tracks(rig, "right", (7, 9), rng, **common), _tracks(rig, "third", (4, 5), rng, **common)]
+    obs, _ = associate_cameras(tracks, [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")], None)
+    ep = parse_epochs(obs)
+    for tr in np.unique(ep.track_id):
+        assert np.all(np.diff(np.sort(ep.t_s[ep.track_id == tr])) > 0)  # one position per instant of a track
+    in_gap = (ep.frame >= 30) & (ep.frame < 40)
+    two = np.isin(ep.point_id, obs.point_id[obs.camera == 1]) & np.isin(ep.point_id, obs.point_id[obs.camera == 2])
+    assert np.sum(in_gap & two) >= 9  # walker 1 in the gap: right and third together, no left row
