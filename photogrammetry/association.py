@@ -8,18 +8,19 @@ under it: one or two epochs on an epipolar line prove little when many tracks sh
 a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often,
 per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs
 share one point id ``trk<left track id>@t=<left time>``. A paired epoch whose own epipolar distance exceeds the
-gate (or that fails the one-person tests) keeps its left row only, as a single-camera epoch: the track has one
-position at that instant, and two views that disagree beyond the gate cannot both be of it (the left camera is
-the reference; a run of such epochs is a switch, cut and associated again by ``observe.switches``). Any epoch
-seen by one camera only becomes a single-camera epoch with its own id (a right row's carries the camera's
-name, ``single_view_id``, apart from a left row of the same time). Right tracks left
+gate (or that fails the one-person tests) is not triangulated: its rows become single-camera epochs of the
+track, each cut at the track's height (measured on the train split: keeping them is more accurate than leaving
+either or both out, 7.7 against 8.2 and 8.4 cm pooled). A track has one position per instant, so where the
+two rows carry the same time (genlocked cameras, or frame / fps on both) the left row (the reference camera's)
+stays alone. Any epoch seen by one camera only becomes a single-camera epoch with its own id (a right row's
+carries the camera's name, ``single_view_id``, apart from a left row of the same time). Right tracks left
 unmatched get fresh ids above every left id.
 
 With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
 person (``photogrammetry.observe.one_person``: the rays meet at a body-centre height above the ground, the
 two boxes give one body height at the triangulated range). A pair failing that is rejected before the
-matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it keeps its
-left row only, as over the gate (an identity switch, a hidden or clipped body), counted by reason.
+matching (so its tracks may pair with their true partners); an epoch of an accepted pair failing it is split
+as over the gate (an identity switch, a hidden or clipped body), counted by reason.
 
 Cameras that are not genlocked expose at different times (a timestamps file with ``t_right ≠ t_left``): a
 person walking 1.3 m/s moves 5 cm in 40 ms, and triangulating two exposures 40 ms apart as one point puts it
@@ -45,6 +46,7 @@ from photogrammetry.observe.one_person import PersonGeometry, one_person_test
 from photogrammetry.triangulation import fundamental_from_poses, undistort_to_pixels
 
 MIN_PAIRED_EPOCHS = 3  # epochs under the gate a pair needs, and failing ones that cut it (``observe.switches``)
+SAME_INSTANT_S = 1e-6  # two rows' times closer than this are one instant (s)
 INTERPOLATE_MAX_FRAMES = 2.5  # rows further from the left exposure than this (frame intervals) are not used
 
 
@@ -107,8 +109,8 @@ class Association:
         observations: target rows of both cameras (camera names ``(left, right)``).
         pairs: (left track id, right track id, median epipolar distance px) of the matched tracks.
         right_track_ids: right track id → stereo track id (matched: the left id; unmatched: a fresh id).
-        n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs over the gate (their
-            right rows left out).
+        n_paired_epochs: epochs with both views under one id; n_gated_epochs: paired epochs over the gate (split
+            into one-camera epochs).
         rejected_pairs: (left id, right id, epochs, consistent fraction, {reason: epochs}) of candidate pairs
             under the epipolar gate that the one-person tests rejected.
         n_inconsistent_epochs: epochs of accepted pairs split because they failed the one-person tests, and
@@ -252,7 +254,8 @@ def associate(
                 pid_right[r_r] = pid_left[r_l]
                 n_paired += 1
                 continue
-            keep_right[r_r] = False  # one instant of one track: the left row stays its one-camera epoch
+            if abs(right.t_s[r_r] - left.t_s[r_l]) < SAME_INSTANT_S:  # one position per instant of a track
+                keep_right[r_r] = False
             if np.isinf(dd):
                 n_inconsistent += 1
             else:

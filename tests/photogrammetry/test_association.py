@@ -130,14 +130,15 @@ def test_right_measurements_are_taken_at_the_left_exposure_time():
     assert np.percentile(errors, 95) < 0.3  # the interpolated measurement is at the left time
 
 
-def test_gated_epoch_keeps_the_left_row_alone():
+@pytest.mark.parametrize("right_dt_s", [0.0, 0.002])
+def test_a_gated_epoch_is_not_triangulated_and_leaves_one_position_per_instant(right_dt_s):
     """A paired epoch over the gate is not triangulated, even when both cameras stamp the same time (genlocked
-    cameras, or frame / fps on both: one shared id would triangulate it anyway), and leaves one position for that
-    instant of the track: the left row as a one-camera epoch, the right row left out."""
+    cameras, or frame / fps on both: one shared id would triangulate it anyway). Its rows stay one-camera epochs
+    of the track, but one instant holds one position: with equal stamps the right row is left out."""
     rig = make_rig(n_epochs=60, seed=4)
     rng = np.random.default_rng(1)
     left = _tracks(rig, "left", (1, 2), rng)
-    right = _tracks(rig, "right", (7, 9), rng)
+    right = _tracks(rig, "right", (7, 9), rng, dt_s=right_dt_s)
     both = np.flatnonzero((right.track_id == 7) & np.isin(right.frame, left.frame[left.track_id == 1]))
     bad = int(both[len(both) // 2])
     uv = right.uv_px.copy()
@@ -146,9 +147,8 @@ def test_gated_epoch_keeps_the_left_row_alone():
     assoc = associate(left, right, rig.stereo)
     assert assoc.n_gated_epochs >= 1
     obs = assoc.observations
-    t_bad = right.t_s[bad]
-    rows = np.flatnonzero(np.isclose(obs.t_s, t_bad) & np.isin(obs.point_id, [target_id(1, t_bad)]))
-    assert len(rows) == 1 and obs.camera[rows[0]] == 0  # only the left row keeps the left track's epoch id
-    assert single_view_id(1, t_bad, "right") not in obs.point_id
-    assert np.sum(obs.camera == 1) == len(right.t_s) - assoc.n_gated_epochs - assoc.n_inconsistent_epochs
-    assert single_view_id(1, right.t_s[right.track_id == 7][0] - 1.0, "right").endswith("~right")
+    t_left = right.t_s[bad] - right_dt_s
+    left_row = np.flatnonzero(obs.point_id == target_id(1, t_left))
+    assert len(left_row) == 1 and obs.camera[left_row[0]] == 0  # the left row alone under the epoch's id
+    kept = single_view_id(1, right.t_s[bad], "right") in obs.point_id
+    assert kept == (right_dt_s > 0)  # its own one-camera epoch at its own instant; none at the left's
