@@ -64,7 +64,7 @@ def solve_with_single_views(obs: Observations, calibrations: dict, control: list
     ``single_view_max_sigma_m`` decides); ``height_m`` None measures the height; ``point`` (``"head"`` or
     ``"centroid"``) is what the targets are of, for the height when nothing measures it."""
     if base.track_height_prior_m is not None:  # the track heights in the graph cut every one-camera ray
-        keep_obs, far_single = drop_far_single_view(obs, single_view_max_s)
+        keep_obs, far_single = drop_far_single_view(obs, single_view_max_s, set(base.track_height_priors_m or {}))
         result, caught = solve(keep_obs, calibrations, control, base, stereo, log)
         trajectories = list(result.trajectories)
         plane = fit_ground_plane(np.array([cp.coords for cp in control])) if control else None
@@ -114,15 +114,23 @@ def solve(obs, calibrations, control, settings_, stereo, log=None) -> tuple[Adju
     return result, messages
 
 
-def drop_far_single_view(obs: Observations, max_s: float | None) -> tuple[Observations, list[str]]:
+def drop_far_single_view(obs: Observations, max_s: float | None, measured: set[int] = frozenset()
+                         ) -> tuple[Observations, list[str]]:
     """Leave out target epochs seen by one camera that lie more than ``max_s`` from any two-camera epoch
     of their track: there a single ray plus the motion prior extrapolates (measured: 8-20 cm at 6-10 m,
-    against 2 cm for two-camera epochs), while between two-camera epochs it interpolates. None keeps all."""
+    against 2 cm for two-camera epochs), while between two-camera epochs it interpolates. None keeps all.
+
+    ``measured``: ids of tracks whose height was measured in their one view (``observe.track_height``; the
+    adjustment's ``track_height_priors_m``): their one-camera epochs are all kept. The window stands for a
+    height that nothing measures away from the two-camera epochs; a measured height carries its σ into each
+    epoch's covariance, so σ decides for them (``coverage.drop_useless``)."""
     if max_s is None:
         return obs, []
     ep = parse_epochs(obs)
     drop = []
     for track in np.unique(ep.track_id):
+        if int(track) in measured:
+            continue
         mine = ep.track_id == track
         two = ep.t_s[mine & (ep.n_views >= 2)]
         single = mine & (ep.n_views == 1)
