@@ -40,6 +40,8 @@ class CameraSection:
     video: Path  # the camera's video file
     calibration: str  # image glob, a calibration video, or a calibration file (.json/.yml/...)
     pixel_pitch_mm: float | None = None  # sensor pixel pitch, for photogrammetric units (c, x0, y0 in mm)
+    time_offset_s: float | None = None  # known clock offset: this camera exposes that much after its frame times
+    # (s, against the first camera); used as is, not estimated; None = estimated without [stereo] timestamps
 
     def calibration_kind(self) -> str:
         """``"file"``, ``"video"`` or ``"images"``: what ``calibration`` names."""

@@ -25,6 +25,7 @@ in that view (``track_height``) for the adjustment's track height priors.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -42,18 +43,23 @@ _ID = re.compile(r"^trk(-?\d+)@t=([^~]+)(~.*)?$")
 
 
 def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
-                      point: str = "centroid", estimate_clock: bool = False) -> tuple[Observations, dict]:
+                      point: str = "centroid", estimate_clock: bool | Sequence[bool] = False
+                      ) -> tuple[Observations, dict]:
     """Target rows of every camera (camera names in the order of ``tracks``) and the association summary.
 
     ``stereos[j - 1]``: the relative pose of the pair (``tracks[0]``'s camera, ``tracks[j]``'s camera), its
-    left camera the reference. With one camera ``stereos`` is empty. The summary is the first pair's (what the
-    adjust and report stages read), with ``cameras``: every non-reference camera's pair summary, and
-    ``clocks``: camera name → its clock estimate against the reference (None without one)."""
+    left camera the reference. With one camera ``stereos`` is empty. ``estimate_clock``: whether each
+    non-reference camera's clock offset is estimated (one flag for all, or one per camera j = 1 … N − 1). The
+    summary is the first pair's (what the adjust and report stages read), with ``cameras``: every non-reference
+    camera's pair summary, and ``clocks``: camera name → its clock estimate against the reference (None without
+    one)."""
     names = tuple(t.camera for t in tracks)
     if len(tracks) == 1:
         return single_camera_targets(tracks[0], geometry, point)
-    results = [associate_pair(tracks[0], other, stereo, geometry, point, estimate_clock)
-               for other, stereo in zip(tracks[1:], stereos)]
+    flags = ([bool(estimate_clock)] * (len(tracks) - 1) if isinstance(estimate_clock, bool)
+             else [bool(f) for f in estimate_clock])
+    results = [associate_pair(tracks[0], other, stereo, geometry, point, flag)
+               for other, stereo, flag in zip(tracks[1:], stereos, flags)]
     if len(results) == 1:
         return results[0].observations, results[0].summary
     summary = dict(results[0].summary)

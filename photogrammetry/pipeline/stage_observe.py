@@ -57,7 +57,8 @@ def inputs(config: ProjectConfig) -> dict[str, Path]:
 def settings(config: ProjectConfig) -> dict:
     return {"crs": config.control.crs if config.control else None, "tie_sigma_px": TIE_SIGMA_PX,
             "target_point": config.adjustment.target_point,
-            "estimate_time_offset": config.stereo.estimate_time_offset and config.stereo.timestamps is None}
+            "estimate_time_offset": config.stereo.estimate_time_offset and config.stereo.timestamps is None,
+            "time_offsets_s": {n: c.time_offset_s for n, c in config.cameras.items() if c.time_offset_s is not None}}
 
 
 def build(ctx: StageContext, out: Path) -> dict:
@@ -167,6 +168,7 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
         keep = np.isin(table.state.astype(str), MEASURED_STATES)
         info = artifacts.video_info(ctx, name)
         t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
+        t_of_frame = t_of_frame + (ctx.config.cameras[name].time_offset_s or 0.0)  # a known clock offset
         uv, cov = table.uv_px, table.cov_px2
         if point == "head":  # rows without a measured head (cut by the image border) measure no head centre
             keep &= np.all(np.isfinite(table.head_px), axis=1)
@@ -179,10 +181,15 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
     if len(names) == 1:
         obs, summary = single_camera_targets(per_cam[0], geometry, point, reference)
     else:
-        obs, summary = associate_cameras(per_cam, stereos, geometry, point, estimate_clock=estimate)
+        flags = [estimate and ctx.config.cameras[n].time_offset_s is None for n in names[1:]]
+        obs, summary = associate_cameras(per_cam, stereos, geometry, point, estimate_clock=flags)
     if len(names) > 1:
         summary.setdefault("clocks", {names[1]: summary.get("clock")})
     for name, clock in (summary.get("clocks") or {}).items():
+        given = ctx.config.cameras[name].time_offset_s
+        if given is not None:
+            log.info("%s camera clock: %+.1f ms given ([cameras.%s] time_offset_s), not estimated", name,
+                     1e3 * given, name)
         _log_clock(name, clock)
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
