@@ -18,21 +18,32 @@ def _trajectory_rows(out: Path) -> list[dict]:
         return list(csv.DictReader(handle))
 
 
+def _render_and_run(preset: str, tmp_path_factory, edit=None) -> tuple[Path, Path]:
+    """A 6 s, 480x360 render of ``preset`` (its project.toml text passed through ``edit`` with the scene's folder),
+    run through the CLI; (scene folder, output folder)."""
+    root = tmp_path_factory.mktemp("scene") / preset
+    render_scene(preset, 0, 6.0, root, supersample=1, size=(480, 360))
+    if edit is not None:
+        (root / "project.toml").write_text(edit(root, (root / "project.toml").read_text()))
+    out = tmp_path_factory.mktemp("job") / "out"
+    assert main(["run", str(root / "project.toml"), "--out", str(out)]) == 0
+    return root, out
+
+
+def _given_offsets(root: Path, text: str) -> str:
+    """The scene's true clock offsets stated as each camera's ``time_offset_s``."""
+    truth = json.loads((root / "truth" / "cameras.json").read_text())["clock"]["offsets_s"]
+    for name in ("right", "third"):
+        line = f'video = "video/{name}.avi"\n'
+        text = text.replace(line, f"{line}time_offset_s = {truth[name]!r}\n")
+    return text
+
+
 @pytest.fixture(scope="module")
 def three(tmp_path_factory) -> tuple[Path, Path]:
     """The three-cameras preset (clocks 0 / +37 / −61 ms, no timestamps) with the offsets stated in the project:
     too short a clip to estimate them (6 s), so the test is of N cameras and of ``time_offset_s``."""
-    root = tmp_path_factory.mktemp("scene") / "three-cameras"
-    render_scene("three-cameras", 0, 6.0, root, supersample=1, size=(480, 360))
-    truth = json.loads((root / "truth" / "cameras.json").read_text())["clock"]["offsets_s"]
-    text = (root / "project.toml").read_text()
-    for name in ("right", "third"):
-        text = text.replace(f'video = "video/{name}.avi"\n',
-                            f'video = "video/{name}.avi"\ntime_offset_s = {truth[name]!r}\n')
-    (root / "project.toml").write_text(text)
-    out = tmp_path_factory.mktemp("job") / "out"
-    assert main(["run", str(root / "project.toml"), "--out", str(out)]) == 0
-    return root, out
+    return _render_and_run("three-cameras", tmp_path_factory, _given_offsets)
 
 
 def test_three_cameras_give_three_view_epochs_with_the_given_offsets(three):
@@ -50,11 +61,7 @@ def test_three_cameras_give_three_view_epochs_with_the_given_offsets(three):
 
 @pytest.fixture(scope="module")
 def one(tmp_path_factory) -> tuple[Path, Path]:
-    root = tmp_path_factory.mktemp("scene") / "one-camera"
-    render_scene("one-camera", 0, 6.0, root, supersample=1, size=(480, 360))
-    out = tmp_path_factory.mktemp("job") / "out"
-    assert main(["run", str(root / "project.toml"), "--out", str(out)]) == 0
-    return root, out
+    return _render_and_run("one-camera", tmp_path_factory)
 
 
 def test_one_camera_positions_every_frame_from_the_measured_height(one):
