@@ -26,18 +26,21 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from photogrammetry.association import CameraTracks, target_id
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
+from photogrammetry.observe.clock_lag import MAX_SIGMA_S
 from photogrammetry.observe.head import head_centre_single_view
 from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_is_person
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import TARGET_POINTS, associate_pair, jump_height_m
 from photogrammetry.observe.track_height import measure_track_height
+from photogrammetry.poses import invert
 
 _ID = re.compile(r"^trk(-?\d+)@t=([^~]+)(~.*)?$")
 
@@ -62,11 +65,86 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
                for other, stereo, flag in zip(tracks[1:], stereos, flags)]
     if len(results) == 1:
         return results[0].observations, results[0].summary
+    clocks = {name: r.summary.get("clock") for name, r in zip(names[1:], results)}
+    if any(flags):
+        network = clock_network(tracks, stereos, geometry, point, flags, clocks)
+        redo = [j for j in range(1, len(tracks)) if network.get(names[j], {}).get("determined")]
+        for j in redo:  # each camera at its network offset, nothing estimated again
+            shifted = replace(tracks[j], t_s=tracks[j].t_s + network[names[j]]["offset_s"])
+            results[j - 1] = associate_pair(tracks[0], shifted, stereos[j - 1], geometry, point, False)
+        clocks = {n: network.get(n, clocks[n]) for n in names[1:]}
     summary = dict(results[0].summary)
     summary["cameras"] = {name: r.summary for name, r in zip(names[1:], results)}
-    summary["clocks"] = {name: r.summary.get("clock") for name, r in zip(names[1:], results)}
+    summary["clocks"] = clocks
+    summary["clock"] = clocks[names[1]]
     summary["reference_camera"] = names[0]
     return merge_pairs(names, results), summary
+
+
+def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
+                  point: str, flags: list[bool], reference_clocks: dict) -> dict:
+    """Every estimated camera's clock offset against the first camera from all pairs of cameras, with its σ.
+
+    Each pair (i, j) of cameras measures δ_j − δ_i (``clock_lag`` on their own association; the pairs with the
+    first camera are ``reference_clocks``, δ_0 = 0), with a σ, where its people move across its epipolar lines.
+    One pair can be blind where another sees (a camera far to the side of the reference sees the walk along its
+    epipolar lines), so the offsets are the weighted least-squares solution of all determined pair differences,
+    σ from its normal matrix; a camera no chain of determined pairs reaches stays undetermined. A camera whose
+    offset is not estimated (``flags`` False: given or switched off) enters as known, δ = 0 on its times.
+    Returns camera name → clock record (``ClockOffset.to_dict`` keys, plus ``pairs``: the differences used)."""
+    names = [t.camera for t in tracks]
+    n = len(tracks)
+    T_cam_ref = [np.eye(4)] + [s.T_right_left for s in stereos]
+    calib = [stereos[0].left] + [s.right for s in stereos]
+    measured = [(0, j, reference_clocks[names[j]]) for j in range(1, n)]
+    for i in range(1, n):
+        for j in range(i + 1, n):
+            if not (flags[i - 1] or flags[j - 1]):
+                continue
+            T_ji = T_cam_ref[j] @ invert(T_cam_ref[i])
+            pair = StereoCalibration(calib[i], calib[j], T_ji[:3, :3], T_ji[:3, 3], rms_px=0.0)
+            geo = None
+            if geometry is not None and geometry.T_world_left is not None:
+                geo = replace(geometry, T_world_left=geometry.T_world_left @ invert(T_cam_ref[i]))
+            measured.append((i, j, associate_pair(tracks[i], tracks[j], pair, geo, point, True).summary.get("clock")))
+    free = [j for j in range(1, n) if flags[j - 1]]
+    col = {j: k for k, j in enumerate(free)}
+    rows, rhs, weights, used = [], [], [], {j: [] for j in free}
+    for i, j, clock in measured:
+        if not clock or not clock.get("determined") or (i not in col and j not in col):
+            continue
+        a = np.zeros(len(free))
+        if j in col:
+            a[col[j]] = 1.0
+        if i in col:
+            a[col[i]] = -1.0
+        rows.append(a)
+        rhs.append(clock["offset_s"])
+        weights.append(clock["sigma_s"] ** -2)
+        for k in (i, j):
+            if k in col:
+                used[k].append({"cameras": [names[i], names[j]], "offset_s": clock["offset_s"],
+                                "sigma_s": clock["sigma_s"]})
+    out = {}
+    if not rows:
+        return out
+    A, b, w = np.array(rows), np.array(rhs), np.array(weights)
+    N = A.T @ (w[:, None] * A)
+    reached = np.abs(np.diag(N)) > 0
+    for j in free:
+        k = col[j]
+        if not reached[k]:
+            continue
+        sub = np.flatnonzero(reached)
+        cov = np.linalg.pinv(N[np.ix_(sub, sub)])
+        x = cov @ (A[:, sub].T @ (w * b))
+        kk = int(np.flatnonzero(sub == k)[0])
+        sigma = float(np.sqrt(max(cov[kk, kk], 0.0)))
+        epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
+        out[names[j]] = {"offset_s": float(x[kk]), "sigma_s": sigma, "epochs": epochs,
+                         "residual_sigma_px": float("nan"), "determined": bool(sigma <= MAX_SIGMA_S),
+                         "constant": True, "pairs": used[j]}
+    return out
 
 
 def merge_pairs(names: tuple[str, ...], results: list) -> Observations:

@@ -172,3 +172,39 @@ def test_where_the_reference_misses_a_person_the_others_see_one_epoch():
     in_gap = (ep.frame >= 30) & (ep.frame < 40)
     two = np.isin(ep.point_id, obs.point_id[obs.camera == 1]) & np.isin(ep.point_id, obs.point_id[obs.camera == 2])
     assert np.sum(in_gap & two) >= 9  # walker 1 in the gap: right and third together, no left row
+
+
+def _walker_tracks(rig, cam, offset_s, rng, fps=25.0, seconds=6.0, sigma_px=0.3):
+    """Two straight walkers crossing the courtyard diagonally; rows stamped k / fps, exposed at stamp + offset_s."""
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    t = np.arange(int(seconds * fps)) / fps
+    frames, stamps, ids, uv = [], [], [], []
+    for tid, (start, vel) in enumerate(walkers, start=1):
+        p, ok = rig.project(cam, np.asarray(start) + np.outer(t + offset_s, vel))
+        frames.append(np.arange(len(t))[ok])
+        stamps.append(t[ok])
+        ids.append(np.full(ok.sum(), tid))
+        uv.append(p[ok] + rng.normal(0, sigma_px, (ok.sum(), 2)))
+    uv = np.concatenate(uv)
+    return CameraTracks(cam, np.concatenate(frames), np.concatenate(stamps), np.concatenate(ids), uv,
+                        np.broadcast_to(sigma_px**2 * np.eye(2), (len(uv), 2, 2)))
+
+
+def test_every_cameras_clock_offset_from_the_network_of_pairs():
+    """Each pair of cameras measures the difference of their offsets; the offsets against the first camera are
+    their weighted least-squares solution (right +37 ms, third −61 ms), within 5 ms and 2 σ, each from both of
+    its pairs."""
+    rig = _three_camera_rig()
+    rng = np.random.default_rng(5)
+    true = {"right": 0.037, "third": -0.061}
+    tracks = [_walker_tracks(rig, "left", 0.0, rng), _walker_tracks(rig, "right", true["right"], rng),
+              _walker_tracks(rig, "third", true["third"], rng)]
+    stereos = [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")]
+    _, summary = associate_cameras(tracks, stereos, None, estimate_clock=True)
+    for name, offset in true.items():
+        clock = summary["clocks"][name]
+        assert clock["determined"] and len(clock["pairs"]) == 2, (name, clock)
+        assert abs(clock["offset_s"] - offset) < 0.005 and abs(clock["offset_s"] - offset) <= 2 * clock["sigma_s"]
+    assert summary["clock"] == summary["clocks"]["right"]
+    _, fixed = associate_cameras(tracks, stereos, None, estimate_clock=[False, False])
+    assert fixed["clocks"] == {"right": None, "third": None}
