@@ -178,3 +178,26 @@ def observe(
                 rows.append((cam, int(tr.frame[j]), t, pid, "target", uv[j, 0], uv[j, 1], sigma_target_px))
     return Observations.from_rows(CAMERAS, rows)
 
+
+def straight_walk(t_s: np.ndarray, start_m, velocity_m_s) -> np.ndarray:
+    """(N, 3) ENU positions (m) of a walker at ``start_m`` moving at ``velocity_m_s`` at times ``t_s``."""
+    return np.asarray(start_m, float) + np.outer(t_s, velocity_m_s)
+
+
+def walker_tracks(rig: SyntheticRig, cam: str, walkers, offset_s: float, rng, fps: float = 25.0,
+                  seconds: float = 6.0, sigma_px: float = 0.3):
+    """One camera's tracks (``CameraTracks``) of straight ``walkers`` ((start, velocity) each; track ids 1, 2, …):
+    rows stamped k / fps, the camera exposing at stamp + ``offset_s``, pixel noise σ ``sigma_px``."""
+    from photogrammetry.association import CameraTracks
+
+    t = np.arange(int(seconds * fps)) / fps
+    frames, stamps, ids, uv = [], [], [], []
+    for tid, (start, vel) in enumerate(walkers, start=1):
+        p, ok = rig.project(cam, straight_walk(t + offset_s, start, vel))
+        frames.append(np.arange(len(t))[ok])
+        stamps.append(t[ok])
+        ids.append(np.full(ok.sum(), tid))
+        uv.append(p[ok] + rng.normal(0, sigma_px, (ok.sum(), 2)))
+    uv = np.concatenate(uv)
+    return CameraTracks(cam, np.concatenate(frames), np.concatenate(stamps), np.concatenate(ids), uv,
+                        np.broadcast_to(sigma_px**2 * np.eye(2), (len(uv), 2, 2)))

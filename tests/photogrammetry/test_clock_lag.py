@@ -18,28 +18,14 @@ from photogrammetry.association import CameraTracks
 from photogrammetry.observe.clock_lag import estimate_clock_offset
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _synthetic_rig import make_rig  # noqa: E402
+from _synthetic_rig import make_rig, straight_walk, walker_tracks  # noqa: E402
 
 FPS = 25.0
 
 
-def _walk(t, start, velocity):
-    return np.asarray(start, float) + np.outer(t, velocity)
-
-
 def _tracks(rig, cam, walkers, offset_s, rng, sigma_px=0.3):
     """Rows stamped k / FPS; the camera exposes at stamp + offset_s."""
-    t = np.arange(int(6 * FPS)) / FPS
-    frames, stamps, ids, uv = [], [], [], []
-    for tid, (start, vel) in enumerate(walkers, start=1):
-        p, ok = rig.project(cam, _walk(t + offset_s, start, vel))
-        frames.append(np.arange(len(t))[ok])
-        stamps.append(t[ok])
-        ids.append(np.full(ok.sum(), tid))
-        uv.append(p[ok] + rng.normal(0, sigma_px, (ok.sum(), 2)))
-    uv = np.concatenate(uv)
-    return CameraTracks(cam, np.concatenate(frames), np.concatenate(stamps), np.concatenate(ids), uv,
-                        np.broadcast_to(sigma_px**2 * np.eye(2), (len(uv), 2, 2)))
+    return walker_tracks(rig, cam, walkers, offset_s, rng, FPS, 6.0, sigma_px)
 
 
 @pytest.mark.parametrize("offset_s", [0.037, -0.061, 0.0])
@@ -87,7 +73,7 @@ def test_a_dropped_frame_half_way_makes_the_offset_not_constant_and_undetermined
     uv = right.uv_px.copy()
     for tid, (start, vel) in enumerate(walkers, start=1):
         rows = late & (right.track_id == tid)
-        uv[rows] = rig.project("right", _walk(right.t_s[rows] + 0.02 + 1 / FPS, start, vel))[0]
+        uv[rows] = rig.project("right", straight_walk(right.t_s[rows] + 0.02 + 1 / FPS, start, vel))[0]
     dropped = CameraTracks("right", right.frame, right.t_s, right.track_id, uv, right.cov_px2)
     est = estimate_clock_offset(left, dropped, rig.stereo, [(1, 1), (2, 2)])
     assert not est.determined and not est.constant

@@ -23,7 +23,7 @@ from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.poses import invert
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _synthetic_rig import _T_cam_world, make_rig, observe  # noqa: E402
+from _synthetic_rig import _T_cam_world, make_rig, observe, walker_tracks  # noqa: E402
 
 
 def _three_camera_rig(n_epochs=80, seed=4):
@@ -174,20 +174,7 @@ def test_where_the_reference_misses_a_person_the_others_see_one_epoch():
     assert np.sum(in_gap & two) >= 9  # walker 1 in the gap: right and third together, no left row
 
 
-def _walker_tracks(rig, cam, offset_s, rng, fps=25.0, seconds=6.0, sigma_px=0.3):
-    """Two straight walkers crossing the courtyard diagonally; rows stamped k / fps, exposed at stamp + offset_s."""
-    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
-    t = np.arange(int(seconds * fps)) / fps
-    frames, stamps, ids, uv = [], [], [], []
-    for tid, (start, vel) in enumerate(walkers, start=1):
-        p, ok = rig.project(cam, np.asarray(start) + np.outer(t + offset_s, vel))
-        frames.append(np.arange(len(t))[ok])
-        stamps.append(t[ok])
-        ids.append(np.full(ok.sum(), tid))
-        uv.append(p[ok] + rng.normal(0, sigma_px, (ok.sum(), 2)))
-    uv = np.concatenate(uv)
-    return CameraTracks(cam, np.concatenate(frames), np.concatenate(stamps), np.concatenate(ids), uv,
-                        np.broadcast_to(sigma_px**2 * np.eye(2), (len(uv), 2, 2)))
+WALKERS = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]  # crossing diagonally
 
 
 def test_every_cameras_clock_offset_from_the_network_of_pairs():
@@ -197,8 +184,8 @@ def test_every_cameras_clock_offset_from_the_network_of_pairs():
     rig = _three_camera_rig()
     rng = np.random.default_rng(5)
     true = {"right": 0.037, "third": -0.061}
-    tracks = [_walker_tracks(rig, "left", 0.0, rng), _walker_tracks(rig, "right", true["right"], rng),
-              _walker_tracks(rig, "third", true["third"], rng)]
+    tracks = [walker_tracks(rig, "left", WALKERS, 0.0, rng), walker_tracks(rig, "right", WALKERS, true["right"], rng),
+              walker_tracks(rig, "third", WALKERS, true["third"], rng)]
     stereos = [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")]
     _, summary = associate_cameras(tracks, stereos, None, estimate_clock=True)
     for name, offset in true.items():
