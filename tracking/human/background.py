@@ -501,8 +501,7 @@ class SaliencyGMMBackground:
         if self.frames_seen % k:
             return  # learn on every k-th frame only, at k times the rate (the model changes slowly)
         if hold_coarse is not None and hold_coarse.any():
-            feed = coarse_in.copy()
-            np.copyto(feed, self._bg_coarse, where=hold_coarse[..., None])
+            feed = cv2.copyTo(self._bg_coarse, hold_coarse.view(np.uint8), coarse_in.copy())
         else:
             feed = coarse_in
         self._mog.apply(feed, learningRate=min(1.0, k / s.history_frames))
@@ -545,7 +544,7 @@ class SaliencyGMMBackground:
         cv2.accumulateWeighted(frame_bgr, self._bg_fine, rate)
         for sl, old, ex in saved:
             full = cv2.resize(ex, (ex.shape[1] * cs, ex.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
-            np.copyto(self._bg_fine[sl], old, where=full[..., None] > 0)
+            cv2.copyTo(old, full, self._bg_fine[sl])  # in place: the slice is a view of the background
 
     def background_fine(self) -> np.ndarray:
         """(H, W, 3) uint8 current full-resolution background image (for overlays and checks)."""

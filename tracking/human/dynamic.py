@@ -84,8 +84,7 @@ class SampleHistory:
             raise InputError(f"SampleHistory: frames must be {self._lo.shape[1:]}, got {coarse_bgr.shape}")
         sample = coarse_bgr
         if held is not None and held.any():
-            sample = coarse_bgr.copy()
-            np.copyto(sample, background_bgr, where=held[..., None])
+            sample = cv2.copyTo(background_bgr, held.view(np.uint8), coarse_bgr.copy())
         k = self._count % s.n_samples
         if dynamic is None:
             self._dynamic[k] = False
@@ -109,13 +108,17 @@ class SampleHistory:
         n = self.size
         if n < self.settings.min_matches:
             return np.zeros((h, w), bool)
-        cur = coarse_bgr[y:y + h, x:x + w][None]
+        cur = np.ascontiguousarray(coarse_bgr[y:y + h, x:x + w])
         lo = self._lo[:n, y:y + h, x:x + w]
-        ok = ((cur >= lo) & (cur <= self._hi[:n, y:y + h, x:x + w])).all(axis=3)
-        if dynamic_only:  # samples of dynamic background vary by definition
-            ok &= self._dynamic[:n, y:y + h, x:x + w]
-            return ok.sum(axis=0) >= self.settings.min_matches
-        out = ok.sum(axis=0) >= self.settings.min_matches
+        count = np.zeros((h, w), np.uint8)
+        for k in range(n):  # inRange: every channel within the sample's range (255), per sample
+            ok = cv2.inRange(cur, lo[k], self._hi[k, y:y + h, x:x + w])
+            if dynamic_only:  # samples of dynamic background vary by definition
+                ok &= self._dynamic[k, y:y + h, x:x + w].view(np.uint8)
+            count += ok & 1
+        out = count >= self.settings.min_matches
+        if dynamic_only:
+            return out
         if out.any():  # only where the samples themselves vary: a static background that matches is camouflage
             spread = (lo.max(axis=0).astype(np.int16) - lo.min(axis=0)).max(axis=2)
             out &= spread >= self.settings.min_spread

@@ -66,10 +66,14 @@ class ShadowModel:
         cand &= cv2.compare(weight, 0.0, cv2.CMP_GT)
         if not cv2.countNonZero(cand):
             return
+        # the chromaticity change only in the candidates' box (the rest of the region holds no candidate)
+        cx, cy, cw, ch = cv2.boundingRect(cand)
+        cb = np.s_[cy:cy + ch, cx:cx + cw]
         with np.errstate(divide="ignore", invalid="ignore"):  # black pixels (isum 0) are no candidates
-            chroma = cv2.transform(cv2.absdiff(img * (1.0 / isum)[..., None], ref * (1.0 / rsum)[..., None]),
-                                   np.ones((1, 3), np.float32))
-        shadow = cand & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
+            chroma = cv2.transform(cv2.absdiff(img[cb] * (1.0 / isum[cb])[..., None],
+                                               ref[cb] * (1.0 / rsum[cb])[..., None]), np.ones((1, 3), np.float32))
+        shadow = np.zeros_like(cand)
+        shadow[cb] = cand[cb] & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
         # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
         if s.shadow_texture_min_ncc > 0 and (self._ratio is None or self._calls % 8 == 0):
             # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it.
@@ -100,14 +104,14 @@ class ShadowModel:
                 # a person's cast shadow lies on the ground at their feet: shadow-like regions whose lowest
                 # row is in the upper part of the foreground (hair, a shaded face) are the person
                 solid = cv2.compare(weight, 0.5, cv2.CMP_GE)
-                rows_obj = np.flatnonzero(cv2.reduce(solid & ~shadow, 1, cv2.REDUCE_MAX).ravel())
-                rows_all = np.flatnonzero(cv2.reduce(solid, 1, cv2.REDUCE_MAX).ravel())
-                if len(rows_obj):
-                    top = rows_obj[0]
-                    low = top + s.shadow_min_depth * (rows_all[-1] - top)
+                _, top, _, n_obj = cv2.boundingRect(solid & ~shadow)  # the object's rows (first and count)
+                if n_obj:
+                    _, top_all, _, n_all = cv2.boundingRect(solid)
+                    low = top + s.shadow_min_depth * (top_all + n_all - 1 - top)
                     keep &= stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT] - 1 >= low
                 keep[0] = False
-                shadow = keep.view(np.uint8)[lab]
+                if not keep[1:].all():
+                    shadow = keep.view(np.uint8)[lab]
         weight[shadow > 0] = 0.0
 
     def learn(self, ratios: np.ndarray) -> None:

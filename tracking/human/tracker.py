@@ -160,6 +160,7 @@ class HumanTracker:
         self.person_size = person_size if person_size is not None else PersonSizeModel(self.settings.person_size)
         self._source0 = self.person_size.next_source  # this tracker's people are other sources than earlier ones
         self._prev_image: np.ndarray | None = None
+        self._prev_gray: np.ndarray | None = None  # the last frame's grey image for LK, when it was computed
         self._clean_boxes: dict[int, tuple[np.ndarray, float]] = {}
         self._lost_reported: set[int] = set()
         self._pending: dict[int, list[tuple[TrackRow, float, bool]]] = {}  # tentative tracks' (row, area, clipped)
@@ -377,9 +378,12 @@ class HumanTracker:
             det = det.select(np.array([self._plausible(det, i) for i in range(len(det))], dtype=bool))
         need = [i for i in range(len(det)) if not self._inside_established(det.centroid_px[i])]
         motions = [NO_MOTION] * len(det)
+        gray = None
         if need and self._prev_image is not None:
-            prev_gray, gray = (downscale(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), s.motion_scale)
-                               for im in (self._prev_image, image))
+            prev_gray = self._prev_gray  # the last frame's, when it was computed there
+            if prev_gray is None:
+                prev_gray = downscale(cv2.cvtColor(self._prev_image, cv2.COLOR_BGR2GRAY), s.motion_scale)
+            gray = downscale(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), s.motion_scale)
             for i in need:
                 motions[i] = self._motion(prev_gray, gray, det.masks[i])
         persons = [False] * len(det)
@@ -398,7 +402,7 @@ class HumanTracker:
                 self.person_size.add(det.bbox_xywh_px[t.detection_index], self._source0 + t.key,
                                      det.area_px[t.detection_index])
         self.background.update(image, self._hold_mask(tracks))
-        self._prev_image = image
+        self._prev_image, self._prev_gray = image, gray
         return FrameResult(rows=rows, detections=det, coarse=fg)
 
     def _split(self, mask: BlobMask, score: float, clips: tuple[bool, bool, bool, bool]) -> list[tuple]:
