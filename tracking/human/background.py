@@ -28,7 +28,7 @@ import numpy as np
 from tracking.errors import InputError
 from tracking.human.boxes import overlaps
 from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
-from tracking.human.imaging import components8, downscale
+from tracking.human.imaging import channel_max, components8, downscale, median
 from tracking.human.shadows import ShadowModel
 
 
@@ -371,10 +371,10 @@ class SaliencyGMMBackground:
         if cv2.countNonZero(ok.view(np.uint8)) < 50:
             return 1.0
         ratio = cur[ok].astype(np.float32) / ref[ok]
-        gain = float(np.median(ratio))
+        gain = median(ratio)
         # ignore pixels far from the global gain (foreground) and re-estimate
         near = np.abs(ratio - gain) < 0.15 * gain
-        return float(np.median(ratio[near])) if near.sum() > 50 else gain
+        return median(ratio[near]) if near.sum() > 50 else gain
 
     def _gain_field(self, small: np.ndarray, gain: float) -> np.ndarray | None:
         """Smooth brightness ratio of the frame against the background, (h, w) float32 at the coarse level, or None
@@ -410,8 +410,7 @@ class SaliencyGMMBackground:
         return np.ascontiguousarray(field[:small.shape[0], :small.shape[1]])
 
     def _difference_saliency(self, coarse_in: np.ndarray) -> np.ndarray:
-        b, g, r = cv2.split(cv2.absdiff(coarse_in, self._bg_coarse))
-        diff = cv2.max(cv2.max(b, g), r)
+        diff = np.ascontiguousarray(channel_max(cv2.absdiff(coarse_in, self._bg_coarse)))
         ok, sal = self._saliency.computeSaliency(diff)
         if not ok:
             return np.ones(diff.shape, np.float32)
@@ -446,11 +445,11 @@ class SaliencyGMMBackground:
         gmap = (_gain_plane(ratio[::2, ::2], quiet | (cm[::2, ::2] == 127), (h, w))
                 if enough and self._field_seen else None)
         if gmap is None:
-            gain = float(np.median(ratio[::2, ::2][quiet])) if enough else self._gain
+            gain = median(ratio[::2, ::2][quiet]) if enough else self._gain
         else:  # brightness changes across the region (the soft edge of a cloud shadow)
             gain = gmap
         diff, ref_g = self._difference(img, ref, gain)
-        noise = 1.4826 * float(np.median(diff[::2, ::2][quiet])) if enough else 2.0
+        noise = 1.4826 * median(diff[::2, ::2][quiet]) if enough else 2.0
         # what a plane misses (a cloud shadow's edge across a wall and the ground) inflates the noise estimate and so
         # the threshold, losing the person: patches of the region follow their own gain when that at least halves
         # the noise estimate (the miss, not the pixels' noise or the texture of swaying vegetation, sets it then)
@@ -459,7 +458,7 @@ class SaliencyGMMBackground:
         if corr is not None:
             gain_c = corr * gain
             diff_c, ref_c = self._difference(img, ref, gain_c)
-            noise_c = 1.4826 * float(np.median(diff_c[::2, ::2][quiet]))
+            noise_c = 1.4826 * median(diff_c[::2, ::2][quiet])
             if noise_c < 0.5 * noise:
                 gain, gmap, diff, ref_g, noise = gain_c, gain_c, diff_c, ref_c, noise_c
         tau = max(s.fine_k_sigma * noise, s.fine_min_diff)
@@ -475,8 +474,7 @@ class SaliencyGMMBackground:
         """Largest absolute channel difference (h, w) float32 of a region's frame (h, w, 3) and its background
         (h, w, 3) times ``gain`` (a number or (h, w)), and that gain-corrected background (h, w, 3) float32."""
         ref_g = ref * gain if np.ndim(gain) == 0 else ref * gain[..., None]
-        b, g, r = cv2.split(cv2.absdiff(img, ref_g))
-        return cv2.max(cv2.max(b, g), r), ref_g
+        return channel_max(cv2.absdiff(img, ref_g)), ref_g
 
     @property
     def shadow_ratio(self) -> float | None:

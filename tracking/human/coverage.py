@@ -43,7 +43,8 @@ def rim_coverage(image: np.ndarray, background: np.ndarray, inside: np.ndarray, 
         return out
     k = (window_px, window_px)
     den = cv2.blur(out, k)[ys, xs]
-    F = cv2.blur(image * out[..., None], k)[ys, xs] / np.maximum(den, 1e-6)[:, None]
+    masked = cv2.copyTo(image, (inside > 0).view(np.uint8))  # image × out, without a broadcast product
+    F = cv2.blur(masked, k)[ys, xs] / np.maximum(den, 1e-6)[:, None]
     B = background[ys, xs]
     FB = F - B
     n2 = (FB * FB).sum(axis=1)

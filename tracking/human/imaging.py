@@ -1,4 +1,5 @@
-"""Small image helpers shared by the human tracker's modules: connected components and pyramid downscaling."""
+"""Small image helpers shared by the human tracker's modules: connected components, pyramid downscaling, the largest
+channel and the median of a sample."""
 
 from __future__ import annotations
 
@@ -21,3 +22,20 @@ def downscale(image: np.ndarray, scale: int) -> np.ndarray:
         out = cv2.resize(out, (out.shape[1] // 2, out.shape[0] // 2), interpolation=cv2.INTER_AREA)
         scale //= 2
     return out
+
+
+def channel_max(image: np.ndarray) -> np.ndarray:
+    """(h, w) largest channel of an (h, w, 3) image (same values as ``image.max(axis=2)``, several times faster)."""
+    return np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2])
+
+
+def median(values: np.ndarray) -> float:
+    """Median of a non-empty 1-D sample without NaN, the same number as ``np.median`` (the mean of the two middle
+    values of an even count, in the sample's dtype) by a partial sort only: np.median's overhead is most of its cost
+    on the few thousand values of a region."""
+    n = len(values)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(values, k)[k])
+    part = np.partition(values, (k - 1, k))
+    return float((part[k - 1] + part[k]) / 2)

@@ -70,8 +70,11 @@ class ShadowModel:
         cx, cy, cw, ch = cv2.boundingRect(cand)
         cb = np.s_[cy:cy + ch, cx:cx + cw]
         with np.errstate(divide="ignore", invalid="ignore"):  # black pixels (isum 0) are no candidates
-            chroma = cv2.transform(cv2.absdiff(img[cb] * (1.0 / isum[cb])[..., None],
-                                               ref[cb] * (1.0 / rsum[cb])[..., None]), np.ones((1, 3), np.float32))
+            inv_i, inv_r = 1.0 / isum[cb], 1.0 / rsum[cb]
+            im, bg = img[cb], ref[cb]
+            # channel by channel (strided planes): a per-pixel factor broadcast over 3 channels is several times slower
+            d0, d1, d2 = (np.abs(im[..., c] * inv_i - bg[..., c] * inv_r) for c in range(3))
+            chroma = (d0 + d1) + d2
         shadow = np.zeros_like(cand)
         shadow[cb] = cand[cb] & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
         # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
