@@ -120,12 +120,14 @@ class Detections:
                           np.zeros((0, 2, 2)), np.zeros(0, bool))
 
     def select(self, keep: np.ndarray) -> Detections:
-        """The detections at the given indices or boolean mask."""
+        """The detections at the given indices or boolean mask (rows of validated arrays: not validated again)."""
         idx = np.arange(len(self))[keep]
-        return Detections(self.bbox_xywh_px[idx], self.centroid_px[idx], self.moments_px2[idx],
-                          self.area_px[idx], self.score[idx], self.cov_px2[idx], self.clipped[idx],
-                          tuple(self.masks[i] for i in idx) if self.masks else (), self.head_px[idx],
-                          self.head_cov_px2[idx])
+        out = object.__new__(Detections)
+        for name in ("bbox_xywh_px", "centroid_px", "moments_px2", "area_px", "score", "cov_px2", "clipped",
+                     "head_px", "head_cov_px2"):
+            object.__setattr__(out, name, getattr(self, name)[idx])
+        object.__setattr__(out, "masks", tuple(self.masks[i] for i in idx) if self.masks else ())
+        return out
 
 
 def measure_blob(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = False, clip_right: bool = False,
@@ -190,10 +192,10 @@ def measure_head(mask: BlobMask, *, clip_left: bool = False, clip_top: bool = Fa
     nan = (np.full(2, np.nan), np.full((2, 2), np.nan))
     w = np.ascontiguousarray(mask.weights, dtype=np.float32)
     binary = w >= 0.5
-    rows = np.flatnonzero(binary.any(axis=1))
-    if clip_top or len(rows) == 0:
+    _, top, _, rows = cv2.boundingRect(binary.view(np.uint8))  # the first row and the count of rows
+    if clip_top or rows == 0:
         return nan
-    top, bottom = int(rows[0]), int(rows[-1])
+    bottom = top + rows - 1
     n_head = max(2, int(round(HEAD_FRACTION * (bottom - top + 1))))
     cols = np.flatnonzero(binary[top:top + n_head].any(axis=0))
     if (clip_left and cols[0] == 0) or (clip_right and cols[-1] == w.shape[1] - 1):

@@ -66,15 +66,19 @@ class ShadowModel:
         cand &= cv2.compare(weight, 0.0, cv2.CMP_GT)
         if not cv2.countNonZero(cand):
             return
-        # the chromaticity change only in the candidates' box (the rest of the region holds no candidate)
+        # the chromaticity change only in the candidates' box (the rest of the region holds no candidate), channel by
+        # channel into preallocated planes: a per-pixel factor broadcast over 3 channels is several times slower
         cx, cy, cw, ch = cv2.boundingRect(cand)
         cb = np.s_[cy:cy + ch, cx:cx + cw]
         with np.errstate(divide="ignore", invalid="ignore"):  # black pixels (isum 0) are no candidates
             inv_i, inv_r = 1.0 / isum[cb], 1.0 / rsum[cb]
             im, bg = img[cb], ref[cb]
-            # channel by channel (strided planes): a per-pixel factor broadcast over 3 channels is several times slower
-            d0, d1, d2 = (np.abs(im[..., c] * inv_i - bg[..., c] * inv_r) for c in range(3))
-            chroma = (d0 + d1) + d2
+            chroma, part, tmp = np.zeros_like(inv_i), np.empty_like(inv_i), np.empty_like(inv_i)
+            for c in range(3):  # chroma = sum over c of |I_c / sum(I) - B_c / sum(B)|
+                np.multiply(im[..., c], inv_i, out=part)
+                np.multiply(bg[..., c], inv_r, out=tmp)
+                part -= tmp
+                chroma += np.abs(part, out=part)
         shadow = np.zeros_like(cand)
         shadow[cb] = cand[cb] & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
         # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
@@ -113,7 +117,11 @@ class ShadowModel:
                     low = top + s.shadow_min_depth * (top_all + n_all - 1 - top)
                     keep &= stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT] - 1 >= low
                 keep[0] = False
-                if not keep[1:].all():
+                dropped = np.flatnonzero(~keep[1:]) + 1
+                if 0 < len(dropped) <= 4:  # a few components dropped: clear them (cheaper than a lookup of all labels)
+                    for d in dropped:
+                        shadow[lab == d] = 0
+                elif len(dropped):
                     shadow = keep.view(np.uint8)[lab]
         weight[shadow > 0] = 0.0
 
