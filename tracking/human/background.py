@@ -28,7 +28,7 @@ import numpy as np
 from tracking.errors import InputError
 from tracking.human.boxes import overlaps
 from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
-from tracking.human.imaging import channel_max, components8, downscale, median
+from tracking.human.imaging import channel_max, components8, downscale, median, nanmedian_rows
 from tracking.human.shadows import ShadowModel
 
 
@@ -165,10 +165,10 @@ def _gain_plane(ratio: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int])
         ys, xs = ys[pick], xs[pick]
     r = ratio[ys, xs].astype(np.float64)
     A = np.column_stack([np.ones(len(r)), xs * 2.0, ys * 2.0])
-    coef = np.array([np.median(r), 0.0, 0.0])  # start from the median: a cast shadow is a far outlier of it
+    coef = np.array([median(r), 0.0, 0.0])  # start from the median: a cast shadow is a far outlier of it
     for _ in range(3):  # least squares on the inliers of the last fit (not foreground the coarse model missed)
         res = r - A @ coef
-        mad = 1.4826 * float(np.median(np.abs(res)))
+        mad = 1.4826 * median(np.abs(res))
         keep = np.abs(res) <= max(3.0 * mad, 0.01)
         if keep.sum() < 30:
             return None
@@ -198,7 +198,7 @@ def _residual_gain(rel: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int]
     if not ok.any():
         return None
     dev = np.zeros((ny, nx), np.float32)
-    dev[ok] = np.nanmedian(tiles[ok], axis=1) - 1.0
+    dev[ok] = nanmedian_rows(tiles[ok]) - 1.0
     if float(np.max(np.abs(dev))) < min_dev:
         return None
     have = ok.astype(np.float32)

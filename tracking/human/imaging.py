@@ -1,5 +1,5 @@
 """Small image helpers shared by the human tracker's modules: connected components, pyramid downscaling, the largest
-channel and the median of a sample."""
+channel and medians of samples."""
 
 from __future__ import annotations
 
@@ -39,3 +39,12 @@ def median(values: np.ndarray) -> float:
         return float(np.partition(values, k)[k])
     part = np.partition(values, (k - 1, k))
     return float((part[k - 1] + part[k]) / 2)
+
+
+def nanmedian_rows(values: np.ndarray) -> np.ndarray:
+    """Median of each row's non-NaN values of an (n, m) float array, every row holding at least one: the same numbers
+    as ``np.nanmedian(values, axis=1)`` (in the array's dtype) by one sort, without its masked-array path."""
+    ordered = np.sort(values, axis=1)  # NaN last
+    count = np.count_nonzero(~np.isnan(values), axis=1)
+    rows = np.arange(len(values))
+    return (ordered[rows, (count - 1) // 2] + ordered[rows, count // 2]) / 2

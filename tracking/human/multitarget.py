@@ -181,8 +181,8 @@ class MultiTargetTracker:
             q = (self.settings.speed_change_heights_s * max(float(tr.full_wh_px[1]), float(tr.bbox_xywh_px[3]))) ** 2
             G = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
         Q = np.zeros((4, 4))
-        Q[np.ix_([0, 2], [0, 2])] = G
-        Q[np.ix_([1, 3], [1, 3])] = G
+        Q[0::2, 0::2] = G  # the (u, du) block
+        Q[1::2, 1::2] = G  # the (v, dv) block
         tr.x = F @ tr.x
         tr.P = F @ tr.P @ F.T + Q
         tr.bbox_xywh_px = tr.bbox_xywh_px + np.array([tr.x[2] * dt, tr.x[3] * dt, 0, 0])
