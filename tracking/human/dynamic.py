@@ -108,13 +108,19 @@ class SampleHistory:
         n = self.size
         if n < self.settings.min_matches:
             return np.zeros((h, w), bool)
+        samples = range(n)
+        if dynamic_only:  # samples of dynamic background vary by definition: only those with some in the box count
+            dyn = self._dynamic[:n, y:y + h, x:x + w]
+            samples = [k for k in samples if dyn[k].any()]
+            if len(samples) < self.settings.min_matches:
+                return np.zeros((h, w), bool)
         cur = np.ascontiguousarray(coarse_bgr[y:y + h, x:x + w])
         lo = self._lo[:n, y:y + h, x:x + w]
         count = np.zeros((h, w), np.uint8)
-        for k in range(n):  # inRange: every channel within the sample's range (255), per sample
+        for k in samples:  # inRange: every channel within the sample's range (255), per sample
             ok = cv2.inRange(cur, lo[k], self._hi[k, y:y + h, x:x + w])
-            if dynamic_only:  # samples of dynamic background vary by definition
-                ok &= self._dynamic[k, y:y + h, x:x + w].view(np.uint8)
+            if dynamic_only:
+                ok &= dyn[k].view(np.uint8)
             count += ok & 1
         out = count >= self.settings.min_matches
         if dynamic_only:

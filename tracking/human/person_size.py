@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tracking.human.detections import BlobMask
+from tracking.human.imaging import median
 
 
 @dataclass(frozen=True)
@@ -120,20 +121,20 @@ class PersonSizeModel:
         v, h, w = self._v[:m], self._h[:m], self._w[:m]
         A = np.stack([np.ones(m), v], axis=1)
         wt = np.ones(m)
-        coef = np.array([np.median(h), 0.0])
+        coef = np.array([median(h), 0.0])
         for _ in range(10):  # IRLS with Tukey's biweight, c = 4.685 robust σ
             sw = np.sqrt(wt)
             coef, *_ = np.linalg.lstsq(A * sw[:, None], h * sw, rcond=None)
             r = h - A @ coef
-            s = 1.4826 * np.median(np.abs(r - np.median(r))) + 1e-6
+            s = 1.4826 * median(np.abs(r - median(r))) + 1e-6
             u = r / (4.685 * s)
             wt = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0)
             if wt.sum() < 3:
                 break
         self.coef = (float(coef[0]), float(coef[1]))
         ratio = w / h
-        self.width_ratio = float(np.median(ratio))
-        self.width_ratio_sigma = float(1.4826 * np.median(np.abs(ratio - self.width_ratio)))
+        self.width_ratio = float(median(ratio))
+        self.width_ratio_sigma = float(1.4826 * median(np.abs(ratio - self.width_ratio)))
         self.height_sigma_px = float(s)
         inl = wt > 0
         he = A @ coef
@@ -141,8 +142,8 @@ class PersonSizeModel:
             ar = self._a[:m] / (self.width_ratio * he**2)
         ar = ar[inl & np.isfinite(ar) & (he > 0)]
         if len(ar) >= 3:
-            self.area_ratio = float(np.median(ar))
-            self.area_ratio_sigma = float(1.4826 * np.median(np.abs(ar - self.area_ratio)))
+            self.area_ratio = float(median(ar))
+            self.area_ratio_sigma = float(1.4826 * median(np.abs(ar - self.area_ratio)))
         src = self._src[:m][inl]
         n_eff = len(np.unique(src[src >= 0])) + int(np.count_nonzero(src < 0))
         if inl.sum() >= 3 and n_eff >= 2:
