@@ -5,7 +5,9 @@ when the data folder is absent. Scored with ``tracking.mot`` (``motrics``) at bo
 boxes of frames 0-399 (the only truth boxes in the folder; the rest of the sequence is kept apart as a test).
 
 Both trackers read the same H.264 file with OpenCV limited to one thread; frames/s include decoding (and, for
-stereotrack, the background bootstrap ``track_video`` does: reading and median of 15 frames).
+stereotrack, what ``track_video`` pays once: the background bootstrap, reading and median of 15 frames, and the size
+warm-up pass), by wall time and by CPU time (``time.process_time``: one core's worth, what a shared, loaded machine
+does not distort as much as wall time); the ratio row compares the two trackers of the same run.
 
 The baseline (:class:`PlainMog2Tracker`, the "40-line script" of MEASURED.md and issue 14): MOG2 with shadow
 detection (shadow pixels dropped), opening 3x3 then dilation 3 px wide x 5 px tall, connected components that
@@ -47,21 +49,21 @@ def read_truth(path: Path, stop: int | None = None) -> BoxTrack:
     return BoxTrack(a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2:6])
 
 
-def run_baseline(video: Path, frames: int) -> tuple[BoxTrack, float]:
-    """Baseline boxes of frames [0, frames) and frames/s including decode."""
-    t0 = time.perf_counter()
+def run_baseline(video: Path, frames: int) -> tuple[BoxTrack, float, float]:
+    """Baseline boxes of frames [0, frames) and frames/s including decode, by wall time and by CPU time."""
+    t0, c0 = time.perf_counter(), time.process_time()
     boxes, n = run_plain_mog2(video, stop=frames)
-    return boxes, n / (time.perf_counter() - t0)
+    return boxes, n / (time.perf_counter() - t0), n / (time.process_time() - c0)
 
 
 def run_stereotrack(video: Path, frames: int, settings: HumanTrackerSettings | None = None,
-                    states: tuple[str, ...] = ("confirmed", "coasting")) -> tuple[BoxTrack, float]:
+                    states: tuple[str, ...] = ("confirmed", "coasting")) -> tuple[BoxTrack, float, float]:
     """stereotrack's boxes (rows in ``states``, ``tracks_table_boxes``) of frames [0, frames) and frames/s including
-    decode + bootstrap."""
-    t0 = time.perf_counter()
+    decode, bootstrap and warm-up, by wall time and by CPU time."""
+    t0, c0 = time.perf_counter(), time.process_time()
     table, reader = track_video(video, settings, stop=frames)
-    fps = (reader.frames_read if hasattr(reader, "frames_read") else frames) / (time.perf_counter() - t0)
-    return tracks_table_boxes(table, states), fps
+    n = reader.frames_read if hasattr(reader, "frames_read") else frames
+    return tracks_table_boxes(table, states), n / (time.perf_counter() - t0), n / (time.process_time() - c0)
 
 
 def _before(boxes: BoxTrack, stop: int) -> BoxTrack:
@@ -69,9 +71,9 @@ def _before(boxes: BoxTrack, stop: int) -> BoxTrack:
     return BoxTrack(boxes.frame[keep], boxes.track_id[keep], boxes.xywh_px[keep])
 
 
-def _fmt(name: str, s: MotScore, fps: float) -> str:
+def _fmt(name: str, s: MotScore, fps: float, fps_cpu: float) -> str:
     return (f"{name:22s} {s.mota:6.3f} {s.idf1:6.3f} {s.hota:6.3f} {s.recall:6.3f} {s.precision:6.3f} "
-            f"{s.num_switches:5d} {fps:7.1f}")
+            f"{s.num_switches:5d} {fps:7.1f} {fps_cpu:7.1f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     cv2.setNumThreads(1)
     truth = read_truth(truth_path, stop=min(args.frames, TRAIN_FRAMES))
-    base_boxes, base_fps = run_baseline(video, args.frames)
-    ours_boxes, ours_fps = run_stereotrack(video, args.frames)
+    base_boxes, base_fps, base_cpu = run_baseline(video, args.frames)
+    ours_boxes, ours_fps, ours_cpu = run_stereotrack(video, args.frames)
     # only the frames that have truth boxes are scored (a longer run's later frames have none here: its boxes
     # there would all count as false positives); frames/s are over every frame run
     scored = min(args.frames, TRAIN_FRAMES)
@@ -95,14 +97,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"PETS S2.L1 View 001, frames 0-{args.frames - 1} run, frames 0-{scored - 1} scored (the boxes there), "
           "IoU >= 0.5, 1 thread")
     print(f"{'tracker':22s} {'MOTA':>6s} {'IDF1':>6s} {'HOTA':>6s} {'recall':>6s} {'prec':>6s} {'IDsw':>5s} "
-          f"{'fps':>7s}")
-    print(_fmt("plain MOG2 baseline", base, base_fps))
-    print(_fmt("stereotrack", ours, ours_fps))
+          f"{'fps':>7s} {'fps CPU':>7s}")
+    print(_fmt("plain MOG2 baseline", base, base_fps, base_cpu))
+    print(_fmt("stereotrack", ours, ours_fps, ours_cpu))
     ratio = [ours.mota / base.mota if base.mota else float("nan"), ours.idf1 / base.idf1, ours.hota / base.hota,
              ours.recall / base.recall, ours.precision / base.precision]
     sw = ours.num_switches / base.num_switches if base.num_switches else float("nan")
     print(f"{'ratio to baseline':22s} " + " ".join(f"{v:6.2f}" for v in ratio) + f" {sw:5.2f} "
-          f"{ours_fps / base_fps:7.2f}")
+          f"{ours_fps / base_fps:7.2f} {ours_cpu / base_cpu:7.2f}")
     return 0
 
 
