@@ -153,3 +153,20 @@ def test_umbra_is_the_darkest_substantial_mode():
         shadows.learn(np.concatenate([rng.normal(0.6, 0.01, 300), rng.normal(0.9, 0.01, 500),
                                                 rng.uniform(0.3, 0.5, 20)]))  # and a few dark objects
     assert shadows.ratio == pytest.approx(0.6, abs=0.01)
+
+
+@pytest.mark.parametrize("tint, removed", [((1.0, 1.0, 1.0), True), ((0.5, 1.0, 1.5), False)])
+def test_a_single_shadow_candidate_pixel_is_judged_by_its_chromaticity(tint, removed):
+    """The chromaticity test runs over the candidates' box only: a box of one pixel (which OpenCV's arithmetic would
+    take for a scalar) is a pixel like any other, a shadow when darkened without a colour change."""
+    h, w = 20, 30
+    ref = np.full((h, w, 3), 120.0, np.float32)
+    img = ref.copy()
+    img[7, 11] = 0.6 * ref[7, 11] * np.array(tint, np.float32)  # darker by 0.6 (the shadow range), tinted or not
+    weight = np.zeros((h, w), np.float32)
+    weight[5:10, 9:14] = 1.0
+    ones = np.ones((1, 3), np.float32)
+    isum, rsum = cv2.transform(img, ones), cv2.transform(ref, ones) + 1e-3
+    ShadowModel(BackgroundSettings(scale=4)).remove(weight, img, ref, isum, rsum, isum / rsum)
+    assert (weight[7, 11] == 0.0) == removed
+    assert weight[5:10, 9:14].sum() == 25.0 - removed

@@ -80,7 +80,8 @@ class ShadowModel:
                 part -= tmp
                 chroma += np.abs(part, out=part)
         shadow = np.zeros_like(cand)
-        shadow[cb] = cand[cb] & cv2.compare(chroma, s.shadow_chroma_max, cv2.CMP_LE)
+        # numpy's comparison, not cv2.compare: OpenCV takes a box of one pixel for a scalar
+        shadow[cb] = cand[cb] & (chroma <= s.shadow_chroma_max).view(np.uint8) * np.uint8(255)
         # the texture test teaches the umbra ratio; once learned it only refreshes it on every 8th call
         if s.shadow_texture_min_ncc > 0 and (self._ratio is None or self._calls % 8 == 0):
             # a cast shadow darkens the ground but keeps its texture; a dark object (shoes, hair) replaces it.
