@@ -28,16 +28,22 @@ def marked_person_geometry(control: list[ControlPoint], marks: Observations,
                            np.array([xyz[p] for p in m.point_id]).reshape(-1, 3), m.uv_px)
 
 
-def stereo_from_resection(control: list[ControlPoint], marks: Observations,
-                          calibrations: dict[str, Calibration], names: tuple[str, ...]) -> StereoCalibration:
-    """The relative pose of the cameras ``names[:2]`` from resecting each on its control marks (local ENU), when
-    no stereo calibration relates them; rms of the pair is not known (0)."""
+def resected_poses(control: list[ControlPoint], marks: Observations, calibrations: dict[str, Calibration],
+                   names: list[str]) -> dict[str, np.ndarray]:
+    """Camera name → T_cam_world (local ENU, m) of each of ``names`` resected once on its control marks."""
     xyz = {cp.id: cp.coords for cp in control}
-    poses = []
-    for name in names[:2]:
+    poses = {}
+    for name in names:
         m = marks.of_camera(name)
         T, rms = resect(calibrations[name].camera, np.array([xyz[p] for p in m.point_id]), m.uv_px)
         log.info("camera %s resected on %d control marks, RMS %.2f px", name, len(m), rms)
-        poses.append(T)
-    T_rl = poses[1] @ np.linalg.inv(poses[0])
-    return StereoCalibration(calibrations[names[0]], calibrations[names[1]], T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)
+        poses[name] = T
+    return poses
+
+
+def stereo_from_poses(first: Calibration, other: Calibration, T_first_world: np.ndarray,
+                      T_other_world: np.ndarray) -> StereoCalibration:
+    """The relative pose of two resected cameras as a StereoCalibration (``first`` its left camera), when no
+    stereo calibration relates them; rms of the pair is not known (0)."""
+    T_rl = T_other_world @ np.linalg.inv(T_first_world)
+    return StereoCalibration(first, other, T_rl[:3, :3], T_rl[:3, 3], rms_px=0.0)

@@ -63,21 +63,8 @@ def head_centre_observations(obs: Observations, stereo: StereoCalibration, geome
     names = (stereo.left.camera.name, stereo.right.camera.name)
     T_cam_left = {names[0]: np.eye(4), names[1]: stereo.T_right_left}
     depth, sigma_z, how = _depths(obs, stereo, geometry, T_cam_left)
-    uv = obs.uv_px.copy()
-    for c, name in enumerate(obs.camera_names):
-        rows = np.flatnonzero(obs.camera == c)
-        if len(rows):
-            cam = stereo.left.camera if name == names[0] else stereo.right.camera
-            uv[rows] = centre_pixels(cam, obs.uv_px[rows], depth[rows], radius_m)
-    shift = uv[:, 1] - obs.uv_px[:, 1]
-    var = (shift * radius_sigma_m / radius_m) ** 2 + (shift * sigma_z / depth) ** 2
-    cov = obs.cov_px2.copy()
-    cov[:, 1, 1] += var
-    out = Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, cov)
-    kinds, counts = np.unique(how, return_counts=True)
-    return out, {"rows": int(len(obs)), "radius_m": radius_m, "radius_sigma_m": radius_sigma_m,
-                 "median_shift_px": float(np.median(shift)), "depth_from": dict(zip(kinds.tolist(),
-                                                                                    counts.astype(int).tolist()))}
+    cameras = {names[0]: stereo.left.camera, names[1]: stereo.right.camera}
+    return _moved_to_centre(obs, cameras, depth, sigma_z, how, radius_m, radius_sigma_m)
 
 
 def head_centre_single_view(obs: Observations, camera, geometry: PersonGeometry,
@@ -85,31 +72,47 @@ def head_centre_single_view(obs: Observations, camera, geometry: PersonGeometry,
                             ) -> tuple[Observations, dict]:
     """As ``head_centre_observations`` for the rows of one camera with no second view (``obs``'s only
     camera, ``camera`` its model; world = ``geometry``'s, the camera at ``geometry.T_world_left``): every row's
-    depth is where its ray is ``HEAD_CENTRE_HEIGHT_M`` above the ground plane (σ as there: 15 % of it), else
-    the median of those depths."""
+    depth is the ground depth of ``_depths`` (σ 15 % of it), else the median of those depths (σ 50 %)."""
     if len(obs) == 0:
         return obs, {"rows": 0}
-    xy = camera.normalized_from_pixels(obs.uv_px)
-    R, o = geometry.T_world_left[:3, :3], geometry.T_world_left[:3, 3]
-    d = np.column_stack([xy, np.ones(len(xy))]) @ R.T  # ray direction per unit depth (world)
-    a, b, c = geometry.ground_plane
-    nrm = np.array([-a, -b, 1.0])
-    den = d @ nrm
-    with np.errstate(divide="ignore", invalid="ignore"):
-        depth = (c + HEAD_CENTRE_HEIGHT_M - float(nrm @ o)) / den
-    ok = np.isfinite(depth) & (depth > 0)
+    depth = ground_depths(camera, geometry.T_world_left, geometry.ground_plane, obs.uv_px)
+    ok = np.isfinite(depth)
     how = np.where(ok, "ground", "median")
     depth = np.where(ok, depth, float(np.median(depth[ok])) if ok.any() else 10.0)
-    uv = centre_pixels(camera, obs.uv_px, depth, radius_m)
-    shift = uv[:, 1] - obs.uv_px[:, 1]
     sigma_z = np.where(ok, 0.15, 0.5) * depth
+    return _moved_to_centre(obs, {camera.name: camera}, depth, sigma_z, how, radius_m, radius_sigma_m)
+
+
+def _moved_to_centre(obs: Observations, cameras: dict, depth: np.ndarray, sigma_z: np.ndarray, how: np.ndarray,
+                     radius_m: float, radius_sigma_m: float) -> tuple[Observations, dict]:
+    """The rows moved to the head centre's image at their depth (``centre_pixels``, ``cameras``: name → model),
+    the v variance grown by the correction's σ (the radius's spread and the depth's σ), and the summary."""
+    uv = obs.uv_px.copy()
+    for c, name in enumerate(obs.camera_names):
+        rows = np.flatnonzero(obs.camera == c)
+        if len(rows):
+            uv[rows] = centre_pixels(cameras[name], obs.uv_px[rows], depth[rows], radius_m)
+    shift = uv[:, 1] - obs.uv_px[:, 1]
     cov = obs.cov_px2.copy()
     cov[:, 1, 1] += (shift * radius_sigma_m / radius_m) ** 2 + (shift * sigma_z / depth) ** 2
     out = Observations(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, cov)
     kinds, counts = np.unique(how, return_counts=True)
     return out, {"rows": int(len(obs)), "radius_m": radius_m, "radius_sigma_m": radius_sigma_m,
-                 "median_shift_px": float(np.median(shift)),
-                 "depth_from": dict(zip(kinds.tolist(), counts.astype(int).tolist()))}
+                 "median_shift_px": float(np.median(shift)), "depth_from": dict(zip(kinds.tolist(),
+                                                                                    counts.astype(int).tolist()))}
+
+
+def ground_depths(camera, T_world_cam: np.ndarray, plane: tuple[float, float, float], uv_px: np.ndarray
+                  ) -> np.ndarray:
+    """(N,) depth (camera frame, m) at which each pixel's ray is ``HEAD_CENTRE_HEIGHT_M`` above the ground plane
+    ``u = a e + b n + c`` (world = the control points' frame), NaN where it never is in front of the camera."""
+    xy = camera.normalized_from_pixels(np.asarray(uv_px, float).reshape(-1, 2))
+    d = np.column_stack([xy, np.ones(len(xy))]) @ T_world_cam[:3, :3].T  # ray direction per unit depth (world)
+    a, b, c = plane
+    nrm = np.array([-a, -b, 1.0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (c + HEAD_CENTRE_HEIGHT_M - float(nrm @ T_world_cam[:3, 3])) / (d @ nrm)
+    return np.where(np.isfinite(lam) & (lam > 0), lam, np.nan)
 
 
 def centre_pixels(camera, top_px: np.ndarray, depth_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -176,14 +179,5 @@ def _ground_depth(obs: Observations, i: int, stereo: StereoCalibration, geometry
     """Depth (camera frame, m) at which row ``i``'s ray is ``HEAD_CENTRE_HEIGHT_M`` above the ground plane."""
     name = obs.camera_names[obs.camera[i]]
     cam = stereo.left.camera if name == stereo.left.camera.name else stereo.right.camera
-    xy = cam.normalized_from_pixels(obs.uv_px[i:i + 1])[0]
     T_world_cam = geometry.T_world_left @ invert(T_cam_left[name])
-    d = T_world_cam[:3, :3] @ np.array([xy[0], xy[1], 1.0])  # ray direction per unit depth
-    o = T_world_cam[:3, 3]
-    a, b, c = geometry.ground_plane
-    nrm = np.array([-a, -b, 1.0])
-    den = float(nrm @ d)
-    if abs(den) < 1e-9:
-        return float("nan")
-    lam = (c + HEAD_CENTRE_HEIGHT_M - float(nrm @ o)) / den
-    return float(lam) if lam > 0 else float("nan")
+    return float(ground_depths(cam, T_world_cam, geometry.ground_plane, obs.uv_px[i:i + 1])[0])

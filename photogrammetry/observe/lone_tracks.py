@@ -58,3 +58,18 @@ def lone_track_is_person(camera: CameraModel, T_world_cam: np.ndarray, geometry:
     outside = np.maximum(lo - H, 0.0) + np.maximum(H - hi, 0.0)
     fraction = float(np.mean(outside <= LONE_K_SIGMA * sigma))
     return fraction >= geometry.min_consistent_fraction, fraction, int(testable.sum())
+
+
+def lone_track_records(tracks, camera: CameraModel, T_world_cam: np.ndarray, geometry: PersonGeometry,
+                       skip: set[int] = frozenset()) -> list[dict]:
+    """One record per track of ``tracks`` (``association.CameraTracks`` with boxes) not in ``skip``: camera,
+    track, rows, testable rows, consistent fraction and whether it is a person (``lone_track_is_person``)."""
+    records = []
+    for tid in np.unique(tracks.track_id).tolist():
+        if tid in skip:
+            continue
+        rows = tracks.track_id == tid
+        person, fraction, n = lone_track_is_person(camera, T_world_cam, geometry, tracks.box_xywh_px[rows])
+        records.append({"camera": tracks.camera, "track": int(tid), "rows": int(rows.sum()), "testable": n,
+                        "consistent_fraction": fraction, "person": person})
+    return records

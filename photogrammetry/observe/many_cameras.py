@@ -4,8 +4,9 @@ Two cameras are one pair (``targets.associate_pair``: the two-pass association, 
 cuts, clock offset, head centres, model error). With N ≥ 3 the first camera is the reference and each other
 camera j is associated with it as the pair (reference, j), through their relative pose; an epoch of a
 reference track then carries every camera that pairs with it at that time, under one point id: an N-view
-epoch. Each pair estimates its own camera's clock offset against the reference (``clock_lag``), so every
-camera's rows are placed on the reference's clock.
+epoch. Every pair of cameras measures the difference of their clock offsets (``clock_lag``); the offsets
+against the reference are solved from all of them (``clock_network``), so every camera's rows are placed on the
+reference's clock.
 
 The pairs cut the reference tracks independently (jumps, identity switches); a cut by any pair is a cut of the
 person's track, so the merged pieces are the intersection of the pairs' pieces: a reference row's piece is the
@@ -36,7 +37,7 @@ from photogrammetry.observations import Observations
 from photogrammetry.observe.clock_lag import MAX_SIGMA_S
 from photogrammetry.observe.head import head_centre_single_view
 from photogrammetry.observe.jumps import cut_jumps
-from photogrammetry.observe.lone_tracks import lone_track_is_person
+from photogrammetry.observe.lone_tracks import lone_track_records
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import TARGET_POINTS, associate_pair, jump_height_m
 from photogrammetry.observe.track_height import measure_track_height
@@ -50,15 +51,16 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
                       ) -> tuple[Observations, dict]:
     """Target rows of every camera (camera names in the order of ``tracks``) and the association summary.
 
-    ``stereos[j - 1]``: the relative pose of the pair (``tracks[0]``'s camera, ``tracks[j]``'s camera), its
-    left camera the reference. With one camera ``stereos`` is empty. ``estimate_clock``: whether each
+    ``tracks``: two or more cameras' (one camera: ``single_camera_targets``). ``stereos[j - 1]``: the relative
+    pose of the pair (``tracks[0]``'s camera, ``tracks[j]``'s camera), its left camera the reference.
+    ``estimate_clock``: whether each
     non-reference camera's clock offset is estimated (one flag for all, or one per camera j = 1 … N − 1). The
     summary is the first pair's (what the adjust and report stages read), with ``cameras``: every non-reference
     camera's pair summary, and ``clocks``: camera name → its clock estimate against the reference (None without
     one)."""
     names = tuple(t.camera for t in tracks)
-    if len(tracks) == 1:
-        return single_camera_targets(tracks[0], geometry, point)
+    if len(tracks) < 2:
+        raise ValueError("associate_cameras needs two or more cameras' tracks; one camera: single_camera_targets")
     flags = ([bool(estimate_clock)] * (len(tracks) - 1) if isinstance(estimate_clock, bool)
              else [bool(f) for f in estimate_clock])
     results = [associate_pair(tracks[0], other, stereo, geometry, point, flag)
@@ -125,22 +127,18 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
             if k in col:
                 used[k].append({"cameras": [names[i], names[j]], "offset_s": clock["offset_s"],
                                 "sigma_s": clock["sigma_s"]})
-    out = {}
     if not rows:
-        return out
+        return {}
     A, b, w = np.array(rows), np.array(rhs), np.array(weights)
     N = A.T @ (w[:, None] * A)
-    reached = np.abs(np.diag(N)) > 0
-    for j in free:
-        k = col[j]
-        if not reached[k]:
-            continue
-        sub = np.flatnonzero(reached)
-        cov = np.linalg.pinv(N[np.ix_(sub, sub)])
-        x = cov @ (A[:, sub].T @ (w * b))
-        kk = int(np.flatnonzero(sub == k)[0])
+    sub = np.flatnonzero(np.abs(np.diag(N)) > 0)  # the cameras some determined pair reaches
+    cov = np.linalg.pinv(N[np.ix_(sub, sub)])
+    x = cov @ (A[:, sub].T @ (w * b))
+    epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
+    out = {}
+    for kk, k in enumerate(sub.tolist()):
+        j = free[k]
         sigma = float(np.sqrt(max(cov[kk, kk], 0.0)))
-        epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
         out[names[j]] = {"offset_s": float(x[kk]), "sigma_s": sigma, "epochs": epochs,
                          "residual_sigma_px": float("nan"), "determined": bool(sigma <= MAX_SIGMA_S),
                          "constant": True, "pairs": used[j]}
@@ -236,16 +234,10 @@ def single_camera_targets(tracks: CameraTracks, geometry: PersonGeometry | None,
         tracks, cuts, glitch = cut_jumps(tracks, camera, geometry.T_world_left, geometry.ground_plane,
                                          jump_height_m(point))
         summary["jumps"] = {"cuts": [c.to_dict() for c in cuts], "glitch_rows": {tracks.camera: glitch}}
-        keep = np.ones(len(tracks.t_s), bool)
         if tracks.box_xywh_px is not None:
-            for tid in np.unique(tracks.track_id).tolist():
-                rows = tracks.track_id == tid
-                person, fraction, n = lone_track_is_person(camera, geometry.T_world_left, geometry,
-                                                           tracks.box_xywh_px[rows])
-                summary["lone_tracks"].append({"camera": tracks.camera, "track": int(tid), "rows": int(rows.sum()),
-                                               "testable": n, "consistent_fraction": fraction, "person": person})
-                keep &= ~rows | person
-        tracks = tracks.select(keep) if not keep.all() else tracks
+            summary["lone_tracks"] = lone_track_records(tracks, camera, geometry.T_world_left, geometry)
+            gone = [r["track"] for r in summary["lone_tracks"] if not r["person"]]
+            tracks = tracks.select(~np.isin(tracks.track_id, gone)) if gone else tracks
         if point == "head" and tracks.box_xywh_px is not None:
             summary["track_heights"], summary["track_height_records"] = measured_heights(tracks, camera, geometry)
     ids = [target_id(t, s) for t, s in zip(tracks.track_id.tolist(), tracks.t_s.tolist())]

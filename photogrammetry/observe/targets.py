@@ -31,7 +31,7 @@ from photogrammetry.observe.centroid_offset import MEDIAN_CHI2_1, CentroidOffset
 from photogrammetry.observe.clock_lag import estimate_clock_offset
 from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, HEAD_RADIUS_M, head_centre_observations
 from photogrammetry.observe.jumps import cut_jumps
-from photogrammetry.observe.lone_tracks import lone_track_is_person
+from photogrammetry.observe.lone_tracks import lone_track_records
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.observe.switches import split_switched_pairs
 from photogrammetry.poses import invert
@@ -184,16 +184,9 @@ def drop_lone_non_persons(assoc: Association, left: CameraTracks, right: CameraT
     for tracks, paired, ids in ((left, paired_left, None), (right, paired_right, assoc.right_track_ids)):
         if tracks.box_xywh_px is None:
             continue
-        for tid in np.unique(tracks.track_id).tolist():
-            if tid in paired:
-                continue
-            rows = tracks.track_id == tid
-            person, fraction, n = lone_track_is_person(cams[tracks.camera], T_world[tracks.camera], geometry,
-                                                       tracks.box_xywh_px[rows])
-            records.append({"camera": tracks.camera, "track": int(tid), "rows": int(rows.sum()), "testable": n,
-                            "consistent_fraction": fraction, "person": person})
-            if not person:
-                drop.append(f"trk{tid if ids is None else ids[tid]}@")
+        mine = lone_track_records(tracks, cams[tracks.camera], T_world[tracks.camera], geometry, paired)
+        records += mine
+        drop += [f"trk{r['track'] if ids is None else ids[r['track']]}@" for r in mine if not r["person"]]
     if not drop:
         return obs, records
     keep = ~np.array([any(p.startswith(d) for d in drop) for p in obs.point_id.tolist()], dtype=bool)

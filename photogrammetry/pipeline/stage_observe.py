@@ -31,7 +31,7 @@ from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observations import Observations
 from photogrammetry.observe.clock_lag import clock_text
-from photogrammetry.observe.control import marked_person_geometry, stereo_from_resection
+from photogrammetry.observe.control import marked_person_geometry, resected_poses, stereo_from_poses
 from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.pipeline import artifacts
@@ -133,11 +133,8 @@ def _pair_poses(config: ProjectConfig, names: tuple[str, ...], calibrations: dic
     """The relative pose of each pair (first camera, camera j), j = 1 … N − 1: the stereo calibration for the
     first two cameras when there is one, else both cameras resected on their control marks. Raises InputError
     naming the cameras that have neither."""
-    out = []
-    for j in range(1, len(names)):
-        if j == 1 and stereo is not None:
-            out.append(stereo)
-            continue
+    resected = [j for j in range(1, len(names)) if not (j == 1 and stereo is not None)]
+    for j in resected:
         pair = (names[0], names[j])
         have = {n: 0 if marks is None else int(np.sum(np.isin(marks.of_camera(n).point_id,
                                                              [cp.id for cp in control]))) for n in pair}
@@ -149,8 +146,11 @@ def _pair_poses(config: ProjectConfig, names: tuple[str, ...], calibrations: dic
                              f"from >= 4 control points marked in each; {', '.join(map(repr, short))} "
                              f"{'has' if len(short) == 1 else 'have'} {min(have[n] for n in short)}: {how}"
                              f"mark more control points in {where}")
-        out.append(stereo_from_resection(control, marks, calibrations, pair))
-    return out
+    poses = resected_poses(control, marks, calibrations, [names[0]] + [names[j] for j in resected]) if resected \
+        else {}
+    return [stereo if j not in resected else
+            stereo_from_poses(calibrations[names[0]], calibrations[names[j]], poses[names[0]], poses[names[j]])
+            for j in range(1, len(names))]
 
 
 def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCalibration],
