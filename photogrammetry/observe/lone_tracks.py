@@ -29,25 +29,39 @@ def box_body_height_m(camera: CameraModel, T_world_cam: np.ndarray, plane: tuple
     misses the ground in front of the camera. World = the control points' frame (local ENU, m)."""
     box = np.asarray(box_xywh_px, dtype=float).reshape(-1, 4)
     cx = box[:, 0] + 0.5 * box[:, 2]
-    R, C = T_world_cam[:3, :3], T_world_cam[:3, 3]
     a, b, c = plane
     feet = ground_points(camera, T_world_cam, plane, np.column_stack([cx, box[:, 1] + box[:, 3]]), 0.0)
-    head = np.column_stack([camera.normalized_from_pixels(np.column_stack([cx, box[:, 1]])), np.ones(len(box))]) @ R.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hxy = head[:, :2]
-        sh = np.sum((feet - C[:2]) * hxy, axis=1) / np.sum(hxy * hxy, axis=1)
-        top = C + sh[:, None] * head
+    top, s, _ = ray_above(camera, T_world_cam, np.column_stack([cx, box[:, 1]]), feet)
     height = top[:, 2] - (a * feet[:, 0] + b * feet[:, 1] + c)
-    return np.where(sh > 0, height, np.nan)
+    return np.where(s > 0, height, np.nan)
+
+
+def ray_above(camera: CameraModel, T_world_cam: np.ndarray, top_px: np.ndarray, ground_m: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each pixel's ray followed to where it passes horizontally over ``ground_m`` (N, 2; world e, n): the
+    (N, 3) points there, the (N,) ray parameters (> 0: in front of the camera) and the (N, 3) ray directions
+    (world, per unit depth). NaN where the ray is vertical."""
+    R, C = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    d = np.column_stack([camera.normalized_from_pixels(np.asarray(top_px, float).reshape(-1, 2)),
+                         np.ones(len(ground_m))]) @ R.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.sum((ground_m - C[:2]) * d[:, :2], axis=1) / np.sum(d[:, :2] ** 2, axis=1)
+    return C + s[:, None] * d, s, d
+
+
+def clipped_boxes(box_xywh_px: np.ndarray, camera: CameraModel, border_px: float) -> np.ndarray:
+    """(N,) whether each box lies within ``border_px`` of the image border: its top or bottom may not be the
+    person's."""
+    box, m = np.asarray(box_xywh_px, dtype=float).reshape(-1, 4), border_px
+    return ((box[:, 0] <= m) | (box[:, 1] <= m) | (box[:, 0] + box[:, 2] >= camera.width_px - m)
+            | (box[:, 1] + box[:, 3] >= camera.height_px - m))
 
 
 def lone_track_is_person(camera: CameraModel, T_world_cam: np.ndarray, geometry: PersonGeometry,
                          box_xywh_px: np.ndarray) -> tuple[bool, float, int]:
     """(is a person, consistent fraction, testable rows) of one track's boxes (module docstring)."""
     box = np.asarray(box_xywh_px, dtype=float).reshape(-1, 4)
-    m = geometry.border_px
-    clipped = ((box[:, 0] <= m) | (box[:, 1] <= m) | (box[:, 0] + box[:, 2] >= camera.width_px - m)
-               | (box[:, 1] + box[:, 3] >= camera.height_px - m))
+    clipped = clipped_boxes(box, camera, geometry.border_px)
     H = box_body_height_m(camera, T_world_cam, geometry.ground_plane, box)
     testable = ~clipped & np.isfinite(H) & (box[:, 3] > 0)
     if not testable.any():

@@ -44,6 +44,7 @@ from photogrammetry.camera import CameraModel
 from photogrammetry.errors import InputError
 from photogrammetry.observe.head import HEAD_CENTRE_BAND_M, HEAD_RADIUS_M, HEAD_RADIUS_SIGMA_M
 from photogrammetry.observe.jumps import ground_points
+from photogrammetry.observe.lone_tracks import clipped_boxes, ray_above
 
 FEET_LEAD_M = 0.12
 """How much nearer the camera (m, along the ground) the sole that bounds the box lies than the point under the
@@ -118,21 +119,16 @@ def row_heights(camera: CameraModel, T_world_cam: np.ndarray, plane: tuple[float
     head = np.full((n, 2), np.nan) if head_px is None else np.asarray(head_px, dtype=float).reshape(n, 2)
     cx = box[:, 0] + 0.5 * box[:, 2]
     top = np.where(np.isfinite(head).all(axis=1)[:, None], head, np.column_stack([cx, box[:, 1]]))
-    m = border_px
-    clipped = ((box[:, 0] <= m) | (box[:, 1] <= m) | (box[:, 0] + box[:, 2] >= camera.width_px - m)
-               | (box[:, 1] + box[:, 3] >= camera.height_px - m) | ~(box[:, 3] > 0))
-    R, C = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    clipped = clipped_boxes(box, camera, border_px) | ~(box[:, 3] > 0)
+    C = T_world_cam[:3, 3]
     a, b, c = plane
     sole = ground_points(camera, T_world_cam, plane, np.column_stack([cx, box[:, 1] + box[:, 3]]), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         away = (sole - C[:2]) / np.linalg.norm(sole - C[:2], axis=1, keepdims=True)
     feet = sole + FEET_LEAD_M * away + LEAN_M * walking_direction(np.where(clipped[:, None], np.nan, sole), frames)
-    d = np.column_stack([camera.normalized_from_pixels(top), np.ones(n)]) @ R.T
+    point, s, d = ray_above(camera, T_world_cam, top, feet)
     with np.errstate(divide="ignore", invalid="ignore"):
-        horizontal = np.hypot(d[:, 0], d[:, 1])
-        s = np.sum((feet - C[:2]) * d[:, :2], axis=1) / horizontal**2
-        point = C + s[:, None] * d
-        depression = np.arctan2(-d[:, 2], horizontal)
+        depression = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
         height = point[:, 2] - (a * feet[:, 0] + b * feet[:, 1] + c) - HEAD_RADIUS_M / np.cos(depression)
     ok = ~clipped & (s > 0) & np.isfinite(height)
     return np.where(ok, height, np.nan), np.where(ok, depression, np.nan)
