@@ -17,7 +17,15 @@ wrong depth. A wrong depth shows in two places, and both are tested here per pai
    clipped by the image border measures only part of the body: it takes part in neither the two-sided ratio nor
    the lower size bound, but a part cannot be taller than the whole: beside an unclipped view the ratio is
    one-sided (the clipped view's H above the unclipped one's fails), and a body seen clipped in both views cannot
-   be too *tall*.
+   be too *tall*. A box whose bottom edge stops short of the ground below the person is a part too (legs hidden
+   by a car, a wall, a bench, or lost by the tracker): with the ground test, the rays' meeting point is dropped
+   onto the ground plane and moved ``FEET_BEYOND_M`` away from the camera (the farthest a whole person's lowest
+   visible point lies beyond its centre: half a stride plus the body's depth); a box bottom above that ground
+   point's image by more than ``FEET_EDGE_SIGMAS`` box-edge σ has not seen the feet, and counts as clipped when
+   the other view's box is whole. Not when it is a part too: a meeting point nearer than the person (a wrong
+   partner, a merged silhouette) puts the ground below it lower in the image, so that a whole box seems to stop
+   short; with both views parts nothing but the height band would test the pair's scale, so both boxes are then
+   tested as measured.
 
 The σ of each statistic comes from the pixel covariances (tracker + measured model error) propagated by a
 numerical Jacobian of the triangulation (4 pixel inputs), plus a box-edge σ per view (``box_sigma``). An
@@ -38,6 +46,8 @@ from photogrammetry.camera import StereoCalibration
 from photogrammetry.errors import InputError
 
 REASONS = ("height", "box_ratio", "size", "behind")
+FEET_BEYOND_M = 0.35  # farthest a whole person's lowest visible point lies beyond its centre, away from a camera (m)
+FEET_EDGE_SIGMAS = 3.0  # a box bottom this many box-edge σ above that point's image has not seen the feet
 
 
 @dataclass(frozen=True)
@@ -127,6 +137,34 @@ def _features(stereo: StereoCalibration, geometry: PersonGeometry, uv: np.ndarra
     return X, height, ln_h
 
 
+def feet_hidden(stereo: StereoCalibration, geometry: PersonGeometry, X_left_m: np.ndarray,
+                boxes: list[np.ndarray]) -> np.ndarray:
+    """(N, 2) whether each view's box stops short of the ground below the rays' meeting point ``X_left_m``
+    (left camera frame, m): its bottom edge (px) lies above the image of the ground point ``FEET_BEYOND_M``
+    beyond the meeting point's, away from that camera, by more than ``FEET_EDGE_SIGMAS`` box-edge σ (module
+    docstring). False everywhere without the ground test."""
+    hidden = np.zeros((len(X_left_m), 2), bool)
+    if geometry.T_world_left is None:
+        return hidden
+    T_wl = geometry.T_world_left
+    T_wr = T_wl @ np.linalg.inv(stereo.T_right_left)
+    a, b, c = geometry.ground_plane
+    W = X_left_m @ T_wl[:3, :3].T + T_wl[:3, 3]
+    for v, (camera, T_wc) in enumerate(((stereo.left.camera, T_wl), (stereo.right.camera, T_wr))):
+        away = W[:, :2] - T_wc[:2, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            en = W[:, :2] + FEET_BEYOND_M * away / np.linalg.norm(away, axis=1, keepdims=True)
+        ground = np.column_stack([en, a * en[:, 0] + b * en[:, 1] + c])
+        in_cam = (ground - T_wc[:3, 3]) @ T_wc[:3, :3]
+        front = in_cam[:, 2] > 0
+        row = np.full(len(W), np.nan)
+        row[front] = camera.project(in_cam[front])[:, 1]
+        bottom = boxes[v][:, 1] + boxes[v][:, 3]
+        with np.errstate(invalid="ignore"):
+            hidden[:, v] = bottom < row - FEET_EDGE_SIGMAS * geometry.box_edge_sigma_px
+    return hidden
+
+
 def one_person_test(
     stereo: StereoCalibration,
     uv_left_px: np.ndarray,
@@ -170,6 +208,9 @@ def one_person_test(
             m = geometry.border_px
             clipped[:, v] = ((box[:, 0] <= m) | (box[:, 1] <= m) | (box[:, 0] + box[:, 2] >= w_img - 1 - m)
                              | (box[:, 1] + box[:, 3] >= h_img - 1 - m))
+        hidden = feet_hidden(stereo, geometry, X, boxes)  # a box that has not seen the feet is a part too ...
+        one_whole = ~(clipped | hidden).all(1)  # ... when the other view measures the whole body
+        clipped |= hidden & one_whole[:, None]
         valid = np.isfinite(ln_h) & (h_box > 0)
         rel2 = (geometry.box_edge_sigma_px * np.sqrt(2) / np.where(h_box > 0, h_box, 1.0)) ** 2 \
             + geometry.box_rel_sigma**2

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from photogrammetry.association import CameraTracks, associate, epipolar_distance_px
-from photogrammetry.observe.one_person import PersonGeometry, one_person_test
+from photogrammetry.observe.one_person import PersonGeometry, feet_hidden, one_person_test, rays_meet
 from photogrammetry.observe.targets import associate_targets
 from photogrammetry.poses import invert
 
@@ -135,3 +135,28 @@ def test_a_clipped_view_may_show_part_of_the_body_but_never_more_than_the_other_
     # the merged box away from the border: the two-sided ratio refuses it too
     whole = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, at_border(1.8) + [5.0, 0, 0, 0], _geometry(rig))
     assert not whole.consistent.any()
+
+
+def test_a_box_that_stops_short_of_the_ground_is_a_part_of_the_body():
+    """Legs hidden behind a car: the box ends above the ground below the person. It measures part of the body, as
+    a border-clipped box does: shorter than the other view's whole is one person; taller is not. Without the ground
+    test nothing says where the feet are, and the two-sided ratio applies."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(11)
+    t, a, _ = _walkers()
+    ul, box_l, _ = _view(rig, "left", a, rng)
+    ur, box_r, _ = _view(rig, "right", a, rng)
+    cov = np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+    legs_hidden = box_r * [1, 1, 1, 0.55]  # the top half and a bit: the feet's rows are behind the car
+    meet = rays_meet(rig.stereo, rig.stereo.left.camera.normalized_from_pixels(ul),
+                     rig.stereo.right.camera.normalized_from_pixels(ur))
+    hidden = feet_hidden(rig.stereo, _geometry(rig), meet, [box_l, legs_hidden])
+    assert not hidden[:, 0].any() and hidden[:, 1].all()
+    assert not feet_hidden(rig.stereo, _geometry(rig), meet, [box_l, box_r]).any()  # whole boxes reach the ground
+    part = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, legs_hidden, _geometry(rig))
+    assert part.consistent.mean() > 0.95
+    boxes_only = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, legs_hidden, PersonGeometry())
+    assert boxes_only.consistent.mean() < 0.05 and set(boxes_only.reason) == {"box_ratio"}
+    taller = np.column_stack([box_r[:, 0], box_r[:, 1] - 0.9 * box_r[:, 3], box_r[:, 2], 1.5 * box_r[:, 3]])
+    merged = one_person_test(rig.stereo, ul, ur, cov, cov, box_l, taller, _geometry(rig))
+    assert not merged.consistent.any() and set(merged.reason) == {"box_ratio"}
