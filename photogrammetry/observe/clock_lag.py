@@ -8,14 +8,30 @@ point sits off the epipolar line of its left partner by the person's image veloc
 is what is estimated here, before the adjustment, from the pairs a first (wide-gate) association found:
 
 - For a trial δ, every paired epoch's right point is the right track's point at the left exposure (the left row's
-  time t less δ on the right clock), interpolated linearly between the right rows on either side, as the
-  association does; its signed symmetric epipolar distance is d_k(δ).
+  time t less δ on the right clock); its signed symmetric epipolar distance to the left point is d_k(δ).
+- Both tracks are low-passed by one Gaussian kernel in time, σ = ``SMOOTH_FRAMES`` frame intervals of the slower
+  camera, the left at its rows and the right at any time (on a fine grid, then linearly). Linear interpolation
+  between two rows averages their noise: at a row the point has the row's variance, midway half of it (white
+  rows), so a trial δ putting the exposures midway between right rows would fit better, a ripple of one frame
+  interval in the cost that pulls δ toward half-frame phases once the pairs' constants are taken out (below; measured:
+  3 σ on white-noise walkers). Under a Gaussian kernel of one frame the smoothed point's noise is the same
+  wherever it falls between rows (to 0.1 %); the same kernel on both tracks keeps them images of one motion, a
+  turn blurred alike in both. Only epochs with rows ``KERNEL_REACH`` σ on either side of every time asked take
+  part (a one-sided kernel at a track's end would pull the point inward).
+- Each pair of tracks' distances share a constant: the relative pose's error where that person walks (a tenth of
+  a degree is pixels: two cameras resected on ground marks are related to 0.2–0.3°, measured on a 4-camera test
+  member, against 0.01° from a stereo calibration) and the two silhouettes' model error (``centroid_offset``).
+  Along a straight walk at one speed a constant distance is exactly a clock offset times the (constant) image
+  velocity across the lines, so the constant is a nuisance of every pair: each pair's distances are taken about
+  their mean at every trial δ, and only how they change with the image velocity (turns, reversals, speed
+  changes, perspective) measures δ.
 - δ̂ minimises the truncated quadratic Σ min(d_k², c²) over a 1 ms grid in ±``max_offset_s`` (c = ``TRUNCATE_SIGMAS``
   robust σ of the residuals at the coarse minimum: a wrong row or a switch does not pull it), refined by a parabola
   through the three grid points around the minimum. Only epochs whose interpolation is defined over the whole
   search range take part, so every trial δ is scored on the same epochs.
 - σ(δ̂) from the Gauss–Newton sandwich (JᵀJ)⁻¹ Jᵀ Σ J (JᵀJ)⁻¹, with J_k = ∂d_k/∂δ (px/s: the image velocity
-  across the line, from a local line fit of the right track, not from two noisy rows) and Σ the residuals'
+  across the line, from a local line fit of the right track, not from two noisy rows; taken about its mean over
+  each pair, whose constant is estimated alongside δ) and Σ the residuals'
   covariance: σ_d² (1.4826 · MAD of the inliers) split into a white share and a share correlated over time within
   a pair, exp(−|Δt| / τ), fitted as the observe stage fits the silhouettes' offset process (``centroid_offset``):
   consecutive epochs of one person share most of their silhouette error, so they are not independent
@@ -23,6 +39,10 @@ is what is estimated here, before the adjustment, from the pairs a first (wide-g
 - A person walking along the epipolar lines (parallel to the baseline, seen side-on) constrains nothing: the
   offset is undetermined when fewer than ``MIN_EPOCHS`` epochs take part or σ exceeds ``MAX_SIGMA_S``; it is then
   not applied (the caller says so), never guessed.
+- An epoch takes part only where both tracks cover every time the search asks of it, ± ``max_offset_s`` about
+  the left row: short tracks give few. So, once that first search has determined δ, the search is repeated over
+  the first estimate ± max(``NARROW_FRAMES`` frame intervals, ``NARROW_SIGMAS`` σ), with the epochs that cover
+  that narrower range, and kept when it is determined from more epochs.
 - One offset for the whole recording is a model: a camera that drops frames (or runs at another rate than its
   container says) shifts its stamps by a frame interval at every drop. The paired epochs are split at their time
   quantiles into ``CONSTANCY_WINDOWS`` windows fitted alone; when the determined ones scatter about their weighted
@@ -33,6 +53,7 @@ is what is estimated here, before the adjustment, from the pairs a first (wide-g
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.stats import chi2
@@ -50,6 +71,11 @@ VELOCITY_WINDOW_S = 0.2  # half-width of the local line fit of the right track's
 CONSTANCY_WINDOWS = 4  # time windows whose separate offsets must agree
 CONSTANCY_ALPHA = 0.999  # confidence of that χ² test
 INTERPOLATE_MAX_GAP_FRAMES = 2.5  # right rows farther apart than this (frame intervals) are not interpolated
+SMOOTH_FRAMES = 1.0  # σ of the Gaussian kernel both tracks are smoothed with (frame intervals of the slower camera)
+KERNEL_REACH = 2.0  # the kernel's reach (σ): rows this far on either side of a smoothed point must exist
+GRID_S = 0.001  # step of the fine time grid the right track is smoothed on (s)
+NARROW_FRAMES = 2.0  # the second search spans the first estimate ± this many frame intervals, at least ...
+NARROW_SIGMAS = 4.0  # ... and ± this many of its σ
 
 
 @dataclass(frozen=True)
@@ -75,37 +101,79 @@ def _robust_sigma(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x)))) if len(x) else float("nan")
 
 
-def _pair_samples(left: CameraTracks, right: CameraTracks, la: int, rb: int, max_offset_s: float, frame_s: float):
-    """Left rows of one pair whose right partner can be interpolated at every trial offset: (left uv (K, 2),
-    left times (K,), right times (M,), right uv (M, 2)), or None."""
+class _Pair(NamedTuple):
+    """One pair's samples: the left rows (smoothed uv (K, 2) px, times (K,) s), the right track's rows (times (M,),
+    raw uv (M, 2)) and the right track smoothed on a fine time grid (times (G,), uv (G, 2))."""
+
+    uv_l: np.ndarray
+    t_l: np.ndarray
+    t_r: np.ndarray
+    uv_r: np.ndarray
+    grid_t: np.ndarray
+    grid_uv: np.ndarray
+
+
+def _pair_samples(left: CameraTracks, right: CameraTracks, la: int, rb: int, centre_s: float, half_s: float,
+                  frame_s: float, kernel_s: float) -> _Pair | None:
+    """The left rows of one pair whose smoothed points are two-sided on both tracks at every trial offset in
+    ``centre_s`` ± ``half_s`` (module docstring), or None. ``frame_s``: the right camera's frame interval;
+    ``kernel_s``: the kernel's σ (s)."""
     rows_l = np.flatnonzero(left.track_id == la)
     rows_r = np.flatnonzero(right.track_id == rb)
-    if len(rows_l) == 0 or len(rows_r) < 2:
+    if len(rows_l) < 2 or len(rows_r) < 2:
         return None
+    rows_l = rows_l[np.argsort(left.t_s[rows_l], kind="stable")]
     rows_r = rows_r[np.argsort(right.t_s[rows_r], kind="stable")]
+    tl, uvl = left.t_s[rows_l], left.uv_px[rows_l]
     tr, uvr = right.t_s[rows_r], right.uv_px[rows_r]
-    tl = left.t_s[rows_l]
-    lo, hi = tl - max_offset_s, tl + max_offset_s  # the right-clock times every trial offset asks for
-    inside = (lo >= tr[0]) & (hi <= tr[-1])
-    gaps = np.diff(tr)
-    ok = np.zeros(len(tl), bool)
-    for k in np.flatnonzero(inside):
-        a, b = np.searchsorted(tr, lo[k], side="right") - 1, np.searchsorted(tr, hi[k], side="left")
-        ok[k] = np.all(gaps[max(a, 0):max(b, a + 1)] <= INTERPOLATE_MAX_GAP_FRAMES * frame_s)
+    reach = KERNEL_REACH * kernel_s
+    left_frame_s = float(np.median(np.diff(tl))) if len(tl) > 1 else frame_s
+    ok = _spans(tr, tl - centre_s - half_s - reach, tl - centre_s + half_s + reach, frame_s) \
+        & _spans(tl, tl - reach, tl + reach, left_frame_s)
     if not ok.any():
         return None
-    return left.uv_px[rows_l[ok]], tl[ok], tr, uvr
+    lo, hi = tl[ok].min() - centre_s - half_s, tl[ok].max() - centre_s + half_s
+    grid_t = np.arange(lo - GRID_S, hi + 2 * GRID_S, GRID_S)
+    return _Pair(_smoothed(tl, uvl, tl[ok], kernel_s), tl[ok], tr, uvr, grid_t, _smoothed(tr, uvr, grid_t, kernel_s))
 
 
-def _right_at(t_r: np.ndarray, uv_r: np.ndarray, at_s: np.ndarray) -> np.ndarray:
-    """(K, 2) the right track's point at its own times ``at_s``, linear between its rows."""
-    return np.column_stack([np.interp(at_s, t_r, uv_r[:, 0]), np.interp(at_s, t_r, uv_r[:, 1])])
+def _spans(t_rows: np.ndarray, lo_s: np.ndarray, hi_s: np.ndarray, frame_s: float) -> np.ndarray:
+    """(K,) whether sorted rows ``t_rows`` cover each interval [lo, hi] with no gap over
+    ``INTERPOLATE_MAX_GAP_FRAMES`` frame intervals."""
+    inside = (lo_s >= t_rows[0]) & (hi_s <= t_rows[-1])
+    gaps = np.diff(t_rows)
+    ok = np.zeros(len(lo_s), bool)
+    for k in np.flatnonzero(inside):
+        a, b = np.searchsorted(t_rows, lo_s[k], side="right") - 1, np.searchsorted(t_rows, hi_s[k], side="left")
+        ok[k] = np.all(gaps[max(a, 0):max(b, a + 1)] <= INTERPOLATE_MAX_GAP_FRAMES * frame_s)
+    return ok
+
+
+def _smoothed(t_rows: np.ndarray, uv_rows: np.ndarray, at_s: np.ndarray, kernel_s: float) -> np.ndarray:
+    """(N, 2) the rows' Gaussian-kernel average (σ ``kernel_s``, s) at times ``at_s`` (Nadaraya–Watson), in chunks
+    so that memory stays small."""
+    out = np.empty((len(at_s), 2))
+    for a in range(0, len(at_s), 2048):
+        q = at_s[a:a + 2048]
+        w = np.exp(-0.5 * ((q[:, None] - t_rows[None, :]) / kernel_s) ** 2)
+        out[a:a + 2048] = (w @ uv_rows) / np.maximum(w.sum(1), 1e-300)[:, None]
+    return out
+
+
+def _right_at(pair: _Pair, at_s: np.ndarray) -> np.ndarray:
+    """(K, 2) the right track's smoothed point at its own times ``at_s``."""
+    return np.column_stack([np.interp(at_s, pair.grid_t, pair.grid_uv[:, 0]),
+                            np.interp(at_s, pair.grid_t, pair.grid_uv[:, 1])])
 
 
 def _residuals(stereo: StereoCalibration, samples: list, offset_s: float) -> list[np.ndarray]:
-    """Per pair: the signed epipolar distance (px) of each sample with the right point at the left exposure."""
-    return [signed_epipolar_distance_px(stereo, uv_l, _right_at(t_r, uv_r, t_l - offset_s))
-            for uv_l, t_l, t_r, uv_r in samples]
+    """Per pair: the signed epipolar distance (px) of each sample (smoothed left point) to the smoothed right point
+    at the left exposure, about the pair's mean (its constant is a nuisance: module docstring)."""
+    out = []
+    for pair in samples:
+        d = signed_epipolar_distance_px(stereo, pair.uv_l, _right_at(pair, pair.t_l - offset_s))
+        out.append(d - np.mean(d))
+    return out
 
 
 def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
@@ -114,14 +182,29 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
     (module docstring). ``left`` and ``right`` times: each camera's own stamps (s)."""
     dt = np.diff(np.unique(right.t_s))
     frame_s = float(np.median(dt)) if len(dt) else 0.04
-    samples = [s for la, rb in pairs if (s := _pair_samples(left, right, la, rb, max_offset_s, frame_s)) is not None]
-    whole = _fit(stereo, samples, max_offset_s, frame_s)
+    dt_l = np.diff(np.unique(left.t_s))
+    kernel_s = SMOOTH_FRAMES * max(frame_s, float(np.median(dt_l)) if len(dt_l) else frame_s)
+    def fit_in(centre_s: float, half_s: float) -> tuple[ClockOffset, list]:
+        samples = [s for la, rb in pairs
+                   if (s := _pair_samples(left, right, la, rb, centre_s, half_s, frame_s, kernel_s)) is not None]
+        return _fit(stereo, samples, centre_s, half_s, frame_s), samples
+
+    whole, samples = fit_in(0.0, max_offset_s)
     if not whole.determined:
         return whole
+    half_s = max(NARROW_FRAMES * frame_s, NARROW_SIGMAS * whole.sigma_s)
+    if half_s < max_offset_s:  # the epochs that fit only a narrower search, about the first estimate
+        narrow, more = fit_in(whole.offset_s, half_s)
+        if narrow.determined and narrow.epochs > whole.epochs:
+            whole, samples = narrow, more
+    else:
+        half_s = max_offset_s
+    centre_s = whole.offset_s if half_s < max_offset_s else 0.0
     times = np.concatenate([s[1] for s in samples])
     edges = np.quantile(times, np.linspace(0, 1, CONSTANCY_WINDOWS + 1))
     edges[-1] = np.inf
-    parts = [_fit(stereo, _between(samples, a, b), max_offset_s, frame_s) for a, b in zip(edges[:-1], edges[1:])]
+    parts = [_fit(stereo, _between(samples, a, b), centre_s, half_s, frame_s)
+             for a, b in zip(edges[:-1], edges[1:])]
     parts = [p for p in parts if p.determined]
     if len(parts) >= 2:
         x, w = np.array([p.offset_s for p in parts]), np.array([p.sigma_s for p in parts]) ** -2.0
@@ -134,19 +217,19 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
 def _between(samples: list, t0_s: float, t1_s: float) -> list:
     """The samples' epochs with left times in [t0_s, t1_s)."""
     out = []
-    for uv_l, t_l, t_r, uv_r in samples:
-        m = (t_l >= t0_s) & (t_l < t1_s)
+    for pair in samples:
+        m = (pair.t_l >= t0_s) & (pair.t_l < t1_s)
         if m.any():
-            out.append((uv_l[m], t_l[m], t_r, uv_r))
+            out.append(pair._replace(uv_l=pair.uv_l[m], t_l=pair.t_l[m]))
     return out
 
 
-def _fit(stereo: StereoCalibration, samples: list, max_offset_s: float, frame_s: float) -> ClockOffset:
-    """One constant offset from ``samples`` (module docstring)."""
+def _fit(stereo: StereoCalibration, samples: list, centre_s: float, half_s: float, frame_s: float) -> ClockOffset:
+    """One constant offset in ``centre_s`` ± ``half_s`` from ``samples`` (module docstring)."""
     n = int(sum(len(s[1]) for s in samples))
     if n < MIN_EPOCHS:
         return ClockOffset(float("nan"), float("inf"), n, float("nan"), False)
-    grid = np.arange(-max_offset_s, max_offset_s + 0.5 * STEP_S, STEP_S)
+    grid = centre_s + np.arange(-half_s, half_s + 0.5 * STEP_S, STEP_S)
     d_all = np.stack([np.concatenate(_residuals(stereo, samples, g)) for g in grid])  # (G, n)
     coarse = int(np.argmin(np.sum(np.minimum(d_all**2, 20.0**2), axis=1)))
     c = TRUNCATE_SIGMAS * max(_robust_sigma(d_all[coarse]), 0.1)
@@ -173,9 +256,10 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
     lend a person walking along the lines a spurious sensitivity of √2 σ_px per frame interval)."""
     window = max(VELOCITY_WINDOW_S, 1.5 * frame_s)  # at least the rows on either side
     out = []
-    for uv_l, t_l, t_r, uv_r in samples:
+    for pair in samples:
+        uv_l, t_l, t_r, uv_r = pair[:4]
         at = t_l - offset_s
-        uv = _right_at(t_r, uv_r, at)
+        uv = _right_at(pair, at)
         vel = np.zeros_like(uv)
         for k, tk in enumerate(at):
             near = np.abs(t_r - tk) <= window
@@ -188,7 +272,8 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
             step[axis] = 0.5
             grad[:, axis] = (signed_epipolar_distance_px(stereo, uv_l, uv + step)
                              - signed_epipolar_distance_px(stereo, uv_l, uv - step))
-        out.append(-np.sum(grad * vel, axis=1))  # the right point at t − δ moves by −v per unit δ
+        j = -np.sum(grad * vel, axis=1)  # the right point at t − δ moves by −v per unit δ
+        out.append(j - j.mean())  # what the pair's constant does not absorb
     return np.concatenate(out)
 
 
@@ -198,7 +283,7 @@ def _sandwich(samples: list, per_pair: list[np.ndarray], J: np.ndarray, inlier: 
     σ_d² ((1 − A) I + A exp(−|Δt| / τ)), A and τ fitted to their pooled lag correlations as the observe stage
     fits the silhouettes' offset process (``centroid_offset``; without enough lags A = 1, τ = its prior)."""
     series, blocks, k = [], [], 0
-    for (_, t_l, _, _), d in zip(samples, per_pair):
+    for (_, t_l, *_), d in zip(samples, per_pair):
         m = inlier[k:k + len(d)]
         blocks.append((t_l[m], J[k:k + len(d)][m]))
         series.append((t_l[m], d[m]))
@@ -212,9 +297,10 @@ def _sandwich(samples: list, per_pair: list[np.ndarray], J: np.ndarray, inlier: 
     return sigma_d**2 * total
 
 
-def clock_text(clock: dict | None, camera: str = "right") -> str | None:
+def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False) -> str | None:
     """One line on an estimate (``ClockOffset.to_dict``) for the run's log and summary; a refused one starts with
-    "ATTENTION" and asks for timestamps; None without an estimate (a timestamps file was given)."""
+    "ATTENTION" and asks for timestamps (``left_out``: that camera's target rows were left out, as with three or
+    more cameras, rather than taken as synchronised); None without an estimate (a timestamps file was given)."""
     if not clock:
         return None
     if clock["determined"]:
@@ -224,5 +310,8 @@ def clock_text(clock: dict | None, camera: str = "right") -> str | None:
     sigma = f"σ {1e3 * clock['sigma_s']:.0f} ms" if np.isfinite(clock["sigma_s"]) else "σ unknown"
     why = ("not constant over the recording (dropped frames?)" if not clock.get("constant", True)
            else f"undetermined from {clock['epochs']} paired epochs ({sigma})")
+    if left_out:
+        return (f"ATTENTION: {camera} camera clock {why}: its target rows were left out (its ties and control "
+                f"marks kept); give [cameras.{camera}] time_offset_s or [stereo] timestamps")
     return (f"ATTENTION: {camera} camera clock {why}: the cameras were taken as synchronised; give [stereo] "
             "timestamps")

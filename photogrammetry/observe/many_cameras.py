@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from scipy.stats import chi2
 
 from photogrammetry.association import CameraTracks, target_id
 from photogrammetry.camera import CameraModel, StereoCalibration
@@ -44,6 +45,7 @@ from photogrammetry.observe.track_height import measure_track_height
 from photogrammetry.poses import invert
 
 _ID = re.compile(r"^trk(-?\d+)@t=([^~]+)(~.*)?$")
+LOOP_ALPHA = 0.999  # confidence of the clock network's loop-closure χ² test
 
 
 def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
@@ -54,10 +56,13 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
     ``tracks``: two or more cameras' (one camera: ``single_camera_targets``). ``stereos[j - 1]``: the relative
     pose of the pair (``tracks[0]``'s camera, ``tracks[j]``'s camera), its left camera the reference.
     ``estimate_clock``: whether each
-    non-reference camera's clock offset is estimated (one flag for all, or one per camera j = 1 … N − 1). The
-    summary is the first pair's (what the adjust and report stages read), with ``cameras``: every non-reference
-    camera's pair summary, and ``clocks``: camera name → its clock estimate against the reference (None without
-    one)."""
+    non-reference camera's clock offset is estimated (one flag for all, or one per camera j = 1 … N − 1). A camera
+    whose offset is estimated but stays undetermined exposes at an unknown time up to ±0.25 s off: its target rows
+    would put a walker up to 0.5 m off in every epoch it joins, so they are left out (``untimed_cameras``; it
+    still serves ties and control) while another camera is timed; with none timed all are kept, taken as
+    synchronised and said so, as for two cameras. The summary is the first pair's (what the adjust and report
+    stages read), with ``cameras``: every non-reference camera's pair summary, ``clocks``: camera name → its clock
+    estimate against the reference (None without one), and ``untimed_cameras``."""
     names = tuple(t.camera for t in tracks)
     if len(tracks) < 2:
         raise ValueError("associate_cameras needs two or more cameras' tracks; one camera: single_camera_targets")
@@ -75,12 +80,18 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
             shifted = replace(tracks[j], t_s=tracks[j].t_s + network[names[j]]["offset_s"])
             results[j - 1] = associate_pair(tracks[0], shifted, stereos[j - 1], geometry, point, False)
         clocks = {n: network.get(n, clocks[n]) for n in names[1:]}
+    timed = [j for j in range(1, len(tracks)) if not flags[j - 1] or (clocks[names[j]] or {}).get("determined")]
+    kept = timed if timed else list(range(1, len(tracks)))  # nothing timed: as synchronised, as for two cameras
     summary = dict(results[0].summary)
     summary["cameras"] = {name: r.summary for name, r in zip(names[1:], results)}
     summary["clocks"] = clocks
     summary["clock"] = clocks[names[1]]
     summary["reference_camera"] = names[0]
-    return merge_pairs(names, results), summary
+    summary["untimed_cameras"] = [names[j] for j in range(1, len(tracks)) if j not in kept]
+    merged = merge_pairs((names[0],) + tuple(names[j] for j in kept), [results[j - 1] for j in kept])
+    index = np.array([names.index(n) for n in merged.camera_names])
+    return Observations(names, index[merged.camera], merged.frame, merged.t_s, merged.point_id, merged.kind,
+                        merged.uv_px, merged.cov_px2), summary
 
 
 def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
@@ -91,9 +102,13 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
     first camera are ``reference_clocks``, δ_0 = 0), with a σ, where its people move across its epipolar lines.
     One pair can be blind where another sees (a camera far to the side of the reference sees the walk along its
     epipolar lines), so the offsets are the weighted least-squares solution of all determined pair differences,
-    σ from its normal matrix; a camera no chain of determined pairs reaches stays undetermined. A camera whose
+    σ from its normal matrix (scaled by the a-posteriori variance factor where the loops make it larger than 1);
+    the differences must close around the network's loops (``network_loops``: a pair that does not is left out
+    where it can be located, else the offsets are undetermined); a camera no chain of determined pairs reaches
+    stays undetermined. A camera whose
     offset is not estimated (``flags`` False: given or switched off) enters as known, δ = 0 on its times.
-    Returns camera name → clock record (``ClockOffset.to_dict`` keys, plus ``pairs``: the differences used)."""
+    Returns camera name → clock record (``ClockOffset.to_dict`` keys, plus ``pairs``: the differences used, and
+    ``loops``: the loop test's record with the pairs it left out)."""
     names = [t.camera for t in tracks]
     n = len(tracks)
     T_cam_ref = [np.eye(4)] + [s.T_right_left for s in stereos]
@@ -111,10 +126,11 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
             measured.append((i, j, associate_pair(tracks[i], tracks[j], pair, geo, point, True).summary.get("clock")))
     free = [j for j in range(1, n) if flags[j - 1]]
     col = {j: k for k, j in enumerate(free)}
-    rows, rhs, weights, used = [], [], [], {j: [] for j in free}
+    rows, rhs, weights, used, pair_names = [], [], [], {j: [] for j in free}, []
     for i, j, clock in measured:
         if not clock or not clock.get("determined") or (i not in col and j not in col):
             continue
+        pair_names.append([names[i], names[j]])
         a = np.zeros(len(free))
         if j in col:
             a[col[j]] = 1.0
@@ -129,20 +145,76 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
                                 "sigma_s": clock["sigma_s"]})
     if not rows:
         return {}
-    A, b, w = np.array(rows), np.array(rhs), np.array(weights)
-    N = A.T @ (w[:, None] * A)
+    A, b = np.array(rows), np.array(rhs)
+    C = pair_covariance([tuple(names.index(c) for c in p) for p in pair_names], np.array(weights) ** -0.5)
+    keep, loops = network_loops(A, b, C)
+    rejected = [pair_names[i] for i in np.flatnonzero(~keep)]
+    A, b, C = A[keep], b[keep], C[np.ix_(keep, keep)]
+    Ci = np.linalg.inv(C)
+    N = A.T @ Ci @ A
     sub = np.flatnonzero(np.abs(np.diag(N)) > 0)  # the cameras some determined pair reaches
-    cov = np.linalg.pinv(N[np.ix_(sub, sub)])
-    x = cov @ (A[:, sub].T @ (w * b))
+    Ninv = np.linalg.pinv(N[np.ix_(sub, sub)])
+    x = Ninv @ (A[:, sub].T @ Ci @ b)
+    cov = Ninv * max(1.0, loops["variance_factor"])
     epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
     out = {}
     for kk, k in enumerate(sub.tolist()):
         j = free[k]
         sigma = float(np.sqrt(max(cov[kk, kk], 0.0)))
         out[names[j]] = {"offset_s": float(x[kk]), "sigma_s": sigma, "epochs": epochs,
-                         "residual_sigma_px": float("nan"), "determined": bool(sigma <= MAX_SIGMA_S),
-                         "constant": True, "pairs": used[j]}
+                         "residual_sigma_px": float("nan"),
+                         "determined": bool(sigma <= MAX_SIGMA_S and loops["closed"]),
+                         "constant": True, "pairs": [p for p in used[j] if p["cameras"] not in rejected],
+                         "loops": dict(loops, rejected_pairs=rejected)}
     return out
+
+
+def pair_covariance(cameras: list[tuple[int, int]], sigma_s: np.ndarray) -> np.ndarray:
+    """(m, m) covariance (s²) of m pair differences δ_j − δ_i (``cameras``: (i, j) each, σ each).
+
+    Two pairs with a camera in common are not independent: that camera's tracks (its silhouettes' errors, its
+    frame times) enter both. Each pair's variance is taken as shared in equal thirds by its two cameras and by the
+    pair itself (its association, its relative pose), so pairs p, q sharing camera c covary by s_p s_q σ_p σ_q / 3
+    (s: +1 where c is the pair's j, −1 where its i). The network's loops then close better than independent pairs
+    would claim, and an offset measured by two pairs through one camera is not counted twice."""
+    m = len(cameras)
+    C = np.diag(np.asarray(sigma_s, float) ** 2)
+    for p in range(m):
+        for q in range(p + 1, m):
+            share = sum((1 if c == cameras[p][1] else -1) * (1 if c == cameras[q][1] else -1)
+                        for c in set(cameras[p]) & set(cameras[q]))
+            C[p, q] = C[q, p] = share * sigma_s[p] * sigma_s[q] / 3.0
+    return C
+
+
+def network_loops(A: np.ndarray, b: np.ndarray, C: np.ndarray, alpha: float = LOOP_ALPHA
+                  ) -> tuple[np.ndarray, dict]:
+    """The loop-closure test of the clock network's pair differences ``b`` (s, covariance ``C``, design ``A``).
+
+    With more pairs than unknown offsets the differences must close around every loop; their residuals' χ² (vᵀ C⁻¹
+    v) over the redundancy r is tested at ``alpha``. A failure with r ≥ 2 locates its pair: the largest
+    standardised residual (Baarda's w: (C⁻¹ v)_i over its σ, from the residuals' cofactor C − A N⁻¹ Aᵀ) is left out
+    and the test repeated; with r = 1 every pair of the loop has the same standardised residual and none can be
+    blamed, so the network is not closed (its offsets are then undetermined). Returns (pairs kept (m,) bool, a
+    record: χ², r, the a-posteriori variance factor χ²/r (1 without redundancy; the caller scales the offsets'
+    covariance by it when above 1), whether the loops close)."""
+    keep = np.ones(len(b), bool)
+    while True:
+        Ak, bk, Ck = A[keep], b[keep], C[np.ix_(keep, keep)]
+        Ci = np.linalg.inv(Ck)
+        N = Ak.T @ Ci @ Ak
+        Ninv = np.linalg.pinv(N)
+        v = bk - Ak @ (Ninv @ (Ak.T @ Ci @ bk))
+        dof = int(len(bk) - np.linalg.matrix_rank(N))
+        q = float(v @ Ci @ v)
+        record = {"chi2": q, "redundancy": dof, "variance_factor": q / dof if dof > 0 else 1.0, "closed": True}
+        if dof < 1 or q <= chi2.ppf(alpha, dof):
+            return keep, record
+        if dof < 2:
+            return keep, dict(record, closed=False)
+        Qw = Ci @ (Ck - Ak @ Ninv @ Ak.T) @ Ci
+        standardised = np.abs(Ci @ v) / np.sqrt(np.maximum(np.diag(Qw), 1e-30))
+        keep[np.flatnonzero(keep)[int(np.argmax(standardised))]] = False
 
 
 def merge_pairs(names: tuple[str, ...], results: list) -> Observations:

@@ -190,7 +190,7 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
         if given is not None:
             log.info("%s camera clock: %+.1f ms given ([cameras.%s] time_offset_s), not estimated", name,
                      1e3 * given, name)
-        _log_clock(name, clock)
+        _log_clock(name, clock, name in (summary.get("untimed_cameras") or ()))
     summary["rows"] = {n: int(len(c.frame)) for n, c in zip(names, per_cam)}
     one = summary.get("one_person") or {}
     if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
@@ -201,8 +201,8 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
     return obs, summary
 
 
-def _log_clock(camera: str, clock: dict | None) -> None:
-    text = clock_text(clock, camera)
+def _log_clock(camera: str, clock: dict | None, left_out: bool = False) -> None:
+    text = clock_text(clock, camera, left_out)
     if text:
         (log.warning if text.startswith("ATTENTION") else log.info)(text)
 

@@ -55,7 +55,8 @@ def camera_clock_lines(output: Path) -> list[str]:
     ``photogrammetry.observe.clock_lag``); none with a timestamps file."""
     assoc = _json(Path(output) / "observe" / "association.json") or {}
     clocks = assoc.get("clocks") or {"right": assoc.get("clock")}  # written before the per-camera key
-    return [t for t in (_camera_clock_line(c, name) for name, c in clocks.items()) if t]
+    untimed = set(assoc.get("untimed_cameras") or ())
+    return [t for t in (_camera_clock_line(c, name, name in untimed) for name, c in clocks.items()) if t]
 
 
 def summary_lines(output: Path, run: RunSummary) -> list[str]:

@@ -184,16 +184,30 @@ def straight_walk(t_s: np.ndarray, start_m, velocity_m_s) -> np.ndarray:
     return np.asarray(start_m, float) + np.outer(t_s, velocity_m_s)
 
 
+def pacing_walk(t_s: np.ndarray, start_m, velocity_m_s, period_s: float) -> np.ndarray:
+    """(N, 3) ENU positions (m) of a walker pacing back and forth along ``velocity_m_s`` about ``start_m``: its
+    velocity is ``velocity_m_s`` · cos(2π t / period), so it turns round every half period."""
+    phase = 2 * np.pi * np.asarray(t_s, float) / period_s
+    return np.asarray(start_m, float) + np.outer(np.sin(phase) * period_s / (2 * np.pi), velocity_m_s)
+
+
+def walk(t_s: np.ndarray, start_m, velocity_m_s, period_s: float | None = None) -> np.ndarray:
+    """``straight_walk``, or ``pacing_walk`` with ``period_s``."""
+    return straight_walk(t_s, start_m, velocity_m_s) if period_s is None else \
+        pacing_walk(t_s, start_m, velocity_m_s, period_s)
+
+
 def walker_tracks(rig: SyntheticRig, cam: str, walkers, offset_s: float, rng, fps: float = 25.0,
-                  seconds: float = 6.0, sigma_px: float = 0.3):
-    """One camera's tracks (``CameraTracks``) of straight ``walkers`` ((start, velocity) each; track ids 1, 2, …):
-    rows stamped k / fps, the camera exposing at stamp + ``offset_s``, pixel noise σ ``sigma_px``."""
+                  seconds: float = 6.0, sigma_px: float = 0.3, period_s: float | None = None):
+    """One camera's tracks (``CameraTracks``) of ``walkers`` ((start, velocity) each; track ids 1, 2, …), straight
+    or pacing with ``period_s`` (``walk``): rows stamped k / fps, the camera exposing at stamp + ``offset_s``, pixel
+    noise σ ``sigma_px``."""
     from photogrammetry.association import CameraTracks
 
     t = np.arange(int(seconds * fps)) / fps
     frames, stamps, ids, uv = [], [], [], []
     for tid, (start, vel) in enumerate(walkers, start=1):
-        p, ok = rig.project(cam, straight_walk(t + offset_s, start, vel))
+        p, ok = rig.project(cam, walk(t + offset_s, start, vel, period_s))
         frames.append(np.arange(len(t))[ok])
         stamps.append(t[ok])
         ids.append(np.full(ok.sum(), tid))

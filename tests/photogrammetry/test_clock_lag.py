@@ -1,9 +1,11 @@
 """The right camera's clock offset from the pairs' epipolar residuals (``photogrammetry.observe.clock_lag``).
 
-Synthetic rig (``_synthetic_rig``, baseline along east): people walk diagonally through the field (their image
-motion crosses the epipolar lines) and the right camera exposes ``offset`` later than its stamps say. The
-estimate must find the offset within its stated σ (pixel noise 0.3 px); a walker moving only along the
-baseline (image motion along the epipolar lines) must leave it undetermined.
+Synthetic rig (``_synthetic_rig``, baseline along east): people pace back and forth diagonally through the field
+(their image motion crosses the epipolar lines, one way and then the other) and the right camera exposes
+``offset`` later than its stamps say. The estimate must find the offset within its stated σ (pixel noise 0.3 px);
+a walker moving only along the baseline (image motion along the epipolar lines) must leave it undetermined, and so
+must a straight walk when the relative pose is a little off (a constant epipolar distance is then a clock offset
+times a constant image velocity).
 """
 
 from __future__ import annotations
@@ -11,21 +13,24 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
-from photogrammetry.association import CameraTracks
+from photogrammetry.association import CameraTracks, signed_epipolar_distance_px
+from photogrammetry.camera import StereoCalibration
 from photogrammetry.observe.clock_lag import estimate_clock_offset
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _synthetic_rig import make_rig, straight_walk, walker_tracks  # noqa: E402
+from _synthetic_rig import make_rig, walk, walker_tracks  # noqa: E402
 
 FPS = 25.0
+PERIOD_S = 4.0  # the walkers turn round every 2 s
 
 
-def _tracks(rig, cam, walkers, offset_s, rng, sigma_px=0.3):
+def _tracks(rig, cam, walkers, offset_s, rng, sigma_px=0.3, period_s=PERIOD_S):
     """Rows stamped k / FPS; the camera exposes at stamp + offset_s."""
-    return walker_tracks(rig, cam, walkers, offset_s, rng, FPS, 6.0, sigma_px)
+    return walker_tracks(rig, cam, walkers, offset_s, rng, FPS, 6.0, sigma_px, period_s)
 
 
 @pytest.mark.parametrize("offset_s", [0.037, -0.061, 0.0])
@@ -73,7 +78,29 @@ def test_a_dropped_frame_half_way_makes_the_offset_not_constant_and_undetermined
     uv = right.uv_px.copy()
     for tid, (start, vel) in enumerate(walkers, start=1):
         rows = late & (right.track_id == tid)
-        uv[rows] = rig.project("right", straight_walk(right.t_s[rows] + 0.02 + 1 / FPS, start, vel))[0]
+        uv[rows] = rig.project("right", walk(right.t_s[rows] + 0.02 + 1 / FPS, start, vel, PERIOD_S))[0]
     dropped = CameraTracks("right", right.frame, right.t_s, right.track_id, uv, right.cov_px2)
     est = estimate_clock_offset(left, dropped, rig.stereo, [(1, 1), (2, 2)])
     assert not est.determined and not est.constant
+
+
+def test_a_relative_pose_a_fifth_of_a_degree_off_does_not_move_the_offset():
+    """Cameras resected on ground marks are related to a few tenths of a degree: a constant epipolar distance of
+    pixels along each track. It is each pair's nuisance constant, not a clock offset: pacing walkers give the same
+    offset with the pose as calibrated and tilted by 0.2° (and within its σ of the truth)."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    rng = np.random.default_rng(3)
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, 0.037, rng)
+    s = rig.stereo
+    tilt = cv2.Rodrigues(np.radians([0.2, 0.0, 0.0]))[0]
+    tilted = StereoCalibration(s.left, s.right, tilt @ s.R_right_left, s.t_right_left_m, rms_px=s.rms_px)
+    shift = signed_epipolar_distance_px(tilted, left.uv_px, right.uv_px) - signed_epipolar_distance_px(
+        s, left.uv_px, right.uv_px)
+    assert np.median(np.abs(shift)) > 2.0  # pixels of constant epipolar error
+    calibrated = estimate_clock_offset(left, right, s, [(1, 1), (2, 2)])
+    off = estimate_clock_offset(left, right, tilted, [(1, 1), (2, 2)])
+    assert calibrated.determined and off.determined
+    assert abs(off.offset_s - calibrated.offset_s) < 0.001
+    assert abs(off.offset_s - 0.037) <= 3 * off.sigma_s

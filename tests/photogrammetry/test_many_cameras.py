@@ -18,7 +18,8 @@ from photogrammetry.adjustment.problem import parse_epochs
 from photogrammetry.association import CameraTracks
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.observations import Observations
-from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
+from photogrammetry.observe.clock_lag import clock_text
+from photogrammetry.observe.many_cameras import associate_cameras, network_loops, single_camera_targets
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.poses import invert
 
@@ -175,23 +176,87 @@ def test_where_the_reference_misses_a_person_the_others_see_one_epoch():
 
 
 WALKERS = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]  # crossing diagonally
+PACING_S = 4.0  # the clock walkers turn round every 2 s: a straight walk's constant image velocity measures nothing
 
 
 def test_every_cameras_clock_offset_from_the_network_of_pairs():
     """Each pair of cameras measures the difference of their offsets; the offsets against the first camera are
-    their weighted least-squares solution (right +37 ms, third −61 ms), within 5 ms and 2 σ, each from both of
-    its pairs."""
+    their least-squares solution (right +37 ms, third −61 ms), each from both of its pairs. The walkers pace back
+    and forth: only changes of their image velocity measure an offset. Over eight noise draws every offset is
+    within 5 ms, and the errors are within their stated σ (RMS of error / σ ≤ 2: measured 0.8 and 1.6, the third
+    camera's two pairs sharing its tracks)."""
     rig = _three_camera_rig()
-    rng = np.random.default_rng(5)
     true = {"right": 0.037, "third": -0.061}
-    tracks = [walker_tracks(rig, "left", WALKERS, 0.0, rng), walker_tracks(rig, "right", WALKERS, true["right"], rng),
-              walker_tracks(rig, "third", WALKERS, true["third"], rng)]
     stereos = [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")]
-    _, summary = associate_cameras(tracks, stereos, None, estimate_clock=True)
-    for name, offset in true.items():
-        clock = summary["clocks"][name]
-        assert clock["determined"] and len(clock["pairs"]) == 2, (name, clock)
-        assert abs(clock["offset_s"] - offset) < 0.005 and abs(clock["offset_s"] - offset) <= 2 * clock["sigma_s"]
-    assert summary["clock"] == summary["clocks"]["right"]
+    z = {name: [] for name in true}
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        tracks = [walker_tracks(rig, cam, WALKERS, offset, rng, period_s=PACING_S)
+                  for cam, offset in (("left", 0.0), ("right", true["right"]), ("third", true["third"]))]
+        _, summary = associate_cameras(tracks, stereos, None, estimate_clock=True)
+        for name, offset in true.items():
+            clock = summary["clocks"][name]
+            assert clock["determined"] and clock["loops"]["closed"], (seed, name, clock)
+            assert abs(clock["offset_s"] - offset) < 0.005, (seed, name, clock)
+            z[name].append((clock["offset_s"] - offset) / clock["sigma_s"])
+        assert summary["clock"] == summary["clocks"]["right"]
+    assert all(np.sqrt(np.mean(np.square(v))) <= 2.0 for v in z.values()), z
     _, fixed = associate_cameras(tracks, stereos, None, estimate_clock=[False, False])
     assert fixed["clocks"] == {"right": None, "third": None}
+
+
+def _pair_design(n_cameras: int, offsets_s: np.ndarray, sigma_s: float, rng, bias_s: dict | None = None):
+    """Every pair (i, j) of ``n_cameras`` measuring δ_j − δ_i (δ_0 = 0) with noise σ, plus ``bias_s`` on some."""
+    rows, rhs = [], []
+    for i in range(n_cameras):
+        for j in range(i + 1, n_cameras):
+            a = np.zeros(n_cameras - 1)
+            if j:
+                a[j - 1] = 1.0
+            if i:
+                a[i - 1] = -1.0
+            rows.append(a)
+            true = (offsets_s[j - 1] if j else 0.0) - (offsets_s[i - 1] if i else 0.0)
+            rhs.append(true + rng.normal(0, sigma_s) + (bias_s or {}).get((i, j), 0.0))
+    return np.array(rows), np.array(rhs), np.eye(len(rhs)) * sigma_s**2
+
+
+def test_the_clock_loops_locate_a_biased_pair_and_leave_it_out():
+    """Four cameras, six pairs, redundancy 3: one pair 30 ms off (15 σ) is found and left out; the rest close."""
+    rng = np.random.default_rng(2)
+    offsets = np.array([0.037, -0.061, 0.012])
+    A, b, w = _pair_design(4, offsets, 0.002, rng, {(2, 3): 0.030})
+    keep, record = network_loops(A, b, w)
+    assert record["closed"] and record["redundancy"] == 2
+    assert keep.tolist() == [True, True, True, True, True, False]  # the pair (third, fourth)
+    x = np.linalg.lstsq(A[keep], b[keep], rcond=None)[0]
+    assert np.all(np.abs(x - offsets) < 0.005)
+
+
+def test_one_loop_that_does_not_close_blames_no_pair():
+    """Three cameras, one loop (redundancy 1): a biased pair fails the test, but every pair of the loop has the
+    same standardised residual, so none is left out and the network is not closed."""
+    rng = np.random.default_rng(3)
+    A, b, w = _pair_design(3, np.array([0.037, -0.061]), 0.002, rng, {(1, 2): 0.030})
+    keep, record = network_loops(A, b, w)
+    assert keep.all() and not record["closed"] and record["redundancy"] == 1
+    consistent = network_loops(*_pair_design(3, np.array([0.037, -0.061]), 0.002, rng))
+    assert consistent[1]["closed"] and consistent[0].all()
+
+
+def test_a_camera_whose_clock_stays_unknown_gives_no_target_rows():
+    """The third camera sees a person for eight frames only: its offset is undetermined, so its exposures are
+    anywhere in ±0.25 s and its rows would put the walker up to 0.5 m off; they are left out and the summary
+    says so. The timed right camera keeps its rows."""
+    rig = _three_camera_rig()
+    rng = np.random.default_rng(4)
+    tracks = [walker_tracks(rig, cam, WALKERS, offset, rng, period_s=PACING_S)
+              for cam, offset in (("left", 0.0), ("right", 0.037), ("third", -0.061))]
+    tracks[2] = tracks[2].select(np.arange(8))
+    stereos = [_stereo(rig, "left", "right"), _stereo(rig, "left", "third")]
+    obs, summary = associate_cameras(tracks, stereos, None, estimate_clock=True)
+    assert summary["clocks"]["right"]["determined"] and summary["untimed_cameras"] == ["third"]
+    assert obs.camera_names == ("left", "right", "third")
+    assert not np.any(obs.camera == 2) and np.sum(obs.camera == 1) > 100
+    text = clock_text(summary["clocks"]["third"], "third", left_out=True)
+    assert text.startswith("ATTENTION") and "left out" in text and "[cameras.third] time_offset_s" in text
