@@ -5,6 +5,9 @@ the video length. :class:`VideoReader` is the same stream with its state visible
 ``reader.truncated`` tells whether the decoder stopped before the frame count the container announced
 (a cut or corrupt file: the frames before the damage were yielded, a warning was logged).
 ``probe_video(path)`` reads the container header and the first frame (size, fps, frame count, colour).
+After iteration ``reader.container_times_s()`` gives each decoded frame's presentation time as the container
+states it (PTS, seconds from the first frame) where that differs from ``index / fps``: a variable frame rate, or
+a recorder that dropped frames and left the gap in its timestamps.
 
 Grayscale videos are delivered as 3-channel BGR (the channels are equal) and flagged ``is_color=False``
 so a caller can warn about a grayscale/colour mismatch between cameras; ``require_color=True`` turns a
@@ -26,6 +29,8 @@ import numpy as np
 from tracking.errors import InputError
 
 log = logging.getLogger(__name__)
+
+CONTAINER_TIME_TOLERANCE = 0.25  # container times off index / fps by more than this share of a frame are kept
 
 
 @dataclass(frozen=True)
@@ -125,6 +130,7 @@ class VideoReader:
         self._start, self._stop, self._step = int(start), stop, int(step)
         self._cap, first = self._open(fps)
         self._pending: np.ndarray | None = first
+        self._pts_s: list[float] = [self._position_s()]  # the first frame's, read by _open
         self.frames_read = 0
         self.truncated = False
         self.damage: str | None = None
@@ -172,15 +178,36 @@ class VideoReader:
         if self._cap is None:
             return None
         if not wanted:
-            return True if self._cap.grab() else None
+            if not self._cap.grab():
+                return None
+            self._pts_s.append(self._position_s())
+            return True
         ok, img = self._cap.read()
         if not ok or img is None:
             return None
+        self._pts_s.append(self._position_s())
         img = _as_bgr(img)
         if img.shape[:2] != (self.info.height_px, self.info.width_px):
             self._report(f"frame size changed to {img.shape[1]}x{img.shape[0]} at frame {self.frames_read}")
             return None
         return img
+
+    def _position_s(self) -> float:
+        """The container's presentation time (s) of the frame just decoded (NaN where it gives none)."""
+        ms = self._cap.get(cv2.CAP_PROP_POS_MSEC) if self._cap is not None else float("nan")
+        return ms / 1000.0 if math.isfinite(ms) else float("nan")
+
+    def container_times_s(self, tolerance: float = CONTAINER_TIME_TOLERANCE) -> np.ndarray | None:
+        """(frames_read,) each decoded frame's presentation time from the container, seconds from the first
+        frame, when the container states times that increase strictly and differ from ``index / fps`` somewhere
+        by more than ``tolerance`` of a frame interval (variable rate, dropped frames); None otherwise (no times,
+        or the constant rate ``t_s`` already is)."""
+        t = np.asarray(self._pts_s[:self.frames_read], float)
+        if len(t) < 2 or not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
+            return None
+        t = t - t[0]
+        nominal = np.arange(len(t)) / self.info.fps
+        return t if np.max(np.abs(t - nominal)) > tolerance / self.info.fps else None
 
     def _report(self, what: str) -> None:
         self.truncated = True

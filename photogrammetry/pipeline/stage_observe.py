@@ -167,7 +167,7 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
         table = tables[name]
         keep = np.isin(table.state.astype(str), MEASURED_STATES)
         info = artifacts.video_info(ctx, name)
-        t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"])
+        t_of_frame = frame_times(ctx.config, name, info["frames"], info["fps"], info.get("container_times_s"))
         t_of_frame = t_of_frame + (ctx.config.cameras[name].time_offset_s or 0.0)  # a known clock offset
         uv, cov = table.uv_px, table.cov_px2
         if point == "head":  # rows without a measured head (cut by the image border) measure no head centre

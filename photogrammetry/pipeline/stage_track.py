@@ -98,7 +98,8 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str, sl
     return {"camera": name, "video": video, "frames": int(reader.frames_read), "fps": info.fps,
             "width_px": info.width_px, "height_px": info.height_px, "truncated": bool(reader.truncated),
             "damage": reader.damage, "rows": len(table.frame),
-            "tracks": int(len(set(table.track_id.tolist())))}
+            "tracks": int(len(set(table.track_id.tolist()))),
+            "container_times_s": None if (pts := reader.container_times_s()) is None else pts.round(6).tolist()}
 
 
 def build(ctx: StageContext, out: Path) -> dict:

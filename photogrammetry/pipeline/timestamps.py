@@ -1,8 +1,10 @@
-"""Frame epochs on the common clock: the project's timestamps file, or frame / fps."""
+"""Frame epochs on the common clock: the project's timestamps file, the container's presentation times, or
+frame / fps."""
 
 from __future__ import annotations
 
 import csv
+import logging
 
 import numpy as np
 
@@ -10,18 +12,30 @@ from georef._text import split_header
 from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 
+log = logging.getLogger("stereotrack.observe")
+
 FPS_TOLERANCE = 0.2  # relative disagreement allowed between the file's median frame interval and 1 / fps
 
 
-def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float) -> np.ndarray:
+def frame_times(config: ProjectConfig, camera: str, n_frames: int, fps: float,
+                container_times_s: list[float] | None = None) -> np.ndarray:
     """(n_frames,) epoch of each frame of ``camera`` in seconds.
 
     With ``[stereo] timestamps`` (CSV ``frame,t_<camera>,...``) the file's times are used and must cover
     every frame read, increase strictly and agree with ``fps`` (median interval within ``FPS_TOLERANCE``, so a
-    file of another recording is caught); without it, ``frame / fps``. Raises InputError naming the file.
+    file of another recording is caught). Without it, the container's presentation times where the track stage
+    found them differing from frame / fps (``container_times_s``, seconds from the first frame: a variable frame
+    rate, or frames the recorder dropped, leaving the gap in its timestamps); else ``frame / fps``. Each camera's
+    times start at its first frame either way: the offsets between cameras stay to be given or estimated. Raises
+    InputError naming the file.
     """
     path = config.stereo.timestamps
     if path is None:
+        if container_times_s is not None and len(container_times_s) == n_frames:
+            gaps = int(np.sum(np.diff(container_times_s) > 1.5 / fps)) if fps > 0 else 0
+            log.info("%s: frame times from the container (variable rate; %d gaps over 1.5 frame intervals)",
+                     config.cameras[camera].video, gaps)
+            return np.asarray(container_times_s, float)
         if not fps > 0:
             raise InputError(f"{config.cameras[camera].video}: the video has no frame rate; give [stereo] timestamps")
         return np.arange(n_frames) / fps

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 import cv2
@@ -11,6 +12,9 @@ import pytest
 
 from tracking.errors import InputError
 from tracking.video import Frame, VideoReader, count_frames, iter_frames, probe_video
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _matroska import write_matroska  # noqa: E402
 
 
 def _write(path: Path, n: int, *, fourcc: str = "MJPG", fps: float = 25.0, color: bool = True,
@@ -132,3 +136,23 @@ def test_real_thesis_clip_counts(shared_data):
     assert (info.width_px, info.height_px, info.frame_count) == (640, 480, 1401)
     reader = VideoReader(path, stop=50)
     assert len(list(reader)) == 50
+
+
+def _ramp(n: int) -> list[np.ndarray]:
+    return [np.full((48, 64, 3), 10 + 8 * i, np.uint8) for i in range(n)]
+
+
+def test_the_containers_presentation_times_show_a_recorders_dropped_frames(tmp_path):
+    """A 25 fps recording that lost frames 4, 8 and 9: the container's timestamps keep the gaps, frame / fps
+    does not; ``container_times_s`` gives the container's, and nothing where they agree with frame / fps."""
+    times_ms = [0, 40, 80, 120, 200, 240, 280, 400, 440, 480]
+    reader = VideoReader(write_matroska(tmp_path / "drops.mkv", _ramp(10), times_ms, 25.0))
+    frames = list(reader)
+    assert [f.index for f in frames] == list(range(10))
+    assert np.allclose(reader.container_times_s(), np.array(times_ms) / 1000.0)
+    steady = VideoReader(write_matroska(tmp_path / "steady.mkv", _ramp(10), [40 * k for k in range(10)], 25.0))
+    list(steady)
+    assert steady.container_times_s() is None
+    avi = VideoReader(_write(tmp_path / "a.avi", 10))
+    list(avi)
+    assert avi.container_times_s() is None
