@@ -41,6 +41,7 @@ class NetworkResult:
     stats: SnoopingStats | None
     iterations: int
     marginals: gtsam.Marginals | None
+    final_iterations: int = 0  # of the last optimisation (the solution kept): at the limit it did not converge
 
 
 def optimize(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, problem: Problem,
@@ -210,4 +211,4 @@ def solve_network(problem: Problem) -> tuple[NetworkResult, list[str]]:
     stats = snooping_stats(gauss, result)
     marg = marginals(gauss, result, "network adjustment") if s.covariances else None
     return NetworkResult(result, lm, used, np.array(flagged, dtype=np.int64), np.array(flagged_test), stats,
-                         iters + more, marg), list(dict.fromkeys(warnings))
+                         iters + more, marg, more), list(dict.fromkeys(warnings))

@@ -56,7 +56,9 @@ def adjust(
     variance = trajectory_variance_warning(sol.sigma0, sol.redundancy, settings.snooping_alpha)
     if variance:
         warns.append(variance)
-    if net.iterations >= settings.max_iterations or sol.iterations >= settings.max_iterations:
+    # the network's rounds of data snooping each restart the optimiser: only the last one's count says whether the
+    # solution kept converged (their sum is reported as network_iterations)
+    if net.final_iterations >= settings.max_iterations or sol.iterations >= settings.max_iterations:
         warns.append(f"Levenberg-Marquardt stopped at the iteration limit ({settings.max_iterations}): not converged")
     for w in warns:
         _warnings.warn(w, UserWarning, stacklevel=2)

@@ -557,8 +557,9 @@ def _joint_cameras(problem: Problem, net: NetworkResult, td: TargetData, include
     insert_track_heights(problem, values, X0, included)
     values, iters = optimize(graph, values, problem, "joint adjustment")
     marg = marginals(graph, values, "joint adjustment") if s.covariances else None
-    return (NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test, net.stats,
-                          net.iterations, marg), iters, _camera_shift_warnings(problem, net, values))
+    joint = NetworkResult(values, net.landmarks, net.rows, net.flagged_rows, net.flagged_test, net.stats,
+                          net.iterations, marg, net.final_iterations)
+    return joint, iters, _camera_shift_warnings(problem, net, values)
 
 
 def _camera_shift_warnings(problem: Problem, net: NetworkResult, values: gtsam.Values) -> tuple[str, ...]:

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from photogrammetry.adjustment import AdjustmentSettings
+
 sys.path.insert(0, str(Path(__file__).parent))
 from _adjustment_helpers import score, solve  # noqa: E402
 from _synthetic_rig import make_rig, observe  # noqa: E402
@@ -75,14 +77,19 @@ def test_motion_prior_reduces_jitter_with_frozen_cameras(rig, clean):
     assert 0.3 < smooth["nees"] < 2.0
 
 
-def test_gross_errors_in_tie_and_control_marks_are_flagged(rig, clean):
-    obs, cps = clean
+def _with_blunders(obs):
+    """10 % of the tie and control marks moved by 8–25 px; returns the table and the rows moved."""
     rng = np.random.default_rng(5)
     static = np.flatnonzero(obs.kind != "target")
     bad = rng.choice(static, size=int(0.1 * len(static)), replace=False)
     uv = np.array(obs.uv_px)
     uv[bad] += rng.choice([-1, 1], (len(bad), 2)) * rng.uniform(8, 25, (len(bad), 2))
-    dirty = type(obs)(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, obs.cov_px2)
+    return type(obs)(obs.camera_names, obs.camera, obs.frame, obs.t_s, obs.point_id, obs.kind, uv, obs.cov_px2), bad
+
+
+def test_gross_errors_in_tie_and_control_marks_are_flagged(rig, clean):
+    obs, cps = clean
+    dirty, bad = _with_blunders(obs)
     ref = solve(rig, obs, cps)
     res = solve(rig, dirty, cps)
     flagged = {(f["camera"], f["point_id"]) for f in res.flagged if f["kind"] != "target"}
@@ -90,6 +97,19 @@ def test_gross_errors_in_tie_and_control_marks_are_flagged(rig, clean):
     assert len(injected & flagged) >= 0.9 * len(injected)
     for track_id in (1, 2):
         assert score(rig, res, track_id)["rmse"] < 1.1 * score(rig, ref, track_id)["rmse"]
+
+
+def test_rounds_of_snooping_that_each_converge_are_not_called_unconverged(rig, clean):
+    """Each round of data snooping restarts the optimiser; their iterations add up past the limit (107 at the
+    default 100, measured) while every round converged: no "not converged" warning (it was given). One iteration
+    allowed does stop short, and says so."""
+    obs, cps = clean
+    dirty, _ = _with_blunders(obs)
+    res = solve(rig, dirty, cps)
+    assert res.qc["network"]["iterations"] > AdjustmentSettings().max_iterations
+    assert not [w for w in res.qc["warnings"] if "not converged" in w]
+    short = solve(rig, dirty, cps, max_iterations=1)
+    assert [w for w in short.qc["warnings"] if "not converged" in w]
 
 
 def test_robust_kernels_and_self_calibration_run(rig, clean):
