@@ -115,15 +115,20 @@ def test_head_points_pair_at_a_heads_height_and_centroid_rules_would_refuse_them
     assert not centroid["pairs"] and centroid["one_person"]["rejected_pairs"][0]["reasons"].get("height")
 
 
-def test_a_clipped_view_may_show_part_of_the_body_but_never_more_than_the_other_view_shows_whole():
-    """A box touching the border measures part of the body: shorter than the unclipped view's is a person; taller
-    (a silhouette merged with someone nearer, cut by the border) is not one."""
+def _one_walker_both_views(seed: int):
+    """The rig, the times, each view's centroids and boxes of the first walker, and the pixel covariance."""
     rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(seed)
     t, a, _ = _walkers()
     ul, box_l, _ = _view(rig, "left", a, rng)
     ur, box_r, _ = _view(rig, "right", a, rng)
-    cov = np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+    return rig, t, ul, box_l, ur, box_r, np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+
+
+def test_a_clipped_view_may_show_part_of_the_body_but_never_more_than_the_other_view_shows_whole():
+    """A box touching the border measures part of the body: shorter than the unclipped view's is a person; taller
+    (a silhouette merged with someone nearer, cut by the border) is not one."""
+    rig, t, ul, box_l, ur, box_r, cov = _one_walker_both_views(7)
 
     def at_border(scale):
         return np.column_stack([np.zeros(len(t)), box_r[:, 1], box_r[:, 2], scale * box_r[:, 3]])
@@ -141,12 +146,7 @@ def test_a_box_that_stops_short_of_the_ground_is_a_part_of_the_body():
     """Legs hidden behind a car: the box ends above the ground below the person. It measures part of the body, as
     a border-clipped box does: shorter than the other view's whole is one person; taller is not. Without the ground
     test nothing says where the feet are, and the two-sided ratio applies."""
-    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
-    rng = np.random.default_rng(11)
-    t, a, _ = _walkers()
-    ul, box_l, _ = _view(rig, "left", a, rng)
-    ur, box_r, _ = _view(rig, "right", a, rng)
-    cov = np.broadcast_to(0.25 * np.eye(2), (len(t), 2, 2))
+    rig, _, ul, box_l, ur, box_r, cov = _one_walker_both_views(11)
     legs_hidden = box_r * [1, 1, 1, 0.55]  # the top half and a bit: the feet's rows are behind the car
     meet = rays_meet(rig.stereo, rig.stereo.left.camera.normalized_from_pixels(ul),
                      rig.stereo.right.camera.normalized_from_pixels(ur))
