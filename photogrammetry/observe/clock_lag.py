@@ -184,22 +184,21 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
     frame_s = float(np.median(dt)) if len(dt) else 0.04
     dt_l = np.diff(np.unique(left.t_s))
     kernel_s = SMOOTH_FRAMES * max(frame_s, float(np.median(dt_l)) if len(dt_l) else frame_s)
+
     def fit_in(centre_s: float, half_s: float) -> tuple[ClockOffset, list]:
         samples = [s for la, rb in pairs
                    if (s := _pair_samples(left, right, la, rb, centre_s, half_s, frame_s, kernel_s)) is not None]
         return _fit(stereo, samples, centre_s, half_s, frame_s), samples
 
-    whole, samples = fit_in(0.0, max_offset_s)
+    centre_s, half_s = 0.0, max_offset_s
+    whole, samples = fit_in(centre_s, half_s)
     if not whole.determined:
         return whole
-    half_s = max(NARROW_FRAMES * frame_s, NARROW_SIGMAS * whole.sigma_s)
-    if half_s < max_offset_s:  # the epochs that fit only a narrower search, about the first estimate
-        narrow, more = fit_in(whole.offset_s, half_s)
+    narrow_s = max(NARROW_FRAMES * frame_s, NARROW_SIGMAS * whole.sigma_s)
+    if narrow_s < max_offset_s:  # the epochs that fit only a narrower search, about the first estimate
+        narrow, more = fit_in(whole.offset_s, narrow_s)
         if narrow.determined and narrow.epochs > whole.epochs:
-            whole, samples = narrow, more
-    else:
-        half_s = max_offset_s
-    centre_s = whole.offset_s if half_s < max_offset_s else 0.0
+            centre_s, half_s, whole, samples = whole.offset_s, narrow_s, narrow, more
     times = np.concatenate([s[1] for s in samples])
     edges = np.quantile(times, np.linspace(0, 1, CONSTANCY_WINDOWS + 1))
     edges[-1] = np.inf
