@@ -104,8 +104,8 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
     epipolar lines), so the offsets are the weighted least-squares solution of all determined pair differences,
     σ from its normal matrix (scaled by the a-posteriori variance factor where the loops make it larger than 1);
     the differences must close around the network's loops (``network_loops``: a pair that does not is left out
-    where it can be located, else the offsets are undetermined); a camera no chain of determined pairs reaches
-    stays undetermined. A camera whose
+    where it can be located, else the offsets are undetermined); a camera no chain of determined pairs ties to the
+    first camera stays undetermined (``reached_cameras``). A camera whose
     offset is not estimated (``flags`` False: given or switched off) enters as known, δ = 0 on its times.
     Returns camera name → clock record (``ClockOffset.to_dict`` keys, plus ``pairs``: the differences used, and
     ``loops``: the loop test's record with the pairs it left out)."""
@@ -152,21 +152,31 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
     A, b, C = A[keep], b[keep], C[np.ix_(keep, keep)]
     Ci = np.linalg.inv(C)
     N = A.T @ Ci @ A
-    sub = np.flatnonzero(np.abs(np.diag(N)) > 0)  # the cameras some determined pair reaches
-    Ninv = np.linalg.pinv(N[np.ix_(sub, sub)])
-    x = Ninv @ (A[:, sub].T @ Ci @ b)
+    Ninv = np.linalg.pinv(N)
+    x = Ninv @ (A.T @ Ci @ b)
     cov = Ninv * max(1.0, loops["variance_factor"])
+    sub = reached_cameras(N)
     epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
     out = {}
-    for kk, k in enumerate(sub.tolist()):
+    for k in sub.tolist():
         j = free[k]
-        sigma = float(np.sqrt(max(cov[kk, kk], 0.0)))
-        out[names[j]] = {"offset_s": float(x[kk]), "sigma_s": sigma, "epochs": epochs,
+        sigma = float(np.sqrt(max(cov[k, k], 0.0)))
+        out[names[j]] = {"offset_s": float(x[k]), "sigma_s": sigma, "epochs": epochs,
                          "residual_sigma_px": float("nan"),
                          "determined": bool(sigma <= MAX_SIGMA_S and loops["closed"]),
                          "constant": True, "pairs": [p for p in used[j] if p["cameras"] not in rejected],
                          "loops": dict(loops, rejected_pairs=rejected)}
     return out
+
+
+def reached_cameras(N: np.ndarray) -> np.ndarray:
+    """Indices of the offsets the network's normal matrix ``N`` determines: those a chain of determined pairs ties
+    to the first camera. A pair of two other cameras measures only their difference; where no chain reaches the
+    first camera, the two (and their component) float together and have no offset, only a difference: the
+    minimum-norm solution would split it between them at a σ of half the pair's. Offset k is estimable when the
+    unit vector e_k lies in the row space of N (N⁺ N e_k = e_k)."""
+    P = np.linalg.pinv(N) @ N
+    return np.flatnonzero(np.all(np.abs(P - np.eye(len(N))) < 1e-8, axis=0))
 
 
 def pair_covariance(cameras: list[tuple[int, int]], sigma_s: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from photogrammetry.association import CameraTracks
 from photogrammetry.camera import StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.clock_lag import clock_text
-from photogrammetry.observe.many_cameras import associate_cameras, network_loops, single_camera_targets
+from photogrammetry.observe.many_cameras import associate_cameras, network_loops, reached_cameras, single_camera_targets
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.poses import invert
 
@@ -260,3 +260,13 @@ def test_a_camera_whose_clock_stays_unknown_gives_no_target_rows():
     assert not np.any(obs.camera == 2) and np.sum(obs.camera == 1) > 100
     text = clock_text(summary["clocks"]["third"], "third", left_out=True)
     assert text.startswith("ATTENTION") and "left out" in text and "[cameras.third] time_offset_s" in text
+
+
+def test_a_pair_of_two_other_cameras_alone_gives_them_no_offset():
+    """Pairs (first, right) and (third, fourth) only: the third and fourth cameras' difference is measured but
+    nothing ties them to the first camera, so neither has an offset (the minimum-norm solution would split the
+    difference between them, at half its σ). One pair (first, third) ties both."""
+    A = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 1.0]])
+    assert reached_cameras(A.T @ A).tolist() == [0]
+    tied = np.vstack([A, [0.0, 1.0, 0.0]])
+    assert reached_cameras(tied.T @ tied).tolist() == [0, 1, 2]
