@@ -508,7 +508,8 @@ def solve_joint(problem: Problem, net: NetworkResult) -> TrajectorySolution:
         free = replace(problem, settings=replace(problem.settings, motion_prior_sigma_a_m_s2=None))
         joint, iters, moved = _joint_cameras(free, net, *_start(free, net)[1:])
         sol = solve_frozen(problem, joint)
-        return replace(sol, iterations=iters + sol.iterations, warnings=moved + sol.warnings)
+        # each optimisation's own count: the caller asks whether one of them stopped at the iteration limit
+        return replace(sol, iterations=max(iters, sol.iterations), warnings=moved + sol.warnings)
     s = problem.settings
     C = len(problem.camera_names)
     T1, td, included, height, X0 = _start(problem, net)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import photogrammetry.adjustment.trajectory as trajectory
 from photogrammetry.adjustment import AdjustmentSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -133,3 +134,29 @@ def test_one_camera_epoch_outside_any_motion_chain_is_left_out_not_a_crash(rig):
     tr = res.trajectory(1)
     assert not np.any(np.isclose(tr.t_s, lone))
     assert any(f"{lone:.3f}" in str(p) for p in res.epochs_left_out)
+
+
+def test_joint_mode_with_a_motion_prior_is_not_called_unconverged_for_two_converged_solves(rig, clean, monkeypatch):
+    """With a motion prior the joint mode solves the cameras, then the trajectory through them: two optimisations,
+    each converged; their iterations added up past the limit and were called "not converged"."""
+    counts = []
+    joint_cameras, frozen = trajectory._joint_cameras, trajectory.solve_frozen
+
+    def counted_joint(*args, **kwargs):
+        out = joint_cameras(*args, **kwargs)
+        counts.append(out[1])
+        return out
+
+    def counted_frozen(*args, **kwargs):
+        out = frozen(*args, **kwargs)
+        counts.append(out.iterations)
+        return out
+
+    monkeypatch.setattr(trajectory, "_joint_cameras", counted_joint)
+    monkeypatch.setattr(trajectory, "solve_frozen", counted_frozen)
+    obs, cps = clean
+    solve(rig, obs, cps, mode="joint", motion_prior_sigma_a_m_s2=1.0)
+    limit = max(counts) + 1
+    assert len(counts) == 2 and sum(counts) >= limit
+    res = solve(rig, obs, cps, mode="joint", motion_prior_sigma_a_m_s2=1.0, max_iterations=limit)
+    assert not [w for w in res.qc["warnings"] if "not converged" in w]
