@@ -82,7 +82,9 @@ NARROW_SIGMAS = 4.0  # ... and ± this many of its σ
 class ClockOffset:
     """The estimate: ``offset_s`` (right exposure = right stamp + offset, s) and its σ (s), the epochs used,
     the robust σ of their epipolar residuals (px), whether it is determined, and whether the recording's time
-    windows agree on it (``constant``; False: the offset changes, as dropped frames make it: not determined)."""
+    windows agree on it (``constant``; False: the offset changes, as dropped frames make it: not determined) and,
+    where they do not, the rate a straight line through the windows' offsets fits (``drift_ppm`` ± its σ; None where
+    no line fits either: a staircase of dropped frames, not a clock running fast or slow)."""
 
     offset_s: float
     sigma_s: float
@@ -90,11 +92,13 @@ class ClockOffset:
     residual_sigma_px: float
     determined: bool
     constant: bool = True
+    drift_ppm: float | None = None
+    drift_sigma_ppm: float | None = None
 
     def to_dict(self) -> dict:
         return {"offset_s": self.offset_s, "sigma_s": self.sigma_s, "epochs": self.epochs,
                 "residual_sigma_px": self.residual_sigma_px, "determined": self.determined,
-                "constant": self.constant}
+                "constant": self.constant, "drift_ppm": self.drift_ppm, "drift_sigma_ppm": self.drift_sigma_ppm}
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -204,13 +208,32 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
     edges[-1] = np.inf
     parts = [_fit(stereo, _between(samples, a, b), centre_s, half_s, frame_s)
              for a, b in zip(edges[:-1], edges[1:])]
-    parts = [p for p in parts if p.determined]
-    if len(parts) >= 2:
-        x, w = np.array([p.offset_s for p in parts]), np.array([p.sigma_s for p in parts]) ** -2.0
+    mids = [float(np.median(np.concatenate(w_samples))) if w_samples else np.nan
+            for w_samples in ([s[1] for s in _between(samples, a, b)] for a, b in zip(edges[:-1], edges[1:]))]
+    kept = [(p, t) for p, t in zip(parts, mids) if p.determined]
+    if len(kept) >= 2:
+        x, w = np.array([p.offset_s for p, _ in kept]), np.array([p.sigma_s for p, _ in kept]) ** -2.0
         q = float(np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2))
-        if q > chi2.ppf(CONSTANCY_ALPHA, len(parts) - 1):
-            return ClockOffset(whole.offset_s, whole.sigma_s, whole.epochs, whole.residual_sigma_px, False, False)
+        if q > chi2.ppf(CONSTANCY_ALPHA, len(kept) - 1):
+            drift, drift_sigma = _drift(np.array([t for _, t in kept]), x, w)
+            return ClockOffset(whole.offset_s, whole.sigma_s, whole.epochs, whole.residual_sigma_px, False, False,
+                               drift, drift_sigma)
     return whole
+
+
+def _drift(t_s: np.ndarray, offset_s: np.ndarray, weight: np.ndarray) -> tuple[float | None, float | None]:
+    """(ppm, σ ppm) of the weighted straight line through the windows' offsets at their median times, where it
+    fits (χ² over k − 2 at ``CONSTANCY_ALPHA``) and its slope is significant (3 σ); (None, None) otherwise."""
+    if len(t_s) < 3:
+        return None, None
+    A = np.column_stack([np.ones(len(t_s)), t_s - np.average(t_s, weights=weight)])
+    N = A.T @ (weight[:, None] * A)
+    coef = np.linalg.solve(N, A.T @ (weight * offset_s))
+    q = float(np.sum(weight * (offset_s - A @ coef) ** 2))
+    sigma = float(np.sqrt(np.linalg.inv(N)[1, 1]))
+    if q > chi2.ppf(CONSTANCY_ALPHA, len(t_s) - 2) or abs(coef[1]) < 3 * sigma:
+        return None, None
+    return 1e6 * float(coef[1]), 1e6 * sigma
 
 
 def _between(samples: list, t0_s: float, t1_s: float) -> list:
@@ -307,7 +330,10 @@ def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False
                 f"{1e3 * clock['sigma_s']:.1f} ms after its frame / fps, estimated from {clock['epochs']} paired "
                 "epochs and applied")
     sigma = f"σ {1e3 * clock['sigma_s']:.0f} ms" if np.isfinite(clock["sigma_s"]) else "σ unknown"
-    why = ("not constant over the recording (dropped frames?)" if not clock.get("constant", True)
+    drift = clock.get("drift_ppm")
+    staircase = "not constant over the recording (dropped frames?)" if drift is None else (
+        f"drifting {drift:+.0f} ± {clock['drift_sigma_ppm']:.0f} ppm (a clock running fast or slow)")
+    why = (staircase if not clock.get("constant", True)
            else f"undetermined from {clock['epochs']} paired epochs ({sigma})")
     if left_out:
         return (f"ATTENTION: {camera} camera clock {why}: its target rows were left out (its ties and control "

@@ -19,7 +19,7 @@ import pytest
 
 from photogrammetry.association import CameraTracks, signed_epipolar_distance_px
 from photogrammetry.camera import StereoCalibration
-from photogrammetry.observe.clock_lag import estimate_clock_offset
+from photogrammetry.observe.clock_lag import clock_text, estimate_clock_offset
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _synthetic_rig import make_rig, walk, walker_tracks  # noqa: E402
@@ -82,6 +82,23 @@ def test_a_dropped_frame_half_way_makes_the_offset_not_constant_and_undetermined
     dropped = CameraTracks("right", right.frame, right.t_s, right.track_id, uv, right.cov_px2)
     est = estimate_clock_offset(left, dropped, rig.stereo, [(1, 1), (2, 2)])
     assert not est.determined and not est.constant
+    assert est.drift_ppm is None  # a step, not a clock running fast: no straight line fits the windows
+
+
+def test_a_clock_running_fast_is_named_as_a_drift_not_applied():
+    """The right clock gains 5 ms a second (5000 ppm: what 20 ppm does over 25 minutes): one offset fits no
+    window well, a straight line through the four windows' offsets does; the estimate is refused, and the message
+    names the rate (rough, from four windows: measured 7100 ± 900 ppm)."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(8)
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    stamps = np.arange(int(6.0 * FPS)) / FPS
+    left = _tracks(rig, "left", walkers, 0.0, rng)
+    right = _tracks(rig, "right", walkers, 0.02 + 5000e-6 * stamps, rng)
+    est = estimate_clock_offset(left, right, rig.stereo, [(1, 1), (2, 2)])
+    assert not est.determined and not est.constant
+    assert est.drift_ppm is not None and abs(est.drift_ppm - 5000.0) <= 3 * est.drift_sigma_ppm
+    assert "drifting" in clock_text(est.to_dict()) and "ppm" in clock_text(est.to_dict())
 
 
 def test_a_relative_pose_a_fifth_of_a_degree_off_does_not_move_the_offset():
