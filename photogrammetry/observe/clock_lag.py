@@ -338,5 +338,5 @@ def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False
     if left_out:
         return (f"ATTENTION: {camera} camera clock {why}: its target rows were left out (its ties and control "
                 f"marks kept); give [cameras.{camera}] time_offset_s or [stereo] timestamps")
-    return (f"ATTENTION: {camera} camera clock {why}: the cameras were taken as synchronised; give [stereo] "
-            "timestamps")
+    return (f"ATTENTION: {camera} camera clock {why}: the cameras were taken as synchronised; give "
+            f"[cameras.{camera}] time_offset_s or [stereo] timestamps")

@@ -98,7 +98,9 @@ def test_a_clock_running_fast_is_named_as_a_drift_not_applied():
     est = estimate_clock_offset(left, right, rig.stereo, [(1, 1), (2, 2)])
     assert not est.determined and not est.constant
     assert est.drift_ppm is not None and abs(est.drift_ppm - 5000.0) <= 3 * est.drift_sigma_ppm
-    assert "drifting" in clock_text(est.to_dict()) and "ppm" in clock_text(est.to_dict())
+    text = clock_text(est.to_dict())
+    assert text.startswith("ATTENTION") and "drifting" in text and "ppm" in text
+    assert "[cameras.right] time_offset_s" in text and "[stereo] timestamps" in text
 
 
 def test_a_relative_pose_a_fifth_of_a_degree_off_does_not_move_the_offset():
