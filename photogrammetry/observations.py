@@ -146,6 +146,17 @@ class Observations:
             self.cov_px2[idx],
         )
 
+    def on_cameras(self, camera_names: Sequence[str]) -> Observations:
+        """The same rows in a table of ``camera_names``, which must hold every camera of this one (rows keep
+        their camera; the others have none)."""
+        names = tuple(camera_names)
+        missing = [n for n in self.camera_names if n not in names]
+        if missing:
+            raise InputError(f"Observations.on_cameras: {missing} not among {names}")
+        index = np.array([names.index(n) for n in self.camera_names], dtype=np.int64)
+        return Observations(names, index[self.camera], self.frame, self.t_s, self.point_id, self.kind, self.uv_px,
+                            self.cov_px2)
+
     def of_kind(self, kind: str) -> Observations:
         if kind not in KINDS:
             raise InputError(f"unknown observation kind {kind!r}; expected one of {KINDS}")

@@ -36,6 +36,7 @@ from photogrammetry.association import CameraTracks, target_id
 from photogrammetry.camera import CameraModel, StereoCalibration
 from photogrammetry.observations import Observations
 from photogrammetry.observe.clock_lag import MAX_SIGMA_S
+from photogrammetry.observe.control import stereo_from_poses
 from photogrammetry.observe.head import head_centre_single_view
 from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_records
@@ -89,9 +90,7 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
     summary["reference_camera"] = names[0]
     summary["untimed_cameras"] = [names[j] for j in range(1, len(tracks)) if j not in kept]
     merged = merge_pairs((names[0],) + tuple(names[j] for j in kept), [results[j - 1] for j in kept])
-    index = np.array([names.index(n) for n in merged.camera_names])
-    return Observations(names, index[merged.camera], merged.frame, merged.t_s, merged.point_id, merged.kind,
-                        merged.uv_px, merged.cov_px2), summary
+    return merged.on_cameras(names), summary
 
 
 def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
@@ -118,8 +117,7 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
         for j in range(i + 1, n):
             if not (flags[i - 1] or flags[j - 1]):
                 continue
-            T_ji = T_cam_ref[j] @ invert(T_cam_ref[i])
-            pair = StereoCalibration(calib[i], calib[j], T_ji[:3, :3], T_ji[:3, 3], rms_px=0.0)
+            pair = stereo_from_poses(calib[i], calib[j], T_cam_ref[i], T_cam_ref[j])
             geo = None
             if geometry is not None and geometry.T_world_left is not None:
                 geo = replace(geometry, T_world_left=geometry.T_world_left @ invert(T_cam_ref[i]))
@@ -149,11 +147,7 @@ def clock_network(tracks: list[CameraTracks], stereos: list[StereoCalibration], 
     C = pair_covariance([tuple(names.index(c) for c in p) for p in pair_names], np.array(weights) ** -0.5)
     keep, loops = network_loops(A, b, C)
     rejected = [pair_names[i] for i in np.flatnonzero(~keep)]
-    A, b, C = A[keep], b[keep], C[np.ix_(keep, keep)]
-    Ci = np.linalg.inv(C)
-    N = A.T @ Ci @ A
-    Ninv = np.linalg.pinv(N)
-    x = Ninv @ (A.T @ Ci @ b)
+    x, N, Ninv, _ = _gls(A[keep], b[keep], C[np.ix_(keep, keep)])
     cov = Ninv * max(1.0, loops["variance_factor"])
     sub = reached_cameras(N)
     epochs = int(sum(c["epochs"] for *_, c in measured if c and c.get("determined")))
@@ -211,10 +205,8 @@ def network_loops(A: np.ndarray, b: np.ndarray, C: np.ndarray, alpha: float = LO
     keep = np.ones(len(b), bool)
     while True:
         Ak, bk, Ck = A[keep], b[keep], C[np.ix_(keep, keep)]
-        Ci = np.linalg.inv(Ck)
-        N = Ak.T @ Ci @ Ak
-        Ninv = np.linalg.pinv(N)
-        v = bk - Ak @ (Ninv @ (Ak.T @ Ci @ bk))
+        x, N, Ninv, Ci = _gls(Ak, bk, Ck)
+        v = bk - Ak @ x
         dof = int(len(bk) - np.linalg.matrix_rank(N))
         q = float(v @ Ci @ v)
         record = {"chi2": q, "redundancy": dof, "variance_factor": q / dof if dof > 0 else 1.0, "closed": True}
@@ -225,6 +217,15 @@ def network_loops(A: np.ndarray, b: np.ndarray, C: np.ndarray, alpha: float = LO
         Qw = Ci @ (Ck - Ak @ Ninv @ Ak.T) @ Ci
         standardised = np.abs(Ci @ v) / np.sqrt(np.maximum(np.diag(Qw), 1e-30))
         keep[np.flatnonzero(keep)[int(np.argmax(standardised))]] = False
+
+
+def _gls(A: np.ndarray, b: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Generalised least squares of ``A x = b`` under covariance ``C``: (x, normal matrix N = Aᵀ C⁻¹ A, its
+    pseudo-inverse (the minimum-norm solution where N is singular), C⁻¹)."""
+    Ci = np.linalg.inv(C)
+    N = A.T @ Ci @ A
+    Ninv = np.linalg.pinv(N)
+    return Ninv @ (A.T @ Ci @ b), N, Ninv, Ci
 
 
 def merge_pairs(names: tuple[str, ...], results: list) -> Observations:

@@ -196,8 +196,6 @@ def _targets(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCali
     if one.get("rejected_pairs") or one.get("inconsistent_epochs"):
         log.info("one-person tests: %d track pairs rejected, %d epochs split (%s)", len(one["rejected_pairs"]),
                  one["inconsistent_epochs"], one["inconsistent_reasons"])
-    if obs.camera_names != names:
-        obs = Observations.concat([Observations.empty(names), _rename(obs, names)])
     return obs, summary
 
 
@@ -205,11 +203,6 @@ def _log_clock(camera: str, clock: dict | None, left_out: bool = False) -> None:
     text = clock_text(clock, camera, left_out)
     if text:
         (log.warning if text.startswith("ATTENTION") else log.info)(text)
-
-
-def _rename(obs: Observations, names: tuple[str, ...]) -> Observations:
-    index = np.array([names.index(n) for n in obs.camera_names])
-    return Observations(names, index[obs.camera], obs.frame, obs.t_s, obs.point_id, obs.kind, obs.uv_px, obs.cov_px2)
 
 
 def _tie_points(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoCalibration]) -> Observations:
@@ -230,7 +223,7 @@ def _tie_points(ctx: StageContext, names: tuple[str, ...], stereos: list[StereoC
         except InputError as exc:
             log.warning("no tie points of %s and %s: %s", *pair, exc)
             continue
-        parts.append(_rename(ties, names))
+        parts.append(ties.on_cameras(names))
     return Observations.concat(parts)
 
 
