@@ -206,10 +206,9 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
     times = np.concatenate([s[1] for s in samples])
     edges = np.quantile(times, np.linspace(0, 1, CONSTANCY_WINDOWS + 1))
     edges[-1] = np.inf
-    parts = [_fit(stereo, _between(samples, a, b), centre_s, half_s, frame_s)
-             for a, b in zip(edges[:-1], edges[1:])]
-    mids = [float(np.median(np.concatenate(w_samples))) if w_samples else np.nan
-            for w_samples in ([s[1] for s in _between(samples, a, b)] for a, b in zip(edges[:-1], edges[1:]))]
+    windows = [_between(samples, a, b) for a, b in zip(edges[:-1], edges[1:])]
+    parts = [_fit(stereo, w, centre_s, half_s, frame_s) for w in windows]
+    mids = [float(np.median(np.concatenate([s.t_l for s in w]))) if w else np.nan for w in windows]
     kept = [(p, t) for p, t in zip(parts, mids) if p.determined]
     if len(kept) >= 2:
         x, w = np.array([p.offset_s for p, _ in kept]), np.array([p.sigma_s for p, _ in kept]) ** -2.0
@@ -335,8 +334,7 @@ def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False
         f"drifting {drift:+.0f} ± {clock['drift_sigma_ppm']:.0f} ppm (a clock running fast or slow)")
     why = (staircase if not clock.get("constant", True)
            else f"undetermined from {clock['epochs']} paired epochs ({sigma})")
-    if left_out:
-        return (f"ATTENTION: {camera} camera clock {why}: its target rows were left out (its ties and control "
-                f"marks kept); give [cameras.{camera}] time_offset_s or [stereo] timestamps")
-    return (f"ATTENTION: {camera} camera clock {why}: the cameras were taken as synchronised; give "
-            f"[cameras.{camera}] time_offset_s or [stereo] timestamps")
+    fate = ("its target rows were left out (its ties and control marks kept)" if left_out
+            else "the cameras were taken as synchronised")
+    return (f"ATTENTION: {camera} camera clock {why}: {fate}; give [cameras.{camera}] time_offset_s or [stereo] "
+            "timestamps")
