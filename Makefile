@@ -22,11 +22,13 @@ $(NB_STAMP): pyproject.toml $(STAMP)
 
 install: $(STAMP)
 
-# Headless Chromium for the report test: Debian's package, installed when absent and we may (root + apt).
+# Headless Chromium and its driver for the report and marking-page tests: Debian's packages, installed when
+# absent and we may (root + apt).
 browser:
-	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
-	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) ; } || \
-	  echo "note: chromium not installed; the browser test of the report will be skipped"
+	@{ command -v chromium && command -v chromedriver; } >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && \
+	  command -v apt-get >/dev/null 2>&1 && (apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+	  apt-get install -y -qq chromium chromium-driver >/dev/null) ; } || \
+	  echo "note: chromium / chromium-driver not installed; the browser tests will be skipped"
 
 test: $(STAMP) browser
 	$(BIN)/python -m pytest -m "not slow"

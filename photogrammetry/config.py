@@ -158,8 +158,10 @@ _CHOICES = {
 }
 
 
-def load_config(path: str | Path) -> ProjectConfig:
-    """Read and validate a project file. Raises InputError naming the file and key on any problem."""
+def load_config(path: str | Path, *, require_marks: bool = True) -> ProjectConfig:
+    """Read and validate a project file. Raises InputError naming the file and key on any problem.
+
+    ``require_marks``: False for the marking page, which writes the ``[control] marks`` file."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: project file not found (create one with `stereotrack init DIR`)")
@@ -167,10 +169,10 @@ def load_config(path: str | Path) -> ProjectConfig:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not valid TOML ({exc}); fix the syntax") from exc
-    return config_from_dict(data, path)
+    return config_from_dict(data, path, require_marks=require_marks)
 
 
-def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
+def config_from_dict(data: dict[str, Any], source: Path, *, require_marks: bool = True) -> ProjectConfig:
     """Validate an already-parsed project table; paths resolve against ``source``'s folder."""
     source = Path(source).resolve()
     base = source.parent
@@ -190,7 +192,7 @@ def config_from_dict(data: dict[str, Any], source: Path) -> ProjectConfig:
     for cam_name, table in cams_table.items():
         cameras[cam_name] = _build(CameraSection, table, source, f"cameras.{cam_name}", base)
     config = ProjectConfig(source=source, cameras=cameras, **sections)
-    _check_files(config)
+    _check_files(config, require_marks)
     return config
 
 
@@ -280,7 +282,7 @@ def _resolve(value: str, base: Path) -> Path:
     return path if path.is_absolute() else base / path
 
 
-def _check_files(config: ProjectConfig) -> None:
+def _check_files(config: ProjectConfig, require_marks: bool = True) -> None:
     src = config.source
 
     def need(path: Path | None, section: str, key: str, what: str) -> None:
@@ -299,7 +301,8 @@ def _check_files(config: ProjectConfig) -> None:
             need(Path(cam.calibration), f"cameras.{name}", "calibration", "calibration file/video")
     if config.control is not None:
         need(config.control.points, "control", "points", "control-point file")
-        need(config.control.marks, "control", "marks", "pixel-marks file")
+        if require_marks:
+            need(config.control.marks, "control", "marks", "pixel-marks file")
     need(config.stereo.timestamps, "stereo", "timestamps", "timestamps file")
     need(config.gnss.log, "gnss", "log", "GNSS log")
     for key in ("pairs_left", "pairs_right"):

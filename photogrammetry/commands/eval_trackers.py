@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 
 from photogrammetry.errors import InputError
-from tracking.video import count_frames, iter_frames
+from tracking.video import iter_frames
 from tracking.zoo.base import parse_bbox
 from tracking.zoo.evaluation import (
     RECOVERY_THRESHOLD_PX,
@@ -38,8 +38,9 @@ EXAMPLE = ("stereotrack eval-trackers robot.avi --bbox 239,202,147,139 --backgro
 
 def add_arguments(parser) -> None:
     parser.add_argument("video", type=Path, nargs="?", help="video file (any format OpenCV reads)")
-    parser.add_argument("--bbox", action="append", default=[], metavar="X,Y,W,H",
-                        help="initial box of an object on the first frame, px; repeat for several objects")
+    parser.add_argument("--bbox", action="append", default=[], metavar="X,Y,W,H|@FILE",
+                        help="initial box of an object on the first frame, px; repeat for several objects; @FILE: "
+                             "the boxes (one x,y,w,h a line) that `stereotrack mark --box VIDEO` saved")
     ref = parser.add_mutually_exclusive_group()
     ref.add_argument("--reference", default=None, metavar="NAME",
                      help="reference tracker whose centres count as truth (default: simple_background)")
@@ -156,7 +157,7 @@ def _run_video(args, reference: str | None) -> list:
         raise InputError("eval-trackers: give at least one --bbox x,y,w,h (the object on the first frame)")
     if args.max_frames is not None and args.max_frames < 2:
         raise InputError(f"--max-frames must be >= 2, got {args.max_frames}")
-    bboxes = [parse_bbox(text) for text in args.bbox]
+    bboxes = [parse_bbox(text) for text in _expand_bbox_files(args.bbox)]
     names = _tracker_list(args.trackers)
     if reference is not None and reference not in names:
         names = [reference, *names]
@@ -255,12 +256,27 @@ def _option(text: str) -> tuple[str, str, object]:
     return normalize_name(name), key, value
 
 
-def _median_background(video: Path, n: int = 25):
-    from tracking.human.background import median_background  # imports the tracker package (scipy): only when used
+def _expand_bbox_files(values: list[str]) -> list[str]:
+    """``--bbox`` values with each ``@FILE`` replaced by its lines (x,y,w,h per object: ``stereotrack mark --box``)."""
+    out = []
+    for text in values:
+        if not text.startswith("@"):
+            out.append(text)
+            continue
+        path = Path(text[1:])
+        if not path.is_file():
+            raise InputError(f"--bbox {text}: file not found (draw the boxes with `stereotrack mark --box VIDEO`)")
+        lines = [line.strip() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+        if not lines:
+            raise InputError(f"{path}: no box in it (one x,y,w,h per line)")
+        out.extend(lines)
+    return out
 
-    count = count_frames(video)
-    frames = [f.image for f in iter_frames(video, step=max(1, count // n))][:n]
-    return median_background(frames)
+
+def _median_background(video: Path, n: int = 25):
+    from tracking.human.background import median_of_video  # imports the tracker package (scipy): only when used
+
+    return median_of_video(video, n)
 
 
 def _read_image(path: Path):

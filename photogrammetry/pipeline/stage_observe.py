@@ -19,10 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from georef.control_io import read_control_csv, read_marks_csv
-from georef.crs import LOCAL_ENU
-from georef.local_frame import LocalFrame, local_control_points
-from georef.sanity import Finding, check_control_points, enu_of_points, raise_on_errors
+from georef.control_io import read_marks_csv
+from georef.local_frame import LocalFrame
+from georef.sanity import Finding
 from photogrammetry.association import CameraTracks
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.calibration.swap import swap_test
@@ -36,7 +35,7 @@ from photogrammetry.observe.many_cameras import associate_cameras, single_camera
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
-from photogrammetry.pipeline.site import check_site_in_output_crs
+from photogrammetry.pipeline.site import check_site_in_output_crs, control_points_local
 from photogrammetry.pipeline.timestamps import frame_times
 from photogrammetry.points import ControlPoint
 from photogrammetry.table_io import write_observations
@@ -71,7 +70,7 @@ def build(ctx: StageContext, out: Path) -> dict:
     frame: LocalFrame | None = None
     findings: list[Finding] = []
     if config.control is not None:
-        control, frame, findings = _control_points(config)
+        control, frame, findings = control_points_local(config, log)
         if frame is not None:  # swapped lat/lon columns put the site elsewhere: say so before adjusting
             check_site_in_output_crs(config, frame)
         marks = _control_marks(config, names, {cp.id for cp in control})
@@ -96,20 +95,6 @@ def build(ctx: StageContext, out: Path) -> dict:
     artifacts.write_findings(out / artifacts.SANITY, findings)
     summary["observations"] = len(obs)
     return summary
-
-
-def _control_points(config: ProjectConfig) -> tuple[list[ControlPoint], LocalFrame | None, list[Finding]]:
-    section = config.control
-    points = read_control_csv(section.points, section.crs)
-    if section.crs == LOCAL_ENU:
-        return points, None, []
-    findings = check_control_points(points)
-    for f in findings:
-        if f.severity != "error":
-            log.warning("%s: %s", section.points, f.message)
-    raise_on_errors(findings, str(section.points))
-    _, frame = enu_of_points(points)
-    return local_control_points(points, frame), frame, [f for f in findings if f.severity != "error"]
 
 
 def _control_marks(config: ProjectConfig, names: tuple[str, ...], known: set[str]) -> Observations:

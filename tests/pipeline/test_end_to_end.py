@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from photogrammetry.cli import main
@@ -94,3 +95,21 @@ def test_report_loads_in_headless_chromium(job: Path, chromium):
 
 def test_demo_command_lists_every_preset():
     assert sorted(PRESET_NAMES) == sorted(PRESETS)
+
+
+def test_the_marking_page_reviews_the_run(job: Path, scene: Path):
+    """The review draws each mark's residual through the adjusted camera (px), the trajectory over each frame and
+    a plan view; the residuals are the adjustment's (small), the trajectory inside the image."""
+    from photogrammetry.config import load_config
+    from photogrammetry.marking.session import MarkingSession
+
+    review = MarkingSession(load_config(scene / "project.toml"), job).review()
+    assert review["available"]
+    for name in ("left", "right"):
+        cam = review["cameras"][name]
+        res = [(r["du"], r["dv"]) for r in cam["residuals"]]
+        assert len(res) >= 6 and np.sqrt(np.mean(np.sum(np.square(res), axis=1))) < 1.0
+        uv = np.array(cam["trajectory_px"])
+        assert len(uv) and np.all((uv > -50) & (uv < 700))
+    assert {p["role"] for p in review["points"]} == {"control", "check"}
+    assert all(len(cam["trajectory_px"]) == len(review["trajectory_en_m"]) for cam in review["cameras"].values())

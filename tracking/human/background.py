@@ -214,6 +214,15 @@ def _residual_gain(rel: np.ndarray, quiet: np.ndarray, shape_hw: tuple[int, int]
     return 1.0 + up
 
 
+def median_of_video(path, n: int = 25) -> np.ndarray:
+    """(H, W, 3) uint8 ``median_background`` of ``n`` frames spread evenly over the video at ``path``."""
+    from tracking.video import count_frames, iter_frames
+
+    count = count_frames(path)
+    frames = [f.image for f in iter_frames(path, step=max(1, count // n))][:n]
+    return median_background(frames)
+
+
 def median_background(images: list[np.ndarray]) -> np.ndarray:
     """Per-pixel temporal median of a few frames spread over time: the empty scene when people move.
 
