@@ -311,6 +311,7 @@ async function toggleReview(on) {
   if (on && !page.review) page.review = await api("/api/review");
   if (on && !page.review.available) say(page.review.why, true);
   refresh();
+  resize();  // the plan view took or gave back room
 }
 
 // ---- events --------------------------------------------------------------------------------------------------
@@ -377,8 +378,10 @@ document.getElementById("review").addEventListener("change", (ev) => toggleRevie
 window.addEventListener("resize", resize);
 window.addEventListener("beforeunload", (ev) => { if (page.dirty) { ev.preventDefault(); ev.returnValue = ""; } });
 
-// test hook: the canvas position (CSS px from its top-left) of an image pixel of the shown camera
-window.markPage = { page, imageToCanvas: (u, v) => toCanvas(u, v), ready: false };
+// hooks for tests and screenshots: the canvas position (CSS px from its top-left) of an image pixel of the shown
+// camera, and the page's own actions
+window.markPage = { page, imageToCanvas: (u, v) => toCanvas(u, v), ready: false, predict, refresh, selectCamera,
+  toggleReview, zoomAt, toCanvas };
 
 async function start() {
   page.state = await api("/api/state");
