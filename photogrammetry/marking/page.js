@@ -219,6 +219,11 @@ function renderTable() {
     tr.addEventListener("click", () => { page.selected = k; refresh(); });
     body.appendChild(tr);
   });
+  const sel = page.state.points[page.selected];
+  const fmt = (xs) => xs.map((x) => (Math.abs(x) > 1000 ? x.toFixed(3) : x.toFixed(6).replace(/0+$/, "0"))).join(", ");
+  document.getElementById("point-info").textContent = sel
+    ? `${sel.id} (${sel.role}): ${fmt(sel.surveyed)} in ${sel.crs}; local ENU ${sel.enu_m.map((x) => x.toFixed(3)).join(", ")} m`
+    : "";
   const c = cam();
   const have = page.marks.filter((m) => m.camera === page.camera).length;
   document.getElementById("model").textContent = pred.model

@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from georef.control_io import read_marks_csv
+from georef.control_io import read_control_csv, read_marks_csv
 from photogrammetry.atomic import atomic_write_text
 from photogrammetry.calibration.io_json import load_calibration
 from photogrammetry.camera import CameraModel
@@ -86,6 +86,7 @@ class MarkingSession:
         self.marks_path = Path(config.control.marks).resolve()
         points, _, _ = control_points_local(config, log)
         self.points = {p.id: p for p in points}
+        self.surveyed = {p.id: p for p in read_control_csv(config.control.points, config.control.crs)}
         self.views: dict[str, CameraView] = {}
         for name, section in config.cameras.items():
             cal = self.output / "calibrate" / artifacts.CALIBRATION.format(camera=name)
@@ -106,7 +107,8 @@ class MarkingSession:
             "cameras": [{"name": v.name, "width": v.size_wh[0], "height": v.size_wh[1],
                          "calibrated": v.camera is not None, "marks_needed": marks_needed(v.camera is not None)}
                         for v in self.views.values()],
-            "points": [{"id": p.id, "role": p.role, "enu_m": [float(x) for x in p.coords]}
+            "points": [{"id": p.id, "role": p.role, "enu_m": [float(x) for x in p.coords],
+                        "surveyed": [float(x) for x in self.surveyed[p.id].coords], "crs": self.surveyed[p.id].crs}
                        for p in self.points.values()],
             "marks": self.marks,
             "marks_file": str(self.marks_path.relative_to(self.project_dir))

@@ -258,3 +258,34 @@ def test_the_page_in_headless_chromium_marks_refines_saves_and_reloads(scene: Pa
         browser.quit()
         server.stop()
         (scene / "gcp/marks.csv").unlink(missing_ok=True)
+
+
+def test_box_mode_in_headless_chromium_draws_and_saves_a_box(scene: Path, tmp_path: Path):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    browser = _chrome()
+    out = tmp_path / "left.bbox.txt"
+    server = MarkingServer(BoxSession(scene / "video/left.avi", 0, out)).start()
+    try:
+        _open(browser, server.url)
+        canvas = browser.find_element("id", "canvas")
+        a = browser.execute_script("return window.markPage.imageToCanvas(300, 200)")
+        b = browser.execute_script("return window.markPage.imageToCanvas(360, 340)")
+        w, h = canvas.size["width"] / 2, canvas.size["height"] / 2
+        ActionChains(browser).move_to_element_with_offset(canvas, a["x"] - w, a["y"] - h).click_and_hold() \
+            .move_by_offset(int(b["x"] - a["x"]), int(b["y"] - a["y"])).release().perform()
+        boxes = browser.execute_script("return window.markPage.page.boxes")
+        assert len(boxes) == 1
+        x, y, bw, bh = boxes[0]
+        assert abs(x - 300) <= 2 and abs(y - 200) <= 2 and abs(bw - 60) <= 3 and abs(bh - 140) <= 3
+        assert "--bbox" in browser.find_element("id", "bbox").text
+        assert not out.exists()
+        browser.find_element("id", "save").click()
+        for _ in range(100):
+            if out.exists():
+                break
+            time.sleep(0.05)
+        assert _expand_bbox_files([f"@{out}"]) == [",".join(str(v) for v in boxes[0])]
+    finally:
+        browser.quit()
+        server.stop()
