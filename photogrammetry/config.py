@@ -301,8 +301,9 @@ def _check_files(config: ProjectConfig, require_marks: bool = True) -> None:
             need(Path(cam.calibration), f"cameras.{name}", "calibration", "calibration file/video")
     if config.control is not None:
         need(config.control.points, "control", "points", "control-point file")
-        if require_marks:
-            need(config.control.marks, "control", "marks", "pixel-marks file")
+        if require_marks and not config.control.marks.exists():
+            raise InputError(f"{src}: [control] marks = {config.control.marks}: pixel-marks file not found (check "
+                             f"the path, or mark the points: stereotrack mark {src})")
     need(config.stereo.timestamps, "stereo", "timestamps", "timestamps file")
     need(config.gnss.log, "gnss", "log", "GNSS log")
     for key in ("pairs_left", "pairs_right"):

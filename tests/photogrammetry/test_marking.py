@@ -289,3 +289,10 @@ def test_box_mode_in_headless_chromium_draws_and_saves_a_box(scene: Path, tmp_pa
     finally:
         browser.quit()
         server.stop()
+
+
+def test_a_missing_marks_file_points_to_the_marking_page(scene: Path):
+    assert not (scene / "gcp/marks.csv").exists()
+    with pytest.raises(InputError, match="stereotrack mark"):
+        load_config(scene / "project.toml")
+    assert load_config(scene / "project.toml", require_marks=False).control.marks.name == "marks.csv"
