@@ -177,6 +177,9 @@ def write_kml(path: str | Path, trajectories: Sequence[Trajectory], frame: Local
     Geometry is clamped to the ground: KML altitudes are above the geoid, and no geoid model is assumed.
     """
     _check_local(trajectories)
+    # simplekml numbers its elements' ids process-wide; from 0 per document, the same trajectories give the same
+    # bytes whatever the process wrote before (a batch worker writes many)
+    simplekml.base.Kmlable._globalid = 0
     kml = simplekml.Kml(name="stereotrack trajectories")
     for tr in trajectories:
         folder = kml.newfolder(name=f"track {tr.track_id}")

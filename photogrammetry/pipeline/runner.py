@@ -42,6 +42,9 @@ class StageContext:
     workspace: Workspace
     show_progress: bool = True
     idle: Callable[[], None] = lambda: None  # a stage waiting on worker processes calls it now and then
+    # runs a stage's independent jobs (function, argument tuples) → results in order; None: the stage's own
+    # process pool. The batch runner passes its cluster's (``photogrammetry.batch``).
+    map_jobs: Callable[[Callable, list[tuple]], list] | None = None
 
     def artifact(self, stage: str, name: str) -> Path:
         """Path of file ``name`` in the finished ``stage``'s folder (raises InputError when missing)."""
@@ -121,10 +124,14 @@ def run_stages(
     force: bool = False,
     show_progress: bool = True,
     warm_up: Callable[[], None] | None = None,
+    map_jobs: Callable[[Callable, list[tuple]], list] | None = None,
+    side_processes: bool = True,
 ) -> RunSummary:
     """Run ``stages`` in order. ``from_stage`` redoes that stage and every later one; ``force`` redoes all.
     ``warm_up`` runs at the first ``StageContext.idle()`` call (a stage waiting on its workers: imports ahead);
     every call raises the error of a side stage that has failed, so a wrong board stops the tracking at once.
+    ``map_jobs``: ``StageContext.map_jobs``; ``side_processes`` False builds side stages in line (inside a
+    process that may not fork children, e.g. a cluster's worker).
 
     Raises InputError for an unknown ``from_stage`` or when a stage before it has never finished.
     """
@@ -142,7 +149,7 @@ def run_stages(
         for build in side.values():
             build.raise_if_failed()
 
-    ctx = StageContext(config, workspace, show_progress, idle)
+    ctx = StageContext(config, workspace, show_progress, idle, map_jobs)
     summary = RunSummary()
     start = time.perf_counter()
     fingerprints: dict[str, str] = {}
@@ -164,7 +171,8 @@ def run_stages(
                 raise InputError(f"{workspace.root}: stage '{stage.name}' (before --from {from_stage}) is not "
                                  "current in this output folder; run without --from first")
             summary.actions[stage.name] = "ran"
-            if stage.side and _CAN_FORK and k + 1 < len(stages) and stage.name not in stages[k + 1].upstream:
+            if stage.side and side_processes and _CAN_FORK and k + 1 < len(stages) and \
+                    stage.name not in stages[k + 1].upstream:
                 log.info("stage %s: running in a side process", stage.name)
                 side[stage.name] = _SideBuild(stage, lambda s=stage, fp=fp: _build(ctx, s, fp))
                 continue

@@ -105,6 +105,11 @@ def _track_one(name: str, video: str, section: TrackingSection, out_dir: str, sl
 def build(ctx: StageContext, out: Path) -> dict:
     cams = ctx.config.cameras
     jobs = [(name, str(cam.video), ctx.config.tracking, str(out), k) for k, (name, cam) in enumerate(cams.items())]
+    if ctx.map_jobs is not None:  # a cluster tracks the cameras (the batch runner)
+        try:
+            return _summary(out, ctx.map_jobs(_track_one, [job[:4] for job in jobs]))
+        except TrackingInputError as exc:
+            raise InputError(str(exc)) from exc
     done = multiprocessing.get_context("fork").Array("l", len(jobs), lock=False)
     bar = progress_bar(ctx, "track", _frames_announced(cams), "frames")
     # The workers run OpenCV on one thread: the cameras already fill the cores, and OpenCV's own threads only
@@ -126,6 +131,11 @@ def build(ctx: StageContext, out: Path) -> dict:
         bar.close()
         pool.terminate()
         pool.join()
+    return _summary(out, results)
+
+
+def _summary(out: Path, results: list[dict]) -> dict:
+    """Write each camera's video record; the stage's summary."""
     for res in results:
         (out / artifacts.VIDEO.format(camera=res["camera"])).write_text(json.dumps(res, indent=1))
         if res["truncated"]:

@@ -82,9 +82,12 @@ if tuple(s.name for s in STAGES) != STAGE_NAMES:  # pragma: no cover - a program
 
 
 def run_project(config: ProjectConfig, *, from_stage: str | None = None, force: bool = False,
-                output: Path | None = None, show_progress: bool = True) -> RunSummary:
+                output: Path | None = None, show_progress: bool = True,
+                map_jobs: Callable[[Callable, list[tuple]], list] | None = None,
+                side_processes: bool = True) -> RunSummary:
     """Run every stage of ``config`` (optionally into another ``output`` folder), after reading and validating
-    every input file (``preflight``: a wrong CRS is refused in seconds, not after the tracking)."""
+    every input file (``preflight``: a wrong CRS is refused in seconds, not after the tracking).
+    ``map_jobs``, ``side_processes``: as ``runner.run_stages`` (the batch runner's cluster)."""
     if output is not None:
         config = replace(config, project=replace(config.project, output=Path(output).resolve()))
     from photogrammetry.pipeline.preflight import preflight
@@ -92,7 +95,7 @@ def run_project(config: ProjectConfig, *, from_stage: str | None = None, force: 
     for finding in preflight(config):
         log.warning("%s", finding.message)
     return run_stages(config, STAGES, from_stage=from_stage, force=force, show_progress=show_progress,
-                      warm_up=warm_up)
+                      warm_up=warm_up, map_jobs=map_jobs, side_processes=side_processes)
 
 
 def run_project_file(path: str | Path, **kwargs) -> RunSummary:
