@@ -2,10 +2,12 @@
 own task, each sequence's later stages as one task, a batch report at the end.
 
 A rig is the set of sequences whose calibrate stage has one fingerprint (the calibration images' content and
-the board and calibration settings, ``runner.stage_fingerprints``): it is calibrated once, by the first of its
-sequences, and the others adopt that folder (``tasks.adopt_calibration``). A sequence's task waits for its rig's
-calibration, then runs the pipeline with its cameras' tracking submitted back to the cluster
-(``distributed.worker_client``: the waiting task leaves its worker's thread free meanwhile). The cluster is a
+the board and calibration settings, ``runner.stage_fingerprints``): it is calibrated once, in a folder of its
+own (``rig_folder``), and every sequence adopts that calibrate folder (``tasks.adopt_calibration``). Each
+sequence's track stage (which needs no calibration) is a task of its own that runs while the rig is calibrated,
+its cameras submitted back to the cluster as tasks (``distributed.worker_client``: the waiting task leaves its
+worker's thread free meanwhile); the rest of the sequence is a task that waits for both and finds calibrate and
+track current. The cluster is a
 ``LocalCluster`` of ``workers`` processes (one thread each: the stages run OpenCV on one thread) unless a
 scheduler's address is given. A sequence that fails is recorded with its one-line reason and the others go on.
 """
@@ -40,6 +42,13 @@ def rigs(configs: Sequence) -> dict[str, list[int]]:
     return out
 
 
+def rig_folder(config, out_root: Path | None, fingerprint: str) -> str:
+    """Where a rig's calibration is made: ``.rigs/<fingerprint>`` in ``out_root``, else beside the output folder
+    of its first sequence."""
+    base = Path(out_root) if out_root is not None else Path(config.project.output).parent
+    return str((base / ".rigs" / fingerprint[:16]).resolve())
+
+
 def _map_on_cluster(fn: Callable, jobs: list[tuple]) -> list:
     """``StageContext.map_jobs`` inside a task: the jobs as tasks of the same cluster, results in order."""
     from distributed import worker_client
@@ -48,13 +57,19 @@ def _map_on_cluster(fn: Callable, jobs: list[tuple]) -> list:
         return client.gather([client.submit(tasks.track_camera, *job, pure=False) for job in jobs])
 
 
-def _sequence_task(name: str, project: str, output: str | None, calibrate_dir: str | None) -> dict:
+def _track_task(project: str, output: str | None) -> str | None:
+    return tasks.track_sequence(project, output, map_jobs=_map_on_cluster)
+
+
+def _sequence_task(name: str, project: str, output: str | None, calibrate_dir: str | None,
+                   tracked: str | None) -> dict:
+    """The rest of a sequence once its rig is calibrated and its cameras tracked (``tracked``: only the order)."""
     return tasks.run_sequence(name, project, output, calibrate_dir, map_jobs=_map_on_cluster)
 
 
-def _rig_task(project: str, output: str | None) -> str | None:
+def _rig_task(project: str, rig_output: str) -> str | None:
     try:
-        return tasks.calibrate_rig(project, output)
+        return tasks.calibrate_rig(project, rig_output)
     except Exception:  # noqa: BLE001 (each sequence of the rig then fails on the calibration with its reason)
         return None
 
@@ -88,11 +103,13 @@ def run_batch(projects: Sequence[Path], out_root: Path | None = None, scheduler:
     client = Client(scheduler if scheduler is not None else cluster)
     try:
         futures = {}
-        for members in groups.values():
+        for fp, members in groups.items():
             first = members[0]
-            rig = client.submit(_rig_task, str(projects[first]), outputs[first], pure=False)
+            rig = client.submit(_rig_task, str(projects[first]), rig_folder(configs[first], out_root, fp),
+                                pure=False)
             for k in members:
-                futures[client.submit(_sequence_task, names[k], str(projects[k]), outputs[k], rig,
+                tracked = client.submit(_track_task, str(projects[k]), outputs[k], pure=False)
+                futures[client.submit(_sequence_task, names[k], str(projects[k]), outputs[k], rig, tracked,
                                       pure=False)] = k
         for future in as_completed(futures):
             k = futures[future]

@@ -1,4 +1,5 @@
-"""The batch's tasks, as a cluster's workers run them: calibrate a rig once, run one sequence, track one camera.
+"""The batch's tasks, as a cluster's workers run them: calibrate a rig once, track a sequence (each camera its own
+task), run the rest of a sequence.
 
 Tasks exchange paths and small JSON-able records only: every stage reads and writes its folder on storage all
 workers see (the projects' output folders), never arrays through the scheduler. A sequence runs the same stages
@@ -17,9 +18,9 @@ from pathlib import Path
 from photogrammetry.config import ProjectConfig, load_config
 from photogrammetry.pipeline.runner import run_stages
 from photogrammetry.pipeline.stages import STAGES, run_project
-from photogrammetry.workspace import Workspace
 
 CALIBRATE = "calibrate"
+TRACK = "track"
 
 
 def sequence_config(project: str | Path, output: str | Path | None) -> ProjectConfig:
@@ -30,11 +31,13 @@ def sequence_config(project: str | Path, output: str | Path | None) -> ProjectCo
     return config
 
 
-def calibrate_rig(project: str, output: str | None) -> str:
-    """Run (or reuse) the calibrate stage of ``project`` into its output; the calibrate folder's path."""
-    config = sequence_config(project, output)
+def calibrate_rig(project: str, rig_output: str) -> str:
+    """Run (or reuse) the calibrate stage of ``project`` into the rig's own folder ``rig_output`` (no sequence's:
+    a runner cleans its folder's unfinished stages when it starts, and the sequence's tracking runs meanwhile);
+    the calibrate folder's path."""
+    config = sequence_config(project, rig_output)
     run_stages(config, [s for s in STAGES if s.name == CALIBRATE], show_progress=False, side_processes=False)
-    return str(Workspace(config.project.output).stage_dir(CALIBRATE))
+    return str(Path(rig_output).resolve() / CALIBRATE)
 
 
 def adopt_calibration(config: ProjectConfig, calibrate_dir: str | None) -> bool:
@@ -43,8 +46,8 @@ def adopt_calibration(config: ProjectConfig, calibrate_dir: str | None) -> bool:
     rig's sequences share). Returns whether it was copied."""
     if calibrate_dir is None:
         return False
-    target = Workspace(config.project.output).stage_dir(CALIBRATE)
-    if Path(calibrate_dir).resolve() == target.resolve() or target.exists():
+    target = Path(config.project.output) / CALIBRATE
+    if target.exists():
         return False
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_name(target.name + ".adopting")
@@ -62,6 +65,18 @@ def track_camera(*job) -> dict:
 
     cv2.setNumThreads(1)
     return _track_one(*job)
+
+
+def track_sequence(project: str, output: str | None, map_jobs=None) -> str | None:
+    """Run (or reuse) the track stage of one sequence, which needs no calibration, so that it runs while its rig
+    is calibrated; None (the reason comes from ``run_sequence``, which runs the stage again) when it fails."""
+    try:
+        config = sequence_config(project, output)
+        run_stages(config, [s for s in STAGES if s.name == TRACK], show_progress=False, map_jobs=map_jobs,
+                   side_processes=False)
+        return str(Path(config.project.output) / TRACK)
+    except Exception:  # noqa: BLE001 (reported by run_sequence)
+        return None
 
 
 def run_sequence(name: str, project: str, output: str | None, calibrate_dir: str | None, map_jobs=None) -> dict:
