@@ -89,8 +89,8 @@ def test_each_sequence_matches_its_serial_run_and_the_corrupt_one_fails_alone(si
 
 def test_a_rig_is_calibrated_once_and_a_second_batch_skips_every_stage(site, batch):
     assert sorted(map(sorted, batch["rigs"])) == [["day1", "day2", "day3", "day5"], ["day4"]]
-    shared = {r["name"]: r.get("calibration_shared") for r in batch["sequences"]}
-    assert shared["day1"] is False and shared["day4"] is False and shared["day2"] and shared["day3"]
+    assert len(list((site["root"] / "batch/.rigs").iterdir())) == 2  # each rig calibrated once, in its folder
+    assert all(r.get("calibration_shared") for r in batch["sequences"][:4])  # every sequence adopts it
     again = run_batch(site["projects"][:4], site["root"] / "batch", None, 2)
     for record in again["sequences"]:
         assert set(record["actions"].values()) == {"skipped"}, record
