@@ -296,3 +296,12 @@ def test_a_missing_marks_file_points_to_the_marking_page(scene: Path):
     with pytest.raises(InputError, match="stereotrack mark"):
         load_config(scene / "project.toml")
     assert load_config(scene / "project.toml", require_marks=False).control.marks.name == "marks.csv"
+
+
+def test_the_mark_command_refuses_what_it_cannot_show(tmp_path: Path, capsys):
+    from photogrammetry.cli import main
+
+    assert main(["mark"]) == 2
+    assert "give the project file" in capsys.readouterr().err
+    assert main(["mark", "--box", str(tmp_path / "nope.avi")]) == 2
+    assert "video not found" in capsys.readouterr().err

@@ -91,7 +91,11 @@ def test_a_rig_is_calibrated_once_and_a_second_batch_skips_every_stage(site, bat
     assert sorted(map(sorted, batch["rigs"])) == [["day1", "day2", "day3", "day5"], ["day4"]]
     assert len(list((site["root"] / "batch/.rigs").iterdir())) == 2  # each rig calibrated once, in its folder
     assert all(r.get("calibration_shared") for r in batch["sequences"][:4])  # every sequence adopts it
-    again = run_batch(site["projects"][:4], site["root"] / "batch", None, 2)
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:  # an existing one
+        again = run_batch(site["projects"][:4], site["root"] / "batch", cluster.scheduler_address)
+    assert again["cluster"] == cluster.scheduler_address
     for record in again["sequences"]:
         assert set(record["actions"].values()) == {"skipped"}, record
 

@@ -59,7 +59,8 @@ def test_the_track_stage_counts_every_frame_of_both_videos(tmp_path: Path, monke
     monkeypatch.setattr(stage_track, "progress_bar", lambda ctx, stage, total, unit: bars.append(Recorder(total))
                         or bars[-1])
     cams = {name: SimpleNamespace(video=_video(tmp_path / f"{name}.avi")) for name in ("left", "right")}
-    ctx = SimpleNamespace(config=SimpleNamespace(cameras=cams, tracking=TrackingSection()), idle=lambda: None)
+    ctx = SimpleNamespace(config=SimpleNamespace(cameras=cams, tracking=TrackingSection()), idle=lambda: None,
+                          map_jobs=None)
     out = tmp_path / "out"
     out.mkdir()
     stage_track.build(ctx, out)
