@@ -95,7 +95,8 @@ def _html(doc: dict) -> str:
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>stereotrack batch</title>
 <style>body{{font:13px system-ui,sans-serif;margin:16px}}table{{border-collapse:collapse;margin:8px 0}}
-td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}}td:first-child,th:first-child{{text-align:left}}
+td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}}
+td:first-child,th:first-child,td:last-child,th:last-child{{text-align:left}}
 tr.failed td{{color:#b00}}</style></head><body>
 <h1>stereotrack batch: {doc['ok']} sequences done, {doc['failed']} failed, {doc['seconds']:.1f} s</h1>
 <p>Cluster: {html.escape(doc['cluster'])}. Rigs (one calibration each): {rigs}.</p>

@@ -54,7 +54,8 @@ def _map_on_cluster(fn: Callable, jobs: list[tuple]) -> list:
     from distributed import worker_client
 
     with worker_client() as client:
-        return client.gather([client.submit(tasks.track_camera, *job, pure=False) for job in jobs])
+        return tasks.results_or_input_error(
+            client.gather([client.submit(tasks.track_camera, *job, pure=False) for job in jobs]))
 
 
 def _track_task(project: str, output: str | None) -> str | None:
@@ -84,6 +85,7 @@ def run_batch(projects: Sequence[Path], out_root: Path | None = None, scheduler:
 
     if not projects:
         raise InputError("batch: give one or more project files")
+    logging.getLogger("distributed").setLevel(logging.WARNING)  # the cluster's chatter; its warnings stay
     names = sequence_names(projects)
     outputs = [str((out_root / n).resolve()) if out_root is not None else None for n in names]
     configs, records = [], {}

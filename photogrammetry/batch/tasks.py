@@ -16,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from photogrammetry.config import ProjectConfig, load_config
+from photogrammetry.errors import InputError
 from photogrammetry.pipeline.runner import run_stages
 from photogrammetry.pipeline.stages import STAGES, run_project
 
@@ -58,13 +59,27 @@ def adopt_calibration(config: ProjectConfig, calibrate_dir: str | None) -> bool:
 
 
 def track_camera(*job) -> dict:
-    """One camera of one sequence (the track stage's own job, on one OpenCV thread as in its process pool)."""
+    """One camera of one sequence (the track stage's own job, on one OpenCV thread as in its process pool). A
+    video the tracker cannot read is an answer, ``{"input_error": message}`` (the sequence's task raises it as
+    its reason), not a worker's crash report."""
     import cv2
 
     from photogrammetry.pipeline.stage_track import _track_one
+    from tracking.errors import InputError as TrackingInputError
 
     cv2.setNumThreads(1)
-    return _track_one(*job)
+    try:
+        return _track_one(*job)
+    except (InputError, TrackingInputError) as exc:
+        return {"input_error": str(exc)}
+
+
+def results_or_input_error(results: list[dict]) -> list[dict]:
+    """The cameras' results, or the first camera's input error raised (InputError)."""
+    for res in results:
+        if "input_error" in res:
+            raise InputError(res["input_error"])
+    return results
 
 
 def track_sequence(project: str, output: str | None, map_jobs=None) -> str | None:
