@@ -360,3 +360,28 @@ def test_a_known_horizontal_lever_arm_is_removed_from_the_differences(tmp_path):
     blind = compare_trajectory(traj, log, ATHENS, clock_offset_s=OFFSET_S)
     known = compare_trajectory(traj, log, ATHENS, clock_offset_s=OFFSET_S, lever_forward_left_m=(0.3, 0.0))
     assert blind.horizontal.median_m > 0.25 and known.horizontal.median_m < 0.03
+
+
+def test_the_coarse_profile_equals_the_fit_at_every_node():
+    """``coarse_profile`` (all offsets at once) against ``_Scorer.fit`` node by node: a walker with outlier epochs,
+    offsets where the log reaches all, part or too little of the track (-inf), the lever-arm prior on."""
+    from georef.gnss.clock import _Interpolator, _Scorer, coarse_profile, headings
+
+    rng = np.random.default_rng(3)
+    track = _walkers({1: walk_enu(CLIP_T)}, sigma_m=0.03, seed=2)[0]
+    xyz = track.xyz_m.copy()
+    xyz[[5, 17, 30]] += rng.normal(0, 2.0, (3, 3))  # another person's epochs
+    track = Track(1, track.t_s, xyz, track.cov_m2)
+    t_log, enu, sigma = _log_of(walk_enu)
+    S = np.einsum("ni,ij->nij", sigma**2, np.eye(3))
+    scorer = _Scorer(_Interpolator(t_log, enu, S, 0.5), np.array([0.0, 0.0, 0.0, 0.1, 0.0]),
+                     np.diag([0.0, 0.0, 0.0, 100.0, 100.0]), -3.0)
+    head = headings(track.t_s, track.xyz_m)
+    taus = np.arange(-6.0, 10.0, 0.05)
+    ll, lr = coarse_profile(scorer, track, head, taus, 4, 77, chunk=64)
+    ref = np.array([[f["ll"], f["lr"]] for f in (scorer.fit(track, head, float(t), 4, 77) for t in taus)])
+    finite = np.isfinite(ref[:, 0])
+    assert 0 < finite.sum() < taus.size  # both kinds of node
+    assert np.array_equal(np.isfinite(ll), finite)
+    assert np.allclose(ll[finite], ref[finite, 0], rtol=1e-9, atol=1e-9)
+    assert np.allclose(lr[finite], ref[finite, 1], rtol=1e-9, atol=1e-9)
