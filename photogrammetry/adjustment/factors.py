@@ -194,14 +194,25 @@ def add_track_heights(graph: gtsam.NonlinearFactorGraph, track_key: int, point_k
     then holds every epoch's point to it: an epoch seen by one camera is its ray cut at that height, an epoch
     seen by two no longer rests on its disparity alone (at 17 m from a 1.3 m base a 1 px disparity error is
     30 cm of depth, a 3 cm height error ~5 cm of it from a camera 14 m up)."""
-    n, c = height_row(plane, 0.0)
+    add_track_height_prior(graph, track_key, prior_m)
+    for k in point_keys:
+        add_track_height_epoch(graph, track_key, k, plane, epoch_sigma_m)
+
+
+def add_track_height_prior(graph: gtsam.NonlinearFactorGraph, track_key: int, prior_m: tuple[float, float]) -> None:
+    """The prior (mean m, σ m) of a track's height variable ``track_key`` (``add_track_heights``)."""
     graph.add(gtsam.PriorFactorVector(track_key, np.array([prior_m[0]]),
                                       gtsam.noiseModel.Isotropic.Sigma(1, prior_m[1])))
-    model = gtsam.noiseModel.Isotropic.Sigma(1, epoch_sigma_m)
+
+
+def add_track_height_epoch(graph: gtsam.NonlinearFactorGraph, track_key: int, point_key: int,
+                           plane: tuple[float, float, float], epoch_sigma_m: float) -> None:
+    """One epoch's point ``point_key`` at its track's height ``track_key`` above the plane: ``n · p − h = c`` ±
+    ``epoch_sigma_m`` (``add_track_heights``)."""
+    n, c = height_row(plane, 0.0)
     lin = gtsam.Values()
     lin.insert(track_key, np.zeros(1))
-    for k in point_keys:
-        jf = gtsam.JacobianFactor(k, n[None, :], track_key, -np.ones((1, 1)), np.array([c]), model)
-        lv = gtsam.Values(lin)
-        lv.insert(k, _ZERO)
-        graph.add(gtsam.LinearContainerFactor(jf, lv))
+    lin.insert(point_key, _ZERO)
+    jf = gtsam.JacobianFactor(point_key, n[None, :], track_key, -np.ones((1, 1)), np.array([c]),
+                              gtsam.noiseModel.Isotropic.Sigma(1, epoch_sigma_m))
+    graph.add(gtsam.LinearContainerFactor(jf, lin))

@@ -262,7 +262,7 @@ def _graph(problem: Problem, T: np.ndarray | None, td: TargetData, included: np.
                                           s.track_height_epoch_sigma_m)
 
 
-def _pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
+def pose_jacobians(model, T_cam_world: np.ndarray, X: np.ndarray) -> np.ndarray:
     """(N, 2, 6) d(uv)/d(δ) for GTSAM's Pose3 tangent δ of T_world_cam (central differences)."""
     pose = pose3_from_T_world_cam(invert(T_cam_world))
     J = np.empty((len(X), 2, 6))
@@ -408,7 +408,7 @@ def _propagate_cameras(problem, T, X, cov, included, parts, pose_cov) -> np.ndar
     B = np.zeros((len(idx), 3, 6 * C))
     Hpp = np.zeros((len(idx), 3, 3))
     for c, (m, J, W) in enumerate(parts):
-        Jd = _pose_jacobians(problem.models[c], T[c], Xs)
+        Jd = pose_jacobians(problem.models[c], T[c], Xs)
         JtW = np.where(m[idx][:, None, None], np.swapaxes(J[idx], 1, 2) @ W[idx], 0.0)
         B[:, :, 6 * c:6 * c + 6] = JtW @ Jd
         Hpp += JtW @ J[idx]

@@ -8,7 +8,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 # the marking page and the batch runner are applications over the pipeline, as the commands are
 WIRING = ("photogrammetry/pipeline", "photogrammetry/commands", "photogrammetry/cli.py", "photogrammetry/stages",
-          "photogrammetry/marking", "photogrammetry/batch")
+          "photogrammetry/marking", "photogrammetry/batch", "photogrammetry/live")
 SCENE = "photogrammetry/scene"  # the test-data generator: may use georef for geodesy, never tracking
 OPTIONAL_GPU = {"torch", "kornia"}
 GPU_ADAPTER = "photogrammetry/gpu.py"

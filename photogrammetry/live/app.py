@@ -1,0 +1,272 @@
+"""``stereotrack live``'s whole job: streams in, positions out (stdout JSON lines and the page), artifacts on stop.
+
+Order of work: the finished run's site (``site.load_site``: refused in one line when there is none), the trackers
+primed with each camera's background (``backgrounds``), everything imported and warmed before the first frame
+(no first-epoch stall), then the loop of ``session.LiveTracker`` over ``streams.StreamSet`` until every stream ends
+or Ctrl-C. Each epoch is one JSON line on stdout (``message``) and one update of the page. On stop: the
+positions (``positions.jsonl``), what the streams did (``live.json``: frames, gaps and frames lost, latency),
+the run's artifacts from the live estimates (``finish.write_live_run``), and the batch re-run of the recorded
+frames with the comparison (``comparison.json``).
+
+Recording: each camera's frames as received, lossless (HuffYUV AVI, ~0.7 MB a 1024×768 frame: ~40 MB per camera
+per 10 fps minute), written by its own thread, with the frames' stream times (``recorded/<camera>_times.csv``);
+``record=False`` keeps nothing and skips the batch comparison.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from photogrammetry.atomic import atomic_write_text
+from photogrammetry.config import ProjectConfig
+from photogrammetry.errors import InputError
+from photogrammetry.live import finish
+from photogrammetry.live.session import EpochUpdate, LiveTracker
+from photogrammetry.live.site import LiveSite, load_site
+from photogrammetry.live.streams import StreamFrame, StreamSet, redact
+
+log = logging.getLogger("stereotrack.live")
+RECORD_FOURCC = "HFYU"  # lossless: the batch re-run sees the very pixels the live trackers saw
+OVERLAY_WIDTH_PX = 480
+OVERLAY_EVERY_S = 0.2  # overlays refreshed at most 5 times a second
+TRAIL_S = 30.0  # the page draws each person's last 30 s
+
+
+@dataclass
+class LiveOptions:
+    """How to run: ``sources`` camera → file or URL (default: the project's videos); ``realtime`` plays files at
+    their frame rate; ``page`` serves the live page on ``port``; ``record`` keeps the frames (and then ``batch``
+    re-runs the pipeline on them); ``window_s`` the association window, ``lag_s`` the smoother's lag (s)."""
+
+    sources: dict[str, str] = field(default_factory=dict)
+    realtime: bool = True
+    page: bool = True
+    port: int = 0
+    record: bool = True
+    batch: bool = True
+    window_s: float = 4.0
+    lag_s: float = 2.0
+    emit: bool = True  # JSON lines on stdout
+
+
+def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Path | None = None) -> dict:
+    """The module docstring's job; returns the summary written to ``live.json``."""
+    site = load_site(config, run_dir)
+    sources = {n: options.sources.get(n, str(config.cameras[n].video)) for n in site.names}
+    unknown = sorted(set(options.sources) - set(site.names))
+    if unknown:
+        raise InputError(f"live --source: camera(s) {unknown} are not in {config.source} [cameras] "
+                         f"({', '.join(site.names)})")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tracker = _tracker(site, options)
+    streams = StreamSet(sources, realtime=options.realtime, fps=site.fps)
+    page = _page(site, options) if options.page else None
+    recorder = Recorder(out / "recorded", site) if options.record else None
+    positions: list[dict] = []
+    latencies: list[float] = []
+    overlay_due = [0.0]
+
+    def on_frame(item: StreamFrame) -> None:
+        if recorder is not None:
+            recorder.put(item)
+        if page is not None and time.monotonic() >= overlay_due[0] and item.camera == site.names[-1]:
+            overlay_due[0] = time.monotonic() + OVERLAY_EVERY_S
+            for name in site.names:  # the boxes of each camera's last tracked frame
+                image = item.image if name == item.camera else tracker.last_image(name)
+                if image is not None:
+                    page.set_overlay(name, overlay_jpeg(image, tracker.cams[name].boxes))
+
+    def on_update(update: EpochUpdate) -> None:
+        msg = message(site, update)
+        latencies.append(msg["latency_ms"])
+        positions.append(msg)
+        if options.emit:
+            sys.stdout.write(json.dumps(msg) + "\n")
+            sys.stdout.flush()
+        if page is not None:
+            page.publish({**msg, "overlays": list(site.names)})
+
+    started = time.monotonic()
+    busy_s = 0.0  # time spent tracking, associating and estimating (the rest is waiting for frames)
+    interrupted = False
+    streams.start()
+    try:
+        for item in streams.items():
+            t0 = time.perf_counter()
+            if isinstance(item, StreamFrame):
+                on_frame(item)
+            for update in tracker.push(item):
+                on_update(update)
+            busy_s += time.perf_counter() - t0
+    except KeyboardInterrupt:
+        interrupted = True
+        log.warning("stopped (Ctrl-C): writing what was estimated so far")
+        streams.stop()
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if page is not None:
+            page.stop()
+    summary = {"sources": {n: redact(s) for n, s in sources.items()}, "streams": streams.summary(),
+               "epochs": tracker.epochs_done, "positions": sum(len(m["positions"]) for m in positions),
+               "interrupted": interrupted, "wall_s": time.monotonic() - started, "busy_s": busy_s,
+               "run": str(site.run_dir), "latency_ms": _stats(latencies), "window_s": options.window_s,
+               "lag_s": options.lag_s}
+    atomic_write_text(out / "positions.jsonl", "".join(json.dumps(m) + "\n" for m in positions))
+    trajectories = finish.trajectories_of(tracker.estimator.final(), site.fps[site.names[0]], site.point)
+    if trajectories:
+        finish.write_live_run(site, out, trajectories)
+    else:
+        log.warning("no person was estimated live: no artifacts of the trajectory written")
+    if recorder is not None and options.batch and trajectories:
+        log.info("batch re-run on the recorded frames (%s)", out / "batch")
+        batch = finish.rerun_batch(site, recorder.paths, out / "batch")
+        summary["comparison"] = finish.compare(trajectories, batch)
+        finish.write_comparison(out / "comparison.json", summary["comparison"])
+    atomic_write_text(out / "live.json", json.dumps(summary, indent=1, default=str))
+    return summary
+
+
+def _tracker(site: LiveSite, options: LiveOptions) -> LiveTracker:
+    from photogrammetry.pipeline.stage_track import tracker_settings
+
+    settings = tracker_settings(site.config.tracking, site.config.source)
+    tracker = LiveTracker(site, settings, backgrounds(site, settings), window_s=options.window_s,
+                          lag_s=options.lag_s)
+    tracker.warm_up()
+    return tracker
+
+
+def backgrounds(site: LiveSite, settings) -> dict[str, np.ndarray | None]:
+    """Each camera's starting background: the bootstrap of the project's own video of that (fixed) camera, as the
+    batch tracker starts from (``tracking.human.bootstrap``), when it is there and of the stream's size; else
+    None (the model learns it from the stream's first frames)."""
+    from tracking.human.bootstrap import bootstrap_background
+
+    out = {}
+    for name in site.names:
+        video = site.config.cameras[name].video
+        image = None
+        if settings.bootstrap_frames > 0 and Path(video).is_file():
+            try:
+                image = bootstrap_background(video, settings.bootstrap_frames, settings.bootstrap_span_s)
+            except InputError as exc:
+                log.warning("%s: no starting background from %s (%s); learning it from the stream", name, video, exc)
+        if image is not None and image.shape[1::-1] != site.size_px[name]:
+            image = None
+        out[name] = image
+    return out
+
+
+def _page(site: LiveSite, options: LiveOptions):
+    from photogrammetry.live.page import LivePage
+
+    page = LivePage(scene_of(site), port=options.port).start()
+    print(f"live page: {page.url}  (loopback only; Ctrl+C stops and writes the results)", file=sys.stderr, flush=True)
+    return page
+
+
+def scene_of(site: LiveSite, trail_s: float = TRAIL_S) -> dict:
+    """The page's plan view: cameras (centre, heading of the optical axis), control points, in local ENU (m)."""
+    cameras = []
+    for name, T in zip(site.names, site.T_cam_world):
+        R, t = T[:3, :3], T[:3, 3]
+        centre = -R.T @ t
+        axis = R.T @ np.array([0.0, 0.0, 1.0])
+        cameras.append({"name": name, "e_m": float(centre[0]), "n_m": float(centre[1]), "u_m": float(centre[2]),
+                        "heading_deg": float(np.degrees(np.arctan2(axis[0], axis[1])))})
+    control = [{"id": cp.id, "role": cp.role, "e_m": float(cp.coords[0]), "n_m": float(cp.coords[1])}
+               for cp in site.control]
+    return {"title": site.config.project.name, "crs": site.config.output.crs or "local ENU", "window_s": trail_s,
+            "cameras": cameras, "control": control, "overlays": list(site.names), "units": "m"}
+
+
+def message(site: LiveSite, update: EpochUpdate) -> dict:
+    """One epoch as a JSON-able dict: each person's local ENU position (m), horizontal covariance (m²), σ_h (m),
+    WGS84 latitude/longitude (deg) and ellipsoidal height (m) when the site is georeferenced, and the latency."""
+    positions = []
+    for e in update.estimates:
+        cov = e.cov_m2
+        entry = {"id": f"p{e.person}", "t_s": e.t_s, "e_m": float(e.xyz_m[0]), "n_m": float(e.xyz_m[1]),
+                 "u_m": float(e.xyz_m[2]), "cov_en_m2": cov[:2, :2].tolist(),
+                 "sigma_h_m": float(np.sqrt(np.trace(cov[:2, :2]))), "sigma_u_m": float(np.sqrt(cov[2, 2])),
+                 "cameras": [site.names[c] for c in e.cameras], "lat": None, "lon": None, "h_ell_m": None}
+        if site.frame is not None:
+            lon, lat, h = site.frame.geodetic_from_enu(e.xyz_m[None])[0]
+            entry.update(lat=float(lat), lon=float(lon), h_ell_m=float(h))
+        positions.append(entry)
+    return {"t_s": update.t_s, "frame": update.frame, "latency_ms": 1e3 * update.latency_s, "positions": positions}
+
+
+def overlay_jpeg(image: np.ndarray, boxes: list) -> bytes:
+    """A downscaled copy of ``image`` with the confirmed boxes (x, y, w, h px, track id) drawn, as JPEG bytes."""
+    scale = OVERLAY_WIDTH_PX / image.shape[1]
+    small = cv2.resize(image, (OVERLAY_WIDTH_PX, int(round(image.shape[0] * scale))), interpolation=cv2.INTER_AREA)
+    for x, y, w, h, tid in boxes:
+        p, q = (int(x * scale), int(y * scale)), (int((x + w) * scale), int((y + h) * scale))
+        cv2.rectangle(small, p, q, (0, 220, 255), 2)
+        cv2.putText(small, str(tid), (p[0], max(12, p[1] - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 220, 255), 1)
+    ok, buf = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    return buf.tobytes() if ok else b""
+
+
+class Recorder:
+    """Each camera's frames as received into ``folder/<camera>.avi`` (lossless) by one writer thread, with
+    ``<camera>_times.csv`` (frame index in the stream, stream time s). Raises InputError when OpenCV cannot write
+    the codec (the message says to use ``--no-record``)."""
+
+    def __init__(self, folder: Path, site: LiveSite):
+        folder.mkdir(parents=True, exist_ok=True)
+        self.paths = {n: folder / f"{n}.avi" for n in site.names}
+        self._writers: dict[str, cv2.VideoWriter] = {}
+        self._times: dict[str, list[str]] = {n: ["index,t_s\n"] for n in site.names}
+        self._fps = site.fps
+        self._queue: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._write, daemon=True, name="live-recorder")
+        self._thread.start()
+        self.folder = folder
+
+    def put(self, item: StreamFrame) -> None:
+        self._queue.put(item)
+
+    def _write(self) -> None:
+        while (item := self._queue.get()) is not None:
+            writer = self._writers.get(item.camera)
+            if writer is None:
+                h, w = item.image.shape[:2]
+                writer = cv2.VideoWriter(str(self.paths[item.camera]), cv2.VideoWriter_fourcc(*RECORD_FOURCC),
+                                         self._fps[item.camera], (w, h))
+                if not writer.isOpened():
+                    log.error("%s: OpenCV cannot write %s video; recording stopped (use --no-record)",
+                              self.paths[item.camera], RECORD_FOURCC)
+                    return
+                self._writers[item.camera] = writer
+            writer.write(item.image)
+            self._times[item.camera].append(f"{item.index},{item.t_s!r}\n")
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        for name, writer in self._writers.items():
+            writer.release()
+            atomic_write_text(self.folder / f"{name}_times.csv", "".join(self._times[name]))
+
+
+def _stats(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    a = np.asarray(values)
+    return {"n": int(len(a)), "median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "max": float(a.max())}
+

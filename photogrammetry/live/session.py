@@ -1,0 +1,193 @@
+"""The live loop: frames of every camera → each camera's tracker → association → the incremental estimator.
+
+Each camera's frames go through that camera's ``HumanTracker`` as they arrive (``streams``: files played at their
+frame rate or URLs). An epoch is a frame of the first (reference) camera, at its time on the common clock (frame
+time plus the camera's clock offset from the finished run, ``site``); it is complete once every other camera has
+tracked a frame at or after that time (or has ended), and is then associated and estimated:
+
+- association: the batch's own (``observe.many_cameras.associate_cameras``: two-pass epipolar association,
+  one-person tests, identity cuts, head centres) over the last ``window_s`` seconds of confirmed rows, with the
+  clocks as the run estimated them; the rows of this epoch are kept. Re-running it over a window keeps the
+  decisions the batch makes from evidence over time (a pair is one person when most of its epochs agree),
+  causally;
+- estimation: ``estimator.LiveEstimator`` (the batch's trajectory factors in a fixed-lag smoother; a one-camera
+  epoch is used within ``[adjustment] single_view_max_s`` after its person's last two-camera epoch, the batch's
+  rule looking back only).
+
+Every epoch's positions are emitted at once (``on_update``: local ENU, WGS84, σ, latency from the newest frame's
+arrival to the emission) and the final trajectories are the fixed-lag smoothed ones.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from photogrammetry.adjustment.problem import TARGET_ID
+from photogrammetry.association import CameraTracks
+from photogrammetry.errors import InputError
+from photogrammetry.live.estimator import LiveEpoch, LiveEstimator
+from photogrammetry.live.site import LiveSite
+from photogrammetry.live.streams import StreamEnd, StreamFrame
+from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
+from tracking.human.tracker import HumanTracker, HumanTrackerSettings
+from tracking.human.tracks_io import TrackState
+from tracking.video import Frame
+
+log = logging.getLogger("stereotrack.live")
+SAME_TIME_S = 1e-6
+INTERPOLATION_FRAMES = 2.5  # the association interpolates another camera's rows this many frame intervals away
+
+
+@dataclass
+class _CameraState:
+    tracker: HumanTracker
+    rows: deque = field(default_factory=deque)  # confirmed rows with a measured point: (t common s, TrackRow)
+    tracked_s: float = -np.inf  # common-clock time of the last frame tracked
+    ended: bool = False
+    frames: int = 0
+    boxes: list = field(default_factory=list)  # this frame's confirmed boxes (x, y, w, h, track id) for overlays
+    image: np.ndarray | None = None  # the last frame tracked
+
+
+@dataclass(frozen=True)
+class EpochUpdate:
+    """One epoch's output: ``t_s`` (common clock, s), the estimates, the latency (s) from the arrival of the
+    newest frame it needed to its estimate, and the frames' arrival time (time.monotonic())."""
+
+    t_s: float
+    frame: int
+    estimates: tuple[LiveEpoch, ...]
+    latency_s: float
+    arrived_s: float
+
+
+class LiveTracker:
+    """Feed ``StreamFrame``/``StreamEnd`` items with :meth:`push`; each completed epoch comes back from it."""
+
+    def __init__(self, site: LiveSite, tracker_settings: HumanTrackerSettings,
+                 backgrounds: dict[str, np.ndarray | None], *, window_s: float = 4.0, lag_s: float = 2.0):
+        self.site, self.window_s = site, float(window_s)
+        self.cams = {}
+        for name in site.names:
+            w, h = site.size_px[name]
+            self.cams[name] = _CameraState(HumanTracker(w, h, tracker_settings, backgrounds.get(name)))
+        self.estimator = LiveEstimator(site.models, site.T_cam_world, site.pose_cov, site.plane, site.settings, lag_s,
+                                       site.config.adjustment.single_view_max_s)
+        self._epochs: deque = deque()  # reference frames waiting for the other cameras: (t common, frame, arrived)
+        self.epochs_done = 0
+
+    def push(self, item: StreamFrame | StreamEnd) -> list[EpochUpdate]:
+        """Track one frame (or note a camera's end); returns the epochs this completes, in time order."""
+        name = item.camera
+        cam = self.cams.get(name)
+        if cam is None:
+            raise InputError(f"live: frames of camera {name!r}, which is not in the project's [cameras]")
+        if isinstance(item, StreamEnd):
+            cam.ended = True
+            return self._complete()
+        t_common = item.t_s + self.site.offsets_s.get(name, 0.0)
+        result = cam.tracker.process(Frame(item.index, item.t_s, item.image))
+        cam.frames += 1
+        cam.tracked_s, cam.image = t_common, item.image
+        cam.boxes = []
+        for row in result.rows:
+            if row.state != TrackState.CONFIRMED:
+                continue
+            if row.frame == item.index:
+                cam.boxes.append((row.x_px, row.y_px, row.w_px, row.h_px, int(row.track_id)))
+            point = (row.head_u_px, row.head_v_px) if self.site.point == "head" else (row.u_px, row.v_px)
+            if np.all(np.isfinite(point)):
+                cam.rows.append((row.t_s + self.site.offsets_s.get(name, 0.0), row))
+        if name == self.site.names[0]:
+            self._epochs.append((t_common, item.index, item.arrived_s))
+        self._prune(t_common)
+        return self._complete()
+
+    def last_image(self, camera: str) -> np.ndarray | None:
+        """The last frame ``camera``'s tracker saw (None before its first)."""
+        return self.cams[camera].image
+
+    def warm_up(self) -> None:
+        """Run the association and the solver's first calls once on nothing, so that the first epoch does not
+        pay for imports and first-call set-up (seconds of latency otherwise)."""
+        empty = [self._window(n, 0.0) for n in self.site.names]
+        if len(empty) > 1:
+            associate_cameras(empty, self.site.stereos, self.site.geometry, self.site.point)
+
+    def _complete(self) -> list[EpochUpdate]:
+        out = []
+        while self._epochs:
+            t, frame, arrived = self._epochs[0]
+            if not all(c.ended or c.tracked_s >= t - SAME_TIME_S for n, c in self.cams.items()):
+                break
+            self._epochs.popleft()
+            out.append(self._epoch(t, frame, arrived))
+        return out
+
+    def _prune(self, t_now: float) -> None:
+        keep_from = t_now - self.window_s - 1.0
+        for cam in self.cams.values():
+            while cam.rows and cam.rows[0][0] < keep_from:
+                cam.rows.popleft()
+
+    # ------------------------------------------------------------------ one epoch
+    def _epoch(self, t: float, frame: int, arrived: float) -> EpochUpdate:
+        site = self.site
+        tracks = [self._window(n, t) for n in site.names]
+        if len(site.names) == 1:
+            reference = site.calibrations[site.names[0]].camera
+            obs, _ = single_camera_targets(tracks[0], site.geometry, site.point, reference)
+        else:
+            obs, _ = associate_cameras(tracks, site.stereos, site.geometry, site.point)
+        now = obs.of_kind("target")
+        now = now.select(np.abs(now.t_s - t) < 1e-3)
+        groups: dict[str, list[int]] = {}
+        for i, pid in enumerate(now.point_id.tolist()):
+            groups.setdefault(pid, []).append(i)
+        for pid, idx in sorted(groups.items()):
+            m = TARGET_ID.match(pid)
+            if m is None:
+                continue
+            person = int(m.group(1))
+            cams = now.camera[idx]
+            uv, cov = np.empty((len(idx), 2)), np.empty((len(idx), 2, 2))
+            for k, (c, i) in enumerate(zip(cams.tolist(), idx)):
+                uv[k], cov[k] = (a[0] for a in site.working_pixels(c, now.uv_px[i:i + 1], now.cov_px2[i:i + 1]))
+            self.estimator.add(person, t, cams, uv, cov)
+        estimates = tuple(self.estimator.update())
+        self.epochs_done += 1
+        return EpochUpdate(t, frame, estimates, time.monotonic() - arrived, arrived)
+
+    def _window(self, name: str, t: float) -> CameraTracks:
+        """The confirmed rows of camera ``name`` within the window ending at ``t`` (plus the frames the
+        association may interpolate from), as the batch's ``CameraTracks``."""
+        cam = self.cams[name]
+        ahead = INTERPOLATION_FRAMES / max(self.site.fps[name], 1e-9)
+        sel = [(tc, r) for tc, r in cam.rows if t - self.window_s < tc <= t + ahead]
+        if not sel:
+            return CameraTracks(name, np.zeros(0, int), np.zeros(0), np.zeros(0, int), np.zeros((0, 2)),
+                                np.zeros((0, 2, 2)), np.zeros((0, 4)))
+        rows = [r for _, r in sel]
+        head = self.site.point == "head"
+        uv = np.array([(r.head_u_px, r.head_v_px) if head else (r.u_px, r.v_px) for r in rows])
+        cov = np.array([[[r.cov_head_uu_px2, r.cov_head_uv_px2], [r.cov_head_uv_px2, r.cov_head_vv_px2]] if head else
+                        [[r.cov_uu_px2, r.cov_uv_px2], [r.cov_uv_px2, r.cov_vv_px2]] for r in rows])
+        return CameraTracks(name, np.array([r.frame for r in rows]), np.array([tc for tc, _ in sel]),
+                            np.array([r.track_id for r in rows]), uv, cov, np.array([r.bbox_xywh_px for r in rows]))
+
+
+def run_loop(live: LiveTracker, items, on_update: Callable[[EpochUpdate], None],
+             on_frame: Callable[[StreamFrame], None] | None = None) -> None:
+    """Push every item of ``items`` (a ``StreamSet.items()`` iterator) through ``live``; ``on_frame`` sees each
+    frame first (the recorder), ``on_update`` each completed epoch."""
+    for item in items:
+        if on_frame is not None and isinstance(item, StreamFrame):
+            on_frame(item)
+        for update in live.push(item):
+            on_update(update)
