@@ -29,6 +29,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--window", type=float, default=4.0, metavar="S",
                         help="association window (s, default 4)")
     parser.add_argument("--lag", type=float, default=2.0, metavar="S", help="smoother lag (s, default 2)")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: when every "
+                        "stream has ended, or Ctrl-C)")
 
 
 def parse_sources(items: list[str]) -> dict[str, str]:
@@ -48,14 +50,15 @@ def run(args) -> int:
     from photogrammetry.config import load_config
     from photogrammetry.live.app import LiveOptions, run_live
 
-    if args.window <= 0 or args.lag <= 0:
-        raise InputError(f"live: --window and --lag must be > 0 s (got {args.window}, {args.lag})")
+    if args.window <= 0 or args.lag <= 0 or (args.duration is not None and args.duration <= 0):
+        raise InputError(f"live: --window, --lag and --duration must be > 0 s (got {args.window}, {args.lag}, "
+                         f"{args.duration})")
     config = load_config(args.project)
     run_dir = args.run or config.project.output
     out = args.out or Path(run_dir) / "live"
     options = LiveOptions(sources=parse_sources(args.source), realtime=not args.fast, page=not args.no_page,
                           port=args.port, record=not args.no_record, batch=not args.no_batch,
-                          window_s=args.window, lag_s=args.lag, emit=not args.quiet)
+                          window_s=args.window, lag_s=args.lag, emit=not args.quiet, duration_s=args.duration)
     summary = run_live(config, out, options, run_dir)
     latency = summary["latency_ms"]
     lines = [f"live: {summary['epochs']} epochs, {summary['positions']} positions in {summary['wall_s']:.1f} s"]

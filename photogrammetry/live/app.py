@@ -21,7 +21,7 @@ import queue
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -52,11 +52,13 @@ class LiveOptions:
     realtime: bool = True
     page: bool = True
     port: int = 0
+    token: str | None = None  # the page's token (None: a random one, printed in its URL)
     record: bool = True
     batch: bool = True
     window_s: float = 4.0
     lag_s: float = 2.0
     emit: bool = True  # JSON lines on stdout
+    duration_s: float | None = None  # stop after this long (s); None: at the end of every stream or Ctrl-C
 
 
 def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Path | None = None) -> dict:
@@ -67,6 +69,11 @@ def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Pa
     if unknown:
         raise InputError(f"live --source: camera(s) {unknown} are not in {config.source} [cameras] "
                          f"({', '.join(site.names)})")
+    urls = [n for n, s in sources.items() if "://" in s]
+    if urls:  # a URL's frames are timed by their arrival here: the recorded files' clock offsets do not apply
+        log.info("camera(s) %s timed by arrival (no timestamps in the stream): the run's clock offsets not applied",
+                 ", ".join(urls))
+        site = replace(site, offsets_s={n: (0.0 if n in urls else o) for n, o in site.offsets_s.items()})
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tracker = _tracker(site, options)
@@ -103,6 +110,8 @@ def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Pa
     streams.start()
     try:
         for item in streams.items():
+            if options.duration_s is not None and time.monotonic() - started >= options.duration_s:
+                streams.stop()  # the frames already read are still tracked: their ends come after them
             t0 = time.perf_counter()
             if isinstance(item, StreamFrame):
                 on_frame(item)
@@ -131,7 +140,7 @@ def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Pa
         log.warning("no person was estimated live: no artifacts of the trajectory written")
     if recorder is not None and options.batch and trajectories:
         log.info("batch re-run on the recorded frames (%s)", out / "batch")
-        batch = finish.rerun_batch(site, recorder.paths, out / "batch")
+        batch = finish.rerun_batch(site, recorder.paths, recorder.timestamps, out / "batch")
         summary["comparison"] = finish.compare(trajectories, batch)
         finish.write_comparison(out / "comparison.json", summary["comparison"])
     atomic_write_text(out / "live.json", json.dumps(summary, indent=1, default=str))
@@ -172,7 +181,7 @@ def backgrounds(site: LiveSite, settings) -> dict[str, np.ndarray | None]:
 def _page(site: LiveSite, options: LiveOptions):
     from photogrammetry.live.page import LivePage
 
-    page = LivePage(scene_of(site), port=options.port).start()
+    page = LivePage(scene_of(site), port=options.port, token=options.token).start()
     print(f"live page: {page.url}  (loopback only; Ctrl+C stops and writes the results)", file=sys.stderr, flush=True)
     return page
 
@@ -222,20 +231,21 @@ def overlay_jpeg(image: np.ndarray, boxes: list) -> bytes:
 
 
 class Recorder:
-    """Each camera's frames as received into ``folder/<camera>.avi`` (lossless) by one writer thread, with
-    ``<camera>_times.csv`` (frame index in the stream, stream time s). Raises InputError when OpenCV cannot write
-    the codec (the message says to use ``--no-record``)."""
+    """Each camera's frames as received into ``folder/<camera>.avi`` (lossless) by one writer thread, and
+    ``folder/timestamps.csv`` (``frame,t_<camera>,...``: each recorded frame's time on the common clock live mode
+    used, the project's timestamps format) for the batch re-run. A camera OpenCV cannot write stops recording
+    with an error in the log (``--no-record`` then skips it)."""
 
     def __init__(self, folder: Path, site: LiveSite):
         folder.mkdir(parents=True, exist_ok=True)
+        self.folder, self.site = folder, site
         self.paths = {n: folder / f"{n}.avi" for n in site.names}
+        self.timestamps = folder / "timestamps.csv"
         self._writers: dict[str, cv2.VideoWriter] = {}
-        self._times: dict[str, list[str]] = {n: ["index,t_s\n"] for n in site.names}
-        self._fps = site.fps
+        self._times: dict[str, list[float]] = {n: [] for n in site.names}
         self._queue: queue.Queue = queue.Queue()
         self._thread = threading.Thread(target=self._write, daemon=True, name="live-recorder")
         self._thread.start()
-        self.folder = folder
 
     def put(self, item: StreamFrame) -> None:
         self._queue.put(item)
@@ -246,21 +256,34 @@ class Recorder:
             if writer is None:
                 h, w = item.image.shape[:2]
                 writer = cv2.VideoWriter(str(self.paths[item.camera]), cv2.VideoWriter_fourcc(*RECORD_FOURCC),
-                                         self._fps[item.camera], (w, h))
+                                         self.site.fps[item.camera], (w, h))
                 if not writer.isOpened():
                     log.error("%s: OpenCV cannot write %s video; recording stopped (use --no-record)",
                               self.paths[item.camera], RECORD_FOURCC)
                     return
                 self._writers[item.camera] = writer
             writer.write(item.image)
-            self._times[item.camera].append(f"{item.index},{item.t_s!r}\n")
+            self._times[item.camera].append(item.t_s + self.site.offsets_s.get(item.camera, 0.0))
 
     def close(self) -> None:
         self._queue.put(None)
         self._thread.join()
-        for name, writer in self._writers.items():
+        for writer in self._writers.values():
             writer.release()
-            atomic_write_text(self.folder / f"{name}_times.csv", "".join(self._times[name]))
+        atomic_write_text(self.timestamps, timestamps_csv(self._times, self.site.fps))
+
+
+def timestamps_csv(times: dict[str, list[float]], fps: dict[str, float]) -> str:
+    """``frame,t_<camera>,...`` rows for frames 0 … the longest recording − 1; a camera with fewer frames is
+    continued at its frame rate past its last one (rows its video does not have, so never read)."""
+    n = max((len(t) for t in times.values()), default=0)
+    lines = ["frame," + ",".join(f"t_{name}" for name in times)]
+    for k in range(n):
+        row = []
+        for name, t in times.items():
+            row.append(t[k] if k < len(t) else (t[-1] if t else 0.0) + (k - len(t) + 1) / fps[name])
+        lines.append(f"{k}," + ",".join(f"{v:.6f}" for v in row))
+    return "\n".join(lines) + "\n"
 
 
 def _stats(values: list[float]) -> dict:

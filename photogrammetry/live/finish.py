@@ -80,18 +80,20 @@ def _copy_files(src: Path, dst: Path, names: tuple[str, ...] | None = None) -> d
     return {"from": str(src)}
 
 
-def batch_config(config: ProjectConfig, recorded: dict[str, Path], out: Path) -> ProjectConfig:
-    """``config`` with each camera's video replaced by its recording and the output in ``out``."""
-    cameras = {n: replace(c, video=recorded[n]) for n, c in config.cameras.items()}
-    return replace(config, cameras=cameras, project=replace(config.project, output=Path(out)))
+def batch_config(config: ProjectConfig, recorded: dict[str, Path], timestamps: Path, out: Path) -> ProjectConfig:
+    """``config`` with each camera's video replaced by its recording, the recording's frame times (the common
+    clock live mode used: the same times for both, and no clock left to estimate) and the output in ``out``."""
+    cameras = {n: replace(c, video=recorded[n], time_offset_s=None) for n, c in config.cameras.items()}
+    return replace(config, cameras=cameras, stereo=replace(config.stereo, timestamps=Path(timestamps)),
+                   project=replace(config.project, output=Path(out)))
 
 
-def rerun_batch(site: LiveSite, recorded: dict[str, Path], out: Path) -> list[Trajectory]:
+def rerun_batch(site: LiveSite, recorded: dict[str, Path], timestamps: Path, out: Path) -> list[Trajectory]:
     """``stereotrack run`` on the recorded frames into ``out`` (the run's calibration adopted); its trajectories."""
     from photogrammetry.pipeline.stages import run_project
     from photogrammetry.table_io import read_trajectories
 
-    config = batch_config(site.config, recorded, out)
+    config = batch_config(site.config, recorded, timestamps, out)
     target = Path(out) / "calibrate"
     if not target.exists():  # the same calibration inputs: the run's stage is current for the re-run too
         shutil.copytree(Path(site.run_dir) / "calibrate", target)

@@ -5,8 +5,9 @@ while the consumer (tracking) runs, and no frame is copied between processes. Re
 one unbounded queue in arrival order, and a ``StreamEnd`` when a stream ends; no frame is dropped and nothing polls.
 
 Two clocks. *Stream time* ``t_s`` (s) places a frame in its camera's stream: for a file ``index / fps``, for a URL
-the seconds since the stream's first frame on ``time.monotonic()``, since MJPEG over HTTP carries no timestamps
-(FFmpeg's ``mpjpeg`` demuxer makes up 25 fps): arrival is the only clock there is. ``arrived_s`` is
+its arrival in seconds since ``start()`` on ``time.monotonic()``, one origin for every URL so that their times are
+one clock, since MJPEG over HTTP carries no timestamps (FFmpeg's ``mpjpeg`` demuxer makes up 25 fps): arrival is
+the only clock there is. ``arrived_s`` is
 ``time.monotonic()`` when a frame became available. Files play in real time from ``start()`` (frame i due at start
 + i/fps; the reader decodes ahead and sleeps until then), in step as cameras would; ``realtime=False``: no waiting.
 
@@ -205,7 +206,7 @@ class StreamSet:
     def _read_url(self, cam: _Camera) -> None:
         url, io_ms = redact(cam.source), int(1000 * min(self.give_up_s, MAX_IO_TIMEOUT_S))
         params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, io_ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, io_ms]
-        cap, index, first_at, last_at, lost_at = None, -1, 0.0, time.monotonic(), None  # lost_at: when it dropped
+        cap, index, first_at, last_at, lost_at = None, -1, self._t0, time.monotonic(), None  # lost_at: when it dropped
         burst: list[tuple[np.ndarray, float]] = []  # (frame, read at) since a reconnect, until one comes live
         try:
             while not self._stop.is_set():
@@ -238,7 +239,7 @@ class StreamSet:
                     continue
                 if index >= 0:
                     cam.intervals.append(now - last_at)
-                first_at, index, last_at = (now if index < 0 else first_at), index + 1, now
+                index, last_at = index + 1, now
                 if not self._deliver(cam, index, now - first_at, image, now):
                     return
         finally:

@@ -133,6 +133,8 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
     prior = start.timestamp() if start is not None else None
     accel = config.adjustment.motion_sigma_mps2 or 0.5
     extra = {"log": str(gnss.log), "log_counts": log_data.counts(), "log_skipped": log_data.skipped}
+    if not any(len(t.t_s) >= 2 for t in trajectories):  # a motion to time the log by needs two epochs of a track
+        return _rtk_failed(out, "no track has two or more epochs to compare the log with", extra)
     try:
         comparison = compare_trajectory(trajectories, log_data, frame, clock_offset_s=gnss.clock_offset_s,
                                         lever_arm_up_m=gnss.antenna_height_m,
@@ -142,11 +144,7 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
                                         prior_offset_s=prior,
                                         max_clock_offset_s=gnss.max_clock_offset_s if prior is not None else None)
     except ClockUndetermined as exc:
-        failed = {"status": "failed", "reason": str(exc), "clock": clock_summary(exc.estimate), **extra}
-        out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "rtk_comparison.json", failed)
-        log.warning("RTK comparison not done: %s", exc)
-        return {"status": "failed", "reason": str(exc)}
+        return _rtk_failed(out, str(exc), {"clock": clock_summary(exc.estimate), **extra})
     if log_data.time_scale in ("UTC", "GPST"):
         extra[f"video_start_{log_data.time_scale.lower()}"] = _iso(comparison.clock_offset_s)
     if start is not None:  # the video's own clock, as [gnss] video_start_utc says, against the log's
@@ -155,6 +153,14 @@ def _rtk(config: ProjectConfig, out: Path, trajectories, frame) -> dict:
         extra["video_clock_error_scale"] = f"{log_data.time_scale} - UTC"
     write_comparison(out, comparison, extra=extra)
     return {**comparison.summary(), **{k: v for k, v in extra.items() if k.startswith("video_")}}
+
+
+def _rtk_failed(out: Path, reason: str, extra: dict) -> dict:
+    """Record why the RTK comparison was not done (``rtk/rtk_comparison.json``, a warning); the stage stands."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "rtk_comparison.json", {"status": "failed", "reason": reason, **extra})
+    log.warning("RTK comparison not done: %s", reason)
+    return {"status": "failed", "reason": reason}
 
 
 def _iso(seconds: float) -> str:

@@ -58,6 +58,17 @@ def test_an_undetermined_clock_offset_is_a_recorded_warning_not_an_error(job, ca
     assert any(line.startswith("vs RTK: NOT compared: ") and "undetermined" in line for line in lines)
 
 
+def test_tracks_of_one_epoch_each_are_a_recorded_warning_not_an_error(job, caplog):
+    """A run stopped early (live mode's Ctrl-C) may leave tracks of one epoch: nothing moves to time the log by."""
+    config, trajs, out = job
+    one = [Trajectory(k, trajs[0].t_s[k:k + 1], trajs[0].frame[k:k + 1], trajs[0].xyz_m[k:k + 1],
+                      trajs[0].cov_m2[k:k + 1], trajs[0].n_views[k:k + 1]) for k in range(3)]
+    with caplog.at_level(logging.WARNING):
+        info = stage_georef._rtk(config, out, one, ATHENS)
+    assert info["status"] == "failed" and "two or more epochs" in info["reason"]
+    assert json.loads((out / "rtk_comparison.json").read_text())["status"] == "failed"
+
+
 def test_a_known_clock_offset_is_used_as_given(job):
     config, trajs, out = job
     config = replace(config, gnss=replace(config.gnss, clock_offset_s=TRUE_S))

@@ -6,7 +6,8 @@ and carries ``k`` drawn into its top-left corner as 12 black/white 16x16 px bloc
 so a client can tell exactly which frame it got. With ``drop_after=N`` the server closes the connection right after
 frame N and answers every request with 503 for ``outage_s`` seconds; the next connection starts with the frame due
 at that moment, so the frames due during the outage are lost, as in a real outage. With ``resize_at=K`` frames from
-K on are twice as large (a camera whose resolution changes).
+K on are twice as large (a camera whose resolution changes). With ``frames`` (a sequence of BGR images) frame ``k`` is
+``frames[k % len(frames)]`` instead of the pattern: a recorded video played as a live camera, looping.
 
 What OpenCV's FFmpeg backend (its ``mpjpeg`` demuxer) needs, found by trying variants: each part must start with a
 ``--BOUNDARY`` line and carry a ``Content-Type`` header (without it the capture opens but every read fails with
@@ -56,8 +57,8 @@ class MjpegServer:
     """``with MjpegServer(fps=10) as cam: cam.url`` (see the module docstring); ``sent``: (index, time.monotonic())."""
 
     def __init__(self, fps: float = 10.0, size: tuple[int, int] = (160, 120), *, drop_after: int | None = None,
-                 outage_s: float = 0.0, resize_at: int | None = None):
-        self.fps, self.size, self.resize_at = float(fps), size, resize_at
+                 outage_s: float = 0.0, resize_at: int | None = None, frames=None):
+        self.fps, self.size, self.resize_at, self.frames = float(fps), size, resize_at, frames
         self.drop_after, self.outage_s = drop_after, outage_s
         self.sent: list[tuple[int, float]] = []
         self.refused = 0  # requests answered 503 in the outage
@@ -115,7 +116,8 @@ class MjpegServer:
             width, height = self.size
             if self.resize_at is not None and k >= self.resize_at:
                 width, height = 2 * width, 2 * height
-            ok, jpeg = cv2.imencode(".jpg", draw_index(k, width, height), [cv2.IMWRITE_JPEG_QUALITY, 90])
+            image = draw_index(k, width, height) if self.frames is None else self.frames[k % len(self.frames)]
+            ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
             part = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
             write(part + jpeg.tobytes() + b"\r\n")
             with self._lock:

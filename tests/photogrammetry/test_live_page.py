@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import socket
 import threading
 import time
@@ -20,6 +19,7 @@ import numpy as np
 import pytest
 
 from photogrammetry.live.page import LivePage
+from tests._browser import chrome
 
 SCENE = {
     "title": "test site", "crs": "EPSG:25832", "window_s": 8.0, "units": "m",
@@ -244,19 +244,6 @@ def test_publish_copes_with_numpy_values_and_nans(page: LivePage):
 
 
 # ---- the page in headless Chromium ---------------------------------------------------------------------------------
-def _chrome():
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium not installed (the dev extra has it)")
-    from selenium.webdriver.chrome.service import Service
-
-    driver = shutil.which("chromedriver")
-    if driver is None or shutil.which("chromium") is None:
-        pytest.skip("chromium and chromium-driver not installed (`make test` installs Debian's packages as root)")
-    options = webdriver.ChromeOptions()
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
-        options.add_argument(flag)
-    return webdriver.Chrome(service=Service(driver), options=options)
-
-
 def _open(browser, url: str) -> None:
     browser.get(url)
     for _ in range(200):
@@ -296,7 +283,7 @@ return [total, here];
 
 
 def test_the_page_in_headless_chromium_draws_the_updates_overlays_and_reconnects():
-    browser = _chrome()
+    browser = chrome()
     page = LivePage(SCENE).start()
     shots = os.environ.get("STEREOTRACK_SCREENSHOTS")
     try:

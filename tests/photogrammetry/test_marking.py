@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import shutil
 import time
 import urllib.error
 import urllib.request
@@ -28,6 +27,7 @@ from photogrammetry.marking.session import BoxSession, MarkingSession
 from photogrammetry.pipeline.runner import run_stages
 from photogrammetry.pipeline.stages import STAGES
 from photogrammetry.scene import render_scene
+from tests._browser import chrome
 
 CLICK_OFFSET_PX = (1.2, -0.8)  # where a user's click lands off the centre at the zoom one marks at
 
@@ -175,19 +175,6 @@ def test_box_mode_writes_eval_trackers_boxes(scene: Path, tmp_path: Path):
     assert _expand_bbox_files([f"@{out}", "1,2,3,4"]) == ["100,200,30,80", "400,300,25,70", "1,2,3,4"]
 
 
-def _chrome():
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium not installed (the dev extra has it)")
-    from selenium.webdriver.chrome.service import Service
-
-    driver = shutil.which("chromedriver")
-    if driver is None or shutil.which("chromium") is None:
-        pytest.skip("chromium and chromium-driver not installed (`make test` installs Debian's packages as root)")
-    options = webdriver.ChromeOptions()
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
-        options.add_argument(flag)
-    return webdriver.Chrome(service=Service(driver), options=options)
-
-
 def _open(browser, url: str) -> None:
     browser.get(url)
     for _ in range(200):
@@ -221,7 +208,7 @@ def _select(browser, camera: str, point: str) -> None:
 
 
 def test_the_page_in_headless_chromium_marks_refines_saves_and_reloads(scene: Path):
-    browser = _chrome()
+    browser = chrome()
     session = MarkingSession(load_config(scene / "project.toml", require_marks=False))
     server = MarkingServer(session).start()
     shots = os.environ.get("STEREOTRACK_SCREENSHOTS")
@@ -263,7 +250,7 @@ def test_the_page_in_headless_chromium_marks_refines_saves_and_reloads(scene: Pa
 def test_box_mode_in_headless_chromium_draws_and_saves_a_box(scene: Path, tmp_path: Path):
     from selenium.webdriver.common.action_chains import ActionChains
 
-    browser = _chrome()
+    browser = chrome()
     out = tmp_path / "left.bbox.txt"
     server = MarkingServer(BoxSession(scene / "video/left.avi", 0, out)).start()
     try:

@@ -86,3 +86,100 @@ def test_a_missing_stream_file_names_it(project: Path, good: Path, tmp_path: Pat
     assert code == 2
     assert "absent.avi" in capsys.readouterr().err
 
+
+
+def test_live_from_two_mjpeg_cameras_rides_out_an_outage(project: Path, good: Path, scene: Path, tmp_path: Path):
+    """Both cameras as MJPEG-over-HTTP streams on loopback (the scene's videos, looping), the right one dropping
+    its connection for 0.8 s: it reconnects, the frames lost are counted, positions go on after it."""
+    from tests.photogrammetry._mjpeg_server import MjpegServer
+    from tracking.video import iter_frames
+
+    frames = {c: [f.image for f in iter_frames(scene / "video" / f"{c}.avi")] for c in ("left", "right")}
+    out = tmp_path / "out"
+    with MjpegServer(10.0, frames=frames["left"]) as left, \
+            MjpegServer(10.0, frames=frames["right"], drop_after=15, outage_s=0.8) as right:
+        buffer = io.StringIO()
+        with contextlib.redirect_stdout(buffer):
+            code = main(["live", str(project), "--run", str(good), "--out", str(out), "--no-page", "--no-batch",
+                         "--source", f"left={left.url}", "--source", f"right={right.url}", "--duration", "5"])
+        lost = len(right.skipped)
+    assert code == 0
+    summary = json.loads((out / "live.json").read_text())
+    streams = summary["streams"]
+    assert streams["right"]["gaps"] == 1 and abs(streams["right"]["lost_frames"] - lost) <= 1 and lost >= 5
+    assert streams["left"]["gaps"] == 0 and streams["left"]["lost_frames"] == 0
+    messages = [json.loads(line) for line in buffer.getvalue().splitlines() if line.startswith("{")]
+    assert len(messages) == streams["left"]["frames"]  # every reference frame became an epoch: nothing else lost
+    after = [p for m in messages if m["t_s"] > 2.5 for p in m["positions"] if len(p["cameras"]) == 2]
+    assert after  # both cameras again after the right one came back
+    times = (out / "recorded" / "timestamps.csv").read_text().splitlines()
+    assert times[0] == "frame,t_left,t_right" and len(times) - 1 == max(s["frames"] for s in streams.values())
+
+
+def test_the_live_page_of_a_real_run_receives_and_draws_its_updates(project: Path, good: Path, tmp_path: Path):
+    """A live run played in real time with the page served; headless Chromium opens it mid-run: it must receive
+    (replayed from the start, then live) and draw at least 95 % of the epochs the run published."""
+    import socket
+    import threading
+    import time
+    import urllib.request
+
+    from photogrammetry.config import load_config
+    from photogrammetry.live.app import LiveOptions, run_live
+    from tests._browser import chrome
+
+    browser = chrome()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    options = LiveOptions(port=port, token="test-token", record=False, batch=False, emit=False)
+    summary: dict = {}
+    run = threading.Thread(target=lambda: summary.update(run_live(load_config(project), tmp_path / "out", options,
+                                                                   good)))
+    run.start()
+    url = f"http://127.0.0.1:{port}/?token=test-token"
+    try:
+        for _ in range(200):  # the page comes up once the site is loaded and the trackers primed
+            try:
+                urllib.request.urlopen(url, timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        browser.get(url)
+        seen = []
+        while run.is_alive():
+            seen.append(browser.execute_script("return window.livePage ? window.livePage.received : 0"))
+            time.sleep(0.2)
+        run.join()
+        state = browser.execute_script("return {received: window.livePage.received, drawn: window.livePage.drawn, "
+                                       "ids: window.livePage.ids()}")
+    finally:
+        browser.quit()
+    epochs = summary["epochs"]
+    assert epochs >= 40 and state["received"] >= 0.95 * epochs, (state, epochs)
+    assert state["drawn"] >= 0.95 * epochs and state["ids"]
+    assert max(seen) < epochs  # it was open while the run went on, not only at the end
+
+
+def test_ctrl_c_stops_the_run_and_writes_what_was_estimated(project: Path, good: Path, tmp_path: Path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "photogrammetry", "live", str(project), "--run", str(good),
+                             "--out", str(out), "--no-page", "--no-batch"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    lines = []
+    start = time.monotonic()
+    while len(lines) < 30 and time.monotonic() - start < 120:  # 3 s of epochs at 10 fps, in real time
+        lines.append(proc.stdout.readline())
+    proc.send_signal(signal.SIGINT)
+    rest, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = json.loads((out / "live.json").read_text())
+    assert summary["interrupted"] and 30 <= summary["epochs"] < 50, summary["epochs"]
+    assert (out / "positions.jsonl").read_text().count("\n") == summary["epochs"]
+    assert (out / "georef" / "trajectory.csv").is_file()
+    assert "stopped (Ctrl-C)" in err

@@ -1,0 +1,21 @@
+"""Headless Chromium through Selenium for the page tests (Debian's chromium + chromium-driver; no download)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+
+def chrome():
+    """A headless Chrome driver (1400×900), or the test is skipped naming what is missing."""
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium not installed (the dev extra has it)")
+    from selenium.webdriver.chrome.service import Service
+
+    driver = shutil.which("chromedriver")
+    if driver is None or shutil.which("chromium") is None:
+        pytest.skip("chromium and chromium-driver not installed (`make test` installs Debian's packages as root)")
+    options = webdriver.ChromeOptions()
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1400,900"):
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(driver), options=options)
