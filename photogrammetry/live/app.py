@@ -159,8 +159,9 @@ def _tracker(site: LiveSite, options: LiveOptions) -> LiveTracker:
 
 def backgrounds(site: LiveSite, settings) -> dict[str, np.ndarray | None]:
     """Each camera's starting background: the bootstrap of the project's own video of that (fixed) camera, as the
-    batch tracker starts from (``tracking.human.bootstrap``), when it is there and of the stream's size; else
-    None (the model learns it from the stream's first frames)."""
+    batch tracker starts from (``tracking.human.bootstrap``), its samples as the decoder gives them (as the live
+    frames come, and as the batch re-run reads the lossless recording), when the video is there and of the
+    stream's size; else None (the model learns it from the stream's first frames)."""
     from tracking.human.bootstrap import bootstrap_background
 
     out = {}
@@ -169,7 +170,7 @@ def backgrounds(site: LiveSite, settings) -> dict[str, np.ndarray | None]:
         image = None
         if settings.bootstrap_frames > 0 and Path(video).is_file():
             try:
-                image = bootstrap_background(video, settings.bootstrap_frames, settings.bootstrap_span_s)
+                image = bootstrap_background(video, settings.bootstrap_frames, settings.bootstrap_span_s, decoded=True)
             except InputError as exc:
                 log.warning("%s: no starting background from %s (%s); learning it from the stream", name, video, exc)
         if image is not None and image.shape[1::-1] != site.size_px[name]:

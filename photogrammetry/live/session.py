@@ -5,11 +5,11 @@ frame rate or URLs). An epoch is a frame of the first (reference) camera, at its
 time plus the camera's clock offset from the finished run, ``site``); it is complete once every other camera has
 tracked a frame at or after that time (or has ended), and is then associated and estimated:
 
-- association: the batch's own (``observe.many_cameras.associate_cameras``: two-pass epipolar association,
-  one-person tests, identity cuts, head centres) over the last ``window_s`` seconds of confirmed rows, with the
-  clocks as the run estimated them; the rows of this epoch are kept. Re-running it over a window keeps the
-  decisions the batch makes from evidence over time (a pair is one person when most of its epochs agree),
-  causally;
+- association: the batch's own (``observe.many_cameras.associate_cameras``: epipolar association, one-person
+  tests, identity cuts, head centres) over the last ``window_s`` seconds of confirmed rows, with the clocks, the
+  gate and the model error as the run measured them; the rows of this epoch are kept. Re-running it over a
+  window keeps the decisions the batch makes from evidence over time (a pair is one person when most of its
+  epochs agree), causally;
 - estimation: ``estimator.LiveEstimator`` (the batch's trajectory factors in a fixed-lag smoother; a one-camera
   epoch is used within ``[adjustment] single_view_max_s`` after its person's last two-camera epoch, the batch's
   rule looking back only).
@@ -144,7 +144,7 @@ class LiveTracker:
             reference = site.calibrations[site.names[0]].camera
             obs, _ = single_camera_targets(tracks[0], site.geometry, site.point, reference)
         else:
-            obs, _ = associate_cameras(tracks, site.stereos, site.geometry, site.point)
+            obs, _ = associate_cameras(tracks, site.stereos, site.geometry, site.point, known=site.model_errors or None)
         now = obs.of_kind("target")
         now = now.select(np.abs(now.t_s - t) < 1e-3)
         groups: dict[str, list[int]] = {}

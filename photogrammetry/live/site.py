@@ -23,6 +23,7 @@ from photogrammetry.config import ProjectConfig
 from photogrammetry.errors import InputError
 from photogrammetry.observe.control import marked_person_geometry, stereo_from_poses
 from photogrammetry.observe.one_person import PersonGeometry
+from photogrammetry.observe.targets import KnownModelError
 from photogrammetry.pipeline import artifacts
 from photogrammetry.pipeline.runner import StageContext
 from photogrammetry.pipeline.stage_adjust import trajectory_settings
@@ -42,7 +43,10 @@ class LiveSite:
     was local); ``control`` the control points in it; ``plane`` the ground plane (a, b, c) or None; ``geometry``
     the person geometry of the association; ``point`` "head" or "centroid"; ``settings`` the trajectory
     settings of the run (offset process, track heights); ``offsets_s`` each camera's clock offset (s, added to
-    its frame times); ``fps`` and ``size_px`` per camera as the run read them; ``run_dir`` the run's folder.
+    its frame times); ``fps`` and ``size_px`` per camera as the run read them; ``run_dir`` the run's folder;
+    ``model_errors`` each pair's (first camera, camera j) gate and model error as the run measured them over the
+    whole recording (``targets.KnownModelError``; None where it measured none): the site's, where a few seconds'
+    window would give a noisy one (and measuring it costs half the association's time).
     """
 
     config: ProjectConfig
@@ -62,6 +66,7 @@ class LiveSite:
     offsets_s: dict[str, float]
     fps: dict[str, float]
     size_px: dict[str, tuple[int, int]]
+    model_errors: tuple[KnownModelError | None, ...] = ()
 
     def working_pixels(self, camera: int, uv_px: np.ndarray, cov_px2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distorted pixels of ``camera`` → the working (Cal3DS2-equivalent) pixels the factors use."""
@@ -102,7 +107,9 @@ def load_site(config: ProjectConfig, run_dir: Path | None = None) -> LiveSite:
                                                                  for n in names),
                     T, pose_cov, stereos, frame, control, plane, geometry, point, settings,
                     clock_offsets(config, assoc), {n: float(infos[n]["fps"]) for n in names},
-                    {n: (int(infos[n]["width_px"]), int(infos[n]["height_px"])) for n in names})
+                    {n: (int(infos[n]["width_px"]), int(infos[n]["height_px"])) for n in names},
+                    tuple(KnownModelError.from_summary((assoc.get("cameras") or {}).get(n, assoc if j == 1 else None))
+                          for j, n in enumerate(names) if j > 0))
 
 
 def clock_offsets(config: ProjectConfig, association: dict) -> dict[str, float]:

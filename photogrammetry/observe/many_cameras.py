@@ -41,7 +41,7 @@ from photogrammetry.observe.head import head_centre_single_view
 from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_records
 from photogrammetry.observe.one_person import PersonGeometry
-from photogrammetry.observe.targets import TARGET_POINTS, associate_pair, jump_height_m
+from photogrammetry.observe.targets import TARGET_POINTS, KnownModelError, associate_pair, jump_height_m
 from photogrammetry.observe.track_height import measure_track_height
 from photogrammetry.poses import invert
 
@@ -50,8 +50,8 @@ LOOP_ALPHA = 0.999  # confidence of the clock network's loop-closure χ² test
 
 
 def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibration], geometry: PersonGeometry | None,
-                      point: str = "centroid", estimate_clock: bool | Sequence[bool] = False
-                      ) -> tuple[Observations, dict]:
+                      point: str = "centroid", estimate_clock: bool | Sequence[bool] = False,
+                      known: Sequence[KnownModelError | None] | None = None) -> tuple[Observations, dict]:
     """Target rows of every camera (camera names in the order of ``tracks``) and the association summary.
 
     ``tracks``: two or more cameras' (one camera: ``single_camera_targets``). ``stereos[j - 1]``: the relative
@@ -63,14 +63,16 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
     still serves ties and control) while another camera is timed; with none timed all are kept, taken as
     synchronised and said so, as for two cameras. The summary is the first pair's (what the adjust and report
     stages read), with ``cameras``: every non-reference camera's pair summary, ``clocks``: camera name → its clock
-    estimate against the reference (None without one), and ``untimed_cameras``."""
+    estimate against the reference (None without one), and ``untimed_cameras``. ``known[j - 1]``: pair j's model
+    error as a finished run measured it (``targets.KnownModelError``; live mode), else measured here."""
     names = tuple(t.camera for t in tracks)
     if len(tracks) < 2:
         raise ValueError("associate_cameras needs two or more cameras' tracks; one camera: single_camera_targets")
     flags = ([bool(estimate_clock)] * (len(tracks) - 1) if isinstance(estimate_clock, bool)
              else [bool(f) for f in estimate_clock])
-    results = [associate_pair(tracks[0], other, stereo, geometry, point, flag)
-               for other, stereo, flag in zip(tracks[1:], stereos, flags)]
+    known = list(known) if known is not None else [None] * (len(tracks) - 1)
+    results = [associate_pair(tracks[0], other, stereo, geometry, point, flag, k)
+               for other, stereo, flag, k in zip(tracks[1:], stereos, flags, known)]
     if len(results) == 1:
         return results[0].observations, results[0].summary
     clocks = {name: r.summary.get("clock") for name, r in zip(names[1:], results)}

@@ -76,6 +76,27 @@ def with_model_error(obs: Observations, sigma_px: float) -> Observations:
 
 
 @dataclass(frozen=True)
+class KnownModelError:
+    """A pair's model error as a finished run measured it (its ``association.json``): the second pass's gate
+    (``gate_px``), the model error σ (``sigma_px``, per axis) and its white share (``white_px``, added to each
+    row's covariance). With it ``associate_pair`` measures none of them again (live mode: the site's, not a few
+    seconds' worth)."""
+
+    gate_px: float
+    sigma_px: float
+    white_px: float
+
+    @classmethod
+    def from_summary(cls, summary: dict | None) -> KnownModelError | None:
+        """From a pair's association summary; None when the run measured no model error there."""
+        if not summary or not summary.get("gate_px") or summary.get("model_sigma_px") is None:
+            return None
+        offset = summary.get("centroid_offset") or {}
+        sigma = float(summary["model_sigma_px"])
+        return cls(float(summary["gate_px"]), sigma, float(offset.get("white_px", sigma)))
+
+
+@dataclass(frozen=True)
 class PairTargets:
     """What ``associate_pair`` returns: the target rows of both cameras, the summary written to
     association.json, and the left camera's tracks as cut (at jumps and identity switches; the rows' track ids
@@ -96,7 +117,7 @@ def associate_targets(left: CameraTracks, right: CameraTracks, stereo: StereoCal
 
 def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibration,
                    geometry: PersonGeometry | None = None, point: str = "centroid",
-                   estimate_clock: bool = False) -> PairTargets:
+                   estimate_clock: bool = False, known: KnownModelError | None = None) -> PairTargets:
     """Both passes (module docstring) for one pair of cameras.
 
     ``estimate_clock``: the right camera's times are its own nominal stamps (no timestamps file): its clock
@@ -105,22 +126,29 @@ def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibr
 
     ``point``: what the tracks' ``uv_px`` measure: ``"centroid"`` (the silhouette centroid) or ``"head"`` (the
     top of the head; the rows returned are then the head centre's images, ``photogrammetry.observe.head``, and
-    the one-person tests expect the rays to meet at a head's height)."""
+    the one-person tests expect the rays to meet at a head's height).
+
+    ``known``: the gate and model error a finished run measured (``KnownModelError``): the first pass, which
+    only measures them, and their measurement at the end are skipped (no clock is estimated then)."""
     if point not in TARGET_POINTS:
         raise ValueError(f"point must be one of {TARGET_POINTS}, got {point!r}")
     if point == "head" and geometry is not None:
         geometry = replace(geometry, centre_band_m=HEAD_CENTRE_BAND_M)
     left, right, jumps = cut_tracks_at_jumps(left, right, stereo, geometry, point)
-    loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
-    first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
     clock = None
-    if estimate_clock:
-        clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
-        if clock.determined:
-            right = replace(right, t_s=right.t_s + clock.offset_s)
-            first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
-    sigma_px = model_error_px(first.observations, stereo)
-    gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
+    if known is None:
+        loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
+        first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
+        if estimate_clock:
+            clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
+            if clock.determined:
+                right = replace(right, t_s=right.t_s + clock.offset_s)
+                first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry,
+                                  model_sigma_px=loose)
+        sigma_px = model_error_px(first.observations, stereo)
+        gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
+    else:
+        sigma_px, gate_px = known.sigma_px, known.gate_px
     assoc = associate(left, right, stereo, gate_px=gate_px, geometry=geometry, model_sigma_px=sigma_px)
     cuts, apart = list(jumps["cuts"]), set()
     for _ in range(SWITCH_ROUNDS):
@@ -135,9 +163,12 @@ def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibr
     head = None
     if point == "head":
         obs, head = head_centre_observations(obs, stereo, geometry)
-    sigma_px = model_error_px(obs, stereo)
-    offset = centroid_offset(obs, stereo)
-    white_px = sigma_px if offset is None else offset.white_px
+    if known is None:
+        sigma_px = model_error_px(obs, stereo)
+        offset = centroid_offset(obs, stereo)
+        white_px = sigma_px if offset is None else offset.white_px
+    else:
+        offset, white_px = None, known.white_px
     out = summary(assoc, sigma_px, gate_px, geometry)
     switches = [c.to_dict() for c in cuts[len(jumps["cuts"]):]]
     out.update(point=point, head=head, lone_tracks=lone, switch_cuts=switches,

@@ -152,6 +152,18 @@ def test_bootstrap_background_samples_like_the_decoder(tmp_path, plain, fourcc):
     assert np.mean(np.abs(bg.astype(float) - ref)) < (5.0 if fourcc == "MJPG" else 1e-9)
 
 
+def test_a_decoded_bootstrap_is_the_median_of_the_decoders_frames_for_mjpg_too(tmp_path, plain):
+    """``decoded=True`` (live mode): the same image as the decoded frames' median, so the same frames in another
+    container (a lossless recording of them) start the model from the same background."""
+    frames, _ = plain
+    mjpg = H.write_video(tmp_path / "walk.avi", frames, fourcc="MJPG")
+    decoded = [f.image for f in iter_frames(mjpg)]
+    lossless = H.write_video(tmp_path / "again.avi", decoded, fourcc="FFV1")
+    a = bootstrap_background(mjpg, 9, 60.0, decoded=True)
+    b = bootstrap_background(lossless, 9, 60.0)
+    assert np.array_equal(a, b)
+
+
 def test_a_partial_view_holds_the_persons_unoccluded_size():
     from tracking.human.multitarget import CONFIRMED, Track
 

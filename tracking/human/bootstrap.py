@@ -16,9 +16,14 @@ from tracking.video import VideoInfo, VideoReader
 
 
 def bootstrap_background(path: str | os.PathLike, frames: int, span_s: float, *, start: int = 0,
-                         stop: int | None = None) -> np.ndarray:
+                         stop: int | None = None, decoded: bool = False) -> np.ndarray:
     """Temporal median of ``frames`` frames spread over the first ``span_s`` seconds of a video (from ``start``,
-    before ``stop``): ``HumanTrackerSettings.bootstrap_frames`` / ``bootstrap_span_s``."""
+    before ``stop``): ``HumanTrackerSettings.bootstrap_frames`` / ``bootstrap_span_s``.
+
+    ``decoded``: the samples as the video decoder gives them, also for Motion-JPEG (whose fast path decodes its
+    packets with OpenCV's own JPEG decoder, up to 32 grey levels apart from FFmpeg's in chroma): the same image
+    whatever the container of the same frames, as live mode needs (its frames come decoded; its batch re-run
+    reads a lossless recording of them)."""
     info = VideoReader(path)
     info.close()
     span = int(round(span_s * info.info.fps))
@@ -27,7 +32,8 @@ def bootstrap_background(path: str | os.PathLike, frames: int, span_s: float, *,
         last = min(last, stop)
     step = max(1, (last - start) // max(frames, 1))
     stop = max(last, start + 1)
-    images = _mjpg_samples(path, info.info, start, stop, step) if info.info.fourcc.upper() == "MJPG" else None
+    fast = info.info.fourcc.upper() == "MJPG" and not decoded
+    images = _mjpg_samples(path, info.info, start, stop, step) if fast else None
     if images is None:
         images = [f.image for f in VideoReader(path, start=start, stop=stop, step=step)]
     return median_background(images[: frames])
