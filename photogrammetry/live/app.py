@@ -1,7 +1,7 @@
 """``stereotrack live``'s whole job: streams in, positions out (stdout JSON lines and the page), artifacts on stop.
 
 Order of work: the finished run's site (``site.load_site``: refused in one line when there is none), the trackers
-primed with each camera's background (``backgrounds``), everything imported and warmed before the first frame
+started as the batch's (``camera_tracker``), everything imported and warmed before the first frame
 (no first-epoch stall), then the loop of ``session.LiveTracker`` over ``streams.StreamSet`` until every stream ends
 or Ctrl-C. Each epoch is one JSON line on stdout (``message``) and one update of the page. On stop: the
 positions (``positions.jsonl``), what the streams did (``live.json``: frames, gaps and frames lost, latency),
@@ -34,6 +34,7 @@ from photogrammetry.live import finish
 from photogrammetry.live.session import EpochUpdate, LiveTracker
 from photogrammetry.live.site import LiveSite, load_site
 from photogrammetry.live.streams import StreamFrame, StreamSet, redact
+from tracking.human.tracker import HumanTracker
 
 log = logging.getLogger("stereotrack.live")
 RECORD_FOURCC = "HFYU"  # lossless: the batch re-run sees the very pixels the live trackers saw
@@ -151,32 +152,32 @@ def _tracker(site: LiveSite, options: LiveOptions) -> LiveTracker:
     from photogrammetry.pipeline.stage_track import tracker_settings
 
     settings = tracker_settings(site.config.tracking, site.config.source)
-    tracker = LiveTracker(site, settings, backgrounds(site, settings), window_s=options.window_s,
-                          lag_s=options.lag_s)
+    tracker = LiveTracker(site, {n: camera_tracker(site, n, settings) for n in site.names},
+                          window_s=options.window_s, lag_s=options.lag_s)
     tracker.warm_up()
     return tracker
 
 
-def backgrounds(site: LiveSite, settings) -> dict[str, np.ndarray | None]:
-    """Each camera's starting background: the bootstrap of the project's own video of that (fixed) camera, as the
-    batch tracker starts from (``tracking.human.bootstrap``), its samples as the decoder gives them (as the live
-    frames come, and as the batch re-run reads the lossless recording), when the video is there and of the
-    stream's size; else None (the model learns it from the stream's first frames)."""
+def camera_tracker(site: LiveSite, name: str, settings) -> HumanTracker:
+    """Camera ``name``'s tracker, started as the batch tracker starts on the project's own video of that (fixed)
+    camera (``tracking.human.tracker.prepared_tracker``): the background bootstrapped from it, its samples as the
+    decoder gives them (as the live frames come, and as the batch re-run reads the lossless recording), and the
+    expected person size learnt over its first seconds. Without that video (or of another size than the stream):
+    a fresh tracker that learns both from the stream."""
     from tracking.human.bootstrap import bootstrap_background
+    from tracking.human.tracker import prepared_tracker
 
-    out = {}
-    for name in site.names:
-        video = site.config.cameras[name].video
-        image = None
-        if settings.bootstrap_frames > 0 and Path(video).is_file():
-            try:
-                image = bootstrap_background(video, settings.bootstrap_frames, settings.bootstrap_span_s, decoded=True)
-            except InputError as exc:
-                log.warning("%s: no starting background from %s (%s); learning it from the stream", name, video, exc)
-        if image is not None and image.shape[1::-1] != site.size_px[name]:
-            image = None
-        out[name] = image
-    return out
+    video = site.config.cameras[name].video
+    w, h = site.size_px[name]
+    if Path(video).is_file():
+        try:
+            background = (bootstrap_background(video, settings.bootstrap_frames, settings.bootstrap_span_s,
+                                               decoded=True) if settings.bootstrap_frames > 0 else None)
+            if background is None or background.shape[1::-1] == (w, h):
+                return prepared_tracker(video, settings, background_image=background)
+        except InputError as exc:
+            log.warning("%s: no start from %s (%s); learning the background from the stream", name, video, exc)
+    return HumanTracker(w, h, settings)
 
 
 def _page(site: LiveSite, options: LiveOptions):

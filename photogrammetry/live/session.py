@@ -35,7 +35,7 @@ from photogrammetry.live.estimator import LiveEpoch, LiveEstimator
 from photogrammetry.live.site import LiveSite
 from photogrammetry.live.streams import StreamEnd, StreamFrame
 from photogrammetry.observe.many_cameras import associate_cameras, single_camera_targets
-from tracking.human.tracker import HumanTracker, HumanTrackerSettings
+from tracking.human.tracker import HumanTracker
 from tracking.human.tracks_io import TrackState
 from tracking.video import Frame
 
@@ -70,13 +70,11 @@ class EpochUpdate:
 class LiveTracker:
     """Feed ``StreamFrame``/``StreamEnd`` items with :meth:`push`; each completed epoch comes back from it."""
 
-    def __init__(self, site: LiveSite, tracker_settings: HumanTrackerSettings,
-                 backgrounds: dict[str, np.ndarray | None], *, window_s: float = 4.0, lag_s: float = 2.0):
+    def __init__(self, site: LiveSite, trackers: dict[str, HumanTracker], *, window_s: float = 4.0,
+                 lag_s: float = 2.0):
+        """``trackers``: each camera's ``HumanTracker``, ready for the stream's first frame."""
         self.site, self.window_s = site, float(window_s)
-        self.cams = {}
-        for name in site.names:
-            w, h = site.size_px[name]
-            self.cams[name] = _CameraState(HumanTracker(w, h, tracker_settings, backgrounds.get(name)))
+        self.cams = {name: _CameraState(trackers[name]) for name in site.names}
         self.estimator = LiveEstimator(site.models, site.T_cam_world, site.pose_cov, site.plane, site.settings, lag_s,
                                        site.config.adjustment.single_view_max_s)
         self._epochs: deque = deque()  # reference frames waiting for the other cameras: (t common, frame, arrived)
