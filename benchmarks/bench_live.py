@@ -8,7 +8,8 @@ frames recorded and the batch re-run on the recording. Reported per preset: the 
 the reference camera's frame becoming due to its epoch's positions being emitted; median, p95, max), frames
 delivered against the files' frames (none may be dropped), the loop's busy time per epoch against decode-only
 (both videos decoded, nothing else, measured in the same run: the ratio is the live work's cost in decodes), and
-the final live trajectory against the batch re-run (share of epochs within the batch's 1 σ).
+the final live trajectory against the batch re-run (live epochs with a batch epoch at their time, and the share of
+those within the batch's 1 σ).
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ def bench(preset: str, seconds: float, root: Path) -> dict:
             "busy_ms_per_epoch": 1e3 * busy_per_epoch, "decode_ms_per_epoch": 1e3 * decode_s / frames,
             "busy_over_decode": busy_per_epoch / (decode_s / frames), "wall_s": summary["wall_s"],
             "within_batch_sigma": comparison.get("within_batch_sigma"), "matched": comparison.get("matched"),
-            "batch_epochs": comparison.get("batch_epochs"), "dh_median_mm": 1e3 * comparison.get("dh_median_m", 0.0)}
+            "batch_epochs": comparison.get("batch_epochs"), "live_epochs": comparison.get("live_epochs"),
+            "dh_median_mm": 1e3 * comparison.get("dh_median_m", 0.0)}
 
 
 def main() -> None:
@@ -73,8 +75,9 @@ def main() -> None:
                   f"p95 {lat['p95']:.0f} ms max {lat['max']:.0f} ms; frames {r['delivered']} of {r['frames']} "
                   f"(lost {r['lost']}); busy {r['busy_ms_per_epoch']:.0f} ms/epoch = {r['busy_over_decode']:.1f}x "
                   f"decode-only ({r['decode_ms_per_epoch']:.1f} ms); vs batch: {r['matched']} of "
-                  f"{r['batch_epochs']} epochs, {100 * (r['within_batch_sigma'] or 0):.0f} % within 1 sigma, "
-                  f"median {r['dh_median_mm']:.1f} mm", flush=True)
+                  f"{r['live_epochs']} live epochs have a batch epoch ({r['batch_epochs']} batch epochs), "
+                  f"{100 * (r['within_batch_sigma'] or 0):.0f} % of those within its 1 sigma, median "
+                  f"{r['dh_median_mm']:.1f} mm", flush=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
 

@@ -1,7 +1,7 @@
 """The live page's screenshot in docs/live.md: a project's streams played in real time, the page opened mid-run.
 
 Run: ``python docs/live_screenshot.py PROJECT.toml RUN_DIR OUT.jpg [--after 12]`` (headless Chromium and
-chromium-driver, as the page tests use). The run plays from the start; the page is captured ``--after`` seconds in.
+chromium-driver, as the page tests use). The run plays from the start; the page is captured ``--after`` seconds after it comes up.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import socket
 import tempfile
 import threading
 import time
+import urllib.request
 from pathlib import Path
 
 import cv2
@@ -40,10 +41,16 @@ def main() -> None:
     live = LiveOptions(port=port, token="screenshot", record=False, batch=False, emit=False)
     with tempfile.TemporaryDirectory() as tmp:
         run = threading.Thread(target=run_live, args=(load_config(args.project), Path(tmp), live, args.run))
-        started = time.monotonic()
         run.start()
-        time.sleep(3.0)  # the site loaded and the trackers primed
-        browser.get(f"http://127.0.0.1:{port}/?token=screenshot")
+        url = f"http://127.0.0.1:{port}/?token=screenshot"
+        for _ in range(600):  # the page comes up once the site is loaded and the trackers started
+            try:
+                urllib.request.urlopen(url, timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        started = time.monotonic()  # the streams start with the page
+        browser.get(url)
         time.sleep(max(0.0, args.after - (time.monotonic() - started)))
         png = browser.get_screenshot_as_png()
         browser.quit()
