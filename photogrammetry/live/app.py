@@ -204,20 +204,31 @@ def scene_of(site: LiveSite, trail_s: float = TRAIL_S) -> dict:
 
 
 def message(site: LiveSite, update: EpochUpdate) -> dict:
-    """One epoch as a JSON-able dict: each person's local ENU position (m), horizontal covariance (m²), σ_h (m),
-    WGS84 latitude/longitude (deg) and ellipsoidal height (m) when the site is georeferenced, and the latency."""
+    """One epoch as a JSON-able dict: each person's local ENU position (m), horizontal covariance (m²), σ_h and σ_u
+    (m), WGS84 latitude/longitude (deg) and ellipsoidal height (m) when the site is georeferenced, the position in
+    ``[output] crs`` (``crs_xyz``, that CRS's axis units, always_xy order) when the project names one, and the
+    latency."""
+    crs = site.config.output.crs if site.frame is not None else None
+    xyz = np.array([e.xyz_m for e in update.estimates]).reshape(-1, 3)
+    geodetic = site.frame.geodetic_from_enu(xyz) if site.frame is not None and len(xyz) else None
+    projected = site.frame.crs_from_enu(crs, xyz, "[output] crs") if crs and len(xyz) else None
     positions = []
-    for e in update.estimates:
+    for k, e in enumerate(update.estimates):
         cov = e.cov_m2
         entry = {"id": f"p{e.person}", "t_s": e.t_s, "e_m": float(e.xyz_m[0]), "n_m": float(e.xyz_m[1]),
                  "u_m": float(e.xyz_m[2]), "cov_en_m2": cov[:2, :2].tolist(),
                  "sigma_h_m": float(np.sqrt(np.trace(cov[:2, :2]))), "sigma_u_m": float(np.sqrt(cov[2, 2])),
                  "cameras": [site.names[c] for c in e.cameras], "lat": None, "lon": None, "h_ell_m": None}
-        if site.frame is not None:
-            lon, lat, h = site.frame.geodetic_from_enu(e.xyz_m[None])[0]
+        if geodetic is not None:
+            lon, lat, h = geodetic[k]
             entry.update(lat=float(lat), lon=float(lon), h_ell_m=float(h))
+        if projected is not None:
+            entry["crs_xyz"] = [float(v) for v in projected[k]]
         positions.append(entry)
-    return {"t_s": update.t_s, "frame": update.frame, "latency_ms": 1e3 * update.latency_s, "positions": positions}
+    out = {"t_s": update.t_s, "frame": update.frame, "latency_ms": 1e3 * update.latency_s, "positions": positions}
+    if crs:
+        out["crs"] = crs
+    return out
 
 
 def overlay_jpeg(image: np.ndarray, boxes: list) -> bytes:

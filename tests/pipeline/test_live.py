@@ -40,6 +40,13 @@ def test_every_epoch_is_a_json_line_with_georeferenced_positions(live, scene: Pa
     for p in positions:
         assert p["lat"] is not None and p["lon"] is not None and p["sigma_h_m"] > 0
         assert len(p["cov_en_m2"]) == 2 and p["cameras"]
+    assert {m.get("crs") for m in messages} == {"EPSG:2100"}  # the project's [output] crs (Greek Grid)
+    import pyproj
+
+    to_grid = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:2100", always_xy=True)
+    p = positions[len(positions) // 2]
+    x, y, _ = to_grid.transform(p["lon"], p["lat"], p["h_ell_m"])  # 3D: the datum shift is geocentric
+    assert abs(x - p["crs_xyz"][0]) < 1e-3 and abs(y - p["crs_xyz"][1]) < 1e-3
     summary = json.loads((out / "live.json").read_text())
     assert all(cam["frames"] == frames and cam["lost_frames"] == 0 for cam in summary["streams"].values())
     assert summary["latency_ms"]["n"] == frames
