@@ -31,7 +31,6 @@ stream), ``/api/overlay?camera=NAME`` (the camera's latest overlay JPEG; 404 bef
 from __future__ import annotations
 
 import collections
-import hmac
 import json
 import logging
 import math
@@ -45,9 +44,10 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import parse_qs, urlparse
 
+from photogrammetry.loopback import FORBIDDEN, LOOPBACK, authorised, new_token, send
+
 log = logging.getLogger("stereotrack.live")
 
-LOOPBACK = "127.0.0.1"
 RETRY_MS = 1000  # the browser's reconnection delay (the stream's ``retry:`` field)
 POLL_S = 0.5  # how often an idle stream's thread looks whether its client went away
 _ASSETS = {"/": ("live.html", "text/html; charset=utf-8"), "/live.js": ("live.js", "text/javascript; charset=utf-8"),
@@ -107,7 +107,7 @@ class LivePage:
         if history < 2:
             raise ValueError(f"history={history}: the replay ring needs at least 2 updates")
         self.scene_json = _dumps(scene)
-        self.token = token or secrets.token_urlsafe(16)
+        self.token = token or new_token()
         self.history = int(history)
         self.keepalive_s = float(keepalive_s)
         self.stream_id = secrets.token_hex(8)
@@ -188,8 +188,7 @@ class LivePage:
 
     # ---- the server's side --------------------------------------------------------------------------------------
     def authorised(self, query_token: str | None, header_token: str | None) -> bool:
-        given = header_token or query_token or ""
-        return hmac.compare_digest(given.encode(), self.token.encode())
+        return authorised(self.token, query_token, header_token)
 
     def overlay(self, camera: str) -> bytes | None:
         with self._lock:
@@ -268,25 +267,25 @@ def _handler(page: LivePage):
             url = urlparse(self.path)
             query = parse_qs(url.query)
             if not page.authorised((query.get("token") or [None])[0], self.headers.get("X-Token")):
-                return self._send(HTTPStatus.FORBIDDEN, b"forbidden: this page needs the URL's token\n", "text/plain")
+                return send(self, HTTPStatus.FORBIDDEN, FORBIDDEN, "text/plain")
             if url.path in _ASSETS:
                 name, kind = _ASSETS[url.path]
-                return self._send(HTTPStatus.OK, _asset(name).replace(b"__TOKEN__", page.token.encode()), kind)
+                return send(self, HTTPStatus.OK, _asset(name).replace(b"__TOKEN__", page.token.encode()), kind)
             if url.path == "/api/scene":
-                return self._send(HTTPStatus.OK, page.scene_json, "application/json")
+                return send(self, HTTPStatus.OK, page.scene_json, "application/json")
             if url.path == "/api/overlay":
                 jpeg = page.overlay((query.get("camera") or [""])[0])
                 if jpeg is None:
-                    return self._send(HTTPStatus.NOT_FOUND, b"no overlay of this camera yet\n", "text/plain")
-                return self._send(HTTPStatus.OK, jpeg, "image/jpeg")
+                    return send(self, HTTPStatus.NOT_FOUND, b"no overlay of this camera yet\n", "text/plain")
+                return send(self, HTTPStatus.OK, jpeg, "image/jpeg")
             if url.path == "/api/events":
                 return self._events(_last_seq(self.headers.get("Last-Event-ID"), query))
-            return self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
+            return send(self, HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
 
         def _events(self, last: int | None) -> None:
             client, opening = page.connect(self.connection, last)
             if client is None:
-                return self._send(HTTPStatus.SERVICE_UNAVAILABLE, b"the live run has stopped\n", "text/plain")
+                return send(self, HTTPStatus.SERVICE_UNAVAILABLE, b"the live run has stopped\n", "text/plain")
             try:
                 self.send_response(HTTPStatus.OK)
                 self.send_header("Content-Type", "text/event-stream; charset=utf-8")
@@ -299,13 +298,5 @@ def _handler(page: LivePage):
                 return
             self.close_connection = True
             page.stream(client, opening, self.wfile.write)
-
-        def _send(self, status: HTTPStatus, body: bytes, kind: str) -> None:
-            self.send_response(status)
-            self.send_header("Content-Type", kind)
-            self.send_header("Content-Length", str(len(body)))
-            self.send_header("Cache-Control", "no-store")
-            self.end_headers()
-            self.wfile.write(body)
 
     return Handler

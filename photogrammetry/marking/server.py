@@ -14,10 +14,8 @@ path]}, ``/api/boxes`` {boxes} (box mode).
 
 from __future__ import annotations
 
-import hmac
 import json
 import logging
-import secrets
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -25,10 +23,10 @@ from importlib import resources
 from urllib.parse import parse_qs, urlparse
 
 from photogrammetry.errors import InputError
+from photogrammetry.loopback import FORBIDDEN, LOOPBACK, authorised, new_token, send
 
 log = logging.getLogger("stereotrack.mark")
 
-LOOPBACK = "127.0.0.1"
 MAX_BODY_BYTES = 4 * 1024 * 1024
 _ASSETS = {"/": ("page.html", "text/html; charset=utf-8"), "/page.js": ("page.js", "text/javascript; charset=utf-8"),
            "/page.css": ("page.css", "text/css; charset=utf-8")}
@@ -43,7 +41,7 @@ class MarkingServer:
 
     def __init__(self, session, port: int = 0, token: str | None = None):
         self.session = session
-        self.token = token or secrets.token_urlsafe(16)
+        self.token = token or new_token()
         self._lock = threading.Lock()
         handler = _handler(self)
         self.httpd = ThreadingHTTPServer((LOOPBACK, port), handler)
@@ -66,8 +64,7 @@ class MarkingServer:
         self.httpd.server_close()
 
     def authorised(self, query_token: str | None, header_token: str | None) -> bool:
-        given = header_token or query_token or ""
-        return hmac.compare_digest(given.encode(), self.token.encode())
+        return authorised(self.token, query_token, header_token)
 
     def get(self, path: str, query: dict) -> tuple[bytes, str]:
         if path in _ASSETS:
@@ -115,9 +112,9 @@ def _handler(server: MarkingServer):
             url = urlparse(self.path)
             query = parse_qs(url.query)
             if not server.authorised((query.get("token") or [None])[0], self.headers.get("X-Token")):
-                return self._send(HTTPStatus.FORBIDDEN, b"forbidden: this page needs the URL's token\n", "text/plain")
+                return send(self, HTTPStatus.FORBIDDEN, FORBIDDEN, "text/plain")
             if url.path not in (GET_ROUTES if method == "GET" else POST_ROUTES):
-                return self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
+                return send(self, HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
             try:
                 if method == "GET":
                     body, kind = server.get(url.path, query)
@@ -130,19 +127,11 @@ def _handler(server: MarkingServer):
                         raise InputError("the request body must be a JSON object")
                     body, kind = server.post(url.path, data)
             except KeyError as exc:
-                return self._send(HTTPStatus.BAD_REQUEST, _json({"error": f"missing field {exc}"})[0],
-                                  "application/json")
+                return send(self, HTTPStatus.BAD_REQUEST, _json({"error": f"missing field {exc}"})[0],
+                            "application/json")
             except (InputError, ValueError, TypeError) as exc:
-                return self._send(HTTPStatus.BAD_REQUEST, _json({"error": str(exc)})[0], "application/json")
-            return self._send(HTTPStatus.OK, body, kind)
-
-        def _send(self, status: HTTPStatus, body: bytes, kind: str) -> None:
-            self.send_response(status)
-            self.send_header("Content-Type", kind)
-            self.send_header("Content-Length", str(len(body)))
-            self.send_header("Cache-Control", "no-store")
-            self.end_headers()
-            self.wfile.write(body)
+                return send(self, HTTPStatus.BAD_REQUEST, _json({"error": str(exc)})[0], "application/json")
+            return send(self, HTTPStatus.OK, body, kind)
 
         def do_GET(self):  # noqa: N802 (http.server's names)
             self._route("GET")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from photogrammetry.live.page import LivePage
-from tests._browser import chrome
+from tests._browser import chrome, open_page
 
 SCENE = {
     "title": "test site", "crs": "EPSG:25832", "window_s": 8.0, "units": "m",
@@ -245,12 +245,7 @@ def test_publish_copes_with_numpy_values_and_nans(page: LivePage):
 
 # ---- the page in headless Chromium ---------------------------------------------------------------------------------
 def _open(browser, url: str) -> None:
-    browser.get(url)
-    for _ in range(200):
-        if browser.execute_script("return Boolean(window.livePage && window.livePage.ready)"):
-            return
-        time.sleep(0.05)
-    raise AssertionError("the page did not start: " + browser.find_element("id", "conn").text)
+    open_page(browser, url, "livePage", "conn")
 
 
 def _js(browser, expression: str):

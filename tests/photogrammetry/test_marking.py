@@ -27,7 +27,7 @@ from photogrammetry.marking.session import BoxSession, MarkingSession
 from photogrammetry.pipeline.runner import run_stages
 from photogrammetry.pipeline.stages import STAGES
 from photogrammetry.scene import render_scene
-from tests._browser import chrome
+from tests._browser import chrome, open_page
 
 CLICK_OFFSET_PX = (1.2, -0.8)  # where a user's click lands off the centre at the zoom one marks at
 
@@ -176,12 +176,7 @@ def test_box_mode_writes_eval_trackers_boxes(scene: Path, tmp_path: Path):
 
 
 def _open(browser, url: str) -> None:
-    browser.get(url)
-    for _ in range(200):
-        if browser.execute_script("return Boolean(window.markPage && window.markPage.ready)"):
-            return
-        time.sleep(0.05)
-    raise AssertionError("the page did not start: " + browser.find_element("id", "status").text)
+    open_page(browser, url, "markPage", "status")
 
 
 def _click_image(browser, u: float, v: float) -> str:
