@@ -7,9 +7,10 @@ tracked a frame at or after that time (or has ended), and is then associated and
 
 - association: the batch's own (``observe.many_cameras.associate_cameras``: epipolar association, one-person
   tests, identity cuts, head centres) over the last ``window_s`` seconds of confirmed rows, with the clocks, the
-  gate and the model error as the run measured them; the rows of this epoch are kept. Re-running it over a
-  window keeps the decisions the batch makes from evidence over time (a pair is one person when most of its
-  epochs agree), causally;
+  gate and the model error as the run measured them; the rows of this epoch are kept, and those of a person the
+  estimator has not had yet over the last half lag (a pair is known only once several of its epochs agree: those
+  epochs join the smoother late, and their positions come out with the epoch that paired them). Re-running it
+  over a window keeps the decisions the batch makes from evidence over time, causally;
 - estimation: ``estimator.LiveEstimator`` (the batch's trajectory factors in a fixed-lag smoother; a one-camera
   epoch is used within ``[adjustment] single_view_max_s`` after its person's last two-camera epoch, the batch's
   rule looking back only).
@@ -74,6 +75,7 @@ class LiveTracker:
                  lag_s: float = 2.0):
         """``trackers``: each camera's ``HumanTracker``, ready for the stream's first frame."""
         self.site, self.window_s = site, float(window_s)
+        self.late_s = 0.5 * float(lag_s)  # a person paired late brings their epochs this far back into the smoother
         self.cams = {name: _CameraState(trackers[name]) for name in site.names}
         self.estimator = LiveEstimator(site.models, site.T_cam_world, site.pose_cov, site.plane, site.settings, lag_s,
                                        site.config.adjustment.single_view_max_s)
@@ -144,20 +146,20 @@ class LiveTracker:
         else:
             obs, _ = associate_cameras(tracks, site.stereos, site.geometry, site.point, known=site.model_errors or None)
         now = obs.of_kind("target")
-        now = now.select(np.abs(now.t_s - t) < 1e-3)
+        now = now.select((now.t_s > t - self.late_s) & (now.t_s < t + 1e-3))
         groups: dict[str, list[int]] = {}
         for i, pid in enumerate(now.point_id.tolist()):
             groups.setdefault(pid, []).append(i)
-        for pid, idx in sorted(groups.items()):
+        for pid, idx in sorted(groups.items(), key=lambda g: (float(now.t_s[g[1][0]]), g[0])):
             m = TARGET_ID.match(pid)
             if m is None:
                 continue
-            person = int(m.group(1))
             cams = now.camera[idx]
             uv, cov = np.empty((len(idx), 2)), np.empty((len(idx), 2, 2))
             for k, (c, i) in enumerate(zip(cams.tolist(), idx)):
                 uv[k], cov[k] = (a[0] for a in site.working_pixels(c, now.uv_px[i:i + 1], now.cov_px2[i:i + 1]))
-            self.estimator.add(person, t, cams, uv, cov)
+            epoch_t = t if abs(float(now.t_s[idx[0]]) - t) < 1e-3 else float(np.mean(now.t_s[idx]))
+            self.estimator.add(int(m.group(1)), epoch_t, cams, uv, cov)  # refused unless after its last epoch
         estimates = tuple(self.estimator.update())
         self.epochs_done += 1
         return EpochUpdate(t, frame, estimates, time.monotonic() - arrived, arrived)
