@@ -10,6 +10,12 @@ worker's thread free meanwhile); the rest of the sequence is a task that waits f
 track current. The cluster is a
 ``LocalCluster`` of ``workers`` processes (one thread each: the stages run OpenCV on one thread) unless a
 scheduler's address is given. A sequence that fails is recorded with its one-line reason and the others go on.
+
+The local workers start without Dask's ``MALLOC_TRIM_THRESHOLD_`` (``local_cluster``): setting it fixes glibc's
+mmap threshold at 128 KiB, so every frame-sized array (2.4 MB at 1024×768) is mapped, zero-filled and unmapped
+again; measured, one camera of a 20 s 1024×768 sequence tracked in 8.5 s in such a worker against 5.3 s without
+it (5.2 s in a plain process). A cluster given by ``scheduler`` keeps its own workers' environment
+(docs/scaling.md says what to set).
 """
 
 from __future__ import annotations
@@ -75,13 +81,25 @@ def _rig_task(project: str, rig_output: str) -> str | None:
         return None
 
 
+def local_cluster(workers: int):
+    """A ``LocalCluster`` of ``workers`` one-thread processes whose environment keeps glibc's adaptive mmap
+    threshold (module docstring): Dask's pre-spawn environment without ``MALLOC_TRIM_THRESHOLD_``."""
+    import dask
+    from distributed import LocalCluster
+
+    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+               if k != "MALLOC_TRIM_THRESHOLD_"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
 def run_batch(projects: Sequence[Path], out_root: Path | None = None, scheduler: str | None = None,
               workers: int = 2, on_done: Callable[[dict], None] | None = None) -> dict:
     """Run every project (module docstring); returns the batch record (``sequences``: one record each, in the
     projects' order; ``rigs``; ``seconds``; ``cluster``). ``out_root``: each sequence's output goes to
     ``out_root/<name>`` instead of its project's ``[project] output``. ``on_done``: called with each sequence's
     record as it finishes."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     if not projects:
         raise InputError("batch: give one or more project files")
@@ -99,9 +117,7 @@ def run_batch(projects: Sequence[Path], out_root: Path | None = None, scheduler:
     valid = [k for k, c in enumerate(configs) if c is not None]
     groups = {fp: [valid[i] for i in idx] for fp, idx in rigs([configs[k] for k in valid]).items()}
     start = time.perf_counter()
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = local_cluster(workers) if scheduler is None else None
     client = Client(scheduler if scheduler is not None else cluster)
     try:
         futures = {}
