@@ -120,3 +120,26 @@ def test_the_cli_exits_non_zero_when_a_sequence_failed(site, tmp_path, capsys):
     assert code == 1
     out = capsys.readouterr().out
     assert "day5: FAILED" in out and "0 done, 1 failed" in out and (tmp_path / "r/batch.html").is_file()
+
+
+def _environ(name: str) -> str | None:
+    import os
+
+    return os.environ.get(name)
+
+
+def test_local_workers_keep_the_adaptive_mmap_threshold():
+    """Dask's MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold (every frame-sized array mapped and zeroed
+    anew: tracking 1.6x slower in a worker); the local cluster's workers start without it, the rest of Dask's
+    worker environment (one BLAS thread) kept."""
+    from distributed import Client
+
+    from photogrammetry.batch.runner import local_cluster
+
+    cluster = local_cluster(1)
+    try:
+        with Client(cluster) as client:
+            assert client.submit(_environ, "MALLOC_TRIM_THRESHOLD_").result() is None
+            assert client.submit(_environ, "OPENBLAS_NUM_THREADS").result() == "1"
+    finally:
+        cluster.close()
