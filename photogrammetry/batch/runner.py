@@ -21,6 +21,7 @@ it (5.2 s in a plain process). A cluster given by ``scheduler`` keeps its own wo
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -31,6 +32,7 @@ from photogrammetry.pipeline.runner import stage_fingerprints
 from photogrammetry.pipeline.stages import STAGES
 
 log = logging.getLogger("stereotrack.batch")
+MALLOC_TRIM = "MALLOC_TRIM_THRESHOLD_"  # glibc's variable; set, it fixes the mmap threshold (module docstring)
 
 
 def sequence_names(projects: Sequence[Path]) -> list[str]:
@@ -83,14 +85,22 @@ def _rig_task(project: str, rig_output: str) -> str | None:
 
 def local_cluster(workers: int):
     """A ``LocalCluster`` of ``workers`` one-thread processes whose environment keeps glibc's adaptive mmap
-    threshold (module docstring): Dask's pre-spawn environment without ``MALLOC_TRIM_THRESHOLD_``."""
+    threshold (module docstring): Dask's pre-spawn environment without ``MALLOC_TRIM_THRESHOLD_``, and the
+    variable out of this process's environment while the workers start (a Nanny writes its pre-spawn variables
+    into its own process's ``os.environ`` and leaves them there, so an earlier cluster of this process would
+    pass it on); restored afterwards."""
     import dask
     from distributed import LocalCluster
 
     environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
-               if k != "MALLOC_TRIM_THRESHOLD_"}
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+               if k != MALLOC_TRIM}
+    saved = os.environ.pop(MALLOC_TRIM, None)
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    finally:
+        if saved is not None:
+            os.environ[MALLOC_TRIM] = saved
 
 
 def run_batch(projects: Sequence[Path], out_root: Path | None = None, scheduler: str | None = None,

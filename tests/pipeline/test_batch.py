@@ -132,14 +132,25 @@ def test_local_workers_keep_the_adaptive_mmap_threshold():
     """Dask's MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold (every frame-sized array mapped and zeroed
     anew: tracking 1.6x slower in a worker); the local cluster's workers start without it, the rest of Dask's
     worker environment (one BLAS thread) kept."""
+    import os
+
     from distributed import Client
 
-    from photogrammetry.batch.runner import local_cluster
+    from photogrammetry.batch.runner import MALLOC_TRIM, local_cluster
 
-    cluster = local_cluster(1)
+    before = os.environ.get(MALLOC_TRIM)
+    os.environ[MALLOC_TRIM] = "65536"  # what an earlier default cluster of this process leaves in its environment
     try:
-        with Client(cluster) as client:
-            assert client.submit(_environ, "MALLOC_TRIM_THRESHOLD_").result() is None
-            assert client.submit(_environ, "OPENBLAS_NUM_THREADS").result() == "1"
+        cluster = local_cluster(1)
+        assert os.environ[MALLOC_TRIM] == "65536"  # this process's own environment as it was
+        try:
+            with Client(cluster) as client:
+                assert client.submit(_environ, MALLOC_TRIM).result() is None
+                assert client.submit(_environ, "OPENBLAS_NUM_THREADS").result() == "1"
+        finally:
+            cluster.close()
     finally:
-        cluster.close()
+        if before is None:
+            os.environ.pop(MALLOC_TRIM, None)
+        else:
+            os.environ[MALLOC_TRIM] = before
