@@ -26,17 +26,17 @@ covariance without the interpolation's gain: where between two log epochs a vide
 information on τ. Candidates are the whole tracks and, where a track has gaps longer than the segment gap,
 each of its pieces (an identity switch across a gap).
 
-Search: τ on a grid (``GRID_STEP_S``, every node at once: ``coarse_grid``) over the window (prior ± half-width, or every τ at which a track
-meets the log), Brent around the best local maxima. σ_τ: from the Fisher information, ``κ / (−ℓ''(τ*))``,
-κ = 1 + 2 Σ ρ_k the variance inflation of the inlier residuals' correlation along the track, and at least
-the half-width of the *decisive set* — every offset that the best does not beat at odds ``ODDS``:1 (of
-another track: by more than that plus 2.33 σ of the difference of two independent log-likelihoods) —
-divided by sqrt(2 log ODDS). The answer is *undetermined* (with the reason, never a number) when the
-decisive set holds separate clusters (two offsets fit about equally well), when it reaches the end of the
-offsets at which the best track meets the log (the motion does not bound τ: at constant velocity a clock
-offset is a constant displacement), when the best beats "no track" by less than ``κ·log(ODDS)`` or
-matches fewer than ``MIN_MATCHED`` epochs. A forward antenna offset in proportion to the speed (a head
-leaning with the gait) is a time shift too: it is in the estimate and cannot be told from the clock.
+Search: τ on a grid (``GRID_STEP_S``, every node at once: ``coarse_grid``) over the window (prior ± half-width, or
+every τ at which a track meets the log), Brent around the best local maxima. σ_τ: from the Fisher information,
+``κ / (−ℓ''(τ*))``, κ = 1 + 2 Σ ρ_k the variance inflation of the inlier residuals' correlation along the track, and at
+least the half-width of the *decisive set* — every offset that the best does not beat at odds ``ODDS``:1 (of another
+track: by more than that plus 2.33 σ of the difference of two independent log-likelihoods) — divided by sqrt(2 log
+ODDS). The answer is *undetermined* (with the reason, never a number) when the decisive set holds separate clusters
+(two offsets fit about equally well), when it reaches the end of the offsets at which the best track meets the log
+(the motion does not bound τ: at constant velocity a clock offset is a constant displacement), when the best beats
+"no track" by less than ``κ·log(ODDS)`` or matches fewer than ``MIN_MATCHED`` epochs. A forward antenna offset in
+proportion to the speed (a head leaning with the gait) is a time shift too: it is in the estimate and cannot be told
+from the clock.
 """
 
 from __future__ import annotations
