@@ -24,13 +24,12 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from photogrammetry.adjustment.problem import TARGET_ID
-from photogrammetry.association import CameraTracks
+from photogrammetry.association import INTERPOLATE_MAX_FRAMES, SAME_INSTANT_S, CameraTracks
 from photogrammetry.errors import InputError
 from photogrammetry.live.estimator import LiveEpoch, LiveEstimator
 from photogrammetry.live.site import LiveSite
@@ -41,8 +40,6 @@ from tracking.human.tracks_io import TrackState
 from tracking.video import Frame
 
 log = logging.getLogger("stereotrack.live")
-SAME_TIME_S = 1e-6
-INTERPOLATION_FRAMES = 2.5  # the association interpolates another camera's rows this many frame intervals away
 
 
 @dataclass
@@ -124,7 +121,7 @@ class LiveTracker:
         out = []
         while self._epochs:
             t, frame, arrived = self._epochs[0]
-            if not all(c.ended or c.tracked_s >= t - SAME_TIME_S for n, c in self.cams.items()):
+            if not all(c.ended or c.tracked_s >= t - SAME_INSTANT_S for c in self.cams.values()):
                 break
             self._epochs.popleft()
             out.append(self._epoch(t, frame, arrived))
@@ -168,7 +165,7 @@ class LiveTracker:
         """The confirmed rows of camera ``name`` within the window ending at ``t`` (plus the frames the
         association may interpolate from), as the batch's ``CameraTracks``."""
         cam = self.cams[name]
-        ahead = INTERPOLATION_FRAMES / max(self.site.fps[name], 1e-9)
+        ahead = INTERPOLATE_MAX_FRAMES / max(self.site.fps[name], 1e-9)
         sel = [(tc, r) for tc, r in cam.rows if t - self.window_s < tc <= t + ahead]
         if not sel:
             return CameraTracks(name, np.zeros(0, int), np.zeros(0), np.zeros(0, int), np.zeros((0, 2)),
@@ -180,14 +177,3 @@ class LiveTracker:
                         [[r.cov_uu_px2, r.cov_uv_px2], [r.cov_uv_px2, r.cov_vv_px2]] for r in rows])
         return CameraTracks(name, np.array([r.frame for r in rows]), np.array([tc for tc, _ in sel]),
                             np.array([r.track_id for r in rows]), uv, cov, np.array([r.bbox_xywh_px for r in rows]))
-
-
-def run_loop(live: LiveTracker, items, on_update: Callable[[EpochUpdate], None],
-             on_frame: Callable[[StreamFrame], None] | None = None) -> None:
-    """Push every item of ``items`` (a ``StreamSet.items()`` iterator) through ``live``; ``on_frame`` sees each
-    frame first (the recorder), ``on_update`` each completed epoch."""
-    for item in items:
-        if on_frame is not None and isinstance(item, StreamFrame):
-            on_frame(item)
-        for update in live.push(item):
-            on_update(update)
