@@ -34,6 +34,7 @@ from photogrammetry.live import finish
 from photogrammetry.live.session import EpochUpdate, LiveTracker
 from photogrammetry.live.site import LiveSite, load_site
 from photogrammetry.live.streams import StreamFrame, StreamSet, redact
+from photogrammetry.poses import camera_centre_m
 from tracking.human.tracker import HumanTracker
 
 log = logging.getLogger("stereotrack.live")
@@ -192,9 +193,8 @@ def scene_of(site: LiveSite, trail_s: float = TRAIL_S) -> dict:
     """The page's plan view: cameras (centre, heading of the optical axis), control points, in local ENU (m)."""
     cameras = []
     for name, T in zip(site.names, site.T_cam_world):
-        R, t = T[:3, :3], T[:3, 3]
-        centre = -R.T @ t
-        axis = R.T @ np.array([0.0, 0.0, 1.0])
+        centre = camera_centre_m(T)
+        axis = T[2, :3]  # the optical axis in the world frame: the third row of R_cam_world
         cameras.append({"name": name, "e_m": float(centre[0]), "n_m": float(centre[1]), "u_m": float(centre[2]),
                         "heading_deg": float(np.degrees(np.arctan2(axis[0], axis[1])))})
     control = [{"id": cp.id, "role": cp.role, "e_m": float(cp.coords[0]), "n_m": float(cp.coords[1])}
