@@ -1,20 +1,22 @@
 """Stereo association of two cameras' per-camera tracks into target rows of ``Observations``.
 
-Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every (left
-track, right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the stereo
-calibration) over their paired epochs; tracks are matched one-to-one by the Hungarian method
+Epochs are paired by timestamp (nearest, one-to-one, within a tolerance), never by frame number. Every (left track,
+right track) pair is scored by the median symmetric epipolar distance (px, undistorted, from the stereo calibration)
+over their paired epochs; tracks are matched one-to-one by the Hungarian method
 (``scipy.optimize.linear_sum_assignment``) among pairs under the gate with at least ``MIN_PAIRED_EPOCHS`` epochs
-under it: one or two epochs on an epipolar line prove little when many tracks share the views (the gate's band of
-a few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often,
-per candidate), as one or two failing epochs do not make a switch (``observe.switches``). A matched pair's epochs
-share one point id ``trk<left track id>@t=<left time>``. A paired epoch whose own epipolar distance exceeds the
-gate (or that fails the one-person tests) is not triangulated: its rows become single-camera epochs of the
+under it: one or two epochs on an epipolar line prove little when many tracks share the views (the gate's band of a
+few px covers about 1 % of the image, so an unrelated track passes one epoch by coincidence about that often, per
+candidate), as one or two failing epochs do not make a switch (``observe.switches``). One-to-one holds per instant,
+not per track: a track may then pair with further tracks of the other camera on the epochs that no matched pair
+holds (``pieces_of_one_person``: a person's track in one camera is often several in the other). A matched pair's
+epochs share one point id ``trk<left track id>@t=<left time>``. A paired epoch whose own epipolar distance exceeds
+the gate (or that fails the one-person tests) is not triangulated: its rows become single-camera epochs of the
 track, each cut at the track's height (measured on the train split: keeping them is more accurate than leaving
-either or both out, 7.7 against 8.2 and 8.4 cm pooled). A track has one position per instant, so where the
-two rows carry the same time (genlocked cameras, or frame / fps on both) the left row (the reference camera's)
-stays alone. Any epoch seen by one camera only becomes a single-camera epoch with its own id (a right row's
-carries the camera's name, ``single_view_id``, apart from a left row of the same time). Right tracks left
-unmatched get fresh ids above every left id.
+either or both out, 7.7 against 8.2 and 8.4 cm pooled). A track has one position per instant, so where the two rows
+carry the same time (genlocked cameras, or frame / fps on both) the left row (the reference camera's) stays alone.
+Any epoch seen by one camera only becomes a single-camera epoch with its own id (a right row's carries the camera's
+name, ``single_view_id``, apart from a left row of the same time). Right tracks left unmatched get fresh ids above
+every left id.
 
 With a ``PersonGeometry`` the epipolar gate is not enough: a candidate pair must also be geometrically one
 person (``photogrammetry.observe.one_person``: the rays meet at a body-centre height above the ground, the
@@ -179,6 +181,7 @@ def associate(
     geometry: PersonGeometry | None = None,
     model_sigma_px: float = 0.0,
     apart: frozenset[tuple[int, int]] = frozenset(),
+    pieces: bool = True,
 ) -> Association:
     """Associate the left and right cameras' tracks (see the module docstring).
 
@@ -189,6 +192,8 @@ def associate(
         tolerance_s: largest time difference of paired epochs; default: half the left camera's median frame
             interval.
         apart: (left id, right id) pairs known to be two people (``observe.switches``): never matched.
+        pieces: also pair a track with further pieces of its person (``pieces_of_one_person``); False: whole
+            tracks one-to-one only.
     Raises InputError on mismatched camera names or a non-positive gate.
     """
     if (left.camera, right.camera) != (stereo.left.camera.name, stereo.right.camera.name):
@@ -236,17 +241,23 @@ def associate(
     ra, cb = linear_sum_assignment(finite) if cost.size else (np.zeros(0, int), np.zeros(0, int))
     pairs = [(int(left_ids[a]), int(right_ids[b]), float(cost[a, b]))
              for a, b in zip(ra, cb) if np.isfinite(cost[a, b])]
+    candidates = [(float(cost[a, b]), int(left_ids[a]), int(right_ids[b]))
+                  for a, b in zip(*np.nonzero(np.isfinite(cost)))]
+    if pieces:
+        pairs += pieces_of_one_person(pairs, candidates, dist_of, gate_px)
     next_id = int(max(left_ids.max(initial=0), 0)) + 1
-    right_map: dict[int, int] = {rb: la for la, rb, _ in pairs}
+    right_map: dict[int, int] = {}
+    for la, rb, _ in pairs:
+        right_map.setdefault(rb, la)
     for rb in right_ids.tolist():
         if rb not in right_map:
             right_map[rb] = next_id
             next_id += 1
+    partner = _partner_of_rows(right, pairs, dist_of, gate_px, right_map)
     pid_left = [target_id(i, t) for i, t in zip(left.track_id.tolist(), left.t_s.tolist())]
-    pid_right = [single_view_id(right_map[i], t, right.camera)
-                 for i, t in zip(right.track_id.tolist(), right.t_s.tolist())]
+    pid_right = [single_view_id(p, t, right.camera) for p, t in zip(partner.tolist(), right.t_s.tolist())]
     n_paired = n_gated = n_inconsistent = 0
-    keep_right = np.ones(len(right.t_s), bool)
+    over_gate_same_instant = np.zeros(len(right.t_s), bool)
     for la, rb, _ in pairs:
         pl, pr, d = dist_of[(la, rb)]
         for r_l, r_r, dd in zip(pl.tolist(), pr.tolist(), d.tolist()):
@@ -255,11 +266,16 @@ def associate(
                 n_paired += 1
                 continue
             if abs(right.t_s[r_r] - left.t_s[r_l]) < SAME_INSTANT_S:  # one position per instant of a track
-                keep_right[r_r] = False
+                over_gate_same_instant[r_r] = True
             if np.isinf(dd):
                 n_inconsistent += 1
             else:
                 n_gated += 1
+    paired_right = np.zeros(len(right.t_s), bool)
+    for la, rb, _ in pairs:
+        pl, pr, d = dist_of[(la, rb)]
+        paired_right[pr[d <= gate_px]] = True
+    keep_right = ~over_gate_same_instant | paired_right  # another piece's pair may hold the row
     epoch_reasons: dict[str, int] = {}
     for la, rb, _ in pairs:
         for reason, count in reasons_of.get((la, rb), {}).items():
@@ -290,6 +306,66 @@ def associate(
         epochs_of_pair[(la, rb)] = (left.t_s[pl][order], d[order])
     return Association(obs, tuple(pairs), right_map, n_paired, n_gated, tuple(rejected), n_inconsistent,
                        epoch_reasons, epochs_of_pair)
+
+
+def pieces_of_one_person(pairs: list[tuple[int, int, float]], candidates: list[tuple[float, int, int]],
+                         dist_of: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                         gate_px: float) -> list[tuple[int, int, float]]:
+    """The candidate pairs that pair the epochs one-to-one matching left unpaired: one person at one instant is
+    one track in each camera, but over a sequence their track in one camera may be several in the other (the
+    tracker loses and finds them again; the jump and switch tests cut tracks). Whole-track one-to-one matching
+    gives a long track one of its pieces' partners only; the rest of that person's epochs are then lost.
+
+    Candidates (median distance, left id, right id; under the gate with ``MIN_PAIRED_EPOCHS`` epochs under it)
+    not matched in ``pairs`` are taken in order of their median distance (the matching's own cost); each keeps
+    the epochs whose left and right rows no accepted pair has paired under the gate, and is accepted when
+    ``MIN_PAIRED_EPOCHS`` of those are under the gate and their median is (the evidence a whole pair needs).
+    ``dist_of`` is updated to the accepted pairs' kept epochs. Returns the accepted pairs (left id, right id,
+    median distance of the kept epochs, px)."""
+    used_left: set[int] = set()
+    used_right: set[int] = set()
+    for la, rb, _ in pairs:
+        pl, pr, d = dist_of[(la, rb)]
+        used_left.update(pl[d <= gate_px].tolist())
+        used_right.update(pr[d <= gate_px].tolist())
+    matched = {(la, rb) for la, rb, _ in pairs}
+    extra = []
+    for _, la, rb in sorted(candidates):
+        if (la, rb) in matched:
+            continue
+        pl, pr, d = dist_of[(la, rb)]
+        free = np.array([a not in used_left and b not in used_right for a, b in zip(pl.tolist(), pr.tolist())],
+                        dtype=bool)
+        if not free.any():
+            continue
+        pl, pr, d = pl[free], pr[free], d[free]
+        if np.sum(d <= gate_px) < MIN_PAIRED_EPOCHS or not np.median(d) <= gate_px:
+            continue
+        dist_of[(la, rb)] = (pl, pr, d)
+        used_left.update(pl[d <= gate_px].tolist())
+        used_right.update(pr[d <= gate_px].tolist())
+        extra.append((la, rb, float(np.median(d))))
+    return extra
+
+
+def _partner_of_rows(right: CameraTracks, pairs: list[tuple[int, int, float]],
+                     dist_of: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]], gate_px: float,
+                     right_map: dict[int, int]) -> np.ndarray:
+    """(N,) stereo track id of each right row that no pair holds: its track's partner (``right_map``), or, for a
+    track paired with several left pieces (``pieces_of_one_person``), the piece whose paired epochs lie nearest
+    in time to the row."""
+    out = np.array([right_map[i] for i in right.track_id.tolist()], dtype=np.int64)
+    pieces: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for la, rb, _ in pairs:
+        pl, pr, d = dist_of[(la, rb)]
+        pieces.setdefault(rb, []).append((la, right.t_s[pr[d <= gate_px]]))
+    for rb, of in pieces.items():
+        if len(of) < 2:
+            continue
+        rows = np.flatnonzero(right.track_id == rb)
+        gaps = np.array([[np.min(np.abs(t - right.t_s[r])) for _, t in of] for r in rows])
+        out[rows] = np.array([la for la, _ in of])[np.argmin(gaps, axis=1)]
+    return out
 
 
 def right_at_times(right: CameraTracks, track_id: int, t_s: np.ndarray, max_gap_s: float

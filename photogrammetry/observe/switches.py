@@ -116,9 +116,9 @@ def split_switched_pairs(assoc: Association, left: CameraTracks, right: CameraTr
         runs = switch_runs(t, d, gate_px, wide_gate_px, run)
         times = [c for before, after, _ in runs for c in (before, after) if c is not None]
         times += bounds_left.get(la, []) + bounds_right.get(rb, [])
-        if times:
-            left_cuts[la] = times
-            right_cuts[rb] = times
+        if times:  # a track paired with several pieces (``association.pieces_of_one_person``) gets every one's
+            left_cuts.setdefault(la, []).extend(times)
+            right_cuts.setdefault(rb, []).extend(times)
         if runs:
             firsts[(la, rb)] = [first for _, _, first in runs]
     if not left_cuts:

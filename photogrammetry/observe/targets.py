@@ -2,13 +2,16 @@
 
 0. With the ground test (``geometry.T_world_left``), every track is cut where its rows jump farther than a
    walker moves (``jumps``).
-1. A first association with a wide epipolar gate (``GATE_FIRST_PX``) pairs the tracks; its paired epochs
-   measure how far the two silhouettes' centroids disagree (``model_error_px``). Without a timestamps file
-   (``estimate_clock``) the right camera's clock offset is first estimated from its pairs (``clock_lag``) and,
-   when determined, added to the right camera's times and the first pass repeated.
+1. A first association with a wide epipolar gate (``GATE_FIRST_PX``) pairs the tracks, whole tracks one to one;
+   its paired epochs measure how far the two silhouettes' centroids disagree (``model_error_px``). Further
+   pieces of a person (``association.pieces_of_one_person``) wait for the measured gate: under the wide one,
+   the free epochs of another person's track pass as often as a piece's do, and would inflate the measurement.
+   Without a timestamps file (``estimate_clock``) the right camera's clock offset is first estimated from its
+   pairs (``clock_lag``) and, when determined, added to the right camera's times and the first pass repeated.
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
-   (``one_person``) with the tracker covariance plus the measured model error. A pair whose epochs fail in a
+   (``one_person``) with the tracker covariance plus the measured model error; a track's further pieces join
+   here. A pair whose epochs fail in a
    run is cut at the identity switch and its pieces associated again (``switches``, up to ``SWITCH_ROUNDS``).
 3. Tracks seen by one camera only are kept only when their boxes are a person's height over the ground plane
    (``lone_tracks``): nothing else tests them.
@@ -138,13 +141,14 @@ def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibr
     clock = None
     if known is None:
         loose = GATE_FIRST_PX / (GATE_SIGMAS * np.sqrt(2.0))  # the σ the first gate stands for
-        first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose)
+        first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry, model_sigma_px=loose,
+                          pieces=False)
         if estimate_clock:
             clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
             if clock.determined:
                 right = replace(right, t_s=right.t_s + clock.offset_s)
                 first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry,
-                                  model_sigma_px=loose)
+                                  model_sigma_px=loose, pieces=False)
         sigma_px = model_error_px(first.observations, stereo)
         gate_px = float(np.clip(GATE_SIGMAS * np.sqrt(2.0) * sigma_px, GATE_MIN_PX, GATE_FIRST_PX))
     else:

@@ -152,3 +152,37 @@ def test_a_gated_epoch_is_not_triangulated_and_leaves_one_position_per_instant(r
     assert len(left_row) == 1 and obs.camera[left_row[0]] == 0  # the left row alone under the epoch's id
     kept = single_view_id(1, right.t_s[bad], "right") in obs.point_id
     assert kept == (right_dt_s > 0)  # its own one-camera epoch at its own instant; none at the left's
+
+
+def test_a_track_pairs_with_every_piece_of_its_person_one_per_instant():
+    """One person, one right track, three left tracks: the tracker lost the person once (pieces 1 and 3) and
+    a duplicate blob (5) follows them for a while during piece 3. Whole-track one-to-one matching would pair the
+    right track with one piece only (the duplicate's median is the lowest) and lose the rest; each instant's
+    right row pairs with one left row, and the right track pairs with every piece where it is free."""
+    rig = make_rig(n_epochs=100, seed=4)
+    rng = np.random.default_rng(2)
+    one = _tracks(rig, "left", (1, 2), rng)
+    right = _tracks(rig, "right", (7, 9), rng)
+    right = right.select(right.track_id == 7)
+    person = one.track_id == 1
+    frames = one.frame[person]
+    seen = np.intersect1d(frames, right.frame)  # the frames both cameras see the person
+    split, dup = np.quantile(seen, 0.4), (np.quantile(seen, 0.7), np.quantile(seen, 0.8))
+    ids = np.where(frames < split, 1, 3)
+    in_dup = (frames >= dup[0]) & (frames <= dup[1])
+    uv = one.uv_px[person]
+    left = CameraTracks("left", np.concatenate([frames, frames[in_dup]]),
+                        np.concatenate([one.t_s[person], one.t_s[person][in_dup]]),
+                        np.concatenate([ids, np.full(int(in_dup.sum()), 5)]),
+                        np.concatenate([uv, rig.project("left", rig.tracks[0].xyz_m)[0][
+                            np.isin(rig.tracks[0].frame, frames[in_dup])] + 0.05]),
+                        np.broadcast_to(0.25 * np.eye(2), (len(frames) + int(in_dup.sum()), 2, 2)))
+    assoc = associate(left, right, rig.stereo)
+    assert {(a, b) for a, b, _ in assoc.pairs} == {(1, 7), (3, 7), (5, 7)}
+    obs = assoc.observations
+    pid_right = obs.point_id[obs.camera == 1]
+    pid_left = set(obs.point_id[obs.camera == 0].tolist())
+    assert len(set(pid_right.tolist())) == len(pid_right)  # one left row per right row: one position an instant
+    both = np.isin(obs.frame[obs.camera == 1], frames)
+    assert all(p in pid_left for p in pid_right[both])  # every epoch both cameras see is paired
+    assert {p.split("@")[0] for p in pid_right} == {"trk1", "trk3", "trk5"}
