@@ -55,6 +55,8 @@ def bench(preset: str, seconds: float, root: Path) -> dict:
             "busy_ms_per_epoch": 1e3 * busy_per_epoch, "decode_ms_per_epoch": 1e3 * decode_s / frames,
             "busy_over_decode": busy_per_epoch / (decode_s / frames), "wall_s": summary["wall_s"],
             "within_batch_sigma": comparison.get("within_batch_sigma"), "matched": comparison.get("matched"),
+            "within_batch_sigma_of_live": comparison.get("within_batch_sigma_of_live"),
+            "within_live_sigma": comparison.get("within_live_sigma"),
             "batch_epochs": comparison.get("batch_epochs"), "live_epochs": comparison.get("live_epochs"),
             "dh_median_mm": 1e3 * comparison.get("dh_median_m", 0.0)}
 
@@ -75,8 +77,10 @@ def main() -> None:
                   f"p95 {lat['p95']:.0f} ms max {lat['max']:.0f} ms; frames {r['delivered']} of {r['frames']} "
                   f"(lost {r['lost']}); busy {r['busy_ms_per_epoch']:.0f} ms/epoch = {r['busy_over_decode']:.1f}x "
                   f"decode-only ({r['decode_ms_per_epoch']:.1f} ms); vs batch: {r['matched']} of "
-                  f"{r['live_epochs']} live epochs have a batch epoch ({r['batch_epochs']} batch epochs), "
-                  f"{100 * (r['within_batch_sigma'] or 0):.0f} % of those within its 1 sigma, median "
+                  f"{r['live_epochs']} live epochs have one of the same person ({r['batch_epochs']} batch epochs), "
+                  f"{100 * (r['within_batch_sigma'] or 0):.0f} % of those within its 1 sigma "
+                  f"({100 * (r['within_batch_sigma_of_live'] or 0):.0f} % of all live epochs; "
+                  f"{100 * (r['within_live_sigma'] or 0):.0f} % within the live 1 sigma), median "
                   f"{r['dh_median_mm']:.1f} mm", flush=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

@@ -7,9 +7,10 @@ it: the same exports (CSV, GeoJSON, KML, GPX, map), accuracy tables and report a
 folder is published atomically (``Workspace.write_stage``).
 
 The batch re-run is ``stereotrack run`` on the frames live mode received (``recorded/<camera>.avi``, lossless),
-into ``batch/``, with the run's calibration; the comparison pairs each live epoch with the batch epoch of the
-same time nearest to it and tests the horizontal difference against the batch's horizontal σ
-(``sqrt(trace Σ_EN)``).
+into ``batch/``, with the run's calibration. The comparison first matches people: each live track with the batch
+tracks that follow the same person (``compare``); it then pairs each live epoch with that person's batch epoch of
+the same time and tests the horizontal difference against the batch's horizontal σ (``sqrt(trace Σ_EN)``). A live
+epoch of a person the batch has no epoch of at that time is counted, not compared with whoever else is there.
 """
 
 from __future__ import annotations
@@ -101,33 +102,57 @@ def rerun_batch(site: LiveSite, recorded: dict[str, Path], timestamps: Path, out
     return read_trajectories(Path(out) / "adjust" / artifacts.TRAJECTORY_LOCAL)
 
 
+SAME_PERSON_CHI2 = 13.8155  # χ²₂ at 0.999: a live track and a batch track whose median squared distance is under it
+
+
 def compare(live: list[Trajectory], batch: list[Trajectory], tolerance_s: float = 1e-3) -> dict:
-    """Live against batch, epoch by epoch (module docstring): matched epochs, horizontal differences (m), the
-    share within the batch's 1σ and within the live σ, and the σ ratio live / batch (medians)."""
-    by_time: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-    for tr in batch:
-        for k in range(len(tr.t_s)):
-            by_time.setdefault(int(round(tr.t_s[k] / tolerance_s)), []).append((tr.xyz_m[k], tr.cov_m2[k]))
+    """Live against batch, person by person, then epoch by epoch (module docstring).
+
+    A live track follows a batch track when, over the times both have, the median of their horizontal squared
+    Mahalanobis distance (live + batch covariance) is under ``SAME_PERSON_CHI2``: one test per pair of tracks, so
+    a stretch where either is off does not cut the pair, and another person passing near does not make one.
+    Each live epoch is compared with the batch epoch of the same time on a batch track its track follows (the
+    nearest, should two). Live epochs without one (the batch has no epoch of that person then) are counted in
+    ``live_without_batch``, not compared. Returns matched epochs, horizontal differences (m), the share within the
+    batch's 1σ and within the live σ (of the matched epochs, and ``within_batch_sigma_of_live``: of every live
+    epoch), and the σ ratio live / batch (medians)."""
+    keys = [np.rint(np.asarray(tr.t_s) / tolerance_s).astype(np.int64) for tr in batch]
     d, s_batch, s_live = [], [], []
     for tr in live:
-        for k in range(len(tr.t_s)):
-            cands = by_time.get(int(round(tr.t_s[k] / tolerance_s)))
+        t = np.rint(np.asarray(tr.t_s) / tolerance_s).astype(np.int64)
+        followed = [b for b, k in enumerate(keys) if _same_person(tr, t, batch[b], k)]
+        for i in range(len(t)):
+            cands = [(batch[b].xyz_m[j], batch[b].cov_m2[j]) for b in followed
+                     for j in np.flatnonzero(keys[b] == t[i])[:1].tolist()]
             if not cands:
                 continue
-            x, C = min(cands, key=lambda xc: float(np.linalg.norm(xc[0][:2] - tr.xyz_m[k][:2])))
-            d.append(float(np.linalg.norm(x[:2] - tr.xyz_m[k][:2])))
+            x, C = min(cands, key=lambda xc: float(np.linalg.norm(xc[0][:2] - tr.xyz_m[i][:2])))
+            d.append(float(np.linalg.norm(x[:2] - tr.xyz_m[i][:2])))
             s_batch.append(float(np.sqrt(np.trace(C[:2, :2]))))
-            s_live.append(float(np.sqrt(np.trace(tr.cov_m2[k][:2, :2]))))
+            s_live.append(float(np.sqrt(np.trace(tr.cov_m2[i][:2, :2]))))
     n_live = int(sum(len(t.t_s) for t in live))
     n_batch = int(sum(len(t.t_s) for t in batch))
     if not d:
-        return {"matched": 0, "live_epochs": n_live, "batch_epochs": n_batch}
+        return {"matched": 0, "live_epochs": n_live, "batch_epochs": n_batch, "live_without_batch": n_live}
     d, sb, sl = np.array(d), np.array(s_batch), np.array(s_live)
-    return {"matched": len(d), "live_epochs": n_live, "batch_epochs": n_batch,
+    return {"matched": len(d), "live_epochs": n_live, "batch_epochs": n_batch, "live_without_batch": n_live - len(d),
             "dh_median_m": float(np.median(d)), "dh_p95_m": float(np.percentile(d, 95)),
             "within_batch_sigma": float(np.mean(d <= sb)), "within_live_sigma": float(np.mean(d <= sl)),
+            "within_batch_sigma_of_live": float(np.sum(d <= sb) / n_live),
             "sigma_h_batch_median_m": float(np.median(sb)), "sigma_h_live_median_m": float(np.median(sl)),
             "sigma_ratio_live_batch": float(np.median(sl / sb))}
+
+
+def _same_person(live: Trajectory, live_keys: np.ndarray, batch: Trajectory, batch_keys: np.ndarray) -> bool:
+    """Whether ``live`` follows ``batch`` (``compare``): the median horizontal squared Mahalanobis distance over
+    their common times (``*_keys``: times in units of the tolerance) under ``SAME_PERSON_CHI2``."""
+    common, il, ib = np.intersect1d(live_keys, batch_keys, return_indices=True)
+    if not len(common):
+        return False
+    dx = live.xyz_m[il, :2] - batch.xyz_m[ib, :2]
+    C = live.cov_m2[il, :2, :2] + batch.cov_m2[ib, :2, :2]
+    m2 = np.einsum("ni,nij,nj->n", dx, np.linalg.inv(C), dx)
+    return bool(np.median(m2) <= SAME_PERSON_CHI2)
 
 
 def write_comparison(path: Path, comparison: dict) -> None:
