@@ -4,6 +4,9 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-dev
 NB_STAMP := $(VENV)/.installed-notebooks
+TORCH_STAMP := $(VENV)/.installed-torch-cpu
+# torch's CPU build (a local wheel where the machine has one), never a CUDA build: pinned as pyproject's `gpu` extra
+TORCH_CPU := $(or $(firstword $(wildcard /opt/wheels/torch-2.13.0+cpu-*.whl)),torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu)
 DEMO_OUT ?= demo_out
 
 .PHONY: demo test test-all bench lint install clean browser notebooks
@@ -22,6 +25,13 @@ $(NB_STAMP): pyproject.toml $(STAMP)
 
 install: $(STAMP)
 
+# The torch path's equivalence tests (tests/tracking/test_gpu_background.py) run on the CPU build of torch and kornia.
+# Best effort, tried once: without them those tests skip and say why.
+$(TORCH_STAMP): $(STAMP)
+	@$(BIN)/python -m pip install --quiet $(TORCH_CPU) && $(BIN)/python -m pip install --quiet 'kornia>=0.7' || \
+	  echo "note: torch (CPU) / kornia not installed; the torch path's tests will be skipped"
+	@touch $(TORCH_STAMP)
+
 # Headless Chromium and its driver for the report and marking-page tests: Debian's packages, installed when
 # absent and we may (root + apt).
 browser:
@@ -30,11 +40,11 @@ browser:
 	  apt-get install -y -qq chromium chromium-driver >/dev/null) ; } || \
 	  echo "note: chromium / chromium-driver not installed; the browser tests will be skipped"
 
-test: $(STAMP) browser
+test: $(STAMP) $(TORCH_STAMP) browser
 	$(BIN)/python -m pytest -m "not slow"
 
 # the slow suite executes the notebooks with nbclient: it installs the `notebooks` extra
-test-all: $(NB_STAMP) browser
+test-all: $(NB_STAMP) $(TORCH_STAMP) browser
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)

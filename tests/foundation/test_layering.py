@@ -11,7 +11,7 @@ WIRING = ("photogrammetry/pipeline", "photogrammetry/commands", "photogrammetry/
           "photogrammetry/marking", "photogrammetry/batch", "photogrammetry/live")
 SCENE = "photogrammetry/scene"  # the test-data generator: may use georef for geodesy, never tracking
 OPTIONAL_GPU = {"torch", "kornia"}
-GPU_ADAPTER = "photogrammetry/gpu.py"
+GPU_ADAPTER = "tracking/gpu/"  # the one package that may import them, inside functions only
 
 
 def imports_of(path: Path) -> list[tuple[str, bool]]:
@@ -81,7 +81,7 @@ def test_torch_and_kornia_only_lazily_in_one_adapter():
     for package in ("photogrammetry", "tracking", "georef"):
         for p in modules(package):
             for m, at_top in imports_of(p):
-                if m in OPTIONAL_GPU and (rel(p) != GPU_ADAPTER or at_top):
+                if m in OPTIONAL_GPU and (not rel(p).startswith(GPU_ADAPTER) or at_top):
                     offenders.append((rel(p), m, "module level" if at_top else "lazy"))
     assert offenders == []
 

@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from tracking.errors import InputError
+from tracking.gpu import DEVICES
 from tracking.human.boxes import overlaps
 from tracking.human.dynamic import DYNAMIC, DynamicSettings, SampleHistory
 from tracking.human.imaging import channel_max, components8, downscale, median, nanmedian_rows
@@ -67,6 +68,9 @@ class BackgroundSettings:
     update_every: the model learns on every k-th frame at k times the per-frame rate (speed).
     dynamic: the sample-history test that turns foreground matching recent frames into dynamic background
         (``tracking.human.dynamic``; coarse mask value ``DYNAMIC``).
+    device: where the coarse mixture model and its foreground's closing run: "cpu" OpenCV (the default),
+        "torch-cpu" the torch reimplementation on the CPU (equivalence checks), "cuda" the torch reimplementation
+        on the GPU (``tracking.gpu``; needs ``pip install '.[gpu]'``).
     """
 
     scale: int = 4
@@ -94,8 +98,11 @@ class BackgroundSettings:
     gain_tile_px: int = 128
     dynamic: DynamicSettings = field(default_factory=DynamicSettings)
     update_every: int = 2
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
+        if self.device not in DEVICES:
+            raise InputError(f"BackgroundSettings.device must be one of {list(DEVICES)}, got {self.device!r}")
         if self.scale < 1 or self.scale & (self.scale - 1):
             raise InputError(f"BackgroundSettings.scale must be a power of two >= 1, got {self.scale}")
         if self.update_every < 1:
@@ -259,7 +266,15 @@ class SaliencyGMMBackground:
         self.coarse_size = (self.width_px // s.scale, self.height_px // s.scale)
         if min(self.coarse_size) < 16:
             raise InputError(f"frame {width_px}x{height_px} is too small for background scale {s.scale}")
-        self._mog = cv2.createBackgroundSubtractorMOG2(s.history_frames, s.var_threshold, True)
+        self._torch_device = None  # the torch device of the coarse model (None: OpenCV)
+        if s.device == "cpu":
+            self._mog = cv2.createBackgroundSubtractorMOG2(s.history_frames, s.var_threshold, True)
+        else:
+            from tracking.gpu import torch_device
+            from tracking.gpu.mog2 import TorchMOG2
+
+            self._torch_device = torch_device(s.device)
+            self._mog = TorchMOG2(s.history_frames, s.var_threshold, True, self._torch_device)
         self._mog.setShadowThreshold(s.shadow_threshold)
         self._saliency = cv2.saliency.StaticSaliencySpectralResidual_create()
         self._bg_coarse: np.ndarray | None = None
@@ -330,7 +345,12 @@ class SaliencyGMMBackground:
             self._mark_dynamic(mask, coarse_in, known_xywh_px)
         self._last_mask = mask
         fg = (mask == 255).astype(np.uint8)
-        fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        if self._torch_device is None:
+            fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        else:
+            from tracking.gpu.morphology import close_numpy
+
+            fg = close_numpy(fg, 3, self._torch_device)
         n, labels, stats = components8(fg)
         blobs = []
         min_area = s.min_blob_area_px / s.scale**2
