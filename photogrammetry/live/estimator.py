@@ -96,6 +96,7 @@ class LiveEstimator:
         self._next_height = 0
         self._chain: dict[int, list[tuple[int, float]]] = {}  # person → their last epochs (key, t) in the window
         self._heights: dict[int, tuple[int, float]] = {}  # person → (height variable index, last stamp s)
+        self._newest_s = -np.inf  # the newest stamp given to the smoother (s)
         self._meta: dict[int, _Pending] = {}  # key → its epoch, while in the window
         self._final: dict[int, LiveEpoch] = {}
         self._emitted: dict[int, LiveEpoch] = {}
@@ -133,7 +134,8 @@ class LiveEstimator:
         stamps = FixedLagSmootherKeyTimestampMap()
         new, self._pending = self._pending, []
         estimate = self._smoother.calculateEstimate() if self._meta else gtsam.Values()
-        self._retire(estimate, newest_s=max(p.t_s for p in new))
+        self._newest_s = max(self._newest_s, max(p.t_s for p in new))  # the smoother's time: its newest stamp
+        self._retire(estimate, self._newest_s)
         for p in new:
             x0 = self._initial(p, estimate, values)
             values.insert(p.key, gtsam.Point3(*x0))
@@ -142,7 +144,7 @@ class LiveEstimator:
                                            [p.key] * len(p.cameras), self._noise)
             self._motion(graph, p)
             if self.heights_on:
-                self._height(graph, values, stamps, p)
+                self._height(graph, values, stamps, p, self._newest_s - self.lag_s + 1e-9)
             self._meta[p.key] = p
         self._smoother.update(graph, values, stamps)
         estimate = self._smoother.calculateEstimate()
@@ -193,19 +195,25 @@ class LiveEstimator:
         factors.add_motion_prior(graph, [k for k, _ in last], np.array([t for _, t in last]),
                                  s.motion_prior_sigma_a_m_s2, s.motion_max_gap_s)
 
-    def _height(self, graph, values, stamps, p: _Pending) -> None:
+    def _height(self, graph, values, stamps, p: _Pending, horizon_s: float) -> None:
         """The person's height variable (a new one under the prior when they have none in the window) and this
-        epoch at that height; the variable is re-stamped, so it stays in the window while the person is tracked."""
+        epoch at that height; the variable is re-stamped, so it stays in the window while the person is tracked.
+
+        ``horizon_s``: this update marginalises every variable stamped before it (the smoother's newest stamp, of
+        any person, minus the lag: ``_retire``'s rule). A person away for a while, or paired late and bringing
+        epochs older than another person's, may find their variable gone although their own epochs are less than
+        a lag apart."""
         s = self.settings
         index, last_s = self._heights.get(p.person, (None, -np.inf))
-        fresh = index is None or p.t_s - last_s >= self.lag_s  # the old one left the window
+        fresh = index is None or last_s < horizon_s  # the old one left the window
         if fresh:
             index = self._next_height
             self._next_height += 1
             values.insert(keys.track_height(index), np.array([s.track_height_prior_m[0]]))
             factors.add_track_height_prior(graph, keys.track_height(index), s.track_height_prior_m)
-        self._heights[p.person] = (index, p.t_s)
-        stamps.insert((keys.track_height(index), p.t_s))
+        stamp = p.t_s if fresh else max(p.t_s, last_s)  # an older epoch must not move the stamp back
+        self._heights[p.person] = (index, stamp)
+        stamps.insert((keys.track_height(index), stamp))
         factors.add_track_height_epoch(graph, keys.track_height(index), p.key, self.plane, s.track_height_epoch_sigma_m)
 
     def _initial(self, p: _Pending, estimate: gtsam.Values, values: gtsam.Values) -> np.ndarray:

@@ -128,3 +128,46 @@ def test_the_analytic_pose_jacobian_is_the_numerical_one():
             _, J = project_with_jacobian(model, T, x[None])
             np.testing.assert_allclose(pose_jacobian(J[0], T, x), pose_jacobians(model, T, x[None])[0],
                                        rtol=1e-5, atol=1e-4)
+
+
+def test_a_person_paired_late_gets_a_new_height_variable_when_the_other_person_moved_the_window_on(solved):
+    """Person A is not seen for 1.2 s (lag 1 s) while B goes on; then A is paired again and brings epochs of the
+    last half lag, less than a lag after A's own last epoch, but B's epochs already took A's height variable out
+    of the window: A needs a new one (GTSAM refuses a stamp for a variable it no longer holds)."""
+    rig, obs, result = solved
+    models = tuple(four_coefficient_model(rig.calibrations[c].camera) for c in CAMERAS)
+    est = LiveEstimator(models, result.T_cam_world, result.pose_cov, _plane(rig), SETTINGS, 1.0, 0.5)
+    tgt = obs.of_kind("target")
+    epochs: dict[str, list[int]] = {}
+    for i, pid in enumerate(tgt.point_id.tolist()):
+        epochs.setdefault(pid, []).append(i)
+    items = sorted(((float(tgt.t_s[idx[0]]), int(TARGET_ID.match(pid).group(1)), idx) for pid, idx in epochs.items()),
+                   key=lambda e: (e[0], e[1]))
+    people = sorted({person for _, person, _ in items})
+    a = people[0]
+    t_a = [t for t, person, _ in items if person == a]
+    gone, back = t_a[len(t_a) // 3], t_a[len(t_a) // 3] + 1.2  # A unseen in (gone, back); its last half lag comes late
+    held, n_late = [], 0
+
+    def add(t, person, idx):
+        uv, cov = np.empty((len(idx), 2)), np.empty((len(idx), 2, 2))
+        for k, i in enumerate(idx):
+            cam = int(tgt.camera[i])
+            u, c = remove_extra_terms(rig.calibrations[CAMERAS[cam]].camera, tgt.uv_px[i:i + 1], tgt.cov_px2[i:i + 1])
+            uv[k], cov[k] = u[0], c[0]
+        return est.add(person, t, tgt.camera[idx], uv, cov)
+
+    for t, person, idx in items:
+        if person == a and gone < t < back:
+            held.append((t, person, idx))
+            continue
+        if t >= back and held:  # A is paired again: its last half lag first
+            for e in held:
+                if e[0] >= back - 0.5:
+                    n_late += add(*e)
+            assert est.update() or n_late == 0
+            held = []
+        add(t, person, idx)
+        est.update()
+    assert n_late >= 3
+    assert {e.person for e in est.final()} == set(people)
