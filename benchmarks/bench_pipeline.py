@@ -1,12 +1,13 @@
 """The whole job end to end on the demo preset: ``stereotrack run`` wall time vs real time and vs decode-only.
 
 Run: ``.venv/bin/python -m benchmarks.bench_pipeline [--preset paper-track1] [--seconds 60] [--seed 0]
-[--supersample 2] [--cores 2]``. The scene is rendered once into the cache (``cached_render``; its time is
-not part of the job). The job is a fresh ``stereotrack run`` process on at most ``--cores`` cores, as a
-user starts it (interpreter start and imports included). Baselines measured in the same run: decoding every
-frame of both videos, one after the other and in two processes at once (the track stage's layout). The
-per-stage split is each stage's ``stage.json`` ``seconds``; calibration builds in a side process while the
-cameras are tracked, so it is listed apart and "other" is the wall time outside the main line's stages.
+[--supersample 2] [--cores 2] [--size 1920x1080] [--fps 25]`` (``--size`` / ``--fps``: the preset's cameras at that
+image size and frame rate; HD at camera rate is ``--size 1920x1080 --fps 25``). The scene is rendered once into the
+cache (``cached_render``; its time is not part of the job). The job is a fresh ``stereotrack run`` process on at
+most ``--cores`` cores, as a user starts it (interpreter start and imports included). Baselines measured in the same
+run: decoding every frame of both videos, one after the other and in two processes at once (the track stage's
+layout). The per-stage split is each stage's ``stage.json`` ``seconds``; calibration builds in a side process while
+the cameras are tracked, so it is listed apart and "other" is the wall time outside the main line's stages.
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from photogrammetry.pipeline import STAGE_NAMES
 from photogrammetry.pipeline.stages import STAGES
-from photogrammetry.scene import cached_render
+from photogrammetry.scene.cache import cached_render_spec
+from photogrammetry.scene.presets import preset_spec
 from tracking.video import VideoReader
 
 REAL_TIME_GOAL = 5.0  # the issue's goal: the job runs at least 5x faster than the video lasts
@@ -52,13 +55,18 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--supersample", type=int, default=2)
     ap.add_argument("--cores", type=int, default=2)
+    ap.add_argument("--size", help="image size WxH (default: the preset's)")
+    ap.add_argument("--fps", type=float, help="frame rate (default: the preset's)")
     args = ap.parse_args()
     cpus = sorted(os.sched_getaffinity(0))[: args.cores]
     os.sched_setaffinity(0, cpus)  # inherited by the job's processes
 
     started = time.perf_counter()
-    scene = cached_render(args.preset, args.seed, args.seconds, supersample=args.supersample,
-                          progress=lambda msg: print(f"  render: {msg}", flush=True))
+    size = tuple(int(v) for v in args.size.lower().split("x")) if args.size else None
+    spec = preset_spec(args.preset, args.seed, args.seconds, args.supersample, size=size)
+    if args.fps:
+        spec = replace(spec, video=replace(spec.video, fps=args.fps))
+    scene = cached_render_spec(spec, progress=lambda msg: print(f"  render: {msg}", flush=True))
     render_s = time.perf_counter() - started
     root = Path(scene.root)
     videos = [str(root / "video" / f"{cam}.avi") for cam in ("left", "right")]
