@@ -52,6 +52,8 @@ from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, grou
 from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
 from tracking.video import Frame, VideoReader
 
+WARMUP_MIN_FPS = 10.0  # the size warm-up's lowest sampling rate (frames/s): the demo presets' and ensemble's rate
+
 _NO_HEAD, _NO_HEAD_COV = np.full(2, np.nan), np.full((2, 2), np.nan)  # a predicted row measures no head
 
 
@@ -83,7 +85,9 @@ class HumanTrackerSettings:
     size_warmup_s: ``track_video`` first tracks this many seconds to learn the expected person size, then tracks
         from the start with it (0: learn it while tracking). The size is a property of the fixed camera over its
         ground, the same in every frame: learned from any part of the video it splits merged people from the first
-        frame on. Costs this many seconds of frames once, whatever the video's length.
+        frame on. Costs this many seconds of frames once, whatever the video's length; the pass samples the
+        video at no less than ``WARMUP_MIN_FPS`` (every k-th frame of a faster one): the size is learned from
+        confirmed people's boxes, and the tracker confirms them at that rate as at any higher one.
     """
 
     background: BackgroundSettings = field(default_factory=BackgroundSettings)
@@ -537,7 +541,8 @@ def prepared_tracker(path: str | os.PathLike, settings: HumanTrackerSettings | N
         warm_stop = start + max(1, int(round(settings.size_warmup_s * info.fps)))
         warm_stop = warm_stop if stop is None else min(stop, warm_stop)
         warm = HumanTracker(info.width_px, info.height_px, settings, background_image)
-        for frame in VideoReader(path, start=start, stop=warm_stop):
+        step = max(1, int(info.fps // WARMUP_MIN_FPS))
+        for frame in VideoReader(path, start=start, stop=warm_stop, step=step):
             warm.process(frame)
         person_size = warm.person_size
     return HumanTracker(info.width_px, info.height_px, settings, background_image, person_size)
