@@ -9,7 +9,7 @@ in 1.4 million differed by one grey level (a weighted mean one ulp above x.5).
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import sys
 from pathlib import Path
 
@@ -26,14 +26,6 @@ from tracking.gpu.mog2 import BatchedMOG2, TorchMOG2  # noqa: E402
 from tracking.human.background import BackgroundSettings  # noqa: E402
 from tracking.human.imaging import downscale  # noqa: E402
 from tracking.human.tracker import HumanTrackerSettings  # noqa: E402
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _synthetic(n: int, seed: int = 0, h: int = 60, w: int = 80) -> list[np.ndarray]:
@@ -163,7 +155,8 @@ def test_device_setting_errors(monkeypatch):
 
 
 def test_tracker_on_torch_cpu_gives_the_same_tracks_as_opencv():
-    helpers, evaluation = _load("_human_helpers"), _load("_human_eval")
+    sys.path.insert(0, str(Path(__file__).parent))  # the tracker tests' scene helpers
+    helpers, evaluation = importlib.import_module("_human_helpers"), importlib.import_module("_human_eval")
     walker = helpers.Walker((-10, 200), (35, -2), height_px=80)
     frames, truth = helpers.render(helpers.SceneSpec(n_frames=40, walkers=[walker], shadow=True,
                                                      illumination_ramp=0.1, seed=1))
