@@ -92,7 +92,8 @@ def dlt_from_ideal(P: np.ndarray, uv: np.ndarray, normalised: bool = True) -> np
     A = np.transpose(A, (1, 0, 2))  # (N, 2C, 4)
     _, _, vt = np.linalg.svd(A)
     Xh = vt[:, -1, :]
-    out = Xh[:, :3] / Xh[:, 3:4]
+    with np.errstate(divide="ignore", invalid="ignore"):  # a point seen once has w = 0: it is NaN below
+        out = Xh[:, :3] / Xh[:, 3:4]
     out[seen.sum(axis=0) < 2] = np.nan
     return out
 
