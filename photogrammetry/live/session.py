@@ -53,6 +53,57 @@ class _CameraState:
     image: np.ndarray | None = None  # the last frame tracked
 
 
+class _People:
+    """Stable person numbers for the estimator across the windows the association is re-run over.
+
+    The association's target ids name the reference camera's track pieces, numbered afresh in every window: the
+    jump and switch tests cut the tracker's tracks and give the pieces the next free numbers of that window, so
+    one number names different people from one window to the next, and the estimator's motion prior would join
+    them. A person here is a tracker track of the reference camera from one cut on: the cuts each window makes
+    (its summary's ``jumps`` and ``switch_cuts``) are kept per tracker track, and a row of a piece belongs to its
+    track's person from the latest kept cut at or before the row's time. A cut found once splits the person from
+    then on in every later window, whether or not that window still makes it (the evidence may have left it):
+    a break in a trajectory, never two people joined. Two cameras or one (more: the merged ids are the pairs'
+    combinations, and the association's own numbers are used)."""
+
+    def __init__(self) -> None:
+        self._cuts: dict[int, list[float]] = {}  # tracker track → cut times (s) seen
+        self._number: dict[tuple[int, float | None], int] = {}  # (tracker track, cut time) → person number
+
+    def of_window(self, summary: dict, reference: str, on_reference: set[int]):
+        """A function (piece id of this window, row time s) → person number; None for an id without rows of the
+        reference camera (``on_reference``: the ids that have some): another camera's unmatched track, which the
+        association numbers above the reference's pieces of this window."""
+        parent: dict[int, tuple[int, float]] = {}  # piece → (the piece it was cut from, cut time)
+        cuts = list((summary.get("jumps") or {}).get("cuts") or []) + list(summary.get("switch_cuts") or [])
+        for c in cuts:
+            if c["camera"] == reference:
+                parent[int(c["new_track"])] = (int(c["track"]), float(c["t_s"]))
+
+        def track_of(piece: int) -> int:
+            for _ in range(len(parent)):  # a chain of cuts back to the tracker's track
+                if piece not in parent:
+                    break
+                piece = parent[piece][0]
+            return piece
+
+        for piece, (_, t_cut) in parent.items():
+            times = self._cuts.setdefault(track_of(piece), [])
+            if all(abs(t_cut - t) > SAME_INSTANT_S for t in times):
+                times.append(t_cut)
+                times.sort()
+
+        def person_of(piece: int, t_s: float) -> int | None:
+            return self._person(track_of(piece), t_s) if piece in on_reference else None
+
+        return person_of
+
+    def _person(self, track: int, t_s: float) -> int:
+        earlier = [t for t in self._cuts.get(track, []) if t <= t_s + SAME_INSTANT_S]
+        key = (track, earlier[-1] if earlier else None)
+        return self._number.setdefault(key, len(self._number) + 1)
+
+
 @dataclass(frozen=True)
 class EpochUpdate:
     """One epoch's output: ``t_s`` (common clock, s), the estimates, the latency (s) from the arrival of the
@@ -77,6 +128,7 @@ class LiveTracker:
         self.estimator = LiveEstimator(site.models, site.T_cam_world, site.pose_cov, site.plane, site.settings, lag_s,
                                        site.config.adjustment.single_view_max_s)
         self._epochs: deque = deque()  # reference frames waiting for the other cameras: (t common, frame, arrived)
+        self._people = _People()
         self.epochs_done = 0
 
     def push(self, item: StreamFrame | StreamEnd) -> list[EpochUpdate]:
@@ -139,11 +191,15 @@ class LiveTracker:
         tracks = [self._window(n, t) for n in site.names]
         if len(site.names) == 1:
             reference = site.calibrations[site.names[0]].camera
-            obs, _ = single_camera_targets(tracks[0], site.geometry, site.point, reference)
+            obs, summary = single_camera_targets(tracks[0], site.geometry, site.point, reference)
         else:
-            obs, _ = associate_cameras(tracks, site.stereos, site.geometry, site.point, known=site.model_errors or None)
-        now = obs.of_kind("target")
-        now = now.select((now.t_s > t - self.late_s) & (now.t_s < t + 1e-3))
+            obs, summary = associate_cameras(tracks, site.stereos, site.geometry, site.point,
+                                             known=site.model_errors or None)
+        targets = obs.of_kind("target")
+        ids = [TARGET_ID.match(p) for p in targets.point_id[targets.camera == 0].tolist()]
+        on_reference = {int(m.group(1)) for m in ids if m}
+        person_of = self._people.of_window(summary, site.names[0], on_reference) if len(site.names) <= 2 else int
+        now = targets.select((targets.t_s > t - self.late_s) & (targets.t_s < t + 1e-3))
         groups: dict[str, list[int]] = {}
         for i, pid in enumerate(now.point_id.tolist()):
             groups.setdefault(pid, []).append(i)
@@ -156,7 +212,9 @@ class LiveTracker:
             for k, (c, i) in enumerate(zip(cams.tolist(), idx)):
                 uv[k], cov[k] = (a[0] for a in site.working_pixels(c, now.uv_px[i:i + 1], now.cov_px2[i:i + 1]))
             epoch_t = t if abs(float(now.t_s[idx[0]]) - t) < 1e-3 else float(np.mean(now.t_s[idx]))
-            self.estimator.add(int(m.group(1)), epoch_t, cams, uv, cov)  # refused unless after its last epoch
+            person = person_of(int(m.group(1)), float(now.t_s[idx[0]]))
+            if person is not None:  # refused unless after its last epoch
+                self.estimator.add(person, epoch_t, cams, uv, cov)
         estimates = tuple(self.estimator.update())
         self.epochs_done += 1
         return EpochUpdate(t, frame, estimates, time.monotonic() - arrived, arrived)
