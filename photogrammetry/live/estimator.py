@@ -24,6 +24,7 @@ so a live σ is at least as large where the motion prior couples epochs.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import gtsam
@@ -40,6 +41,9 @@ try:  # gtsam >= 4.3
     from gtsam import FixedLagSmootherKeyTimestampMap, IncrementalFixedLagSmoother
 except ImportError:  # pragma: no cover - gtsam 4.2 keeps the fixed-lag smoothers in gtsam_unstable
     from gtsam_unstable import FixedLagSmootherKeyTimestampMap, IncrementalFixedLagSmoother
+
+log = logging.getLogger("stereotrack.live")
+
 
 @dataclass(frozen=True)
 class LiveEpoch:
@@ -87,10 +91,8 @@ class LiveEstimator:
         self._last_multi: dict[int, float] = {}  # person → time of their last two-camera epoch
         self.heights_on = settings.track_height_prior_m is not None and ground_plane is not None
         self._noise = factors.NoiseModels(settings.robust, settings.robust_k)
-        params = gtsam.ISAM2Params()
-        params.relinearizeSkip = 1  # robust weights and projections relinearised at every update, as a batch solve,
-        params.setRelinearizeThreshold(1e-4)  # for any change over 0.1 mm (the default 0.1 m/rad would freeze them)
-        self._smoother = IncrementalFixedLagSmoother(self.lag_s, params)
+        self._smoother = self._new_smoother()
+        self.restarts = 0  # times the smoother refused an update and was started afresh (``update``)
         self._pending: list[_Pending] = []
         self._next_key = 0
         self._next_height = 0
@@ -100,6 +102,12 @@ class LiveEstimator:
         self._meta: dict[int, _Pending] = {}  # key → its epoch, while in the window
         self._final: dict[int, LiveEpoch] = {}
         self._emitted: dict[int, LiveEpoch] = {}
+
+    def _new_smoother(self) -> IncrementalFixedLagSmoother:
+        params = gtsam.ISAM2Params()
+        params.relinearizeSkip = 1  # robust weights and projections relinearised at every update, as a batch solve,
+        params.setRelinearizeThreshold(1e-4)  # for any change over 0.1 mm (the default 0.1 m/rad would freeze them)
+        return IncrementalFixedLagSmoother(self.lag_s, params)
 
     # ------------------------------------------------------------------ input
     def add(self, person: int, t_s: float, cameras: np.ndarray, uv_px: np.ndarray, cov_px2: np.ndarray) -> bool:
@@ -130,12 +138,28 @@ class LiveEstimator:
         """Add the queued epochs to the smoother; returns their filtered estimates (in the order queued)."""
         if not self._pending:
             return []
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        stamps = FixedLagSmootherKeyTimestampMap()
         new, self._pending = self._pending, []
         estimate = self._smoother.calculateEstimate() if self._meta else gtsam.Values()
         self._newest_s = max(self._newest_s, max(p.t_s for p in new))  # the smoother's time: its newest stamp
-        self._retire(estimate, self._newest_s)
+        self._retire(estimate, self._newest_s, {p.key for p in new})
+        try:
+            self._smoother.update(*self._factors(new, estimate))
+        except (RuntimeError, ValueError) as exc:  # GTSAM's fixed-lag smoother has known marginalisation faults
+            self._restart(new, exc)
+            self._smoother.update(*self._factors(new, gtsam.Values()))
+        estimate = self._smoother.calculateEstimate()
+        out = []
+        for p in new:
+            x = np.asarray(estimate.atPoint3(p.key))
+            cov = self._covariance(p, x, self._smoother.marginalCovariance(p.key))
+            self._emitted[p.key] = out_epoch = LiveEpoch(p.person, p.t_s, x, cov, tuple(int(c) for c in p.cameras))
+            out.append(out_epoch)
+        return out
+
+    def _factors(self, new: list[_Pending], estimate: gtsam.Values):
+        """The graph, start values and stamps of the queued epochs ``new`` (``estimate``: the window as it stands)."""
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        stamps = FixedLagSmootherKeyTimestampMap()
         for p in new:
             x0 = self._initial(p, estimate, values)
             values.insert(p.key, gtsam.Point3(*x0))
@@ -146,15 +170,25 @@ class LiveEstimator:
             if self.heights_on:
                 self._height(graph, values, stamps, p, self._newest_s - self.lag_s + 1e-9)
             self._meta[p.key] = p
-        self._smoother.update(graph, values, stamps)
-        estimate = self._smoother.calculateEstimate()
-        out = []
-        for p in new:
-            x = np.asarray(estimate.atPoint3(p.key))
-            cov = self._covariance(p, x, self._smoother.marginalCovariance(p.key))
-            self._emitted[p.key] = out_epoch = LiveEpoch(p.person, p.t_s, x, cov, tuple(int(c) for c in p.cameras))
-            out.append(out_epoch)
-        return out
+        return graph, values, stamps
+
+    def _restart(self, new: list[_Pending], exc: Exception) -> None:
+        """Start a fresh smoother after GTSAM refused an update (its IncrementalFixedLagSmoother has known faults
+        when marginalising, e.g. borglab/gtsam#1890, #2478, #2741): the epochs in the window keep the estimates
+        their updates gave (as their final ones), and the queued ``new`` ones go into the fresh smoother with no
+        motion link to earlier epochs and fresh height variables (a break in each trajectory, said once in the
+        log and counted in ``restarts``)."""
+        self.restarts += 1
+        log.warning("live estimator: GTSAM's fixed-lag smoother refused an update at %.2f s (%s); started afresh "
+                    "(each trajectory breaks there)", self._newest_s, str(exc).splitlines()[0] if str(exc) else exc)
+        for key in list(self._meta):
+            self._meta.pop(key)
+            if key in self._emitted:
+                self._final[key] = self._emitted[key]
+        self._smoother = self._new_smoother()
+        self._heights.clear()
+        mine = {p.key for p in new}
+        self._chain = {person: [(k, t) for k, t in chain if k in mine] for person, chain in self._chain.items()}
 
     def filtered(self) -> list[LiveEpoch]:
         """Every epoch's estimate as ``update`` returned it (from the frames up to its own), by time."""
@@ -168,14 +202,15 @@ class LiveEstimator:
                 self._finalise(key, estimate)
         return sorted(self._final.values(), key=lambda e: (e.t_s, e.person))
 
-    def _retire(self, estimate: gtsam.Values, newest_s: float) -> None:
+    def _retire(self, estimate: gtsam.Values, newest_s: float, queued_keys: set[int]) -> None:
         """Before an update whose newest epoch is at ``newest_s``: record the smoothed estimate of the epochs it
         will marginalise out (older than ``newest_s − lag_s``, the smoother's rule) and forget them."""
         horizon = newest_s - self.lag_s + 1e-9
         for key in [k for k, p in self._meta.items() if p.t_s < horizon]:
             self._finalise(key, estimate)
-        for person, chain in self._chain.items():
-            self._chain[person] = chain[-3:]
+        for person, chain in self._chain.items():  # the queued epochs and the two before the first of them
+            queued = sum(1 for k, _ in chain if k in queued_keys)
+            self._chain[person] = chain[-(queued + 2):] if queued else chain[-3:]
 
     def _finalise(self, key: int, estimate: gtsam.Values) -> None:
         p = self._meta.pop(key)
@@ -187,9 +222,10 @@ class LiveEstimator:
     def _motion(self, graph: gtsam.NonlinearFactorGraph, p: _Pending) -> None:
         s = self.settings
         chain = self._chain[p.person]
-        if s.motion_prior_sigma_a_m_s2 is None or len(chain) < 3:
+        at = next((i for i, (k, _) in enumerate(chain) if k == p.key), -1)
+        if s.motion_prior_sigma_a_m_s2 is None or at < 2:
             return
-        last = chain[-3:]
+        last = chain[at - 2:at + 1]  # the three epochs ending at this one (a person may bring several at once)
         if any(k not in self._meta and k != p.key for k, _ in last):  # a neighbour already marginalised
             return
         factors.add_motion_prior(graph, [k for k, _ in last], np.array([t for _, t in last]),

@@ -61,24 +61,28 @@ class _People:
     one number names different people from one window to the next, and the estimator's motion prior would join
     them. A person here is a tracker track of the reference camera from one cut on: the cuts each window makes
     (its summary's ``jumps`` and ``switch_cuts``) are kept per tracker track, and a row of a piece belongs to its
-    track's person from the latest kept cut at or before the row's time. A cut found once splits the person from
-    then on in every later window, whether or not that window still makes it (the evidence may have left it):
-    a break in a trajectory, never two people joined. Two cameras or one (more: the merged ids are the pairs'
+    track's person from the latest kept cut at or before the row's time. A cut that has left the window is kept
+    (out of sight, its evidence gone: a break in a trajectory, never two people joined); one the window still
+    covers but no longer makes is taken back (``of_window``). Two cameras or one (more: the merged ids are the pairs'
     combinations, and the association's own numbers are used)."""
 
     def __init__(self) -> None:
         self._cuts: dict[int, list[float]] = {}  # tracker track → cut times (s) seen
         self._number: dict[tuple[int, float | None], int] = {}  # (tracker track, cut time) → person number
 
-    def of_window(self, summary: dict, reference: str, on_reference: set[int]):
+    def of_window(self, summary: dict, reference: str, on_reference: set[int], rows: CameraTracks | None = None):
         """A function (piece id of this window, row time s) → person number; None for an id without rows of the
         reference camera (``on_reference``: the ids that have some): another camera's unmatched track, which the
-        association numbers above the reference's pieces of this window."""
+        association numbers above the reference's pieces of this window. ``rows``: the window's rows of the
+        reference camera (the tracker's ids): a kept cut of one of its tracks that lies after the track's first row
+        here, which this window no longer makes, is taken back (the evidence changed its mind; a cut before the
+        window's rows is only out of sight, and kept)."""
         parent: dict[int, tuple[int, float]] = {}  # piece → (the piece it was cut from, cut time)
         cuts = list((summary.get("jumps") or {}).get("cuts") or []) + list(summary.get("switch_cuts") or [])
         for c in cuts:
             if c["camera"] == reference:
                 parent[int(c["new_track"])] = (int(c["track"]), float(c["t_s"]))
+        made: dict[int, list[float]] = {}
 
         def track_of(piece: int) -> int:
             for _ in range(len(parent)):  # a chain of cuts back to the tracker's track
@@ -88,10 +92,20 @@ class _People:
             return piece
 
         for piece, (_, t_cut) in parent.items():
-            times = self._cuts.setdefault(track_of(piece), [])
-            if all(abs(t_cut - t) > SAME_INSTANT_S for t in times):
-                times.append(t_cut)
-                times.sort()
+            made.setdefault(track_of(piece), []).append(t_cut)
+        if rows is not None:
+            for track in np.unique(rows.track_id).tolist():
+                first = float(np.min(rows.t_s[rows.track_id == track]))
+                now = made.get(int(track), [])
+                kept = self._cuts.get(int(track), [])
+                self._cuts[int(track)] = [t for t in kept if t <= first + SAME_INSTANT_S
+                                          or any(abs(t - m) <= SAME_INSTANT_S for m in now)]
+        for track, now in made.items():
+            times = self._cuts.setdefault(track, [])
+            for t_cut in now:
+                if all(abs(t_cut - t) > SAME_INSTANT_S for t in times):
+                    times.append(t_cut)
+            times.sort()
 
         def person_of(piece: int, t_s: float) -> int | None:
             return self._person(track_of(piece), t_s) if piece in on_reference else None
@@ -198,7 +212,8 @@ class LiveTracker:
         targets = obs.of_kind("target")
         ids = [TARGET_ID.match(p) for p in targets.point_id[targets.camera == 0].tolist()]
         on_reference = {int(m.group(1)) for m in ids if m}
-        person_of = self._people.of_window(summary, site.names[0], on_reference) if len(site.names) <= 2 else int
+        person_of = (self._people.of_window(summary, site.names[0], on_reference, tracks[0]) if len(site.names) <= 2
+                     else int)
         now = targets.select((targets.t_s > t - self.late_s) & (targets.t_s < t + 1e-3))
         groups: dict[str, list[int]] = {}
         for i, pid in enumerate(now.point_id.tolist()):

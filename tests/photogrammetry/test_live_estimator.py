@@ -171,3 +171,28 @@ def test_a_person_paired_late_gets_a_new_height_variable_when_the_other_person_m
         est.update()
     assert n_late >= 3
     assert {e.person for e in est.final()} == set(people)
+
+
+def test_a_refused_smoother_update_starts_a_fresh_smoother_and_loses_no_epoch(solved):
+    """GTSAM's IncrementalFixedLagSmoother has known marginalisation faults (it raises from update): the estimator
+    keeps the window's estimates as final, starts a fresh smoother with the queued epochs, and goes on."""
+    rig, obs, result = solved
+    est, _ = _feed(rig, obs, result, lag_s=1.0)
+    n_before = len(est.filtered())
+    class Faulty:  # the window's smoother, whose next update raises as GTSAM's does
+        def __init__(self, inner):
+            self.inner = inner
+
+        def update(self, *args):
+            raise ValueError("Asking to remove variables from the variable index that are not unused")
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    est._smoother = Faulty(est._smoother)  # noqa: SLF001 - the smoother's fault is what is simulated
+    uv = np.array([[500.0, 400.0], [520.0, 410.0]])
+    last_t = max(e.t_s for e in est.filtered())
+    assert est.add(1, last_t + 0.1, np.array([0, 1]), uv, np.broadcast_to(np.eye(2), (2, 2, 2)))
+    out = est.update()
+    assert len(out) == 1 and est.restarts == 1
+    assert len(est.final()) == len(est.filtered()) == n_before + 1  # every epoch has a final estimate

@@ -35,3 +35,23 @@ def test_an_id_without_reference_rows_is_no_person():
     f = people.of_window({"jumps": {"cuts": []}, "switch_cuts": []}, "left", {1, 2})
     assert f(9, 1.0) is None  # another camera's unmatched track, numbered above the reference's pieces
     assert f(1, 1.0) == 1
+
+
+def test_a_cut_the_window_no_longer_makes_is_taken_back_one_out_of_sight_is_kept():
+    import numpy as np
+
+    from photogrammetry.association import CameraTracks
+
+    def rows(t0: float, t1: float) -> CameraTracks:
+        t = np.arange(t0, t1, 0.1)
+        n = len(t)
+        return CameraTracks("left", np.arange(n), t, np.ones(n, int), np.zeros((n, 2)),
+                            np.broadcast_to(np.eye(2), (n, 2, 2)))
+
+    people = _People()
+    one = people.of_window({"jumps": {"cuts": [_cut(1, 0.5, 3), _cut(3, 2.0, 4)]}}, "left", {1, 3, 4}, rows(0.0, 3.0))
+    before, middle, after = one(1, 0.2), one(3, 1.0), one(4, 2.5)
+    assert len({before, middle, after}) == 3
+    # the next window starts at 1.0 s: the cut at 0.5 s is out of sight (kept), the one at 2.0 s is not made any more
+    two = people.of_window({"jumps": {"cuts": []}}, "left", {1}, rows(1.0, 4.0))
+    assert two(1, 1.5) == middle and two(1, 3.5) == middle
