@@ -118,6 +118,11 @@ class _People:
         return self._number.setdefault(key, len(self._number) + 1)
 
 
+def _association_number(piece: int, _t_s: float) -> int:
+    """Three or more cameras: the association's own number of the person (``_People``)."""
+    return piece
+
+
 @dataclass(frozen=True)
 class EpochUpdate:
     """One epoch's output: ``t_s`` (common clock, s), the estimates, the latency (s) from the arrival of the
@@ -213,7 +218,7 @@ class LiveTracker:
         ids = [TARGET_ID.match(p) for p in targets.point_id[targets.camera == 0].tolist()]
         on_reference = {int(m.group(1)) for m in ids if m}
         person_of = (self._people.of_window(summary, site.names[0], on_reference, tracks[0]) if len(site.names) <= 2
-                     else int)
+                     else _association_number)
         now = targets.select((targets.t_s > t - self.late_s) & (targets.t_s < t + 1e-3))
         groups: dict[str, list[int]] = {}
         for i, pid in enumerate(now.point_id.tolist()):

@@ -59,6 +59,17 @@ def test_three_cameras_give_three_view_epochs_with_the_given_offsets(three):
     assert score["overall"]["rmse_horizontal_m"] < 0.05
 
 
+def test_live_mode_runs_over_three_cameras(three, tmp_path: Path):
+    """Live mode over the three cameras of that run (the association's merged ids are its person numbers)."""
+    root, out = three
+    live = tmp_path / "live"
+    assert main(["live", str(root / "project.toml"), "--run", str(out), "--out", str(live), "--fast", "--no-page",
+                 "--no-record", "--quiet"]) == 0
+    rows = [json.loads(line) for line in (live / "positions.jsonl").read_text().splitlines()]
+    cameras = [p["cameras"] for r in rows for p in r["positions"]]
+    assert sum(len(c) == 3 for c in cameras) >= 10
+
+
 @pytest.fixture(scope="module")
 def one(tmp_path_factory) -> tuple[Path, Path]:
     return _render_and_run("one-camera", tmp_path_factory)
