@@ -258,11 +258,13 @@ def associate(
     pid_right = [single_view_id(p, t, right.camera) for p, t in zip(partner.tolist(), right.t_s.tolist())]
     n_paired = n_gated = n_inconsistent = 0
     over_gate_same_instant = np.zeros(len(right.t_s), bool)
+    paired_right = np.zeros(len(right.t_s), bool)
     for la, rb, _ in pairs:
         pl, pr, d = dist_of[(la, rb)]
         for r_l, r_r, dd in zip(pl.tolist(), pr.tolist(), d.tolist()):
             if dd <= gate_px:
                 pid_right[r_r] = pid_left[r_l]
+                paired_right[r_r] = True
                 n_paired += 1
                 continue
             if abs(right.t_s[r_r] - left.t_s[r_l]) < SAME_INSTANT_S:  # one position per instant of a track
@@ -271,10 +273,6 @@ def associate(
                 n_inconsistent += 1
             else:
                 n_gated += 1
-    paired_right = np.zeros(len(right.t_s), bool)
-    for la, rb, _ in pairs:
-        pl, pr, d = dist_of[(la, rb)]
-        paired_right[pr[d <= gate_px]] = True
     keep_right = ~over_gate_same_instant | paired_right  # another piece's pair may hold the row
     epoch_reasons: dict[str, int] = {}
     for la, rb, _ in pairs:

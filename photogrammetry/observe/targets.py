@@ -11,8 +11,8 @@
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
    (``one_person``) with the tracker covariance plus the measured model error; a track's further pieces join
-   here. A pair whose epochs fail in a
-   run is cut at the identity switch and its pieces associated again (``switches``, up to ``SWITCH_ROUNDS``).
+   here. A pair whose epochs fail in a run is cut at the identity switch and its pieces associated again
+   (``switches``, up to ``SWITCH_ROUNDS``).
 3. Tracks seen by one camera only are kept only when their boxes are a person's height over the ground plane
    (``lone_tracks``): nothing else tests them.
 4. The model error is split (``centroid_offset``): its white share is added to every target measurement's

@@ -37,22 +37,36 @@ def _plane(rig):
     return fit_ground_plane(np.array([cp.coords for cp in rig.control_points(np.random.default_rng(4))]))
 
 
-def _feed(rig, obs, result, lag_s: float, single_view_max_s: float | None = 0.5):
-    """Every target epoch of ``obs`` into a LiveEstimator through the batch's adjusted cameras, in time order."""
+def _estimator(rig, result, lag_s: float, single_view_max_s: float | None = 0.5) -> LiveEstimator:
+    """A LiveEstimator through the batch's adjusted cameras."""
     models = tuple(four_coefficient_model(rig.calibrations[c].camera) for c in CAMERAS)
-    est = LiveEstimator(models, result.T_cam_world, result.pose_cov, _plane(rig), SETTINGS, lag_s, single_view_max_s)
+    return LiveEstimator(models, result.T_cam_world, result.pose_cov, _plane(rig), SETTINGS, lag_s, single_view_max_s)
+
+
+def _epochs(rig, obs) -> list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray]]:
+    """Every target epoch of ``obs`` as ``LiveEstimator.add`` takes it (time, person, cameras, working pixels,
+    covariances), in time order."""
     tgt = obs.of_kind("target")
     epochs: dict[str, list[int]] = {}
     for i, pid in enumerate(tgt.point_id.tolist()):
         epochs.setdefault(pid, []).append(i)
-    filtered = []
+    out = []
     for pid, idx in sorted(epochs.items(), key=lambda kv: (tgt.t_s[kv[1][0]], kv[0])):
         uv, cov = np.empty((len(idx), 2)), np.empty((len(idx), 2, 2))
         for k, i in enumerate(idx):
             cam = int(tgt.camera[i])
             a, b = remove_extra_terms(rig.calibrations[CAMERAS[cam]].camera, tgt.uv_px[i:i + 1], tgt.cov_px2[i:i + 1])
             uv[k], cov[k] = a[0], b[0]
-        est.add(int(TARGET_ID.match(pid).group(1)), float(tgt.t_s[idx[0]]), tgt.camera[idx], uv, cov)
+        out.append((float(tgt.t_s[idx[0]]), int(TARGET_ID.match(pid).group(1)), tgt.camera[idx], uv, cov))
+    return out
+
+
+def _feed(rig, obs, result, lag_s: float, single_view_max_s: float | None = 0.5):
+    """Every target epoch of ``obs`` into a LiveEstimator through the batch's adjusted cameras, in time order."""
+    est = _estimator(rig, result, lag_s, single_view_max_s)
+    filtered = []
+    for t, person, cameras, uv, cov in _epochs(rig, obs):
+        est.add(person, t, cameras, uv, cov)
         filtered += est.update()
     return est, filtered
 
@@ -135,39 +149,24 @@ def test_a_person_paired_late_gets_a_new_height_variable_when_the_other_person_m
     last half lag, less than a lag after A's own last epoch, but B's epochs already took A's height variable out
     of the window: A needs a new one (GTSAM refuses a stamp for a variable it no longer holds)."""
     rig, obs, result = solved
-    models = tuple(four_coefficient_model(rig.calibrations[c].camera) for c in CAMERAS)
-    est = LiveEstimator(models, result.T_cam_world, result.pose_cov, _plane(rig), SETTINGS, 1.0, 0.5)
-    tgt = obs.of_kind("target")
-    epochs: dict[str, list[int]] = {}
-    for i, pid in enumerate(tgt.point_id.tolist()):
-        epochs.setdefault(pid, []).append(i)
-    items = sorted(((float(tgt.t_s[idx[0]]), int(TARGET_ID.match(pid).group(1)), idx) for pid, idx in epochs.items()),
-                   key=lambda e: (e[0], e[1]))
-    people = sorted({person for _, person, _ in items})
+    est = _estimator(rig, result, 1.0)
+    items = _epochs(rig, obs)
+    people = sorted({person for _, person, *_ in items})
     a = people[0]
-    t_a = [t for t, person, _ in items if person == a]
+    t_a = [t for t, person, *_ in items if person == a]
     gone, back = t_a[len(t_a) // 3], t_a[len(t_a) // 3] + 1.2  # A unseen in (gone, back); its last half lag comes late
     held, n_late = [], 0
-
-    def add(t, person, idx):
-        uv, cov = np.empty((len(idx), 2)), np.empty((len(idx), 2, 2))
-        for k, i in enumerate(idx):
-            cam = int(tgt.camera[i])
-            u, c = remove_extra_terms(rig.calibrations[CAMERAS[cam]].camera, tgt.uv_px[i:i + 1], tgt.cov_px2[i:i + 1])
-            uv[k], cov[k] = u[0], c[0]
-        return est.add(person, t, tgt.camera[idx], uv, cov)
-
-    for t, person, idx in items:
+    for t, person, cameras, uv, cov in items:
         if person == a and gone < t < back:
-            held.append((t, person, idx))
+            held.append((t, person, cameras, uv, cov))
             continue
         if t >= back and held:  # A is paired again: its last half lag first
-            for e in held:
-                if e[0] >= back - 0.5:
-                    n_late += add(*e)
+            for e_t, e_person, e_cameras, e_uv, e_cov in held:
+                if e_t >= back - 0.5:
+                    n_late += est.add(e_person, e_t, e_cameras, e_uv, e_cov)
             assert est.update() or n_late == 0
             held = []
-        add(t, person, idx)
+        est.add(person, t, cameras, uv, cov)
         est.update()
     assert n_late >= 3
     assert {e.person for e in est.final()} == set(people)

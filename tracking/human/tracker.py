@@ -52,7 +52,7 @@ from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, grou
 from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
 from tracking.video import Frame, VideoReader
 
-WARMUP_MIN_FPS = 10.0  # the size warm-up's lowest sampling rate (frames/s): the demo presets' and ensemble's rate
+WARMUP_MIN_FPS = 10.0  # the size warm-up's lowest sampling rate (frames/s): the demo presets' frame rate
 
 _NO_HEAD, _NO_HEAD_COV = np.full(2, np.nan), np.full((2, 2), np.nan)  # a predicted row measures no head
 
