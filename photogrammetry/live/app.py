@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import queue
+import signal
 import sys
 import threading
 import time
@@ -111,18 +112,22 @@ def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Pa
     interrupted = False
     streams.start()
     try:
-        for item in streams.items():
-            if options.duration_s is not None and time.monotonic() - started >= options.duration_s:
-                streams.stop()  # the frames already read are still tracked: their ends come after them
-            t0 = time.perf_counter()
-            if isinstance(item, StreamFrame):
-                on_frame(item)
-            for update in tracker.push(item):
-                on_update(update)
-            busy_s += time.perf_counter() - t0
-    except KeyboardInterrupt:
+        with CtrlC() as ctrl_c:
+            for item in streams.items(stop_when=ctrl_c.requested):
+                if ctrl_c.requested.is_set() and not interrupted:
+                    interrupted = True
+                    log.warning("stopped (Ctrl-C): writing what was estimated so far (again: queued frames left out)")
+                if options.duration_s is not None and time.monotonic() - started >= options.duration_s:
+                    streams.stop()  # the frames already read are still tracked: their ends come after them
+                t0 = time.perf_counter()
+                if isinstance(item, StreamFrame):
+                    on_frame(item)
+                for update in tracker.push(item):
+                    on_update(update)
+                busy_s += time.perf_counter() - t0
+    except KeyboardInterrupt:  # the second Ctrl-C: wherever the loop was
         interrupted = True
-        log.warning("stopped (Ctrl-C): writing what was estimated so far")
+        log.warning("stopped at once (Ctrl-C twice): the frames still queued left out")
         streams.stop()
     finally:
         if recorder is not None:
@@ -147,6 +152,32 @@ def run_live(config: ProjectConfig, out: Path, options: LiveOptions, run_dir: Pa
         finish.write_comparison(out / "comparison.json", summary["comparison"])
     atomic_write_text(out / "live.json", json.dumps(summary, indent=1, default=str))
     return summary
+
+
+class CtrlC:
+    """Within it, Ctrl-C (SIGINT) is a request that the loop reads between two items (``requested``), not a
+    ``KeyboardInterrupt`` raised wherever the main thread is: one raised inside a ``queue.Queue``'s or a logging
+    handler's lock, or between two updates of the estimator, can leave that lock held or that state half-updated,
+    and the run then hangs in its finish instead of writing it. A second Ctrl-C raises ``KeyboardInterrupt`` at
+    once. Outside the main thread (where no signal is delivered) it changes nothing."""
+
+    def __init__(self):
+        self.requested = threading.Event()
+        self._previous = None
+
+    def __enter__(self) -> CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def _on_sigint(self, signum, frame) -> None:
+        if self.requested.is_set():
+            raise KeyboardInterrupt
+        self.requested.set()
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 def _tracker(site: LiveSite, options: LiveOptions) -> LiveTracker:

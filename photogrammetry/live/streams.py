@@ -42,6 +42,7 @@ log = logging.getLogger("stereotrack.live")
 MAX_IO_TIMEOUT_S = 10.0  # longest an OpenCV open or read of a URL may block (OpenCV's default: 30 s)
 MIN_INTERVALS = 4  # inter-arrival intervals before the measured rate of a URL counts
 MAX_BURST = 50  # most frames held after a reconnect while OpenCV hands over what it buffered
+STOP_POLL_S = 0.2  # longest wait (s) for a frame between two looks at items()' stop request
 
 
 @dataclass(frozen=True)
@@ -140,17 +141,32 @@ class StreamSet:
             thread.start()
         return self
 
-    def items(self, timeout_s: float | None = None) -> Iterator[StreamFrame | StreamEnd]:
+    def items(self, timeout_s: float | None = None,
+              stop_when: threading.Event | None = None) -> Iterator[StreamFrame | StreamEnd]:
         """Frames and ends of all cameras in arrival order until every camera has ended (``stop()`` ends them all);
-        ``timeout_s``: the longest wait (s) for the next item, past it ``TimeoutError`` (None: no limit)."""
+        ``timeout_s``: the longest wait (s) for the next item, past it ``TimeoutError`` (None: no limit);
+        ``stop_when``: once it is set, ``stop()`` (checked every ``STOP_POLL_S`` while waiting), and the frames
+        already read still come, then the ends."""
         while self._pending:
-            try:
-                item = self._queue.get(timeout=timeout_s)
-            except queue.Empty:
-                raise TimeoutError(f"nothing from cameras {sorted(self._pending)} for {timeout_s:g} s") from None
+            item = self._next(timeout_s, stop_when)
             if isinstance(item, StreamEnd):
                 self._pending.discard(item.camera)
             yield item
+
+    def _next(self, timeout_s: float | None, stop_when: threading.Event | None) -> StreamFrame | StreamEnd:
+        """The next queued item, as ``items`` waits for it: in slices of ``STOP_POLL_S`` while ``stop_when`` is
+        given, calling ``stop()`` once it is set."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            if stop_when is not None and stop_when.is_set() and not self._stop.is_set():
+                self.stop()
+            left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+            wait = left if stop_when is None else STOP_POLL_S if left is None else min(STOP_POLL_S, left)
+            try:
+                return self._queue.get(timeout=wait)
+            except queue.Empty:
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise TimeoutError(f"nothing from cameras {sorted(self._pending)} for {timeout_s:g} s") from None
 
     def stop(self) -> None:
         """End every reader now: each camera not yet ended gets ``StreamEnd("stopped")``, and nothing after it."""

@@ -181,3 +181,41 @@ def test_stop_ends_every_reader_promptly(tmp_path):
         for end in ends:
             assert not any(it.camera == end.camera for it in rest[rest.index(end) + 1:])  # nothing after its end
         assert not any(t.is_alive() for t in streams._threads)
+
+
+def test_a_stop_request_set_from_elsewhere_ends_every_camera_while_items_waits(tmp_path):
+    """``items(stop_when=...)`` stops the set within ``STOP_POLL_S`` of the request, with no frame arriving (the
+    files here are slower than that) and without the consumer calling ``stop()``: how Ctrl-C reaches it."""
+    import threading
+
+    from photogrammetry.live.streams import STOP_POLL_S
+
+    streams = StreamSet({"a": write_video(tmp_path / "a.avi", frames=20, fps=1.0)}).start()
+    request = threading.Event()
+    items = []
+    for item in streams.items(timeout_s=10.0, stop_when=request):
+        items.append(item)
+        if len(items) == 1:
+            began = time.monotonic()
+            threading.Timer(0.1, request.set).start()
+    assert time.monotonic() - began < 0.1 + STOP_POLL_S + 0.5  # not the 1 s of the next frame, let alone 19 s
+    assert [type(it) for it in items] == [StreamFrame, StreamEnd] and items[-1].reason == "stopped"
+
+
+def test_the_first_ctrl_c_is_a_request_the_second_interrupts():
+    """``live.app.CtrlC``: SIGINT within it sets ``requested`` and raises nothing (so it never lands inside a
+    lock or a half-done update); a second one raises ``KeyboardInterrupt``; on exit the earlier handler is back."""
+    import os
+    import signal
+
+    from photogrammetry.live.app import CtrlC
+
+    before = signal.getsignal(signal.SIGINT)
+    with CtrlC() as ctrl_c:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        assert ctrl_c.requested.is_set()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)
+    assert signal.getsignal(signal.SIGINT) is before

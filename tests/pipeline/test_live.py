@@ -175,15 +175,20 @@ def test_ctrl_c_stops_the_run_and_writes_what_was_estimated(project: Path, good:
     import time
 
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "photogrammetry", "live", str(project), "--run", str(good),
-                             "--out", str(out), "--no-page", "--no-batch"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "photogrammetry", "live", str(project),
+                             "--run", str(good), "--out", str(out), "--no-page", "--no-batch"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = []
     start = time.monotonic()
     while len(lines) < 30 and time.monotonic() - start < 120:  # 3 s of epochs at 10 fps, in real time
         lines.append(proc.stdout.readline())
     proc.send_signal(signal.SIGINT)
-    rest, err = proc.communicate(timeout=120)
+    try:
+        rest, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)  # faulthandler writes every thread's stack to stderr
+        rest, err = proc.communicate()
+        pytest.fail(f"no exit 120 s after Ctrl-C; the stacks:\n{err[-8000:]}")
     assert proc.returncode == 0, err
     summary = json.loads((out / "live.json").read_text())
     assert summary["interrupted"] and 30 <= summary["epochs"] < 50, summary["epochs"]
