@@ -39,6 +39,23 @@ is what is estimated here, before the adjustment, from the pairs a first (wide-g
 - A person walking along the epipolar lines (parallel to the baseline, seen side-on) constrains nothing: the
   offset is undetermined when fewer than ``MIN_EPOCHS`` epochs take part or σ exceeds ``MAX_SIGMA_S``; it is then
   not applied (the caller says so), never guessed.
+- σ from the curvature is the width of the cost's lowest valley where it is a parabola; two tests make it honest
+  where it is not (a valley flatter than its bottom, a motion that repeats, few epochs on straight walks):
+  - the profile: the cost is a sum of squared residuals, so its rise from the minimum over the residuals' variance
+    times the sandwich's inflation for their correlation (meat / info) is a likelihood-ratio statistic, (Δ/σ)²
+    near the minimum and χ²₁ at the true offset. Every trial offset whose rise stays under χ²₁ at
+    ``PROFILE_ALPHA`` is in the confidence set; σ is at least its farthest point's distance over that quantile's
+    root, so a flat or second valley widens σ (and an offset whose set reaches far is undetermined by σ);
+  - a separate valley: two offsets far apart are two non-nested models of the same epochs, which the likelihood
+    ratio does not calibrate (their residuals differ by independent noise), so they are compared by Vuong's
+    closeness test: each epoch's truncated squared residual at the rival less that at the minimum, summed, over
+    the sum's standard error under the residuals' time correlation within a pair (the sandwich's exponential
+    model; for Gaussian residuals a product's correlation is the square of theirs, so this errs towards a larger
+    error). Where an offset farther than ``RIVAL_SIGMAS`` σ is not worse by ``RIVAL_Z`` standard errors the
+    offset is undetermined and ``rival_offset_s`` names the other one. The rivals are the bottoms of the cost's
+    other valleys (its local minima) beyond ``RIVAL_SIGMAS`` σ: within a parabola the statistic is Δ / 2σ, so
+    nearer than 2 ``RIVAL_Z`` σ even the estimate's own valley could not be told apart from it. A step in the
+    offset (a dropped frame) makes two valleys too: the windows' test below still runs and names it.
 - An epoch takes part only where both tracks cover every time the search asks of it, ± ``max_offset_s`` about
   the left row: short tracks give few. So, once that first search has determined δ, the search is repeated over
   the first estimate ± max(``NARROW_FRAMES`` frame intervals, ``NARROW_SIGMAS`` σ), with the epochs that cover
@@ -76,6 +93,9 @@ KERNEL_REACH = 2.0  # the kernel's reach (σ): rows this far on either side of a
 GRID_S = 0.001  # step of the fine time grid the right track is smoothed on (s)
 NARROW_FRAMES = 2.0  # the second search spans the first estimate ± this many frame intervals, at least ...
 NARROW_SIGMAS = 4.0  # ... and ± this many of its σ
+PROFILE_ALPHA = 0.999  # confidence of the profile's set of offsets (χ²₁ 10.8)
+RIVAL_Z = 3.09  # a rival fits worse by fewer standard errors than this (one-sided 0.999) in Vuong's test ...
+RIVAL_SIGMAS = 2 * RIVAL_Z  # ... and lies farther than this many σ: nearer, Δ / 2σ is under RIVAL_Z by construction
 
 
 @dataclass(frozen=True)
@@ -94,11 +114,13 @@ class ClockOffset:
     constant: bool = True
     drift_ppm: float | None = None
     drift_sigma_ppm: float | None = None
+    rival_offset_s: float | None = None
 
     def to_dict(self) -> dict:
         return {"offset_s": self.offset_s, "sigma_s": self.sigma_s, "epochs": self.epochs,
                 "residual_sigma_px": self.residual_sigma_px, "determined": self.determined,
-                "constant": self.constant, "drift_ppm": self.drift_ppm, "drift_sigma_ppm": self.drift_sigma_ppm}
+                "constant": self.constant, "drift_ppm": self.drift_ppm, "drift_sigma_ppm": self.drift_sigma_ppm,
+                "rival_offset_s": self.rival_offset_s}
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -196,10 +218,10 @@ def estimate_clock_offset(left: CameraTracks, right: CameraTracks, stereo: Stere
 
     centre_s, half_s = 0.0, max_offset_s
     whole, samples = fit_in(centre_s, half_s)
-    if not whole.determined:
+    if not whole.determined and whole.rival_offset_s is None:
         return whole
     narrow_s = max(NARROW_FRAMES * frame_s, NARROW_SIGMAS * whole.sigma_s)
-    if narrow_s < max_offset_s:  # the epochs that fit only a narrower search, about the first estimate
+    if whole.determined and narrow_s < max_offset_s:  # the epochs that fit only a narrower search, about it
         narrow, more = fit_in(whole.offset_s, narrow_s)
         if narrow.determined and narrow.epochs > whole.epochs:
             centre_s, half_s, whole, samples = whole.offset_s, narrow_s, narrow, more
@@ -266,9 +288,50 @@ def _fit(stereo: StereoCalibration, samples: list, centre_s: float, half_s: floa
     inlier = np.abs(d - np.median(d)) <= TRUNCATE_SIGMAS * max(sigma_d, 0.1)
     J = _sensitivity(stereo, samples, offset, frame_s)
     info = float(np.sum(J[inlier] ** 2))
-    meat = _sandwich(samples, per_pair, J, inlier, sigma_d, frame_s)
+    correlation = _correlation(samples, per_pair, inlier, frame_s)
+    meat = _sandwich(samples, J, inlier, sigma_d, correlation)
     sigma = float(np.sqrt(meat) / info) if info > 0 else float("inf")
-    return ClockOffset(offset, sigma, int(inlier.sum()), sigma_d, bool(sigma <= MAX_SIGMA_S))
+    if info > 0 and meat > 0:
+        sigma = max(sigma, _profile_sigma(grid, cost, offset, meat / info))
+    rival = _rival(grid, np.minimum(d_all**2, c**2), offset, sigma, samples, correlation) if info > 0 else None
+    return ClockOffset(offset, sigma, int(inlier.sum()), sigma_d, bool(sigma <= MAX_SIGMA_S and rival is None),
+                       rival_offset_s=rival)
+
+
+def _profile_sigma(grid: np.ndarray, cost: np.ndarray, offset_s: float, variance_px2: float) -> float:
+    """σ (s) from the profile (module docstring): the farthest trial offset whose cost (px²) rises less than χ²₁ at
+    ``PROFILE_ALPHA`` times ``variance_px2`` above the minimum, its distance over that quantile's root."""
+    q = chi2.ppf(PROFILE_ALPHA, 1)
+    inside = (cost - cost.min()) < q * variance_px2
+    return float(np.max(np.abs(grid[inside] - offset_s)) / np.sqrt(q)) if inside.any() else 0.0
+
+
+def _rival(grid: np.ndarray, terms: np.ndarray, offset_s: float, sigma_s: float, samples: list,
+           correlation: tuple[float, float]) -> float | None:
+    """The bottom of another valley of the cost (a local minimum farther than ``RIVAL_SIGMAS`` σ from the
+    estimate) that fits least worse than it, when Vuong's statistic says the two fit alike (module docstring); else
+    None. ``terms``: (G, n) each epoch's
+    truncated squared residual (px²) at every trial offset ``grid``; ``correlation``: (share, τ s) of the
+    residuals within a pair."""
+    cost = terms.sum(axis=1)
+    valley = np.r_[True, cost[1:] <= cost[:-1]] & np.r_[cost[:-1] <= cost[1:], True]  # a local minimum
+    away = np.flatnonzero(valley & (np.abs(grid - offset_s) > RIVAL_SIGMAS * sigma_s))
+    if not len(away):
+        return None
+    best = terms[int(np.argmin(np.abs(grid - offset_s)))]
+    diff = terms[away] - best  # (A, n) how much worse each epoch fits at each rival
+    centred = diff - diff.mean(axis=1, keepdims=True)
+    share, tau = correlation
+    variance, k = np.zeros(len(away)), 0
+    for pair in samples:
+        t = pair.t_l
+        C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
+        block = centred[:, k:k + len(t)]
+        variance += np.einsum("an,nm,am->a", block, C, block)
+        k += len(t)
+    z = diff.sum(axis=1) / np.sqrt(np.maximum(variance, 1e-30))
+    j = int(np.argmin(z))
+    return float(grid[away[j]]) if z[j] < RIVAL_Z else None
 
 
 def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, frame_s: float) -> np.ndarray:
@@ -298,23 +361,33 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
     return np.concatenate(out)
 
 
-def _sandwich(samples: list, per_pair: list[np.ndarray], J: np.ndarray, inlier: np.ndarray, sigma_d: float,
-              frame_s: float) -> float:
-    """Σ_pairs J_pᵀ Σ_p J_p (px²·px²/s²) for the inlier residuals, with Σ_p the residuals' covariance within a pair:
-    σ_d² ((1 − A) I + A exp(−|Δt| / τ)), A and τ fitted to their pooled lag correlations as the observe stage
-    fits the silhouettes' offset process (``centroid_offset``; without enough lags A = 1, τ = its prior)."""
-    series, blocks, k = [], [], 0
+def _correlation(samples: list, per_pair: list[np.ndarray], inlier: np.ndarray, frame_s: float
+                 ) -> tuple[float, float]:
+    """(A, τ s) of the inlier residuals within a pair: the share of their variance correlated as exp(−|Δt| / τ),
+    fitted to their pooled lag correlations as the observe stage fits the silhouettes' offset process
+    (``centroid_offset``; without enough lags A = 1, τ = its prior)."""
+    series, k = [], 0
     for (_, t_l, *_), d in zip(samples, per_pair):
         m = inlier[k:k + len(d)]
-        blocks.append((t_l[m], J[k:k + len(d)][m]))
         series.append((t_l[m], d[m]))
         k += len(d)
     fit = fit_exponential(*lag_correlation(series, frame_s))
-    share, tau = (1.0, PRIOR_TAU_S) if fit is None else fit
-    total = 0.0
-    for t, j in blocks:
+    return (1.0, PRIOR_TAU_S) if fit is None else fit
+
+
+def _sandwich(samples: list, J: np.ndarray, inlier: np.ndarray, sigma_d: float,
+              correlation: tuple[float, float]) -> float:
+    """Σ_pairs J_pᵀ Σ_p J_p (px²·px²/s²) for the inlier residuals, with Σ_p their covariance within a pair:
+    σ_d² ((1 − A) I + A exp(−|Δt| / τ)), (A, τ) = ``correlation``."""
+    share, tau = correlation
+    total, k = 0.0, 0
+    for pair in samples:
+        n = len(pair.t_l)
+        m = inlier[k:k + n]
+        t, j = pair.t_l[m], J[k:k + n][m]
         C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
         total += float(j @ C @ j)
+        k += n
     return sigma_d**2 * total
 
 
@@ -332,7 +405,10 @@ def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False
     drift = clock.get("drift_ppm")
     staircase = "not constant over the recording (dropped frames?)" if drift is None else (
         f"drifting {drift:+.0f} ± {clock['drift_sigma_ppm']:.0f} ppm (a clock running fast or slow)")
+    rival = clock.get("rival_offset_s")
     why = (staircase if not clock.get("constant", True)
+           else f"undetermined from {clock['epochs']} paired epochs ({1e3 * clock['offset_s']:+.0f} and "
+                f"{1e3 * rival:+.0f} ms fit about as well)" if rival is not None
            else f"undetermined from {clock['epochs']} paired epochs ({sigma})")
     fate = ("its target rows were left out (its ties and control marks kept)" if left_out
             else "the cameras were taken as synchronised")

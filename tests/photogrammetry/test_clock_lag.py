@@ -19,7 +19,7 @@ import pytest
 
 from photogrammetry.association import CameraTracks, signed_epipolar_distance_px
 from photogrammetry.camera import StereoCalibration
-from photogrammetry.observe.clock_lag import clock_text, estimate_clock_offset
+from photogrammetry.observe.clock_lag import MAX_SIGMA_S, clock_text, estimate_clock_offset
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _synthetic_rig import make_rig, walk, walker_tracks  # noqa: E402
@@ -123,3 +123,20 @@ def test_a_relative_pose_a_fifth_of_a_degree_off_does_not_move_the_offset():
     assert calibrated.determined and off.determined
     assert abs(off.offset_s - calibrated.offset_s) < 0.001
     assert abs(off.offset_s - 0.037) <= 3 * off.sigma_s
+
+
+def test_a_motion_that_repeats_within_the_search_leaves_the_offset_undetermined_naming_the_rival():
+    """Walkers turning round every 0.1 s repeat their image motion every 0.2 s: the cost has a valley as deep at
+    the true offset ± 0.2 s as at the true one, and each valley alone is narrow (small σ). The likelihood-ratio
+    test of the rival valley must leave the offset undetermined, naming the other offset; the log line says so."""
+    rig = make_rig(n_epochs=10, n_control=4, n_tie=4)
+    rng = np.random.default_rng(8)
+    walkers = [((-2.0, 12.0, 1.0), (0.6, -1.0, 0.0)), ((2.0, 7.0, 1.0), (-0.5, 0.9, 0.0))]
+    left = _tracks(rig, "left", walkers, 0.0, rng, period_s=0.2)
+    right = _tracks(rig, "right", walkers, 0.03, rng, period_s=0.2)
+    est = estimate_clock_offset(left, right, rig.stereo, [(1, 1), (2, 2)])
+    assert est.sigma_s <= MAX_SIGMA_S  # each valley alone is sharp: σ alone would call it determined
+    assert not est.determined and est.rival_offset_s is not None
+    assert {round(est.offset_s / 0.2 - 0.15), round(est.rival_offset_s / 0.2 - 0.15)} <= {-1, 0, 1}
+    assert abs(abs(est.offset_s - est.rival_offset_s) - 0.2) < 0.01  # one motion period apart
+    assert "fit about as well" in clock_text(est.to_dict())
