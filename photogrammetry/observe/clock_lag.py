@@ -115,12 +115,14 @@ class ClockOffset:
     drift_ppm: float | None = None
     drift_sigma_ppm: float | None = None
     rival_offset_s: float | None = None
+    interval_s: tuple[float, float] | None = None  # the profile's confidence set (s): its lowest and highest offset
 
     def to_dict(self) -> dict:
         return {"offset_s": self.offset_s, "sigma_s": self.sigma_s, "epochs": self.epochs,
                 "residual_sigma_px": self.residual_sigma_px, "determined": self.determined,
                 "constant": self.constant, "drift_ppm": self.drift_ppm, "drift_sigma_ppm": self.drift_sigma_ppm,
-                "rival_offset_s": self.rival_offset_s}
+                "rival_offset_s": self.rival_offset_s,
+                "interval_s": None if self.interval_s is None else list(self.interval_s)}
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -271,7 +273,8 @@ def _fit(stereo: StereoCalibration, samples: list, centre_s: float, half_s: floa
     """One constant offset in ``centre_s`` ± ``half_s`` from ``samples`` (module docstring)."""
     n = int(sum(len(s[1]) for s in samples))
     if n < MIN_EPOCHS:
-        return ClockOffset(float("nan"), float("inf"), n, float("nan"), False)
+        return ClockOffset(float("nan"), float("inf"), n, float("nan"), False,
+                           interval_s=(centre_s - half_s, centre_s + half_s))
     grid = centre_s + np.arange(-half_s, half_s + 0.5 * STEP_S, STEP_S)
     d_all = np.stack([np.concatenate(_residuals(stereo, samples, g)) for g in grid])  # (G, n)
     coarse = int(np.argmin(np.sum(np.minimum(d_all**2, 20.0**2), axis=1)))
@@ -291,19 +294,21 @@ def _fit(stereo: StereoCalibration, samples: list, centre_s: float, half_s: floa
     correlation = _correlation(samples, per_pair, inlier, frame_s)
     meat = _sandwich(samples, J, inlier, sigma_d, correlation)
     sigma = float(np.sqrt(meat) / info) if info > 0 else float("inf")
+    interval = (float(grid[0]), float(grid[-1]))
     if info > 0 and meat > 0:
-        sigma = max(sigma, _profile_sigma(grid, cost, offset, meat / info))
+        interval = _profile_set(grid, cost, meat / info)
+        sigma = max(sigma, max(abs(interval[0] - offset), abs(interval[1] - offset)) / np.sqrt(
+            chi2.ppf(PROFILE_ALPHA, 1)))
     rival = _rival(grid, np.minimum(d_all**2, c**2), offset, sigma, samples, correlation) if info > 0 else None
     return ClockOffset(offset, sigma, int(inlier.sum()), sigma_d, bool(sigma <= MAX_SIGMA_S and rival is None),
-                       rival_offset_s=rival)
+                       rival_offset_s=rival, interval_s=interval)
 
 
-def _profile_sigma(grid: np.ndarray, cost: np.ndarray, offset_s: float, variance_px2: float) -> float:
-    """σ (s) from the profile (module docstring): the farthest trial offset whose cost (px²) rises less than χ²₁ at
-    ``PROFILE_ALPHA`` times ``variance_px2`` above the minimum, its distance over that quantile's root."""
-    q = chi2.ppf(PROFILE_ALPHA, 1)
-    inside = (cost - cost.min()) < q * variance_px2
-    return float(np.max(np.abs(grid[inside] - offset_s)) / np.sqrt(q)) if inside.any() else 0.0
+def _profile_set(grid: np.ndarray, cost: np.ndarray, variance_px2: float) -> tuple[float, float]:
+    """The profile's confidence set (module docstring): the lowest and highest trial offset (s) whose cost (px²)
+    rises less than χ²₁ at ``PROFILE_ALPHA`` times ``variance_px2`` above the minimum."""
+    inside = grid[(cost - cost.min()) < chi2.ppf(PROFILE_ALPHA, 1) * variance_px2]
+    return float(inside.min()), float(inside.max())
 
 
 def _rival(grid: np.ndarray, terms: np.ndarray, offset_s: float, sigma_s: float, samples: list,

@@ -42,6 +42,7 @@ from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_records
 from photogrammetry.observe.one_person import PersonGeometry
 from photogrammetry.observe.targets import TARGET_POINTS, KnownModelError, associate_pair, jump_height_m
+from photogrammetry.observe.timing_error import timing_sigma_s, with_timing_error
 from photogrammetry.observe.track_height import measure_track_height
 from photogrammetry.poses import invert
 
@@ -61,7 +62,9 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
     whose offset is estimated but stays undetermined exposes at an unknown time up to ±0.25 s off: its target rows
     would put a walker up to 0.5 m off in every epoch it joins, so they are left out (``untimed_cameras``; it
     still serves ties and control) while another camera is timed; with none timed all are kept, taken as
-    synchronised and said so, as for two cameras. The summary is the first pair's (what the adjust and report
+    synchronised and said so, as for two cameras, the unknown offset in their rows' covariance (``timing_error``:
+    each pair's own estimate, as ``associate_pair`` leaves it). A camera timed by the network carries the
+    network's σ in its rows. The summary is the first pair's (what the adjust and report
     stages read), with ``cameras``: every non-reference camera's pair summary, ``clocks``: camera name → its clock
     estimate against the reference (None without one), and ``untimed_cameras``. ``known[j - 1]``: pair j's model
     error as a finished run measured it (``targets.KnownModelError``; live mode), else measured here."""
@@ -79,8 +82,9 @@ def associate_cameras(tracks: list[CameraTracks], stereos: list[StereoCalibratio
     if any(flags):
         network = clock_network(tracks, stereos, geometry, point, flags, clocks)
         redo = [j for j in range(1, len(tracks)) if network.get(names[j], {}).get("determined")]
-        for j in redo:  # each camera at its network offset, nothing estimated again
-            shifted = replace(tracks[j], t_s=tracks[j].t_s + network[names[j]]["offset_s"])
+        for j in redo:  # each camera at its network offset (its σ in its rows), nothing estimated again
+            shifted = with_timing_error(replace(tracks[j], t_s=tracks[j].t_s + network[names[j]]["offset_s"]),
+                                        timing_sigma_s(network[names[j]], applied=True))
             results[j - 1] = associate_pair(tracks[0], shifted, stereos[j - 1], geometry, point, False)
         clocks = {n: network.get(n, clocks[n]) for n in names[1:]}
     timed = [j for j in range(1, len(tracks)) if not flags[j - 1] or (clocks[names[j]] or {}).get("determined")]

@@ -7,7 +7,8 @@
    pieces of a person (``association.pieces_of_one_person``) wait for the measured gate: under the wide one,
    the free epochs of another person's track pass as often as a piece's do, and would inflate the measurement.
    Without a timestamps file (``estimate_clock``) the right camera's clock offset is first estimated from its
-   pairs (``clock_lag``) and, when determined, added to the right camera's times and the first pass repeated.
+   pairs (``clock_lag``) and, when determined, added to the right camera's times and the first pass repeated;
+   either way what is left of the clock error enters the right rows' covariance (``timing_error``).
 2. The second pass gates each epoch at ``GATE_SIGMAS`` of that disagreement (the symmetric epipolar distance
    of two isotropic errors of σ each is N(0, 2σ²)) and, with a ``PersonGeometry``, runs the one-person tests
    (``one_person``) with the tracker covariance plus the measured model error; a track's further pieces join
@@ -37,6 +38,7 @@ from photogrammetry.observe.jumps import cut_jumps
 from photogrammetry.observe.lone_tracks import lone_track_records
 from photogrammetry.observe.one_person import PersonGeometry, rays_meet
 from photogrammetry.observe.switches import split_switched_pairs
+from photogrammetry.observe.timing_error import timing_sigma_s, with_timing_error
 from photogrammetry.poses import invert
 from photogrammetry.resection import MIN_POINTS, resect
 
@@ -147,6 +149,8 @@ def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibr
             clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
             if clock.determined:
                 right = replace(right, t_s=right.t_s + clock.offset_s)
+            right = with_timing_error(right, timing_sigma_s(clock.to_dict(), clock.determined))
+            if clock.determined:
                 first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry,
                                   model_sigma_px=loose, pieces=False)
         sigma_px = model_error_px(first.observations, stereo)
