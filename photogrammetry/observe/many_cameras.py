@@ -270,19 +270,36 @@ def merge_pairs(names: tuple[str, ...], results: list) -> Observations:
             if tid in by_piece:  # a row of a matched track: the reference's person at that time
                 times, ids = by_piece[tid]
                 new_tid = int(ids[np.argmin(np.abs(times - float(t_text)))])
-                suffix = ""
+                other.append((j, i, target_id(new_tid, float(t_text)), suffix))
             else:
                 if tid not in unmatched:
                     unmatched[tid] = fresh
                     fresh += 1
-                new_tid = unmatched[tid]
-            other.append((j, i, target_id(new_tid, float(t_text)) + suffix))
+                other.append((j, i, target_id(unmatched[tid], float(t_text)) + suffix, ""))
     parts = []
     for new, (j, i, _) in rows_ref.items():
         parts.append((results[j].observations, i, 0, new))
-    for j, i, new in other:
+    for j, i, new in _one_row_per_instant(other):
         parts.append((results[j].observations, i, j + 1, new))
     return _table(names, parts)
+
+
+def _one_row_per_instant(rows: list[tuple[int, int, str, str]]) -> list[tuple[int, int, str]]:
+    """(pair, row, point id) of the non-reference rows, one per camera, person and instant. A row of a matched
+    track takes the person's merged id (``rows``: (pair, row, that id, the one-camera suffix its pair gave it,
+    "" where the pair paired it)). A camera sees a person once at an instant: where a pair also holds another row
+    of that camera at that id (a second track of the camera the pieces gave the same person, seen beside the
+    paired one), the paired row is the person and the other stays its camera's own one-camera epoch (its suffix,
+    as the pair had it); a row still taken then is left out."""
+    chosen, taken = {}, set()
+    for k in sorted(range(len(rows)), key=lambda k: rows[k][3] != ""):  # paired rows first
+        j, _, pid, suffix = rows[k]
+        for candidate in (pid, pid + suffix) if suffix else (pid,):
+            if (j, candidate) not in taken:
+                taken.add((j, candidate))
+                chosen[k] = candidate
+                break
+    return [(rows[k][0], rows[k][1], chosen[k]) for k in range(len(rows)) if k in chosen]
 
 
 def _piece_times(piece_of: dict, new_of_key: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:

@@ -270,3 +270,36 @@ def test_a_pair_of_two_other_cameras_alone_gives_them_no_offset():
     assert reached_cameras(A.T @ A).tolist() == [0]
     tied = np.vstack([A, [0.0, 1.0, 0.0]])
     assert reached_cameras(tied.T @ tied).tolist() == [0, 1, 2]
+
+
+def test_a_camera_gives_a_person_one_row_per_instant_when_two_of_its_tracks_map_to_them():
+    """In the pair (reference, third) two third-camera tracks map to the reference's track 12: one paired at
+    t = 1.0 s, the other (a second silhouette the pieces gave the same person) seen alone at that instant. The
+    merge gave both the person's merged id, and the adjustment refused the run ("a camera measured the same
+    target epoch twice": test-3cam-000-reduced). The paired row is the person; the other keeps its one-camera id;
+    at t = 1.1 s, where the reference has no row, the lone row still joins the person."""
+    from photogrammetry.association import CameraTracks
+    from photogrammetry.observations import Observations
+    from photogrammetry.observe.many_cameras import merge_pairs
+    from photogrammetry.observe.targets import PairTargets
+
+    eye = np.tile(np.eye(2), (2, 1, 1))
+    ref = CameraTracks("left", np.array([10, 11]), np.array([1.0, 1.1]), np.array([12, 12]),
+                       np.array([[100.0, 200.0], [102.0, 200.0]]), eye)
+    names = ("left", "third")
+    obs = Observations(names, np.array([0, 0, 1, 1, 1]), np.array([10, 11, 10, 10, 11]),
+                       np.array([1.0, 1.1, 1.0, 1.0, 1.1]),
+                       np.array(["trk12@t=1.000", "trk12@t=1.100", "trk12@t=1.000", "trk12@t=1.000~third",
+                                 "trk12@t=1.100~third"]),
+                       np.full(5, "target"), np.array([[100.0, 200], [102, 200], [300, 210], [340, 212], [301, 210]]),
+                       np.tile(np.eye(2), (5, 1, 1)))
+    merged = merge_pairs(names, [PairTargets(obs, {}, ref)])
+    third = merged.of_camera("third")
+    ids = third.point_id.tolist()
+    assert len(ids) == len(set(ids)) == 3  # one row per id: nothing dropped, nothing doubled
+    person = set(merged.of_camera("left").point_id.tolist())
+    paired = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 300)))]
+    alone = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 340)))]
+    later = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 301)))]
+    assert paired in person and alone not in person and alone.endswith("~third")
+    assert later.split("@")[0] == paired.split("@")[0] and not later.endswith("~third")
