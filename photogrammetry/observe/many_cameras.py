@@ -279,27 +279,28 @@ def merge_pairs(names: tuple[str, ...], results: list) -> Observations:
     parts = []
     for new, (j, i, _) in rows_ref.items():
         parts.append((results[j].observations, i, 0, new))
-    for j, i, new in _one_row_per_instant(other):
+    for j, i, new in _one_row_per_instant(other, set(rows_ref)):
         parts.append((results[j].observations, i, j + 1, new))
     return _table(names, parts)
 
 
-def _one_row_per_instant(rows: list[tuple[int, int, str, str]]) -> list[tuple[int, int, str]]:
+def _one_row_per_instant(rows: list[tuple[int, int, str, str]], reference_ids: set[str]
+                         ) -> list[tuple[int, int, str]]:
     """(pair, row, point id) of the non-reference rows, one per camera, person and instant. A row of a matched
     track takes the person's merged id (``rows``: (pair, row, that id, the one-camera suffix its pair gave it,
-    "" where the pair paired it)). A camera sees a person once at an instant: where a pair also holds another row
-    of that camera at that id (a second track of the camera the pieces gave the same person, seen beside the
-    paired one), the paired row is the person and the other stays its camera's own one-camera epoch (its suffix,
-    as the pair had it); a row still taken then is left out."""
-    chosen, taken = {}, set()
+    "" where the pair paired it)); a trajectory has one position per instant, and a camera sees a person once
+    there:
+    - a row its pair did not pair, at an instant the reference camera saw the person (``reference_ids``), is left
+      out: the pair judged it not the reference's row of that person (merging it would pass it by the gate);
+    - where a pair holds two rows of one camera at one id (a second track of the camera that the pieces gave the
+      same person, seen beside the paired one), the paired row is the person and the other is left out."""
+    taken, keep = set(), set()
     for k in sorted(range(len(rows)), key=lambda k: rows[k][3] != ""):  # paired rows first
         j, _, pid, suffix = rows[k]
-        for candidate in (pid, pid + suffix) if suffix else (pid,):
-            if (j, candidate) not in taken:
-                taken.add((j, candidate))
-                chosen[k] = candidate
-                break
-    return [(rows[k][0], rows[k][1], chosen[k]) for k in range(len(rows)) if k in chosen]
+        if (j, pid) not in taken and not (suffix and pid in reference_ids):
+            taken.add((j, pid))
+            keep.add(k)
+    return [(rows[k][0], rows[k][1], rows[k][2]) for k in range(len(rows)) if k in keep]
 
 
 def _piece_times(piece_of: dict, new_of_key: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:

@@ -276,8 +276,10 @@ def test_a_camera_gives_a_person_one_row_per_instant_when_two_of_its_tracks_map_
     """In the pair (reference, third) two third-camera tracks map to the reference's track 12: one paired at
     t = 1.0 s, the other (a second silhouette the pieces gave the same person) seen alone at that instant. The
     merge gave both the person's merged id, and the adjustment refused the run ("a camera measured the same
-    target epoch twice": test-3cam-000-reduced). The paired row is the person; the other keeps its one-camera id;
-    at t = 1.1 s, where the reference has no row, the lone row still joins the person."""
+    target epoch twice": test-3cam-000-reduced; with the second row kept under its one-camera id the track then
+    had two positions at one instant). The paired row is the person, the other is left out. A lone row at 1.1 s,
+    where the reference saw the person and the pair did not pair it, is left out too (merging it would pass it by
+    the pair's gate); one at 1.15 s, where the reference has no row, joins the person."""
     from photogrammetry.association import CameraTracks
     from photogrammetry.observations import Observations
     from photogrammetry.observe.many_cameras import merge_pairs
@@ -287,19 +289,19 @@ def test_a_camera_gives_a_person_one_row_per_instant_when_two_of_its_tracks_map_
     ref = CameraTracks("left", np.array([10, 11]), np.array([1.0, 1.1]), np.array([12, 12]),
                        np.array([[100.0, 200.0], [102.0, 200.0]]), eye)
     names = ("left", "third")
-    obs = Observations(names, np.array([0, 0, 1, 1, 1]), np.array([10, 11, 10, 10, 11]),
-                       np.array([1.0, 1.1, 1.0, 1.0, 1.1]),
+    obs = Observations(names, np.array([0, 0, 1, 1, 1, 1]), np.array([10, 11, 10, 10, 11, 12]),
+                       np.array([1.0, 1.1, 1.0, 1.0, 1.1, 1.15]),
                        np.array(["trk12@t=1.000", "trk12@t=1.100", "trk12@t=1.000", "trk12@t=1.000~third",
-                                 "trk12@t=1.100~third"]),
-                       np.full(5, "target"), np.array([[100.0, 200], [102, 200], [300, 210], [340, 212], [301, 210]]),
-                       np.tile(np.eye(2), (5, 1, 1)))
+                                 "trk12@t=1.100~third", "trk12@t=1.150~third"]),
+                       np.full(6, "target"),
+                       np.array([[100.0, 200], [102, 200], [300, 210], [340, 212], [301, 210], [302, 210]]),
+                       np.tile(np.eye(2), (6, 1, 1)))
     merged = merge_pairs(names, [PairTargets(obs, {}, ref)])
     third = merged.of_camera("third")
     ids = third.point_id.tolist()
-    assert len(ids) == len(set(ids)) == 3  # one row per id: nothing dropped, nothing doubled
-    person = set(merged.of_camera("left").point_id.tolist())
-    paired = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 300)))]
-    alone = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 340)))]
-    later = ids[int(np.argmin(np.abs(third.uv_px[:, 0] - 301)))]
-    assert paired in person and alone not in person and alone.endswith("~third")
-    assert later.split("@")[0] == paired.split("@")[0] and not later.endswith("~third")
+    assert len(ids) == len(set(ids)) == 2  # one row per person and instant
+    assert sorted(third.uv_px[:, 0].tolist()) == [300.0, 302.0]  # the paired row and the one at 1.15 s
+    person = merged.of_camera("left").point_id.tolist()
+    at_115 = ids[int(np.argmax(third.uv_px[:, 0]))]
+    assert ids[int(np.argmin(third.uv_px[:, 0]))] == person[0]  # the paired row: the reference's epoch at 1.0 s
+    assert at_115.split("@")[0] == person[0].split("@")[0] and at_115 not in person  # the person's, alone
