@@ -314,10 +314,9 @@ def _profile_set(grid: np.ndarray, cost: np.ndarray, variance_px2: float) -> tup
 def _rival(grid: np.ndarray, terms: np.ndarray, offset_s: float, sigma_s: float, samples: list,
            correlation: tuple[float, float]) -> float | None:
     """The bottom of another valley of the cost (a local minimum farther than ``RIVAL_SIGMAS`` σ from the
-    estimate) that fits least worse than it, when Vuong's statistic says the two fit alike (module docstring); else
-    None. ``terms``: (G, n) each epoch's
-    truncated squared residual (px²) at every trial offset ``grid``; ``correlation``: (share, τ s) of the
-    residuals within a pair."""
+    estimate) that fits least worse than it, when Vuong's statistic says the two fit alike (module docstring);
+    else None. ``terms``: (G, n) each epoch's truncated squared residual (px²) at every trial offset ``grid``;
+    ``correlation``: (share, τ s) of the residuals within a pair."""
     cost = terms.sum(axis=1)
     valley = np.r_[True, cost[1:] <= cost[:-1]] & np.r_[cost[:-1] <= cost[1:], True]  # a local minimum
     away = np.flatnonzero(valley & (np.abs(grid - offset_s) > RIVAL_SIGMAS * sigma_s))
@@ -326,14 +325,11 @@ def _rival(grid: np.ndarray, terms: np.ndarray, offset_s: float, sigma_s: float,
     best = terms[int(np.argmin(np.abs(grid - offset_s)))]
     diff = terms[away] - best  # (A, n) how much worse each epoch fits at each rival
     centred = diff - diff.mean(axis=1, keepdims=True)
-    share, tau = correlation
     variance, k = np.zeros(len(away)), 0
     for pair in samples:
-        t = pair.t_l
-        C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
-        block = centred[:, k:k + len(t)]
-        variance += np.einsum("an,nm,am->a", block, C, block)
-        k += len(t)
+        block = centred[:, k:k + len(pair.t_l)]
+        variance += np.einsum("an,nm,am->a", block, _correlation_matrix(pair.t_l, correlation), block)
+        k += len(pair.t_l)
     z = diff.sum(axis=1) / np.sqrt(np.maximum(variance, 1e-30))
     j = int(np.argmin(z))
     return float(grid[away[j]]) if z[j] < RIVAL_Z else None
@@ -384,16 +380,21 @@ def _sandwich(samples: list, J: np.ndarray, inlier: np.ndarray, sigma_d: float,
               correlation: tuple[float, float]) -> float:
     """Σ_pairs J_pᵀ Σ_p J_p (px²·px²/s²) for the inlier residuals, with Σ_p their covariance within a pair:
     σ_d² ((1 − A) I + A exp(−|Δt| / τ)), (A, τ) = ``correlation``."""
-    share, tau = correlation
     total, k = 0.0, 0
     for pair in samples:
         n = len(pair.t_l)
         m = inlier[k:k + n]
-        t, j = pair.t_l[m], J[k:k + n][m]
-        C = share * np.exp(-np.abs(t[:, None] - t[None, :]) / tau) + (1.0 - share) * np.eye(len(t))
-        total += float(j @ C @ j)
+        j = J[k:k + n][m]
+        total += float(j @ _correlation_matrix(pair.t_l[m], correlation) @ j)
         k += n
     return sigma_d**2 * total
+
+
+def _correlation_matrix(t_s: np.ndarray, correlation: tuple[float, float]) -> np.ndarray:
+    """(n, n) correlation of one pair's residuals at times ``t_s``: (1 − A) I + A exp(−|Δt| / τ), (A, τ s) =
+    ``correlation``."""
+    share, tau = correlation
+    return share * np.exp(-np.abs(t_s[:, None] - t_s[None, :]) / tau) + (1.0 - share) * np.eye(len(t_s))
 
 
 def clock_text(clock: dict | None, camera: str = "right", left_out: bool = False) -> str | None:
