@@ -345,12 +345,7 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
         uv_l, t_l, t_r, uv_r = pair[:4]
         at = t_l - offset_s
         uv = _right_at(pair, at)
-        vel = np.zeros_like(uv)
-        for k, tk in enumerate(at):
-            near = np.abs(t_r - tk) <= window
-            if near.sum() >= 3:
-                tc = t_r[near] - tk
-                vel[k] = (tc @ (uv_r[near] - uv_r[near].mean(0))) / max(float(tc @ (tc - tc.mean())), 1e-12)
+        vel = line_velocity_px_s(t_r, uv_r, at, window)
         grad = np.zeros_like(uv)
         for axis in (0, 1):
             step = np.zeros(2)
@@ -360,6 +355,27 @@ def _sensitivity(stereo: StereoCalibration, samples: list, offset_s: float, fram
         j = -np.sum(grad * vel, axis=1)  # the right point at t − δ moves by −v per unit δ
         out.append(j - j.mean())  # what the pair's constant does not absorb
     return np.concatenate(out)
+
+
+def line_velocity_px_s(t_rows: np.ndarray, uv_rows: np.ndarray, at_s: np.ndarray, window_s: float) -> np.ndarray:
+    """(K, 2) image velocity (px/s) at each time ``at_s``: the slope of the least-squares line through the rows
+    (sorted times ``t_rows`` s, points ``uv_rows`` px) within ±``window_s`` of it; zero where fewer than three rows
+    lie there. Running sums over the sorted rows: O((N + K) log N)."""
+    t = t_rows - (t_rows.mean() if len(t_rows) else 0.0)  # the slope does not depend on the origin
+    reach = window_s * (1 + 1e-9)  # a row exactly at the window's edge is in it
+    lo = np.searchsorted(t_rows, at_s - reach, side="left")
+    hi = np.searchsorted(t_rows, at_s + reach, side="right")
+
+    def window_sum(x: np.ndarray) -> np.ndarray:
+        c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+        return c[hi] - c[lo]
+
+    n = (hi - lo).astype(float)
+    s1, s2 = window_sum(t), window_sum(t * t)
+    sy, sty = window_sum(uv_rows), window_sum(t[:, None] * uv_rows)
+    denom = n * s2 - s1 * s1
+    ok = (n >= 3) & (denom > 1e-12 * np.maximum(n * s2, 1e-300))
+    return np.where(ok[:, None], (n[:, None] * sty - s1[:, None] * sy) / np.where(ok, denom, 1.0)[:, None], 0.0)
 
 
 def _correlation(samples: list, per_pair: list[np.ndarray], inlier: np.ndarray, frame_s: float

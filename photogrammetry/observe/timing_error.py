@@ -16,8 +16,9 @@ on an unknown clock states a walker's position as if it were timed.
   error's mean square, not a variance about zero: where [a, b] lies to one side of 0 the rows are biased as well,
   and the σ stated covers that bias.
 
-The velocity of each row is a straight-line fit over the rows of its track within ±``VELOCITY_WINDOW_S`` (as
-``clock_lag`` measures its sensitivity): a difference of two noisy rows would add their noise to v.
+The velocity of each row is a straight-line fit over the rows of its track within ±``VELOCITY_WINDOW_S``
+(``clock_lag.line_velocity_px_s``, as the clock estimate measures its sensitivity): a difference of two noisy rows
+would add their noise to v.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from photogrammetry.association import CameraTracks
-from photogrammetry.observe.clock_lag import MAX_OFFSET_S, VELOCITY_WINDOW_S
+from photogrammetry.observe.clock_lag import MAX_OFFSET_S, VELOCITY_WINDOW_S, line_velocity_px_s
 
 
 def timing_sigma_s(clock: dict | None, applied: bool) -> float:
@@ -43,30 +44,14 @@ def timing_sigma_s(clock: dict | None, applied: bool) -> float:
 
 def row_velocities_px_s(tracks: CameraTracks) -> np.ndarray:
     """(N, 2) each row's image velocity (px/s) from a straight line through its track's rows within
-    ±``VELOCITY_WINDOW_S`` (zero where fewer than three rows lie there); running sums, O(N log N)."""
+    ±``VELOCITY_WINDOW_S`` (``clock_lag.line_velocity_px_s``; zero where fewer than three rows lie there)."""
     v = np.zeros((len(tracks.frame), 2))
     for tid in np.unique(tracks.track_id):
         rows = np.flatnonzero(tracks.track_id == tid)
         rows = rows[np.argsort(tracks.t_s[rows], kind="stable")]
-        t = tracks.t_s[rows] - tracks.t_s[rows].mean()
-        uv = tracks.uv_px[rows]
-        reach = VELOCITY_WINDOW_S * (1 + 1e-9)  # a row exactly at the window's edge is in it
-        lo = np.searchsorted(t, t - reach, side="left")
-        hi = np.searchsorted(t, t + reach, side="right")
-        n = (hi - lo).astype(float)
-        s1, s2 = _window_sums(t, lo, hi), _window_sums(t * t, lo, hi)
-        sy, sty = _window_sums(uv, lo, hi), _window_sums(t[:, None] * uv, lo, hi)
-        denom = n * s2 - s1 * s1
-        ok = (n >= 3) & (denom > 1e-12 * np.maximum(n * s2, 1e-300))
-        v[rows] = np.where(ok[:, None], (n[:, None] * sty - s1[:, None] * sy) / np.where(ok, denom, 1.0)[:, None],
-                           0.0)
+        t = tracks.t_s[rows]
+        v[rows] = line_velocity_px_s(t, tracks.uv_px[rows], t, VELOCITY_WINDOW_S)
     return v
-
-
-def _window_sums(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Σ x[lo_i:hi_i] for every i, from one running sum."""
-    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    return c[hi] - c[lo]
 
 
 def with_timing_error(tracks: CameraTracks, sigma_s: float) -> CameraTracks:
