@@ -181,10 +181,8 @@ class LiveEstimator:
         self.restarts += 1
         log.warning("live estimator: GTSAM's fixed-lag smoother refused an update at %.2f s (%s); started afresh "
                     "(each trajectory breaks there)", self._newest_s, str(exc).splitlines()[0] if str(exc) else exc)
-        for key in list(self._meta):
-            self._meta.pop(key)
-            if key in self._emitted:
-                self._final[key] = self._emitted[key]
+        self._final.update({key: self._emitted[key] for key in self._meta if key in self._emitted})
+        self._meta.clear()
         self._smoother = self._new_smoother()
         self._heights.clear()
         mine = {p.key for p in new}
@@ -210,7 +208,7 @@ class LiveEstimator:
             self._finalise(key, estimate)
         for person, chain in self._chain.items():  # the queued epochs and the two before the first of them
             queued = sum(1 for k, _ in chain if k in queued_keys)
-            self._chain[person] = chain[-(queued + 2):] if queued else chain[-3:]
+            self._chain[person] = chain[-(queued + 2):]
 
     def _finalise(self, key: int, estimate: gtsam.Values) -> None:
         p = self._meta.pop(key)

@@ -147,9 +147,9 @@ def associate_pair(left: CameraTracks, right: CameraTracks, stereo: StereoCalibr
                           pieces=False)
         if estimate_clock:
             clock = estimate_clock_offset(left, right, stereo, [(la, rb) for la, rb, _ in first.pairs])
-            if clock.determined:
-                right = replace(right, t_s=right.t_s + clock.offset_s)
-            right = with_timing_error(right, timing_sigma_s(clock.to_dict(), clock.determined))
+            shift_s = clock.offset_s if clock.determined else 0.0
+            right = with_timing_error(replace(right, t_s=right.t_s + shift_s),
+                                      timing_sigma_s(clock.to_dict(), clock.determined))
             if clock.determined:
                 first = associate(left, right, stereo, gate_px=GATE_FIRST_PX, geometry=geometry,
                                   model_sigma_px=loose, pieces=False)
