@@ -1,5 +1,6 @@
 """The RTK clock search's coarse grid, every offset at once: ``_Scorer.fit``'s EM (``georef.gnss.clock``) on
-arrays of the offsets × the track's epochs, with 3 × 3 determinants and inverses by cofactors.
+arrays of the offsets × the track's epochs: symmetric 3 × 3 covariances as their six entries (inverses and
+determinants by cofactors, elementwise), the design [I | H] as matrix products over the epochs.
 
 The epochs a hypothesis does not reach are masked out (their terms zero, their medians NaN-skipped), so each
 offset's ℓ equals the node-by-node fit up to the order of floating-point sums (the coarse grid cost one EM per
@@ -29,22 +30,33 @@ def grid_profile(scorer: _Scorer, track: Track, design: np.ndarray, taus: np.nda
     return ll, lr
 
 
-def det3(X: np.ndarray) -> np.ndarray:
-    """Determinants of (..., 3, 3) matrices (the cofactor expansion: one vector operation for any stack)."""
-    return (X[..., 0, 0] * (X[..., 1, 1] * X[..., 2, 2] - X[..., 1, 2] * X[..., 2, 1])
-            - X[..., 0, 1] * (X[..., 1, 0] * X[..., 2, 2] - X[..., 1, 2] * X[..., 2, 0])
-            + X[..., 0, 2] * (X[..., 1, 0] * X[..., 2, 1] - X[..., 1, 1] * X[..., 2, 0]))
+def symmetric_parts(X: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The six distinct entries (00, 01, 02, 11, 12, 22) of (..., 3, 3) symmetric matrices, each contiguous."""
+    return tuple(np.ascontiguousarray(X[..., i, j]) for i, j in SYMMETRIC_INDEX)
 
 
-def inv3(X: np.ndarray) -> np.ndarray:
-    """Inverses of (..., 3, 3) matrices by their adjugates (well conditioned here: covariances of a few cm)."""
-    out = np.empty_like(X)
-    for i in range(3):
-        for j in range(3):
-            r0, r1 = [k for k in range(3) if k != j]  # the cofactor of (j, i), transposed into (i, j)
-            c0, c1 = [k for k in range(3) if k != i]
-            out[..., i, j] = (-1) ** (i + j) * (X[..., r0, c0] * X[..., r1, c1] - X[..., r0, c1] * X[..., r1, c0])
-    return out / det3(X)[..., None, None]
+SYMMETRIC_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+FULL_FROM_SYMMETRIC = (0, 1, 2, 1, 3, 4, 2, 4, 5)  # row-major 3 × 3 entries from the six of symmetric_parts
+
+
+def inverse_and_det(parts: tuple[np.ndarray, ...], shift: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The inverse (six entries) and determinant of symmetric 3 × 3 matrices given by ``symmetric_parts`` plus
+    ``shift`` (broadcast) times the identity, by the adjugate (well conditioned here: covariances of a few cm)."""
+    a, b, c, e, f, i = parts
+    a, e, i = a + shift, e + shift, i + shift
+    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
+    det = a * A + b * B + c * C
+    s = 1.0 / det
+    return (A * s, B * s, C * s, (a * i - c * c) * s, (b * c - a * f) * s, (a * e - b * b) * s), det
+
+
+def quadratic3(inv: tuple[np.ndarray, ...], r: tuple[np.ndarray, ...]) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """(Q r, rᵀ Q r) for symmetric Q given by its six entries and r by its three components (elementwise: a
+    batched matmul of 3 × 3 matrices is several times slower)."""
+    q00, q01, q02, q11, q12, q22 = inv
+    e = (q00 * r[0] + q01 * r[1] + q02 * r[2], q01 * r[0] + q11 * r[1] + q12 * r[2],
+         q02 * r[0] + q12 * r[1] + q22 * r[2])
+    return e, e[0] * r[0] + e[1] * r[1] + e[2] * r[2]
 
 
 def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iterations: int, n_scale: int,
@@ -58,15 +70,19 @@ def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iter
     if not ok.any():
         return ll, lr
     pos, S, S_nom, M, count = pos[ok], S[ok], S_nom[ok], M[ok], count[ok]
+    G = M.shape[0]
     eye = np.eye(3)
     cov = np.broadcast_to(track.cov_m2, S.shape)
     d = np.where(M[..., None], pos - track.xyz_m, 0.0)
-    C0 = np.where(M[..., None, None], cov + S, eye)
-    nominal = np.where(M[..., None, None], cov + S_nom, eye)
-    logdet0 = np.log(det3(nominal))
-    tr0 = np.trace(C0, axis1=2, axis2=3)
-    A = np.broadcast_to(design, M.shape + (3, 5))
-    At = np.swapaxes(A, -1, -2)
+    d3 = (d[..., 0], d[..., 1], d[..., 2])
+    C0 = symmetric_parts(np.where(M[..., None, None], cov + S, eye))
+    nominal = symmetric_parts(np.where(M[..., None, None], cov + S_nom, eye))
+    logdet0 = np.log(inverse_and_det(nominal, 0.0)[1])
+    tr0 = C0[0] + C0[3] + C0[5]
+    # the design is [I | H]: an offset (3) and the lever arm along the epoch's (3, 2) heading columns H, the same
+    # at every τ; the normal equations' H blocks are then sums over epochs and axes, i.e. matrix products
+    H = np.ascontiguousarray(design[:, :, 3:]).reshape(n * 3, 2)  # row 3k + i: epoch k, axis i
+    HH = np.einsum("nja,nlb->njlab", H.reshape(n, 3, 2), H.reshape(n, 3, 2)).reshape(n * 9, 4)
     Mf = M.astype(float)
     const = sc.log_in - 1.5 * np.log(2 * np.pi) - sc.log_u
 
@@ -74,30 +90,48 @@ def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iter
         return np.nanmedian(np.where(M, x, np.nan), axis=1)
 
     def weigh(r, vm):
-        Ci = inv3(C0 + vm[:, None, None, None] * eye)
-        m = np.sum((Ci @ r[..., None])[..., 0] * r, axis=-1)
-        logdet = np.log(det3(nominal + vm[:, None, None, None] * eye))
+        Ci, _ = inverse_and_det(C0, vm[:, None])
+        m = quadratic3(Ci, r)[1]
+        logdet = np.log(inverse_and_det(nominal, vm[:, None])[1])
         a = const - 0.5 * logdet - m / 2
         w = 1.0 / (1.0 + np.exp(np.clip(sc.log_eps - a, -700, 700)))
         return Ci, a, np.where(M, w, 0.0)
+
+    def residual(theta):
+        r = d - theta[:, None, :3] - (theta[:, 3:] @ H.T).reshape(G, n, 3)
+        return (r[..., 0], r[..., 1], r[..., 2])
+
+    def normal_equations(w, Ci):
+        """Σ_k w_k Aᵀ C⁻¹ A + Λ and Σ_k w_k Aᵀ C⁻¹ d + Λ μ for every τ, with A = [I | H_k]."""
+        P = np.stack([w * q for q in Ci], axis=-1)  # (G, n, 6)
+        Pd = np.stack(quadratic3(tuple(P[..., k] for k in range(6)), d3)[0], axis=-1)  # (G, n, 3)
+        P = P[..., FULL_FROM_SYMMETRIC]  # (G, n, 9): row-major 3 × 3
+        N = np.empty((G, 5, 5))
+        N[:, :3, :3] = (np.ones((1, n)) @ P).reshape(G, 3, 3)
+        N[:, :3, 3:] = P.reshape(G, n, 3, 3).transpose(0, 2, 1, 3).reshape(G, 3, n * 3) @ H
+        N[:, 3:, :3] = np.swapaxes(N[:, :3, 3:], 1, 2)
+        N[:, 3:, 3:] = (P.reshape(G, n * 9) @ HH).reshape(G, 2, 2)
+        g = np.concatenate([(np.ones((1, n)) @ Pd)[:, 0], Pd.reshape(G, n * 3) @ H], axis=1)
+        return N + sc.Lam + 1e-9 * np.eye(5), g + sc.Lam @ sc.mu
+
+    def squared(r):
+        return r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
 
     best = np.logaddexp(const - 0.5 * logdet0, sc.log_eps)
     every = np.linalg.slogdet(track.cov_m2 + sc.log.median_cov)[1]
     potential = float(np.mean(np.logaddexp(const - 0.5 * every, sc.log_eps)))
 
     def em(theta, w):
-        r = d - (A @ theta[:, None, :, None])[..., 0]
-        vm = np.maximum(0.0, nanmedian(np.sum(r * r, axis=2)) / 2.366 - nanmedian(tr0) / 3)
+        r = residual(theta)
+        vm = np.maximum(0.0, nanmedian(squared(r)) / 2.366 - nanmedian(tr0) / 3)
         Ci, a, w0 = weigh(r, vm)
         w = w0 if w is None else w
         for _ in range(iterations):
-            AtCi = At @ Ci
-            N = np.sum(w[..., None, None] * (AtCi @ A), axis=1) + sc.Lam + 1e-9 * np.eye(5)
-            g = np.sum(w[..., None] * (AtCi @ d[..., None])[..., 0], axis=1) + sc.Lam @ sc.mu
+            N, g = normal_equations(w, Ci)
             theta = np.linalg.solve(N, g[..., None])[..., 0]
-            r = d - (A @ theta[:, None, :, None])[..., 0]
+            r = residual(theta)
             wsum = w.sum(axis=1)
-            moment = np.sum(w * (np.sum(r * r, axis=2) - tr0), axis=1) / (3 * np.where(wsum > 1e-9, wsum, 1.0))
+            moment = np.sum(w * (squared(r) - tr0), axis=1) / (3 * np.where(wsum > 1e-9, wsum, 1.0))
             vm = np.where(wsum > 1e-9, np.maximum(0.0, moment), vm)
             Ci, a, w = weigh(r, vm)
         dev = theta - sc.mu
@@ -106,10 +140,10 @@ def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iter
         return (n_scale * (mean_gain + potential) - 0.5 * np.einsum("gi,ij,gj->g", dev, sc.Lam, dev),
                 np.sum(Mf * ratio, axis=1))
 
-    robust = np.tile(sc.mu, (M.shape[0], 1))
+    robust = np.tile(sc.mu, (G, 1))
     robust[:, :3] = np.nanmedian(np.where(M[..., None], d, np.nan), axis=1)
     ll_r, lr_r = em(robust, None)
-    ll_a, lr_a = em(np.tile(sc.mu, (M.shape[0], 1)), Mf.copy())
+    ll_a, lr_a = em(np.tile(sc.mu, (G, 1)), Mf.copy())
     take_a = ll_a > ll_r  # max() of the two starts keeps the first (robust) on a tie
     ll[ok], lr[ok] = np.where(take_a, ll_a, ll_r), np.where(take_a, lr_a, lr_r)
     return ll, lr
