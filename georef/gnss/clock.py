@@ -27,7 +27,9 @@ information on τ. Candidates are the whole tracks and, where a track has gaps l
 each of its pieces (an identity switch across a gap).
 
 Search: τ on a grid (``GRID_STEP_S``, every node at once: ``coarse_grid``) over the window (prior ± half-width, or
-every τ at which a track meets the log), Brent around the best local maxima. σ_τ: from the Fisher information,
+every τ at which a track meets the log), Brent around the best local maxima. A track is profiled only while its
+bound (its epochs times its potential: no offset scores above it) can reach the best or the decisive set's margin,
+so that the many short tracks of a long video cost nothing once a long one matches. σ_τ: from the Fisher information,
 ``κ / (−ℓ''(τ*))``, κ = 1 + 2 Σ ρ_k the variance inflation of the inlier residuals' correlation along the track, and at
 least the half-width of the *decisive set* — every offset that the best does not beat at odds ``ODDS``:1 (of another
 track: by more than that plus 2.33 σ of the difference of two independent log-likelihoods) — divided by sqrt(2 log
@@ -279,6 +281,15 @@ class _Scorer:
         self.mu, self.Lam, self.log_u = prior_mean, prior_precision, log_u
         self.log_eps, self.log_in = np.log(OUTLIER_PROBABILITY), np.log1p(-OUTLIER_PROBABILITY)
 
+    def potential(self, track: Track) -> float:
+        """The track's potential: the mean over all its epochs of an epoch's best ratio (a perfect fit, the log's
+        median covariance where it does not reach), the same at every τ: what tracks of different length and
+        precision compare by. No offset's ℓ exceeds ``n_scale`` times it (each epoch's ratio is at most its best;
+        the priors' penalty is ≥ 0): the bound by which ``estimate_clock`` leaves out hopeless tracks."""
+        every = np.linalg.slogdet(track.cov_m2 + self.log.median_cov)[1]
+        return float(np.mean(np.logaddexp(self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * every - self.log_u,
+                                          self.log_eps)))
+
     def fit(self, track: Track, head: np.ndarray, tau: float, iterations: int = EM_ITERATIONS,
             n_scale: int | None = None) -> dict:
         """EM at one τ: {'ll', 'theta', 'model_sigma', 'w' (N,), 'matched', 'whitened' (inliers' residuals)}; ``ll`` is
@@ -314,11 +325,7 @@ class _Scorer:
         # per epoch then measures the fit, not the epochs' precision, and an offset gains nothing by moving
         # imprecise epochs (one camera, track ends) out of the log's span
         best = np.logaddexp(self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * logdet0[1] - self.log_u, self.log_eps)
-        # ... and the track's potential, the mean best over all its epochs (the log's median covariance where it
-        # does not reach), the same at every τ: what tracks of different length and precision compare by
-        every = np.linalg.slogdet(track.cov_m2 + self.log.median_cov)[1]
-        potential = float(np.mean(np.logaddexp(self.log_in - 1.5 * np.log(2 * np.pi) - 0.5 * every - self.log_u,
-                                               self.log_eps)))
+        potential = self.potential(track)
 
         def em(theta: np.ndarray, w: np.ndarray | None) -> tuple:
             """EM from a start (``w`` None: the weights of ``theta``'s fit, the model variance from the median
@@ -354,6 +361,11 @@ class _Scorer:
         out.update(ll=ll, lr=lr, theta=theta, model_sigma=float(np.sqrt(vm)), w=wf, matched=int(np.sum(w > 0.5)),
                    whitened=white[w > 0.5])
         return out
+
+
+def score_bound(scorer: _Scorer, track: Track, n_scale: int) -> float:
+    """An upper bound of the track's ℓ at every offset (``n_scale`` times ``_Scorer.potential``)."""
+    return n_scale * scorer.potential(track)
 
 
 def coarse_profile(scorer: _Scorer, track: Track, head: np.ndarray, taus: np.ndarray, iterations: int,
@@ -432,27 +444,25 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
         return f["ll"], f["lr"]
 
     grid = np.arange(lo, hi + GRID_STEP_S / 2, GRID_STEP_S)
-    peaks: list[tuple[float, int, int]] = []  # (coarse ll, track index, grid index) of every local maximum
-    profiles = []
-    for j in range(len(tracks)):
-        ll, lr = coarse_profile(scorer, coarse[j], coarse_heads[j], grid, COARSE_EM_ITERATIONS, tracks[j].t_s.size)
-        profiles.append(ll)
-        for k in range(grid.size):
-            peak = (k == 0 or ll[k] >= ll[k - 1]) and (k == grid.size - 1 or ll[k] >= ll[k + 1])
-            if np.isfinite(ll[k]) and lr[k] > 0 and peak:
-                peaks.append((float(ll[k]), j, k))
-    peaks.sort(key=lambda m: -m[0])
-    refine = set(range(min(REFINED_PEAKS, len(peaks))))
-    refine |= {next(i for i, m in enumerate(peaks) if m[1] == j) for j in {m[1] for m in peaks}}
-    maxima: list[tuple[float, int, float]] = []  # (ll, track index, tau), refined on every epoch
-    for i, (_val, j, k) in enumerate(peaks):
-        if i not in refine:
-            continue
-        a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-        res = minimize_scalar(lambda x, j=j: min(-score(j, x)["ll"], 1e12), bounds=(a, b), method="bounded",
-                              options={"xatol": 1e-4})
-        at_node = score(j, float(grid[k]))["ll"]
-        maxima.append((-float(res.fun), j, float(res.x)) if -res.fun >= at_node else (at_node, j, float(grid[k])))
+    # no offset of a track scores above its bound (``_Scorer.potential``): the tracks are profiled in the order of
+    # their bounds until the bound falls below the best score found, and after the decision every track left out
+    # whose bound reaches the decisive set's margin is profiled too and the decision taken again (a long log
+    # holds many short tracks, and profiling each over the whole log made the search quadratic in its length)
+    bounds = [score_bound(scorer, coarse[j], tracks[j].t_s.size) for j in range(len(tracks))]
+    profiles: list[np.ndarray | None] = [None] * len(tracks)
+    ratios: list[np.ndarray | None] = [None] * len(tracks)
+
+    def profile(j: int) -> None:
+        profiles[j], ratios[j] = coarse_profile(scorer, coarse[j], coarse_heads[j], grid, COARSE_EM_ITERATIONS,
+                                                tracks[j].t_s.size)
+
+    running = -np.inf
+    for j in sorted(range(len(tracks)), key=lambda j: -bounds[j]):
+        if bounds[j] < running:
+            break
+        profile(j)
+        if np.isfinite(profiles[j]).any():
+            running = max(running, float(np.max(profiles[j][np.isfinite(profiles[j])])))
     nan3, nan2 = np.full(3, np.nan), np.full(2, np.nan)
 
     def undetermined(reason: str, best=None, candidates=()) -> ClockEstimate:
@@ -460,22 +470,48 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
                              float(best[2] + ref) if best else float("nan"), nan3, nan2, float("nan"), float("nan"),
                              0, int(t_log.size), list(candidates))
 
-    if not maxima:
-        return undetermined("no track follows the GNSS log at any clock offset searched")
-    maxima.sort(key=lambda m: -m[0])
-    best_ll, bj, btau = maxima[0]
-    fit = score(bj, btau)
-    kappa = correlation_inflation(fit["whitened"]) if fit["matched"] >= 3 else 1.0
+    while True:
+        peaks: list[tuple[float, int, int]] = []  # (coarse ll, track index, grid index) of every local maximum
+        for j, (ll, lr) in enumerate(zip(profiles, ratios)):
+            if ll is None:
+                continue
+            for k in range(grid.size):
+                peak = (k == 0 or ll[k] >= ll[k - 1]) and (k == grid.size - 1 or ll[k] >= ll[k + 1])
+                if np.isfinite(ll[k]) and lr[k] > 0 and peak:
+                    peaks.append((float(ll[k]), j, k))
+        peaks.sort(key=lambda m: -m[0])
+        refine = set(range(min(REFINED_PEAKS, len(peaks))))
+        refine |= {next(i for i, m in enumerate(peaks) if m[1] == j) for j in {m[1] for m in peaks}}
+        maxima: list[tuple[float, int, float]] = []  # (ll, track index, tau), refined on every epoch
+        for i, (_val, j, k) in enumerate(peaks):
+            if i not in refine:
+                continue
+            a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+            res = minimize_scalar(lambda x, j=j: min(-score(j, x)["ll"], 1e12), bounds=(a, b), method="bounded",
+                                  options={"xatol": 1e-4})
+            at_node = score(j, float(grid[k]))["ll"]
+            maxima.append((-float(res.fun), j, float(res.x)) if -res.fun >= at_node else (at_node, j, float(grid[k])))
+        if not maxima:
+            return undetermined("no track follows the GNSS log at any clock offset searched")
+        maxima.sort(key=lambda m: -m[0])
+        best_ll, bj, btau = maxima[0]
+        fit = score(bj, btau)
+        kappa = correlation_inflation(fit["whitened"]) if fit["matched"] >= 3 else 1.0
+        threshold = kappa * np.log(ODDS)
+        # the decisive set: every offset (of any track) that the best does not beat at ODDS:1 (on the coarse scale)
+        best_coarse = max(score_coarse(bj, btau)[0], float(np.max(profiles[bj][np.isfinite(profiles[bj])])))
+        margin = [threshold + (0.0 if tracks[j].track_id == tracks[bj].track_id else rival_margin(
+            kappa, tracks[bj].t_s.size, tracks[j].t_s.size)) for j in range(len(tracks))]
+        late = [j for j in range(len(tracks)) if profiles[j] is None and bounds[j] >= best_coarse - margin[j]]
+        if not late:
+            break
+        for j in late:
+            profile(j)
     h = 0.01
     curv = (score(bj, btau - h)["ll"] + score(bj, btau + h)["ll"] - 2 * best_ll) / h**2
     # a kinked maximum (curvature not negative at the step h) is bounded by the decisive set below instead
     sigma = float(np.sqrt(kappa / -curv)) if curv < 0 else h / 2
-    threshold = kappa * np.log(ODDS)
-    # the decisive set: every offset (of any track) that the best does not beat at ODDS:1 (on the coarse scale)
-    best_coarse = max(score_coarse(bj, btau)[0], float(np.max(profiles[bj][np.isfinite(profiles[bj])])))
-    margin = [threshold + (0.0 if tracks[j].track_id == tracks[bj].track_id else rival_margin(
-        kappa, tracks[bj].t_s.size, tracks[j].t_s.size)) for j in range(len(tracks))]
-    near = [grid[profiles[j] >= best_coarse - margin[j]] for j in range(len(tracks))]
+    near = [grid[ll >= best_coarse - margin[j]] for j, ll in enumerate(profiles) if ll is not None]
     near.append(np.array([tau for val, j, tau in maxima if val >= best_ll - margin[j]]))
     decisive = np.unique(np.concatenate(near + [np.array([btau])]))
     clusters = np.split(decisive, np.flatnonzero(np.diff(decisive) > 2.5 * GRID_STEP_S) + 1)

@@ -118,8 +118,7 @@ def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iter
         return r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
 
     best = np.logaddexp(const - 0.5 * logdet0, sc.log_eps)
-    every = np.linalg.slogdet(track.cov_m2 + sc.log.median_cov)[1]
-    potential = float(np.mean(np.logaddexp(const - 0.5 * every, sc.log_eps)))
+    potential = sc.potential(track)
 
     def em(theta, w):
         r = residual(theta)

@@ -385,3 +385,51 @@ def test_the_coarse_profile_equals_the_fit_at_every_node():
     assert np.array_equal(np.isfinite(ll), finite)
     assert np.allclose(ll[finite], ref[finite, 0], rtol=1e-9, atol=1e-9)
     assert np.allclose(lr[finite], ref[finite, 1], rtol=1e-9, atol=1e-9)
+
+
+def test_tracks_left_out_by_their_bound_change_no_decision(monkeypatch):
+    """A 40 s log and its antenna's 30 s track among twelve 3 s walkers elsewhere (the many short tracks of a
+    long video): the bound (``score_bound``) is above every offset's coarse ℓ of each track; the search that
+    profiles tracks only while their bound can matter gives the same track, offset and σ as the exhaustive one
+    (every bound infinite), and profiles fewer tracks. Also with a rival: a second walker on the antenna's path
+    1 s later, where the answer is 'undetermined' either way."""
+    import georef.gnss.clock as clock
+
+    t = np.arange(0.0, 30.0, 0.2)
+    rng = np.random.default_rng(5)
+    cov = np.tile(np.eye(3) * 0.03**2, (t.size, 1, 1))
+    antenna = Track(1, t, walk_enu(t) + rng.normal(0, 0.03, (t.size, 3)), cov)
+    short = [Track(10 + k, t[:15] + 2.0 * k, walk_enu(t[:15] + 50.0 + 7 * k) + [15.0, 0.0, 0.0]
+                   + rng.normal(0, 0.03, (15, 3)), cov[:15]) for k in range(12)]
+    t_log = TRUE_S + np.arange(-5.0, 35.0, 0.1)
+    log = (t_log, walk_enu(t_log - TRUE_S) + [0.0, 0.0, 0.8] + rng.normal(0, 0.01, (t_log.size, 3)),
+           np.full((t_log.size, 3), 0.01))
+    follower = Track(2, t, walk_enu(t - 1.0) + [0.0, 2.5, 0.0] + rng.normal(0, 0.03, (t.size, 3)), cov)
+
+    scorer_seen = []
+    real_profile = clock.coarse_profile
+
+    def counting_profile(scorer, track, *args, **kw):
+        ll, lr = real_profile(scorer, track, *args, **kw)
+        scorer_seen.append((track.track_id, float(np.max(ll[np.isfinite(ll)], initial=-np.inf)),
+                            clock.score_bound(scorer, track, args[-1])))
+        return ll, lr
+
+    monkeypatch.setattr(clock, "coarse_profile", counting_profile)
+    statuses = []
+    for tracks in ([antenna] + short, [antenna, follower] + short):
+        scorer_seen.clear()
+        bounded = estimate_clock(tracks, *log)
+        n_bounded = len(scorer_seen)
+        assert all(best <= bound for _, best, bound in scorer_seen)
+        with monkeypatch.context() as m:
+            m.setattr(clock, "score_bound", lambda *a: np.inf)
+            scorer_seen.clear()
+            exhaustive = estimate_clock(tracks, *log)
+        assert len(scorer_seen) == len(tracks) > n_bounded
+        assert (bounded.status, bounded.track_id) == (exhaustive.status, exhaustive.track_id)
+        assert bounded.offset_s == exhaustive.offset_s or (np.isnan(bounded.offset_s) and np.isnan(exhaustive.offset_s))
+        assert bounded.sigma_s == exhaustive.sigma_s or (np.isnan(bounded.sigma_s) and np.isnan(exhaustive.sigma_s))
+        assert bounded.reason == exhaustive.reason and bounded.best_s == exhaustive.best_s
+        statuses.append(bounded.status)
+    assert statuses == ["estimated", "undetermined"] and bounded.track_id == -1
