@@ -188,3 +188,52 @@ def test_smallest_silhouette_is_the_smallest_whose_motion_can_be_confirmed():
     finer = HumanTrackerSettings(motion=MotionSettings(min_points=8), motion_scale=1)
     assert finer.min_area_px == 8 * s.motion.min_distance_px**2
     assert HumanTrackerSettings(min_area_px=500.0).min_area_px == 500.0
+
+
+def test_the_pyramid_level_follows_the_cluster_height_and_the_image():
+    """The coarsest level at which a cluster is still ``fine_min_height_px`` tall, at most the coarse scale's, and 0
+    when the setting is 0 or the image size is no multiple of the level's factor."""
+    from dataclasses import replace
+
+    on = replace(HumanTrackerSettings(), fine_min_height_px=150.0)
+    tracker = HumanTracker(1920, 1080, on)
+    assert [tracker._fine_level(h) for h in (149, 299, 300, 599, 600, 5000)] == [0, 0, 1, 1, 2, 2]
+    assert HumanTracker(1920, 1080, replace(on, fine_min_height_px=0.0))._fine_level(1000) == 0
+    assert HumanTracker(1922, 1080, on)._fine_level(1000) == 1  # 1922 = 2 × 961: level 1, not 2
+    assert HumanTracker(1921, 1080, on)._fine_level(1000) == 0
+
+
+def test_a_tall_walker_segmented_on_a_pyramid_level_is_measured_as_at_full_resolution():
+    """A walker 200 px tall in a 640×480 video: with ``fine_min_height_px`` 90 its silhouettes are segmented at half
+    resolution (level 1, checked) and upsampled; the rows match the truth as closely as the full-resolution ones do
+    (centroid median ≤ 0.5 px, p95 ≤ 1.5 px, every due frame detected, no false target) and the two runs' centroids
+    agree to a pixel."""
+    from dataclasses import replace
+
+    from tracking.human import background
+
+    frames, truth = H.render(H.SceneSpec(width_px=640, height_px=480, n_frames=60, seed=3,
+                                         walkers=[H.Walker((-20, 420), (60, -3), height_px=200)]))
+    levels = []
+    real = background.SaliencyGMMBackground.fine_foreground
+
+    def spy(self, frame, roi, mask, level=0):
+        levels.append(level)
+        return real(self, frame, roi, mask, level)
+
+    full = E.run_tracker(frames, settings=replace(HumanTrackerSettings(), fine_min_height_px=0.0))
+    background.SaliencyGMMBackground.fine_foreground = spy
+    try:
+        half = E.run_tracker(frames, settings=replace(HumanTrackerSettings(), fine_min_height_px=90.0))
+    finally:
+        background.SaliencyGMMBackground.fine_foreground = real
+    assert levels and max(levels) == 1
+    for rows in (full, half):
+        sc = E.score(rows, truth)
+        assert sc["n_due"] > 40 and sc["detection_rate"] >= 0.97 and sc["false_frames"] == 0
+        assert sc["median_px"] <= 0.5 and sc["p95_px"] <= 1.5
+    a = {r.frame: np.array(r.uv_px) for r in full if r.state == "confirmed"}
+    b = {r.frame: np.array(r.uv_px) for r in half if r.state == "confirmed"}
+    common = sorted(a.keys() & b.keys())
+    assert len(common) > 40
+    assert np.median([np.linalg.norm(a[k] - b[k]) for k in common]) < 1.0

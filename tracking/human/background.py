@@ -446,18 +446,26 @@ class SaliencyGMMBackground:
         return sal.astype(np.float32)
 
     def fine_foreground(self, frame_bgr: np.ndarray, roi_xywh: tuple[int, int, int, int],
-                        coarse_mask: np.ndarray) -> FineForeground:
-        """Soft full-resolution foreground weight (h, w) float32 in [0, 1] inside a region of interest, with the
-        region's colours, background and threshold (:class:`FineForeground`).
+                        coarse_mask: np.ndarray, level: int = 0) -> FineForeground:
+        """Soft foreground weight (h, w) float32 in [0, 1] inside a region of interest, with the region's colours,
+        background and threshold (:class:`FineForeground`), at full resolution or on pyramid ``level`` (frame and
+        background area-averaged by 2**level; the region's x, y, w, h and the coarse scale multiples of it).
 
-        roi_xywh: integer region (x, y, w, h) inside the frame. coarse_mask: the coarse MOG2 mask of this frame
-        (its background pixels in the region supply the local gain and noise estimates).
+        roi_xywh: integer region (x, y, w, h) inside the frame, full-resolution px. coarse_mask: the coarse MOG2 mask
+        of this frame (its background pixels in the region supply the local gain and noise estimates).
         """
         s = self.settings
+        f = 1 << level
         x, y, w, h = roi_xywh
-        img = frame_bgr[y:y + h, x:x + w].astype(np.float32)
-        ref = self._bg_fine[y:y + h, x:x + w]
-        cs = s.scale
+        if level:
+            size = (w // f, h // f)
+            img = cv2.resize(frame_bgr[y:y + h, x:x + w], size, interpolation=cv2.INTER_AREA).astype(np.float32)
+            ref = cv2.resize(self._bg_fine[y:y + h, x:x + w], size, interpolation=cv2.INTER_AREA)
+            x, y, w, h = x // f, y // f, w // f, h // f
+        else:
+            img = frame_bgr[y:y + h, x:x + w].astype(np.float32)
+            ref = self._bg_fine[y:y + h, x:x + w]
+        cs = s.scale // f
         cm = coarse_mask[y // cs:(y + h + cs - 1) // cs, x // cs:(x + w + cs - 1) // cs]
         cm = cv2.resize(cm, (cm.shape[1] * cs, cm.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
         cm = cm[y % cs:y % cs + h, x % cs:x % cs + w]

@@ -82,6 +82,13 @@ class HumanTrackerSettings:
     split_merged: cut a silhouette that is several expected person widths wide into that many people.
     bootstrap_frames, bootstrap_span_s: ``track_video`` starts the background model from the temporal median of
         this many frames spread over the first ``bootstrap_span_s`` seconds (0 frames: start from frame 0).
+    fine_min_height_px: a cluster's silhouettes are segmented on the coarsest pyramid level (frame and background
+        area-averaged by 2, 4, ...) at which its shortest coarse blob is still this tall, and their coverage upsampled
+        to full resolution (0: always full resolution). Principle: the pixel-unit settings of the fine level (rim
+        window, hole and area floors, shadow windows) were measured on people about 50–300 px tall (PETS, the
+        scene ensemble's members); a larger image of a person adds pixels, not information the
+        silhouette's averages (centroid, head point) use, and costs in proportion to them (a 400 px walker at
+        1920×1080: a quarter at level 1). At 150 px only people taller than 300 px (near ones, HD) change level.
     size_warmup_s: ``track_video`` first tracks this many seconds to learn the expected person size, then tracks
         from the start with it (0: learn it while tracking). The size is a property of the fixed camera over its
         ground, the same in every frame: learned from any part of the video it splits merged people from the first
@@ -111,6 +118,7 @@ class HumanTrackerSettings:
     bootstrap_frames: int = 15
     bootstrap_span_s: float = 60.0
     size_warmup_s: float = 10.0
+    fine_min_height_px: float = 150.0
 
     def __post_init__(self) -> None:
         if self.motion_scale < 1 or self.motion_scale & (self.motion_scale - 1):
@@ -220,26 +228,29 @@ class HumanTracker:
         fragments are one person when their union fits one person's box; before the size model is learned, the
         cluster is one silhouette)."""
         s = self.settings
-        cs = s.background.scale
         W, H = self.width_px, self.height_px
         xs = [fg.blobs[k].bbox_xywh_px for k in blob_ids]
-        x0 = max(0, min(b[0] for b in xs) - s.roi_margin_px)
-        y0 = max(0, min(b[1] for b in xs) - s.roi_margin_px)
-        x1 = min(W, max(b[0] + b[2] for b in xs) + s.roi_margin_px)
-        y1 = min(H, max(b[1] + b[3] for b in xs) + s.roi_margin_px)
+        level = self._fine_level(min(b[3] for b in xs))
+        f = 1 << level
+        cs = s.background.scale // f  # coarse pixel in pixels of the level
+        x0 = max(0, min(b[0] for b in xs) - s.roi_margin_px) // f * f
+        y0 = max(0, min(b[1] for b in xs) - s.roi_margin_px) // f * f
+        x1 = min(W, -(-(max(b[0] + b[2] for b in xs) + s.roi_margin_px) // f) * f)
+        y1 = min(H, -(-(max(b[1] + b[3] for b in xs) + s.roi_margin_px) // f) * f)
         roi = (x0, y0, x1 - x0, y1 - y0)
-        fine = self.background.fine_foreground(image, roi, fg.mask)
+        fine = self.background.fine_foreground(image, roi, fg.mask, level)
         weight = fine.weight
-        self._mask_reject_zones(weight, roi, boxes_pred)
-        self._mask_dynamic_in_tracks(weight, roi, fg.mask, boxes_pred)
+        self._mask_reject_zones(weight, roi, boxes_pred, f)
+        self._mask_dynamic_in_tracks(weight, roi, fg.mask, boxes_pred, f)
         labels = {fg.blobs[k].label for k in blob_ids}
-        lab = fg.labels[y0 // cs:(y1 + cs - 1) // cs, x0 // cs:(x1 + cs - 1) // cs]
+        sc = s.background.scale
+        lab = fg.labels[y0 // sc:(y1 + sc - 1) // sc, x0 // sc:(x1 + sc - 1) // sc]
         lut = np.zeros(int(fg.labels.max()) + 1, np.uint8)
         lut[list(labels)] = 1
         seed = lut[lab]
         seed = cv2.dilate(seed, np.ones((3, 3), np.uint8))
         seed = cv2.resize(seed, (seed.shape[1] * cs, seed.shape[0] * cs), interpolation=cv2.INTER_NEAREST)
-        seed = seed[y0 % cs:y0 % cs + roi[3], x0 % cs:x0 % cs + roi[2]]
+        seed = seed[(y0 % sc) // f:(y0 % sc) // f + weight.shape[0], (x0 % sc) // f:(x0 % sc) // f + weight.shape[1]]
         if seed.shape != weight.shape:
             seed = np.pad(seed, ((0, weight.shape[0] - seed.shape[0]), (0, weight.shape[1] - seed.shape[1])))
         binary = (weight >= 0.5).astype(np.uint8)
@@ -250,14 +261,14 @@ class HumanTracker:
         lut = np.zeros(n, np.uint8)
         lut[comp[(seed > 0) & (comp > 0)]] = 1
         lut[0] = 0
-        lut[stats[:, cv2.CC_STAT_AREA] < 0.02 * s.min_area_px] = 0
+        lut[stats[:, cv2.CC_STAT_AREA] < 0.02 * s.min_area_px / f**2] = 0
         chosen = np.flatnonzero(lut)
         if not len(chosen):
             return []
         if len(chosen) == 1 or not (s.split_merged and self.person_size.ready):
             groups = [list(chosen)]
         else:
-            boxes = [(x0 + stats[c, 0], y0 + stats[c, 1], stats[c, 2], stats[c, 3]) for c in chosen]
+            boxes = [(x0 + f * stats[c, 0], y0 + f * stats[c, 1], f * stats[c, 2], f * stats[c, 3]) for c in chosen]
             groups = [[int(chosen[i]) for i in g] for g in group_fragments(boxes, self.person_size.fits_one)]
         out = []
         for g in groups:
@@ -267,13 +278,30 @@ class HumanTracker:
                 glut = np.zeros(n, np.uint8)
                 glut[g] = 1
                 sel = glut[comp]
-            out.append(self._silhouette_of(sel, weight, fine, roi))
+            out.append(self._silhouette_of(sel, weight, fine, roi, f))
         return out
 
-    def _silhouette_of(self, sel: np.ndarray, weight: np.ndarray, fine, roi: tuple[int, int, int, int]
+    def _fine_level(self, height_px: float) -> int:
+        """The pyramid level of a cluster's silhouettes: the coarsest at which ``height_px`` (its shortest coarse
+        blob: a far person merged with a near one keeps the level the far one needs) is still
+        ``fine_min_height_px`` tall, at most the coarse model's (its scale and the image size multiples of the
+        level's factor); 0 (full resolution) when that setting is 0."""
+        s = self.settings
+        level = 0
+        if s.fine_min_height_px > 0:
+            while True:
+                f = 2 << level
+                if height_px / f < s.fine_min_height_px or s.background.scale % f \
+                        or self.width_px % f or self.height_px % f:
+                    break
+                level += 1
+        return level
+
+    def _silhouette_of(self, sel: np.ndarray, weight: np.ndarray, fine, roi: tuple[int, int, int, int], f: int = 1
                        ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]]:
-        """One silhouette from its selected fragments ``sel`` (uint8 in the region): small holes filled, boundary
-        coverage from the rim's alpha estimate, mean foreground weight as its score, border clip flags."""
+        """One silhouette from its selected fragments ``sel`` (uint8 in the region, at the level of factor ``f``):
+        small holes filled, boundary coverage from the rim's alpha estimate (upsampled to full resolution), mean
+        foreground weight as its score, border clip flags."""
         s = self.settings
         W, H = self.width_px, self.height_px
         x0, y0 = roi[0], roi[1]
@@ -302,11 +330,15 @@ class HumanTracker:
         crop = rim_coverage(fine.image[box], fine.background[box], core, rim, weight[box],
                             s.rim_min_contrast_tau * fine.tau, s.rim_window_px)
         score = float(weight[filled > 0].mean())
-        clips = (x0 + bx0 == 0, y0 + by0 == 0, x0 + bx1 == W, y0 + by1 == H)
-        return BlobMask(np.ascontiguousarray(crop), int(x0 + cx0), int(y0 + cy0)), score, clips
+        clips = (x0 + f * bx0 == 0, y0 + f * by0 == 0, x0 + f * bx1 == W, y0 + f * by1 == H)
+        if f > 1:
+            crop = cv2.resize(crop, (crop.shape[1] * f, crop.shape[0] * f), interpolation=cv2.INTER_LINEAR)
+        return BlobMask(np.ascontiguousarray(crop), int(x0 + f * cx0), int(y0 + f * cy0)), score, clips
 
-    def _mask_reject_zones(self, weight: np.ndarray, roi: tuple[int, int, int, int], boxes_pred: list) -> None:
-        """Zero the weights inside rejected-distractor zones, except where a tracked person is predicted."""
+    def _mask_reject_zones(self, weight: np.ndarray, roi: tuple[int, int, int, int], boxes_pred: list,
+                           f: int = 1) -> None:
+        """Zero the weights (the region at the level of factor ``f``) inside rejected-distractor zones, except where
+        a tracked person is predicted."""
         x0, y0, w, h = roi
         zones = [z for z, _ in self.targets.reject_zones if overlaps(z, roi)]
         if not zones:
@@ -314,13 +346,14 @@ class HumanTracker:
         keep = np.zeros(weight.shape, bool)
         for p in boxes_pred:
             px, py, pw, ph = (int(round(v)) for v in grow(p, 0.1))
-            keep[max(0, py - y0):max(0, py + ph - y0), max(0, px - x0):max(0, px + pw - x0)] = True
+            keep[max(0, py - y0) // f:max(0, py + ph - y0) // f, max(0, px - x0) // f:max(0, px + pw - x0) // f] = True
         for zx, zy, zw, zh in zones:
-            sl = np.s_[max(0, int(zy) - y0):max(0, int(zy + zh) - y0), max(0, int(zx) - x0):max(0, int(zx + zw) - x0)]
+            sl = np.s_[max(0, int(zy) - y0) // f:max(0, int(zy + zh) - y0) // f,
+                       max(0, int(zx) - x0) // f:max(0, int(zx + zw) - x0) // f]
             weight[sl] = np.where(keep[sl], weight[sl], 0.0)
 
     def _mask_dynamic_in_tracks(self, weight: np.ndarray, roi: tuple[int, int, int, int], coarse_mask: np.ndarray,
-                                boxes_pred: list) -> None:
+                                boxes_pred: list, f: int = 1) -> None:
         """Zero the weights of dynamic background inside tracked people's predicted boxes: the swaying bush a person
         walks past (coarse ``DYNAMIC`` regions at least as large as the smallest blob), which would otherwise merge
         with the person's silhouette. Only there: a candidate is judged on its whole silhouette (a flag's steady core
@@ -342,9 +375,9 @@ class HumanTracker:
             big[0] = False
             if not big[1:].any():
                 continue
-            full = np.repeat(np.repeat(big[lab], cs, axis=0), cs, axis=1)
-            ox, oy = xa - xa // cs * cs, ya - ya // cs * cs
-            sub = weight[ya - y0:yb - y0, xa - x0:xb - x0]
+            full = np.repeat(np.repeat(big[lab], cs // f, axis=0), cs // f, axis=1)  # at the level
+            ox, oy = (xa - xa // cs * cs) // f, (ya - ya // cs * cs) // f
+            sub = weight[(ya - y0) // f:(yb - y0) // f, (xa - x0) // f:(xb - x0) // f]
             # the coarse grid covers only whole coarse pixels: at the bottom/right border of an image whose size
             # is not a multiple of the scale, the last full-resolution rows/columns have no coarse pixel
             m = full[oy:oy + sub.shape[0], ox:ox + sub.shape[1]]
