@@ -1,13 +1,15 @@
 """The whole job end to end on the demo preset: ``stereotrack run`` wall time vs real time and vs decode-only.
 
 Run: ``.venv/bin/python -m benchmarks.bench_pipeline [--preset paper-track1] [--seconds 60] [--seed 0]
-[--supersample 2] [--cores 2] [--size 1920x1080] [--fps 25]`` (``--size`` / ``--fps``: the preset's cameras at that
-image size and frame rate; HD at camera rate is ``--size 1920x1080 --fps 25``). The scene is rendered once into the
-cache (``cached_render``; its time is not part of the job). The job is a fresh ``stereotrack run`` process on at
-most ``--cores`` cores, as a user starts it (interpreter start and imports included). Baselines measured in the same
-run: decoding every frame of both videos, one after the other and in two processes at once (the track stage's
-layout). The per-stage split is each stage's ``stage.json`` ``seconds``; calibration builds in a side process while
-the cameras are tracked, so it is listed apart and "other" is the wall time outside the main line's stages.
+[--supersample 2] [--cores 2] [--size 1920x1080] [--fps 25] [--people N]`` (``--size`` / ``--fps``: the preset's
+cameras at that image size and frame rate; HD at camera rate is ``--size 1920x1080 --fps 25``; ``--people N``: the
+preset's first person and N − 1 more walking back and forth across the courtyard, drawn from the seed:
+``extra_walkers``). The scene is rendered once into the cache (``cached_render``; its time is not part of the job).
+The job is a fresh ``stereotrack run`` process on at most ``--cores`` cores, as a user starts it (interpreter start
+and imports included). Baselines measured in the same run: decoding every frame of both videos, one after the other
+and in two processes at once (the track stage's layout). The per-stage split is each stage's ``stage.json``
+``seconds``; calibration builds in a side process while the cameras are tracked, so it is listed apart and "other"
+is the wall time outside the main line's stages.
 """
 
 from __future__ import annotations
@@ -23,13 +25,34 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from photogrammetry.pipeline import STAGE_NAMES
 from photogrammetry.pipeline.stages import STAGES
 from photogrammetry.scene.cache import cached_render_spec
 from photogrammetry.scene.presets import preset_spec
+from photogrammetry.scene.spec import Look, PersonSpec
 from tracking.video import VideoReader
 
 REAL_TIME_GOAL = 5.0  # the issue's goal: the job runs at least 5x faster than the video lasts
+
+
+def extra_walkers(first: PersonSpec, n: int, seed: int) -> tuple[PersonSpec, ...]:
+    """``first`` and ``n − 1`` walkers drawn from ``seed``: each shuttles along a line across the courtyard (site
+    x from −4.5 … −2 to 2 … 4.5 m) at 7–13 m range, 0.9–1.5 m/s, with its own height (1.55–1.90 m), clothing and gait
+    phase; they cross and occlude each other as people in a square do."""
+    rng = np.random.default_rng(seed)
+    people = [first]
+    for _ in range(n - 1):
+        y0, y1 = rng.uniform(7.0, 13.0, 2)
+        look = Look(height_m=float(rng.uniform(1.55, 1.90)), build=float(rng.uniform(0.85, 1.2)),
+                    shirt=tuple(float(v) for v in rng.uniform(0.05, 0.7, 3)),
+                    trousers=tuple(float(v) for v in rng.uniform(0.05, 0.4, 3)))
+        people.append(PersonSpec(waypoints_m=((float(rng.uniform(-4.5, -2.0)), float(y0)),
+                                              (float(rng.uniform(2.0, 4.5)), float(y1))),
+                                 speed_mps=float(rng.uniform(0.9, 1.5)), look=look,
+                                 phase0=float(rng.uniform(0, 2 * np.pi)), start_s=float(rng.uniform(0, 2.0))))
+    return tuple(people)
 
 
 def decode_all(path: str) -> int:
@@ -57,6 +80,7 @@ def main() -> None:
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--size", help="image size WxH (default: the preset's)")
     ap.add_argument("--fps", type=float, help="frame rate (default: the preset's)")
+    ap.add_argument("--people", type=int, help="people in the scene (default: the preset's)")
     args = ap.parse_args()
     cpus = sorted(os.sched_getaffinity(0))[: args.cores]
     os.sched_setaffinity(0, cpus)  # inherited by the job's processes
@@ -66,6 +90,9 @@ def main() -> None:
     spec = preset_spec(args.preset, args.seed, args.seconds, args.supersample, size=size)
     if args.fps:
         spec = replace(spec, video=replace(spec.video, fps=args.fps))
+    if args.people:
+        spec = replace(spec, people=extra_walkers(spec.people[0], args.people, args.seed),
+                       name=f"{spec.name}-{args.people}-people")
     scene = cached_render_spec(spec, progress=lambda msg: print(f"  render: {msg}", flush=True))
     render_s = time.perf_counter() - started
     root = Path(scene.root)
@@ -94,7 +121,7 @@ def main() -> None:
         stages = {s: json.loads((out / s / "stage.json").read_text())["seconds"] for s in STAGE_NAMES}
 
     video_s = args.seconds
-    print(f"pipeline end to end: {args.preset} seed {args.seed}, {video_s:g} s at {info.fps:g} fps "
+    print(f"pipeline end to end: {spec.name} seed {args.seed}, {video_s:g} s at {info.fps:g} fps "
           f"({frames[0]} + {frames[1]} frames, {info.width_px}x{info.height_px}, {args.supersample}x supersampled "
           f"render), {len(cpus)} cores (cpus {cpus})")
     print(f"  render (cached_render, not part of the job): {render_s:7.1f} s")
