@@ -470,7 +470,11 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
                              float(best[2] + ref) if best else float("nan"), nan3, nan2, float("nan"), float("nan"),
                              0, int(t_log.size), list(candidates))
 
-    while True:
+    refined: dict[tuple[int, int], tuple[float, int, float]] = {}  # (track, grid index) → (ll, track, tau)
+
+    def refined_maxima() -> list[tuple[float, int, float]]:
+        """The profiled tracks' local maxima refined on every epoch (Brent around the node): the best
+        ``REFINED_PEAKS`` overall and each track's best, best first."""
         peaks: list[tuple[float, int, int]] = []  # (coarse ll, track index, grid index) of every local maximum
         for j, (ll, lr) in enumerate(zip(profiles, ratios)):
             if ll is None:
@@ -482,18 +486,20 @@ def estimate_clock(tracks: list[Track], t_log: np.ndarray, enu_log: np.ndarray, 
         peaks.sort(key=lambda m: -m[0])
         refine = set(range(min(REFINED_PEAKS, len(peaks))))
         refine |= {next(i for i, m in enumerate(peaks) if m[1] == j) for j in {m[1] for m in peaks}}
-        maxima: list[tuple[float, int, float]] = []  # (ll, track index, tau), refined on every epoch
         for i, (_val, j, k) in enumerate(peaks):
-            if i not in refine:
-                continue
-            a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-            res = minimize_scalar(lambda x, j=j: min(-score(j, x)["ll"], 1e12), bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-4})
-            at_node = score(j, float(grid[k]))["ll"]
-            maxima.append((-float(res.fun), j, float(res.x)) if -res.fun >= at_node else (at_node, j, float(grid[k])))
+            if i in refine and (j, k) not in refined:
+                a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+                res = minimize_scalar(lambda x, j=j: min(-score(j, x)["ll"], 1e12), bounds=(a, b),
+                                      method="bounded", options={"xatol": 1e-4})
+                at_node = score(j, float(grid[k]))["ll"]
+                refined[(j, k)] = ((-float(res.fun), j, float(res.x)) if -res.fun >= at_node
+                                   else (at_node, j, float(grid[k])))
+        return sorted((refined[(j, k)] for i, (_v, j, k) in enumerate(peaks) if i in refine), key=lambda m: -m[0])
+
+    while True:
+        maxima = refined_maxima()
         if not maxima:
             return undetermined("no track follows the GNSS log at any clock offset searched")
-        maxima.sort(key=lambda m: -m[0])
         best_ll, bj, btau = maxima[0]
         fit = score(bj, btau)
         kappa = correlation_inflation(fit["whitened"]) if fit["matched"] >= 3 else 1.0
