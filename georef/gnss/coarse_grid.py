@@ -16,6 +16,9 @@ import numpy as np
 if TYPE_CHECKING:  # the scorer and track types of the clock module, which imports this one
     from georef.gnss.clock import Track, _Scorer
 
+SYMMETRIC_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+FULL_FROM_SYMMETRIC = (0, 1, 2, 1, 3, 4, 2, 4, 5)  # row-major 3 × 3 entries from the six of symmetric_parts
+
 
 def grid_profile(scorer: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iterations: int,
                  n_scale: int, min_reached: float, chunk: int) -> tuple[np.ndarray, np.ndarray]:
@@ -33,10 +36,6 @@ def grid_profile(scorer: _Scorer, track: Track, design: np.ndarray, taus: np.nda
 def symmetric_parts(X: np.ndarray) -> tuple[np.ndarray, ...]:
     """The six distinct entries (00, 01, 02, 11, 12, 22) of (..., 3, 3) symmetric matrices, each contiguous."""
     return tuple(np.ascontiguousarray(X[..., i, j]) for i, j in SYMMETRIC_INDEX)
-
-
-SYMMETRIC_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-FULL_FROM_SYMMETRIC = (0, 1, 2, 1, 3, 4, 2, 4, 5)  # row-major 3 × 3 entries from the six of symmetric_parts
 
 
 def inverse_and_det(parts: tuple[np.ndarray, ...], shift: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
@@ -103,9 +102,8 @@ def _chunk(sc: _Scorer, track: Track, design: np.ndarray, taus: np.ndarray, iter
 
     def normal_equations(w, Ci):
         """Σ_k w_k Aᵀ C⁻¹ A + Λ and Σ_k w_k Aᵀ C⁻¹ d + Λ μ for every τ, with A = [I | H_k]."""
-        P = np.stack([w * q for q in Ci], axis=-1)  # (G, n, 6)
-        Pd = np.stack(quadratic3(tuple(P[..., k] for k in range(6)), d3)[0], axis=-1)  # (G, n, 3)
-        P = P[..., FULL_FROM_SYMMETRIC]  # (G, n, 9): row-major 3 × 3
+        P = np.stack(Ci, axis=-1)[..., FULL_FROM_SYMMETRIC] * w[..., None]  # (G, n, 9): w C⁻¹, row-major 3 × 3
+        Pd = np.stack(quadratic3(Ci, d3)[0], axis=-1) * w[..., None]  # (G, n, 3): w C⁻¹ d
         N = np.empty((G, 5, 5))
         N[:, :3, :3] = (np.ones((1, n)) @ P).reshape(G, 3, 3)
         N[:, :3, 3:] = P.reshape(G, n, 3, 3).transpose(0, 2, 1, 3).reshape(G, 3, n * 3) @ H
