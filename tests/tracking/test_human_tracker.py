@@ -193,14 +193,12 @@ def test_smallest_silhouette_is_the_smallest_whose_motion_can_be_confirmed():
 def test_the_pyramid_level_follows_the_cluster_height_and_the_image():
     """The coarsest level at which a cluster is still ``fine_min_height_px`` tall, at most the coarse scale's, and 0
     when the setting is 0 or the image size is no multiple of the level's factor."""
-    from dataclasses import replace
+    from tracking.human.silhouette import pyramid_level
 
-    on = replace(HumanTrackerSettings(), fine_min_height_px=150.0)
-    tracker = HumanTracker(1920, 1080, on)
-    assert [tracker._fine_level(h) for h in (149, 299, 300, 599, 600, 5000)] == [0, 0, 1, 1, 2, 2]
-    assert HumanTracker(1920, 1080, replace(on, fine_min_height_px=0.0))._fine_level(1000) == 0
-    assert HumanTracker(1922, 1080, on)._fine_level(1000) == 1  # 1922 = 2 × 961: level 1, not 2
-    assert HumanTracker(1921, 1080, on)._fine_level(1000) == 0
+    assert [pyramid_level(h, 150.0, 4, (1920, 1080)) for h in (149, 299, 300, 599, 600, 5000)] == [0, 0, 1, 1, 2, 2]
+    assert pyramid_level(1000, 0.0, 4, (1920, 1080)) == 0
+    assert pyramid_level(1000, 150.0, 4, (1922, 1080)) == 1  # 1922 = 2 × 961: level 1, not 2
+    assert pyramid_level(1000, 150.0, 4, (1921, 1080)) == 0
 
 
 def test_a_tall_walker_segmented_on_a_pyramid_level_is_measured_as_at_full_resolution():

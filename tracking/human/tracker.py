@@ -5,8 +5,9 @@ Per frame (all steps cost O(frame/scale²) + O(regions of interest), never O(vid
 1. the coarse saliency-selected GMM finds foreground blobs in the frame downscaled by ``background.scale``;
    salient blobs, and any blob at an established track's predicted box, are kept;
 2. blobs closer than ``cluster_gap_px`` (fragments of one person cut by a pole or by clothing that matches
-   the background) are clustered; each cluster's region of interest is segmented at full resolution
-   (soft weights, shadows removed, holes filled) into one silhouette with a blob-derived centroid covariance;
+   the background) are clustered; each cluster's region of interest is segmented (soft weights, shadows removed,
+   holes filled; at full resolution, people taller than twice ``fine_min_height_px`` on a pyramid level:
+   ``tracking.human.silhouette``) into one silhouette with a blob-derived centroid covariance;
 3. shape constraints (area, aspect) drop implausible blobs; pyramidal LK with forward-backward check measures
    each silhouette's motion on a half-resolution grey image;
 4. Kalman + Hungarian tracking (``tracking.human.multitarget``) confirms walkers, coasts through occlusions,
@@ -34,7 +35,6 @@ from tracking.human.background import (
 )
 from tracking.human.bootstrap import bootstrap_background
 from tracking.human.boxes import gap, grow, inside_fraction, overlaps
-from tracking.human.coverage import rim_coverage
 from tracking.human.detections import BlobMask, CentroidCovarianceModel, Detections, detections_from_masks
 from tracking.human.dynamic import DYNAMIC
 from tracking.human.imaging import components8, downscale
@@ -49,6 +49,7 @@ from tracking.human.multitarget import (
     Track,
 )
 from tracking.human.person_size import PersonSizeModel, PersonSizeSettings, group_fragments, split_columns
+from tracking.human.silhouette import pyramid_level, silhouette_from_fragments
 from tracking.human.tracks_io import RowBuffer, TrackRow, TracksTable
 from tracking.video import Frame, VideoReader
 
@@ -223,14 +224,16 @@ class HumanTracker:
 
     def _silhouettes(self, image: np.ndarray, fg: CoarseForeground, blob_ids: list[int], boxes_pred: list
                      ) -> list[tuple[BlobMask, float, tuple[bool, bool, bool, bool]]]:
-        """The silhouettes of one cluster of coarse blobs: its region segmented at full resolution, the connected
-        foreground fragments grouped into people by the expected person size (``person_size.group_fragments``:
-        fragments are one person when their union fits one person's box; before the size model is learned, the
-        cluster is one silhouette)."""
+        """The silhouettes of one cluster of coarse blobs: its region segmented (at full resolution or on the
+        pyramid level ``silhouette.pyramid_level`` chooses), the connected foreground fragments grouped into people
+        by the expected person size (``person_size.group_fragments``: fragments are one person when their union fits
+        one person's box; before the size model is learned, the cluster is one silhouette), each made a silhouette
+        by ``silhouette.silhouette_from_fragments``."""
         s = self.settings
         W, H = self.width_px, self.height_px
         xs = [fg.blobs[k].bbox_xywh_px for k in blob_ids]
-        level = self._fine_level(min(b[3] for b in xs))
+        # the level the cluster's shortest blob needs: a far person merged with a near one keeps theirs
+        level = pyramid_level(min(b[3] for b in xs), s.fine_min_height_px, s.background.scale, (W, H))
         f = 1 << level
         cs = s.background.scale // f  # coarse pixel in pixels of the level
         x0 = max(0, min(b[0] for b in xs) - s.roi_margin_px) // f * f
@@ -278,62 +281,9 @@ class HumanTracker:
                 glut = np.zeros(n, np.uint8)
                 glut[g] = 1
                 sel = glut[comp]
-            out.append(self._silhouette_of(sel, weight, fine, roi, f))
+            out.append(silhouette_from_fragments(sel, weight, fine, roi, f, (W, H), s.max_hole_fraction,
+                                                 s.rim_window_px, s.rim_min_contrast_tau * fine.tau))
         return out
-
-    def _fine_level(self, height_px: float) -> int:
-        """The pyramid level of a cluster's silhouettes: the coarsest at which ``height_px`` (its shortest coarse
-        blob: a far person merged with a near one keeps the level the far one needs) is still
-        ``fine_min_height_px`` tall, at most the coarse model's (its scale and the image size multiples of the
-        level's factor); 0 (full resolution) when that setting is 0."""
-        s = self.settings
-        level = 0
-        if s.fine_min_height_px > 0:
-            while True:
-                f = 2 << level
-                if height_px / f < s.fine_min_height_px or s.background.scale % f \
-                        or self.width_px % f or self.height_px % f:
-                    break
-                level += 1
-        return level
-
-    def _silhouette_of(self, sel: np.ndarray, weight: np.ndarray, fine, roi: tuple[int, int, int, int], f: int = 1
-                       ) -> tuple[BlobMask, float, tuple[bool, bool, bool, bool]]:
-        """One silhouette from its selected fragments ``sel`` (uint8 in the region, at the level of factor ``f``):
-        small holes filled, boundary coverage from the rim's alpha estimate (upsampled to full resolution), mean
-        foreground weight as its score, border clip flags."""
-        s = self.settings
-        W, H = self.width_px, self.height_px
-        x0, y0 = roi[0], roi[1]
-        contours, _ = cv2.findContours(sel, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        outline = np.zeros_like(sel)
-        cv2.drawContours(outline, contours, -1, 1, thickness=cv2.FILLED)
-        # fill small holes (clothing that matches the background); keep large ones (the gap between the legs)
-        hole = outline & (1 - sel)
-        if cv2.countNonZero(hole) == 0:
-            filled = sel
-        else:
-            hx, hy, hw, hh = cv2.boundingRect(hole)  # label only the holes' box (same components, less work)
-            nh, holes, hstats, _ = cv2.connectedComponentsWithStats(hole[hy:hy + hh, hx:hx + hw], connectivity=4)
-            keep = (hstats[:, cv2.CC_STAT_AREA] <= s.max_hole_fraction * float(cv2.countNonZero(sel))).astype(np.uint8)
-            keep[0] = 0
-            filled = sel.copy()
-            filled[hy:hy + hh, hx:hx + hw] |= keep[holes]
-        bx0, by0, bw, bh = cv2.boundingRect(filled)
-        bx1, by1 = bx0 + bw, by0 + bh
-        pad = 2 + s.rim_window_px // 2  # the rim and the interior pixels its alpha estimate averages
-        cx0, cy0 = max(0, bx0 - pad), max(0, by0 - pad)
-        box = np.s_[cy0:by1 + pad, cx0:bx1 + pad]
-        core = cv2.erode(filled[box], np.ones((3, 3), np.uint8))
-        rim = cv2.dilate(filled[box], np.ones((3, 3), np.uint8)) & (1 - core) & cv2.compare(weight[box], 0.0,
-                                                                                             cv2.CMP_GT)
-        crop = rim_coverage(fine.image[box], fine.background[box], core, rim, weight[box],
-                            s.rim_min_contrast_tau * fine.tau, s.rim_window_px)
-        score = float(weight[filled > 0].mean())
-        clips = (x0 + f * bx0 == 0, y0 + f * by0 == 0, x0 + f * bx1 == W, y0 + f * by1 == H)
-        if f > 1:
-            crop = cv2.resize(crop, (crop.shape[1] * f, crop.shape[0] * f), interpolation=cv2.INTER_LINEAR)
-        return BlobMask(np.ascontiguousarray(crop), int(x0 + f * cx0), int(y0 + f * cy0)), score, clips
 
     def _mask_reject_zones(self, weight: np.ndarray, roi: tuple[int, int, int, int], boxes_pred: list,
                            f: int = 1) -> None:
